@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -97,6 +98,8 @@ class Controller:
         self._u_max = np.concatenate(
             [[self.params.v_max, self.params.omega_max], np.full(robot.n_arm, self.params.qdot_max)]
         )
+        self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
+        self._wheel_limit_tol = self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
 
     @classmethod
     def from_scenario(
@@ -145,7 +148,7 @@ class Controller:
         """
         q = as_vector(q, self.robot.nq, "q")
         t = float(t)
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             raise InvalidInputError(f"t must be finite, got {t}")
         obstacles = as_points(obstacles_xyz, "obstacles_xyz")
         if obstacles_velocity is None:
@@ -197,30 +200,41 @@ class Controller:
         info.update(reason=sol.reason, lateral_residual=sol.lateral_residual)
         return (np.zeros(nu) if sol.u is None else sol.u), sol.status, info
 
-    def _guard(self, u: np.ndarray, status: str, info: dict[str, Any]) -> tuple[np.ndarray, str]:
-        """Never NaN, never above the limits: round-off is clipped, anything else stops."""
-        tol = LIMIT_RTOL * self._u_max
-        if np.all(np.isfinite(u)) and np.all(np.abs(u) <= self._u_max + tol):
-            wheels = np.abs(self.robot.wheel_speeds(u[0], u[1]))
-            wheel_limit = self.params.wheel_speed_max * (1 + LIMIT_RTOL)
-            if self.solver == "closed_form" or np.all(wheels <= wheel_limit):
-                return np.clip(u, -self._u_max, self._u_max), status
+    def _guard(
+        self, u: np.ndarray, status: str, info: dict[str, Any]
+    ) -> tuple[np.ndarray, str, np.ndarray]:
+        """Never NaN, never above the limits: round-off is clipped, anything else stops.
+
+        Returns u, the status and the wheel speeds ``[ω_l, ω_r]`` in [rad/s].
+        """
+        if math.isfinite(float(u.sum())) and bool((np.abs(u) <= self._u_max_tol).all()):
+            wheels = self._wheel_speeds(float(u[0]), float(u[1]))
+            if self.solver == "closed_form" or max(abs(wheels[0]), abs(wheels[1])) <= (
+                self._wheel_limit_tol
+            ):
+                u = np.minimum(np.maximum(u, -self._u_max), self._u_max)
+                return u, status, self._wheel_speeds(float(u[0]), float(u[1]))
         info["reason"] = (info["reason"] + "; " if info["reason"] else "") + (
             f"{status} command {u} is not finite or exceeds the limits"
         )
-        return np.zeros(self.robot.nu), "fallback_stop"
+        return np.zeros(self.robot.nu), "fallback_stop", np.zeros(2)
+
+    def _wheel_speeds(self, v: float, omega: float) -> np.ndarray:
+        """``[ω_l, ω_r]`` in [rad/s] of v [m/s] and ω [rad/s] (Eq. 3 inverted), unchecked."""
+        R, half_d = self.robot.base.wheel_radius, 0.5 * self.robot.base.wheel_separation
+        return np.array([(v - half_d * omega) / R, (v + half_d * omega) / R])
 
     def _command(
         self, q: np.ndarray, sit: Situation, obstacles: np.ndarray, velocity: np.ndarray
     ) -> Command:
         u, status, info = self._solve(q, sit, obstacles, velocity)
-        u, status = self._guard(u, status, info)
+        u, status, wheels = self._guard(u, status, info)
         return Command(
             u=u,
             v=float(u[0]),
             omega=float(u[1]),
             qdot=u[2:].copy(),
-            wheel_speeds=self.robot.wheel_speeds(u[0], u[1]),
+            wheel_speeds=wheels,
             status=status,
             info=info,
         )

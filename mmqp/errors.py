@@ -65,14 +65,17 @@ def as_vector(value: npt.ArrayLike, size: int | None, name: str) -> np.ndarray:
 
 def as_points(value: npt.ArrayLike, name: str, dim: int = 3) -> np.ndarray:
     """Return ``value`` as a finite (n, dim) float array; an empty input gives (0, dim)."""
-    array = np.asarray(value, dtype=float)
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        array = value
+    else:
+        array = np.asarray(value, dtype=float)
     if array.size == 0:
         return np.zeros((0, dim))
     if array.ndim == 1 and array.shape[0] == dim:
         array = array[None, :]
     if array.ndim != 2 or array.shape[1] != dim:
         raise InvalidInputError(f"{name} must have shape (n, {dim}), got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not math.isfinite(float(array.sum())) and not np.all(np.isfinite(array)):
         raise InvalidInputError(f"{name} must be finite, got {array}")
     return array
 

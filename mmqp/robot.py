@@ -17,7 +17,7 @@ from .errors import InvalidInputError, MmqpError, as_vector, unknown_name
 from .geometry.distances import polygon_edges
 from .geometry.footprint import BaseGeometry
 from .geometry.rotations import orientation_error, vector_to_pose
-from .geometry.unicycle import base_map, integrate_base, wheel_matrix
+from .geometry.unicycle import base_map, integrate_base, times_base_map, wheel_matrix
 
 _DEG = np.pi / 180.0
 
@@ -124,9 +124,11 @@ class Robot:
         limited = np.array(model.jnt_limited[3:], dtype=bool)
         self.joint_range[~limited] = (-np.inf, np.inf)
         self.home = np.zeros(self.nq) if home is None else as_vector(home, self.nq, "home")
-        self._q_cached: np.ndarray | None = None
+        self._q_cached = b""  # bytes of the q the MjData holds (cheaper than array_equal)
+        self._outlines: dict[tuple[bool, float], np.ndarray] = {}
         self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
+        self._jac6 = np.zeros((6, model.nv))
+        self._T_template = np.eye(4)
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -215,13 +217,27 @@ class Robot:
         """``u`` as a finite (nu,) array, or a clear error."""
         return as_vector(u, self.nu, "u")
 
+    def _at(self, q: npt.ArrayLike) -> np.ndarray:
+        """``q`` validated, with the MjData at q; the q already there is not validated again."""
+        if (
+            isinstance(q, np.ndarray)
+            and q.ndim == 1
+            and q.dtype == np.float64
+            and q.tobytes() == self._q_cached
+        ):
+            return q
+        q = self.check_q(q)
+        self._update(q)
+        return q
+
     def _update(self, q: np.ndarray) -> None:
-        if self._q_cached is not None and np.array_equal(q, self._q_cached):
+        key = q.tobytes()
+        if key == self._q_cached:
             return
         self.data.qpos[:] = q
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
-        self._q_cached = q.copy()
+        self._q_cached = key
 
     # ----------------------------------------------------------------- kinematics
     def base_map(self, q: npt.ArrayLike) -> np.ndarray:
@@ -242,18 +258,18 @@ class Robot:
 
     def ee_pose(self, q: npt.ArrayLike) -> np.ndarray:
         """4×4 transform ``T_world_ee`` of the end-effector frame."""
-        self._update(self.check_q(q))
-        T = np.eye(4)
+        self._at(q)
+        T = self._T_template.copy()
         T[:3, :3] = self.data.site_xmat[self._ee_id].reshape(3, 3)
         T[:3, 3] = self.data.site_xpos[self._ee_id]
         return T
 
     def ee_jacobian(self, q: npt.ArrayLike) -> np.ndarray:
         """(6, nu) end-effector Jacobian in u: world linear velocity, then angular velocity."""
-        q = self.check_q(q)
-        self._update(q)
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self._ee_id)
-        return np.vstack([self._jacp, self._jacr]) @ base_map(q[2], self.n_arm)
+        q = self._at(q)
+        jac = self._jac6  # rows 0–2 linear, 3–5 angular, filled in place by MuJoCo
+        mujoco.mj_jacSite(self.model, self.data, jac[:3], jac[3:], self._ee_id)
+        return times_base_map(jac, float(q[2]))
 
     def point_jacobian(self, q: npt.ArrayLike, body: str, p_world: npt.ArrayLike) -> np.ndarray:
         """(3, nu) Jacobian J₀ (Eqs. 6, 13) of a world point rigidly attached to ``body``."""
@@ -262,7 +278,7 @@ class Robot:
         point = as_vector(p_world, 3, "p_world")
         self._update(q)
         mujoco.mj_jac(self.model, self.data, self._jacp, None, point, body_id)
-        return self._jacp @ base_map(q[2], self.n_arm)
+        return times_base_map(self._jacp, float(q[2]))
 
     def jacobian_q(self, q: np.ndarray, body_id: int, p_world: np.ndarray) -> np.ndarray:
         """(3, nv) point Jacobian in q̇ (model coordinates); no validation, for the hot loop."""
@@ -272,13 +288,13 @@ class Robot:
 
     def site_positions(self, q: npt.ArrayLike) -> np.ndarray:
         """(n_sites, 3) world positions of all sites of the model."""
-        self._update(self.check_q(q))
+        self._at(q)
         return self.data.site_xpos.copy()
 
     def segments(self, q: npt.ArrayLike) -> np.ndarray:
         """(n_seg, 2, 3) world endpoints of the arm segments; ``segment_bodies`` tags them."""
-        self._update(self.check_q(q))
-        return self.data.site_xpos[self._seg_sites].copy()
+        self._at(q)
+        return self.data.site_xpos[self._seg_sites]
 
     def footprint(
         self, q: npt.ArrayLike, pointed: bool = True, alpha_mp: float = 40.0 * _DEG
@@ -291,10 +307,11 @@ class Robot:
             alpha_mp: Angle α_mp of the pointed front in [rad]; must exceed atan(D/L).
         """
         q = self.check_q(q)
-        c, s = np.cos(q[2]), np.sin(q[2])
-        outline = self.base.outline(pointed, alpha_mp)
-        world = outline @ np.array([[c, s], [-s, c]]) + q[:2]
-        return polygon_edges(world)
+        c, s = math.cos(q[2]), math.sin(q[2])
+        key = (bool(pointed), float(alpha_mp))
+        if key not in self._outlines:  # validated once per shape, then reused every tick
+            self._outlines[key] = polygon_edges(self.base.outline(pointed, alpha_mp))
+        return self._outlines[key] @ np.array([[c, s], [-s, c]]) + q[:2]
 
     def integrate(self, q: npt.ArrayLike, u: npt.ArrayLike, dt: float) -> np.ndarray:
         """Exact step: the base on an arc (straight line as ω → 0), the arm joints linearly.

@@ -15,6 +15,7 @@ import pytest
 
 import mmqp
 import mmqp.control.qp_constrained
+import mmqp.control.qp_dense
 import mmqp.control.qp_equivalent
 from mmqp.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from mmqp.controller import Command, initial_configuration
@@ -146,10 +147,21 @@ def check_command(robot: mmqp.Robot, params: mmqp.Params, cmd: Command) -> None:
     np.testing.assert_allclose(cmd.u, [cmd.v, cmd.omega, *cmd.qdot], rtol=0, atol=0)
 
 
+class _FailingDaqp:
+    """Stands in for the daqp module inside mmqp.control.qp_dense: every solve raises."""
+
+    @staticmethod
+    def solve(*args, **kwargs):
+        raise RuntimeError("forced")
+
+
 def failing_first(monkeypatch, module, k: float) -> dict[str, int]:
-    """Make ``module.solve`` return (None, "forced") for its first k calls."""
+    """Make ``module.solve`` return (None, "forced") for its first k calls; for the qp mode's
+    module the dense daqp path (tried before any ``solve``) fails too."""
     real = module.solve
     calls = {"n": 0}
+    if module is mmqp.control.qp_constrained:
+        monkeypatch.setattr(mmqp.control.qp_dense, "daqp", _FailingDaqp())
 
     def solve(problem, backend, scale=None):
         calls["n"] += 1
@@ -295,7 +307,8 @@ def test_guard_stops_a_non_finite_command_without_raising(robot):
     """The last guard turns a NaN command (from any solver) into a reported stop."""
     controller = mmqp.Controller(robot, solver="qp")
     info = {"reason": ""}
-    u, status = controller._guard(np.full(robot.nu, np.nan), "ok", info)
+    u, status, wheels = controller._guard(np.full(robot.nu, np.nan), "ok", info)
     assert status == "fallback_stop"
     assert np.array_equal(u, np.zeros(robot.nu))
+    assert np.array_equal(wheels, np.zeros(2))
     assert "not finite" in info["reason"]

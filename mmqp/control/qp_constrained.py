@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mink
@@ -14,6 +15,7 @@ from ..tasks import ObstacleDamperLimit, PointVelocityTask
 from ..tasks.damper_limit import DamperPair
 from .backends import solve
 from .closed_form import zone1_velocity
+from .qp_dense import DenseTickQP
 from .qp_equivalent import QPWorkspace, metric_cost, preconditioner
 from .situation import Situation
 
@@ -57,13 +59,33 @@ class ConstrainedQP:
         self.repulsion = PointVelocityTask(robot.model)
         self.limits: list[mink.Limit] = [self.ws.limit, self.ws.joints, self.dampers]
         self._weights = np.ones(robot.nu)
+        self.dense = DenseTickQP(robot, params, xi, METRIC_SCALE) if backend == "daqp" else None
 
     def solve(
         self, q: np.ndarray, sit: Situation, pairs: list[DamperPair], dt: float
     ) -> TickSolution:
-        """The tick's command: the primary QP, else the fallbacks in order."""
-        self._prepare(q, sit, pairs)
+        """The tick's command: with daqp the dense primary QP first, else (or if it fails) the
+        mink-built primary QP, then the fallbacks in order."""
         reasons: list[str] = []
+        if self.dense is not None:
+            u, reason = self.dense.solve(q, sit, pairs, dt)
+            if u is not None:
+                c, s = math.cos(q[2]), math.sin(q[2])
+                return TickSolution(u, "ok", "", abs(c * (s * u[0]) - s * (c * u[0])))
+            reasons.append(f"dense QP: {reason}; the mink-built QP was solved instead")
+        return self.solve_built(q, sit, pairs, dt, reasons)
+
+    def solve_built(
+        self,
+        q: np.ndarray,
+        sit: Situation,
+        pairs: list[DamperPair],
+        dt: float,
+        reasons: list[str] | None = None,
+    ) -> TickSolution:
+        """The mink-built primary QP (the reference formulation), else the fallbacks in order."""
+        self._prepare(q, sit, pairs)
+        reasons = [] if reasons is None else reasons
         solution = self._run(q, self._primary(q, sit, dt), dt, reasons)
         if solution is not None:
             return solution

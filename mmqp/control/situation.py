@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -17,11 +19,13 @@ from ..geometry.gains import (
 )
 from ..geometry.rotations import orientation_error
 from ..geometry.trajectories import BaseReference, EEReference, base_reference, ee_reference
+from ..geometry.unicycle import times_base_map
 from ..params import Params
 from ..robot import Robot
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
-#: The base reference when the zones are off (only zone 1 uses it).
+_UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
+#: The base reference outside zone 1 (only zone 1 uses it).
 _NO_BASE_REFERENCE = BaseReference(np.zeros(3), 0.0, 0.0)
 
 
@@ -64,7 +68,8 @@ class Situation:
         xdot_d: (6,) reference twist ẋ_d.
         error: (6,) pose error e of Eq. (18).
         jac_ee: (6, nu) end-effector Jacobian J.
-        base_ref: Base reference (used in zone 1; zeros when the zones are off).
+        base_ref: Base reference of Eqs. (4)–(5) in zone 1 (the only zone that uses it); zeros
+            in zones 2 and 3.
         distance: d, nearest obstacle distance to the links or the footprint [m].
         p_r: (3,) critical point P_r on the robot.
         d_hat: (3,) unit vector of d_o = P_r − P_o.
@@ -115,9 +120,19 @@ def zone_of(planar_distance: float, params: Params) -> int:
 
 
 def zone_weights(zone: int, n_arm: int, params: Params) -> np.ndarray:
-    """Eq. (21): diag(w_mp·I₂, w_a·I_n) for the zone (zone 2 gives the base priority)."""
+    """Eq. (21): diag(w_mp·I₂, w_a·I_n) for the zone (zone 2 gives the base priority).
+
+    The array is cached and read-only (it is built once per weight pair, not every tick).
+    """
     w_mp, w_a = (params.zone2_w_mp, params.zone2_w_a) if zone == 2 else (params.w_mp, params.w_a)
-    return np.array([w_mp, w_mp] + [w_a] * n_arm)
+    return _weights(float(w_mp), float(w_a), n_arm)
+
+
+@functools.lru_cache(maxsize=64)
+def _weights(w_mp: float, w_a: float, n_arm: int) -> np.ndarray:
+    weights = np.array([w_mp, w_mp] + [w_a] * n_arm)
+    weights.setflags(write=False)
+    return weights
 
 
 def footprint_candidates(obstacles: np.ndarray, height: float, zone: int) -> np.ndarray:
@@ -177,11 +192,11 @@ def nearest_obstacle(
     """
     dists = distances or obstacle_distances(robot, q, obstacles, zone, params)
     seg = dists.segments
-    o_arm, s_arm = np.unravel_index(np.argmin(seg.distance), seg.distance.shape)
+    o_arm, s_arm = divmod(int(seg.distance.argmin()), seg.distance.shape[1])
     best = (float(seg.distance[o_arm, s_arm]), seg.closest[o_arm, s_arm], int(o_arm), int(s_arm))
     if dists.footprint is not None:
         dist = np.where(dists.inside[:, None], 0.0, dists.footprint.distance)
-        o_fp, e_fp = np.unravel_index(np.argmin(dist), dist.shape)
+        o_fp, e_fp = divmod(int(dist.argmin()), dist.shape[1])
         if dist[o_fp, e_fp] < best[0]:
             index = int(dists.candidates[o_fp])
             p_r = np.append(dists.footprint.closest[o_fp, e_fp], obstacles[index, 2])
@@ -192,8 +207,8 @@ def nearest_obstacle(
 
 def unit(vector: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """``vector`` normalised, or ``fallback`` for a (near) zero vector."""
-    norm = float(np.linalg.norm(vector))
-    return vector / norm if norm > 1e-12 else fallback
+    norm = math.sqrt(float(vector @ vector))
+    return vector / norm if norm > 1e-12 else fallback.copy()
 
 
 def observe(
@@ -217,16 +232,15 @@ def observe(
         velocities: (n, 3) obstacle velocities in [m/s].
     """
     T_ee = robot.ee_pose(q)
+    p_ee = T_ee[:3, 3]
     ref = reference.ee(t)
-    planar = float(np.hypot(*(reference.ee_target[:2] - T_ee[:2, 3])))
-    zone = zone_of(planar, params)
-    error = np.concatenate(
-        [ref.position - T_ee[:3, 3], orientation_error(T_ee[:3, :3], ref.rotation)]
-    )
+    target = reference.ee_target
+    zone = zone_of(math.hypot(target[0] - p_ee[0], target[1] - p_ee[1]), params)
+    error = np.empty(6)
+    error[:3] = ref.position - p_ee
+    error[3:] = orientation_error(T_ee[:3, :3], ref.rotation)
     jac_ee = robot.ee_jacobian(q)
-    up = np.array([0.0, 0.0, 1.0])
-    radii = safety_radii(0.0, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
-    d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, T_ee[:3, 3].copy(), up, up
+    d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
     on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0
     distances = None
     if len(obstacles):
@@ -234,14 +248,14 @@ def observe(
         d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
             robot, q, obstacles, zone, params, distances
         )
-        d_hat = unit(p_r - p_o, up)
-        v_obs = float(np.linalg.norm(velocities[index]))
-        radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
-        jac_pr = robot.jacobian_q(q, body_id, p_r) @ robot.base_map(q)
-        to_ee = T_ee[:3, 3][None, :] - obstacles
-        dists = np.linalg.norm(to_ee, axis=1)
+        d_hat = unit(p_r - p_o, _UP)
+        v_obs = math.sqrt(float(velocities[index] @ velocities[index]))
+        jac_pr = times_base_map(robot.jacobian_q(q, body_id, p_r), float(q[2]))
+        to_ee = p_ee - obstacles
+        dists = np.sqrt(np.einsum("ij,ij->i", to_ee, to_ee))
         k = int(np.argmin(dists))
-        d_ee, d_hat_ee = float(dists[k]), unit(to_ee[k], up)
+        d_ee, d_hat_ee = float(dists[k]), unit(to_ee[k], _UP)
+    radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return Situation(
         zone=zone,
         weights=zone_weights(zone, robot.n_arm, params),
@@ -249,7 +263,7 @@ def observe(
         xdot_d=ref.velocity,
         error=error,
         jac_ee=jac_ee,
-        base_ref=reference.base(t, params.k_path) if params.zones else _NO_BASE_REFERENCE,
+        base_ref=reference.base(t, params.k_path) if zone == 1 else _NO_BASE_REFERENCE,
         distance=d,
         p_r=p_r,
         d_hat=d_hat,

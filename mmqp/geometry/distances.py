@@ -39,24 +39,24 @@ def point_segment_distances(points: np.ndarray, segments: np.ndarray) -> Segment
     """
     prox = segments[:, 0, :]  # (n_seg, dim)
     link = segments[:, 1, :] - prox  # d_l, (n_seg, dim)
-    length_sq = np.einsum("sd,sd->s", link, link)
-    safe = np.where(length_sq > 0.0, length_sq, 1.0)
+    length_sq = (link * link).sum(axis=1)
+    safe = length_sq + (length_sq == 0.0)  # a point segment: link = 0, so the fraction is 0
     d_p = points[:, None, :] - prox[None, :, :]  # (n_obs, n_seg, dim)
-    fraction = np.clip(np.einsum("osd,sd->os", d_p, link) / safe, 0.0, 1.0)
-    fraction = np.where(length_sq > 0.0, fraction, 0.0)
-    closest = prox[None, :, :] + fraction[..., None] * link[None, :, :]
-    distance = np.linalg.norm(closest - points[:, None, :], axis=-1)
+    fraction = np.minimum(np.maximum((d_p * link).sum(axis=2) / safe, 0.0), 1.0)
+    closest = prox + fraction[..., None] * link
+    gap = closest - points[:, None, :]
+    distance = np.sqrt((gap * gap).sum(axis=2))
     return SegmentDistances(distance, closest, fraction)
 
 
 def polygon_edges(vertices: np.ndarray) -> np.ndarray:
     """(n, 2, dim) closed-polygon edges of (n, dim) vertices given in order."""
-    return np.stack([vertices, np.roll(vertices, -1, axis=0)], axis=1)
+    return np.stack([vertices, np.concatenate([vertices[1:], vertices[:1]])], axis=1)
 
 
 def point_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """(n_points,) bool: whether planar points lie inside a convex polygon (vertices CCW)."""
-    edges = np.roll(vertices, -1, axis=0) - vertices  # (n_v, 2)
+    edges = np.concatenate([vertices[1:], vertices[:1]]) - vertices  # (n_v, 2)
     rel = points[:, None, :] - vertices[None, :, :]  # (n_p, n_v, 2)
-    cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
-    return np.all(cross >= 0.0, axis=1)
+    cross = edges[:, 0] * rel[..., 1] - edges[:, 1] * rel[..., 0]
+    return (cross >= 0.0).all(axis=1)

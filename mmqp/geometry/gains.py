@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
-
-import numpy as np
 
 
 class Radii(NamedTuple):
@@ -27,7 +26,7 @@ def safety_radii(
         v_inf: Lower speed breakpoint in [m/s].
         v_sup: Upper speed breakpoint in [m/s].
     """
-    ratio = np.clip((v_obstacle - v_inf) / (v_sup - v_inf), 0.0, 1.0)
+    ratio = min(max((v_obstacle - v_inf) / (v_sup - v_inf), 0.0), 1.0)
     r_min = float(r_inf + ratio * (r_sup - r_inf))
     r = 4.0 / 3.0 * r_min
     return Radii(r_min, 0.5 * (r_min + r), r)
@@ -39,7 +38,7 @@ def _cosine_step(d: float, r_m: float, r: float) -> float:
         return 1.0
     if d >= r:
         return 0.0
-    return float(0.5 * (1.0 + np.cos(np.pi * (d - r_m) / (r - r_m))))
+    return 0.5 * (1.0 + math.cos(math.pi * (d - r_m) / (r - r_m)))
 
 
 def gain_repulsion(d: float, radii: Radii) -> float:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -20,8 +22,16 @@ def rot_y(angle: float) -> np.ndarray:
 
 def zyz_to_matrix(angles: npt.ArrayLike) -> np.ndarray:
     """Rotation matrix ``Rz(α)·Ry(β)·Rz(γ)`` of the ZYZ angles ``[α, β, γ]`` in [rad]."""
-    alpha, beta, gamma = np.asarray(angles, dtype=float)
-    return rot_z(alpha) @ rot_y(beta) @ rot_z(gamma)
+    alpha, beta, gamma = np.asarray(angles, dtype=float).tolist()
+    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    return np.array(
+        [
+            [ca * cb * cg - sa * sg, -ca * cb * sg - sa * cg, ca * sb],
+            [sa * cb * cg + ca * sg, -sa * cb * sg + ca * cg, sa * sb],
+            [-sb * cg, sb * sg, cb],
+        ]
+    )
 
 
 def matrix_to_zyz(rotation: npt.ArrayLike) -> np.ndarray:
@@ -43,8 +53,8 @@ def matrix_to_zyz(rotation: npt.ArrayLike) -> np.ndarray:
 
 def zyz_rate_matrix(angles: npt.ArrayLike) -> np.ndarray:
     """Matrix E with ω = E·[α̇, β̇, γ̇]: world angular velocity of ZYZ angle rates."""
-    alpha, beta, _ = np.asarray(angles, dtype=float)
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    alpha, beta, _ = np.asarray(angles, dtype=float).tolist()
+    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
     return np.array([[0.0, -sa, ca * sb], [0.0, ca, sa * sb], [1.0, 0.0, cb]])
 
 

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
-
-from .rotations import zyz_rate_matrix, zyz_to_matrix
 
 
 def quintic(t: float, duration: float) -> tuple[float, float]:
@@ -51,12 +50,22 @@ def ee_reference(x_start: np.ndarray, x_goal: np.ndarray, t: float, duration: fl
         duration: Duration T in [s].
     """
     s, s_dot = quintic(t, duration)
-    delta = x_goal - x_start
-    x = x_start + s * delta
-    omega = zyz_rate_matrix(x[3:]) @ (s_dot * delta[3:])  # angular velocity, not angle rates
-    return EEReference(
-        x[:3].copy(), zyz_to_matrix(x[3:]), np.concatenate([s_dot * delta[:3], omega])
+    start, goal = x_start.tolist(), x_goal.tolist()  # six scalars: plain floats are faster
+    delta = [g - a for a, g in zip(start, goal, strict=True)]
+    x, y, z, alpha, beta, gamma = (a + s * d for a, d in zip(start, delta, strict=True))
+    vx, vy, vz, rate_a, rate_b, rate_g = (s_dot * d for d in delta)
+    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    rotation = np.array(  # zyz_to_matrix, expanded
+        [
+            [ca * cb * cg - sa * sg, -ca * cb * sg - sa * cg, ca * sb],
+            [sa * cb * cg + ca * sg, -sa * cb * sg + ca * cg, sa * sb],
+            [-sb * cg, sb * sg, cb],
+        ]
     )
+    # Angular velocity ω = E·[α̇, β̇, γ̇] (zyz_rate_matrix), not the angle rates.
+    omega = (-sa * rate_b + ca * sb * rate_g, ca * rate_b + sa * sb * rate_g, rate_a + cb * rate_g)
+    return EEReference(np.array([x, y, z]), rotation, np.array([vx, vy, vz, *omega]))
 
 
 class BaseReference(NamedTuple):

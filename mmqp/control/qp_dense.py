@@ -1,0 +1,211 @@
+"""The ``qp`` mode's tick QP assembled directly in u = [v, ω, q̇] and solved by daqp (the fast path)."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import daqp
+import numpy as np
+
+from ..geometry.unicycle import times_base_map, wheel_matrix
+from ..params import Params
+from ..robot import Robot
+from ..tasks.damper_limit import DamperPair
+from .closed_form import zone1_velocity
+from .situation import Situation
+
+#: daqp's exit flag for an optimal solution.
+_OPTIMAL = 1
+#: daqp's sense flag of an equality row.
+_EQUALITY = 5
+#: Relative tolerance of the feasibility check of daqp's solution (as ``backends.feasible``).
+_FEASIBLE_RTOL = 1e-9
+_INF = 1e30  # daqp's "no bound"
+
+
+class _Scaling(NamedTuple):
+    """The part of the problem fixed by the weights, in the preconditioned variable z, u = D·z."""
+
+    D: np.ndarray  # (n,) W^{-1/8}
+    hessian: np.ndarray  # (n, n) the metric (and zone 1's identity) in z
+    wheel_rows: np.ndarray  # (2, n) unit rows of the wheel speeds in z
+    upper: np.ndarray  # (n + 2,) box (u_max / D) and wheel bounds
+    joint_room: np.ndarray  # (n − 2,) joint_gain / D of the arm variables
+
+
+class DenseTickQP:
+    r"""The primary QP of :class:`~mmqp.control.qp_constrained.ConstrainedQP`, in u, for daqp.
+
+    With :math:`\Delta q = S(\theta)\,u\,dt` the Pfaffian equality :math:`A(q)\Delta q = 0`
+    holds identically (:math:`A S = 0`), so the QP over Δq with that equality is the QP over
+    u without it: the same minimiser, one variable and one equality fewer. Every term carries
+    the same dt² and is divided by it:
+
+    .. math::
+
+        \min_u \tfrac12\|J u - b\|^2 + \tfrac12 a_h^2 (\hat d_0^T J_{0p} u - a_v v_{rep})^2
+            + \tfrac12 s^2 \|u\|_W^2
+
+    (s = ``METRIC_SCALE``) subject to the box ``|u| ≤ u_max`` intersected with the joint-position
+    room ``0.95·(q_max − q)/dt`` (mink's ``ConfigurationLimit``), the wheel speeds, and one
+    damper row :math:`-\hat n^T J_P u \le \xi (d - r_{min})/(r - r_{min}) - \hat n^T v_o` per
+    pair. With ``avoidance = "null_space"`` the end-effector rows are equalities (the hold);
+    in zone 1 the variables are [v, ω] only (the arm frozen) and the objective is
+    ``½‖u − u_zone1‖² + ½ s²‖u‖²_W``. As for the mink-built problem (``backends.scaled``) the
+    variable is preconditioned, u = W^{-1/8}·z, the rows have unit norm and the Hessian a unit
+    largest diagonal entry.
+
+    :meth:`solve` returns ``(None, reason)`` unless daqp returns a verified optimum; the caller
+    then builds the same problem with mink (the reference formulation) and its fallbacks.
+
+    Args:
+        robot: The robot.
+        params: Controller parameters.
+        xi: Damper speed ξ in [m/s].
+        metric_scale: s, the cost of the W metric relative to the tasks.
+        joint_gain: Fraction of the remaining joint range one tick may use (mink's 0.95).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        params: Params,
+        xi: float,
+        metric_scale: float,
+        joint_gain: float = 0.95,
+    ) -> None:
+        self.robot, self.params, self.xi = robot, params, float(xi)
+        self.metric_sq = float(metric_scale) ** 2
+        self.joint_gain = float(joint_gain)
+        self.u_max = np.concatenate(
+            [[params.v_max, params.omega_max], np.full(robot.n_arm, params.qdot_max)]
+        )
+        self.wheel_inv = np.linalg.inv(
+            wheel_matrix(robot.base.wheel_radius, robot.base.wheel_separation)
+        )
+        self.lower_q, self.upper_q = robot.joint_range[:, 0], robot.joint_range[:, 1]
+        self.settings = {"iter_limit": 1000}
+        self._scalings: dict[tuple[bytes, bool], _Scaling] = {}
+
+    def _scaling(self, weights: np.ndarray, zone1: bool) -> _Scaling:
+        """The cached :class:`_Scaling` of these weights (zone 1: the [v, ω] block only)."""
+        key = (weights.tobytes(), zone1)
+        if key not in self._scalings:
+            n = 2 if zone1 else weights.size
+            D = weights[:n] ** -0.125
+            diag = self.metric_sq * weights[:n] * D**2 + (D**2 if zone1 else 0.0)
+            rows = np.zeros((2, n))
+            rows[:, :2] = self.wheel_inv * D[None, :2]
+            norms = np.linalg.norm(rows, axis=1)
+            upper = np.concatenate([self.u_max[:n] / D, self.params.wheel_speed_max / norms])
+            self._scalings[key] = _Scaling(
+                D, np.diag(diag), rows / norms[:, None], upper, self.joint_gain / D[2:]
+            )
+        return self._scalings[key]
+
+    def solve(
+        self, q: np.ndarray, sit: Situation, pairs: list[DamperPair], dt: float
+    ) -> tuple[np.ndarray | None, str]:
+        """u in [m/s, rad/s, rad/s …] of the tick's primary QP, or ``(None, reason)``."""
+        p = self.params
+        zone1 = sit.zone == 1
+        sc = self._scaling(sit.weights, zone1)
+        D = sc.D
+        H = sc.hessian.copy()
+        equality: tuple[np.ndarray, np.ndarray] | None = None
+        if zone1:
+            f = -D * zone1_velocity(q, sit, p, self.robot.n_arm)[:2]
+        else:
+            Jz = sit.jac_ee * D
+            b = sit.xdot_d + p.gains * sit.error
+            b[:3] += sit.a_e * p.v_rep * sit.d_hat_ee
+            if sit.a_h > 0.0:
+                row = (sit.d_hat @ sit.jac_pr) * D
+                H += (sit.a_h**2) * np.outer(row, row)
+                f = (-(sit.a_h**2) * sit.a_v * p.v_rep) * row
+            else:
+                f = np.zeros(D.size)
+            if p.avoidance == "null_space":
+                equality = (Jz, b)
+            else:
+                H += Jz.T @ Jz
+                f -= Jz.T @ b
+        A, upper, lower, sense = self._constraints(q, sit, pairs, sc, dt, equality)
+        factor = 1.0 / float(H.diagonal().max())
+        try:
+            z, _, exitflag, _ = daqp.solve(
+                H * factor, f * factor, A, upper, lower, sense, **self.settings
+            )
+        except Exception as exc:  # the loop never raises: report, and let the caller fall back
+            return None, f"daqp raised {type(exc).__name__}: {exc}"
+        if exitflag != _OPTIMAL:
+            return None, f"daqp exit flag {exitflag}"
+        z = np.asarray(z, dtype=float)
+        if not (math.isfinite(float(z.sum())) and _feasible(z, A, upper, lower)):
+            return None, "daqp returned a non-finite or infeasible point"
+        u = np.zeros(self.robot.nu)
+        u[: D.size] = D * z
+        return u, ""
+
+    def _constraints(
+        self,
+        q: np.ndarray,
+        sit: Situation,
+        pairs: list[DamperPair],
+        sc: _Scaling,
+        dt: float,
+        equality: tuple[np.ndarray, np.ndarray] | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """daqp's (A, bupper, blower, sense) in z: the box first, then wheel, damper, equality rows."""
+        n, n_pairs = sc.D.size, len(pairs)
+        n_eq = 0 if equality is None else equality[0].shape[0]
+        m = 2 + n_pairs + n_eq
+        A = np.empty((m, n))
+        upper = np.empty(n + m)
+        upper[: n + 2] = sc.upper
+        lower = -upper
+        if n > 2:  # the arm: also the joint-position room of this tick
+            room = sc.joint_room / dt
+            np.minimum(upper[2:n], room * (self.upper_q - q[3:]), out=upper[2:n])
+            np.maximum(lower[2:n], room * (self.lower_q - q[3:]), out=lower[2:n])
+        A[:2] = sc.wheel_rows
+        if n_pairs:
+            theta = float(q[2])
+            rows = A[2 : 2 + n_pairs]
+            for i, pair in enumerate(pairs):
+                jac = times_base_map(self.robot.jacobian_q(q, pair.body_id, pair.point), theta)
+                rows[i] = pair.normal @ jac[:, :n]
+            rows *= -sc.D
+            r_min, span = sit.radii.r_min, sit.radii.r - sit.radii.r_min
+            bound = np.array(
+                [
+                    self.xi * (pair.distance - r_min) / span - pair.normal @ pair.obstacle_velocity
+                    for pair in pairs
+                ]
+            )
+            norms = np.sqrt(np.einsum("ij,ij->i", rows, rows))
+            norms[norms == 0.0] = 1.0
+            rows /= norms[:, None]
+            upper[n + 2 : n + 2 + n_pairs] = bound / norms
+            lower[n + 2 : n + 2 + n_pairs] = -_INF
+        sense = np.zeros(n + m, dtype=np.int32)
+        if equality is not None:
+            rows, rhs = equality
+            norms = np.sqrt(np.einsum("ij,ij->i", rows, rows))
+            norms[norms == 0.0] = 1.0
+            A[m - n_eq :] = rows / norms[:, None]
+            upper[n + m - n_eq :] = lower[n + m - n_eq :] = rhs / norms
+            sense[n + m - n_eq :] = _EQUALITY
+        return A, upper, lower, sense
+
+
+def _feasible(z: np.ndarray, A: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> bool:
+    """Box and unit rows met to :data:`_FEASIBLE_RTOL`·(1 + ‖z‖ + max ``|upper|``).
+
+    One scale for all rows (they have unit norm): the check catches a wrong point, not the
+    round-off that the controller's final guard tolerates.
+    """
+    value = np.concatenate([z, A @ z])
+    tol = _FEASIBLE_RTOL * (1.0 + math.sqrt(float(z @ z)) + float(np.abs(upper).max()))
+    return float((value - upper).max()) <= tol and float((lower - value).max()) <= tol
