@@ -19,8 +19,8 @@ from .situation import Situation
 _OPTIMAL = 1
 #: daqp's sense flag of an equality row.
 _EQUALITY = 5
-#: Relative tolerance of the feasibility check of daqp's solution (as ``backends.feasible``).
-_FEASIBLE_RTOL = 1e-9
+#: daqp's primal feasibility tolerance in the scaled problem (unit rows; its default is 1e-6).
+PRIMAL_TOL = 1e-9
 _INF = 1e30  # daqp's "no bound"
 
 
@@ -31,6 +31,8 @@ class _Scaling(NamedTuple):
     hessian: np.ndarray  # (n, n) the metric (and zone 1's identity) in z
     wheel_rows: np.ndarray  # (2, n) unit rows of the wheel speeds in z
     upper: np.ndarray  # (n + 2,) box (u_max / D) and wheel bounds
+    lower: np.ndarray  # (n + 2,) −upper
+    sense: np.ndarray  # (n + 2,) zeros: all inequalities
     joint_room: np.ndarray  # (n − 2,) joint_gain / D of the arm variables
 
 
@@ -56,8 +58,9 @@ class DenseTickQP:
     variable is preconditioned, u = W^{-1/8}·z, the rows have unit norm and the Hessian a unit
     largest diagonal entry.
 
-    :meth:`solve` returns ``(None, reason)`` unless daqp returns a verified optimum; the caller
-    then builds the same problem with mink (the reference formulation) and its fallbacks.
+    :meth:`solve` returns ``(None, reason)`` unless daqp reports an optimum (feasible to
+    :data:`PRIMAL_TOL` in the scaled problem, daqp's own test); the caller then builds the same
+    problem with mink (the reference formulation) and its fallbacks.
 
     Args:
         robot: The robot.
@@ -85,7 +88,10 @@ class DenseTickQP:
             wheel_matrix(robot.base.wheel_radius, robot.base.wheel_separation)
         )
         self.lower_q, self.upper_q = robot.joint_range[:, 0], robot.joint_range[:, 1]
-        self.settings = {"iter_limit": 1000}
+        self._mid_q = 0.5 * (self.lower_q + self.upper_q)
+        self._half_q = 0.5 * (self.upper_q - self.lower_q)
+        self._far: tuple[float, np.ndarray] = (float("nan"), self._half_q)
+        self.settings = {"iter_limit": 1000, "primal_tol": PRIMAL_TOL}
         self._scalings: dict[tuple[bytes, bool], _Scaling] = {}
 
     def _scaling(self, weights: np.ndarray, zone1: bool) -> _Scaling:
@@ -100,7 +106,13 @@ class DenseTickQP:
             norms = np.linalg.norm(rows, axis=1)
             upper = np.concatenate([self.u_max[:n] / D, self.params.wheel_speed_max / norms])
             self._scalings[key] = _Scaling(
-                D, np.diag(diag), rows / norms[:, None], upper, self.joint_gain / D[2:]
+                D,
+                np.diag(diag),
+                rows / norms[:, None],
+                upper,
+                -upper,
+                np.zeros(upper.size, dtype=np.int32),
+                self.joint_gain / D[2:],
             )
         return self._scalings[key]
 
@@ -142,8 +154,8 @@ class DenseTickQP:
         if exitflag != _OPTIMAL:
             return None, f"daqp exit flag {exitflag}"
         z = np.asarray(z, dtype=float)
-        if not (math.isfinite(float(z.sum())) and _feasible(z, A, upper, lower)):
-            return None, "daqp returned a non-finite or infeasible point"
+        if not math.isfinite(float(z.sum())):  # feasible to PRIMAL_TOL by daqp's own test
+            return None, "daqp returned a non-finite point"
         u = np.zeros(self.robot.nu)
         u[: D.size] = D * z
         return u, ""
@@ -159,13 +171,16 @@ class DenseTickQP:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """daqp's (A, bupper, blower, sense) in z: the box first, then wheel, damper, equality rows."""
         n, n_pairs = sc.D.size, len(pairs)
+        near_limit = n > 2 and self._near_joint_limit(q, dt)
+        if not n_pairs and equality is None and not near_limit:
+            return sc.wheel_rows, sc.upper, sc.lower, sc.sense  # daqp copies its inputs
         n_eq = 0 if equality is None else equality[0].shape[0]
         m = 2 + n_pairs + n_eq
         A = np.empty((m, n))
         upper = np.empty(n + m)
         upper[: n + 2] = sc.upper
         lower = -upper
-        if n > 2:  # the arm: also the joint-position room of this tick
+        if near_limit:  # the arm: also the joint-position room of this tick
             room = sc.joint_room / dt
             np.minimum(upper[2:n], room * (self.upper_q - q[3:]), out=upper[2:n])
             np.maximum(lower[2:n], room * (self.lower_q - q[3:]), out=lower[2:n])
@@ -199,13 +214,8 @@ class DenseTickQP:
             sense[n + m - n_eq :] = _EQUALITY
         return A, upper, lower, sense
 
-
-def _feasible(z: np.ndarray, A: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> bool:
-    """Box and unit rows met to :data:`_FEASIBLE_RTOL`·(1 + ‖z‖ + max ``|upper|``).
-
-    One scale for all rows (they have unit norm): the check catches a wrong point, not the
-    round-off that the controller's final guard tolerates.
-    """
-    value = np.concatenate([z, A @ z])
-    tol = _FEASIBLE_RTOL * (1.0 + math.sqrt(float(z @ z)) + float(np.abs(upper).max()))
-    return float((value - upper).max()) <= tol and float((lower - value).max()) <= tol
+    def _near_joint_limit(self, q: np.ndarray, dt: float) -> bool:
+        """Whether a joint is close enough to its limit for the room to bind at ``|q̇| ≤ q̇_max``."""
+        if self._far[0] != dt:  # |q − mid| ≤ half − q̇_max·dt/gain: the room exceeds q̇_max
+            self._far = (dt, self._half_q - self.u_max[2:] * dt / self.joint_gain)
+        return bool((np.abs(q[3:] - self._mid_q) > self._far[1]).any())
