@@ -23,7 +23,11 @@ from hypothesis import strategies as st
 
 import mmqp
 from mmqp.control.closed_form import closed_form_velocity, saturate
-from mmqp.control.qp_equivalent import QPWorkspace, solve_equivalent
+from mmqp.control.qp_equivalent import (
+    QPWorkspace,
+    solve_equivalent,
+    weighted_dls_null_projector,
+)
 from mmqp.control.situation import Reference, Situation, observe
 from mmqp.controller import Controller
 from mmqp.geometry.gains import safety_radii
@@ -231,13 +235,11 @@ def reference_of(robot, key: tuple) -> tuple:
 
 
 # ----------------------------------------------------------------------------- property tests
-def check_agreement(robot, workspace, backend: str, key: tuple, rtol: float | None = None) -> None:
-    """QP vs the mp reference (and, additive, vs the float closed form) at ``rtol``
-    (AGREEMENT_RTOL of the backend by default)."""
+def check_agreement(robot, workspace, backend: str, key: tuple) -> None:
+    """QP vs the mp reference (and, additive, vs the float closed form) at AGREEMENT_RTOL."""
     q, sit, params, terms, sensitivity = reference_of(robot, key)
     u_ref = terms[0]
-    rtol = AGREEMENT_RTOL[backend] if rtol is None else rtol
-    tol = rtol * max(1.0, float(np.max(np.abs(u_ref))))
+    tol = AGREEMENT_RTOL[backend] * max(1.0, float(np.max(np.abs(u_ref))))
     assume(joint_limits_inactive(robot, q, terms))  # then no limit of the QPs is active
     assume(sensitivity <= 0.1 * tol)  # the float inputs determine u_ref to the tolerance
     u_qp, note = solve_equivalent(workspace, q, sit, params, N_ARM, DT, backend)
@@ -265,15 +267,6 @@ PROPERTY_SETTINGS = settings(
 )
 
 
-#: Agreement over the whole domain (weights 1e-5..1e5 combined with damped terms): the issue's
-#: 1e-8 is not met there. Measured worst (relative): 2.2e-7 for every backend over 178 seeded
-#: states, 1.7e-6 (proxqp) and 2.7e-6 (quadprog) on hypothesis' states: the QP of a damped
-#: term at λ²·w ≈ 1e-11 (a near-singular arm and a weight ≈ 1e-4). Where
-#: min(w_mp, w_a) ≥ 1e-2 (next test) and at the paper's own 1e±5 pairs (targeted tests below)
-#: the 1e-8 / 1e-6 of AGREEMENT_RTOL hold.
-FULL_DOMAIN_RTOL = {"daqp": 1e-5, "quadprog": 1e-5, "osqp": 1e-5, "proxqp": 1e-5, "clarabel": 1e-5}
-
-
 @pytest.mark.parametrize("backend", BACKENDS)
 @PROPERTY_SETTINGS
 @given(
@@ -286,18 +279,15 @@ FULL_DOMAIN_RTOL = {"daqp": 1e-5, "quadprog": 1e-5, "osqp": 1e-5, "proxqp": 1e-5
 def test_qp_equivalent_agrees_with_closed_form_over_the_whole_domain(
     robot, workspace, backend, seed, log_w_mp, log_w_a, avoidance, singular
 ):
-    """Weights in [1e-5, 1e5] independently, near-singular postures, both variants.
+    """Weights in [1e-5, 1e5] independently, near-singular postures, both variants, at
+    AGREEMENT_RTOL (1e-8 daqp/quadprog, 1e-6 the others).
 
-    Known gap (see FULL_DOMAIN_RTOL): where a term is damped (σ_min < ε: a stretched arm, a
-    footprint point whose J_0p has rank 2, or J_0p·N) and a weight is ≲ 1e-3, the damped
-    least-squares QP is solved to ~2e-7 (relative) instead of 1e-8.
+    Regression: with a stretched arm (J damped) and a weight ≲ 1e-3 the null-space term was
+    off by up to 2e-5 (every backend alike): N = I − J*·J rounded at ~1e-11 and (J_0p N)*
+    amplified that by 1/λ_max² (``qp_equivalent.weighted_dls_null_projector``).
     """
     check_agreement(
-        robot,
-        workspace,
-        backend,
-        (seed, 10.0**log_w_mp, 10.0**log_w_a, avoidance, singular),
-        rtol=FULL_DOMAIN_RTOL[backend],
+        robot, workspace, backend, (seed, 10.0**log_w_mp, 10.0**log_w_a, avoidance, singular)
     )
 
 
@@ -323,6 +313,29 @@ def test_qp_equivalent_agrees_with_closed_form_at_moderate_weights(
 # ----------------------------------------------------------------------------- targeted states
 #: (w_mp, w_a) = (1e5, 1e-5): the arm-priority weights of the paper's Example 1, case 3.
 NULL_SPACE_FACT_SEEDS = (0, 2, 4, 6, 7, 11, 12, 13)  # states with a_h > 0
+
+
+def test_damped_null_projector_is_exact_in_the_weighted_frame(robot):
+    """N = I − J_W*·J with J damped is accurate as W^{1/2}·N·W^{-1/2} (the frame in which
+    (J_0p N)_W* amplifies errors by 1/λ_max²), where the float subtraction is not."""
+    new_errors, subtraction_errors = [], []
+    for seed, (w_mp, w_a) in enumerate([(1e-5, 1e5), (1e5, 1e-5), (1e-5, 1e2), (1e-4, 1e-5)]):
+        _, sit, params = random_state(robot, seed, w_mp, w_a, "null_space", True)
+        J, w = sit.jac_ee, sit.weights
+        assert dls_damping_sq(smallest_singular_value(J), params.epsilon, params.lambda_max) > 0
+        with mpmath.workdps(MP_DPS):
+            J_mp = _mp(J)
+            N_mp = mpmath.eye(J.shape[1]) - weighted_dls_pinv_mp(J_mp, J, w, params) * J_mp
+            N_ref = np.array(N_mp.tolist(), dtype=float)
+        frame = np.sqrt(w)[:, None] / np.sqrt(w)[None, :]  # W^{1/2}(·)W^{-1/2}, entrywise
+        N = weighted_dls_null_projector(J, w, params.epsilon, params.lambda_max)
+        N_sub = np.eye(J.shape[1]) - weighted_dls_pinv(J, w, params.epsilon, params.lambda_max) @ J
+        new_errors.append(float(np.max(np.abs((N - N_ref) * frame))))
+        subtraction_errors.append(float(np.max(np.abs((N_sub - N_ref) * frame))))
+    # Measured: SVD form ≤ 3e-13 (the SVD's normwise backward error on the columns of the
+    # heavily weighted joints), subtraction up to 3e-11 (base-priority weights 1e-5, 1e5).
+    assert max(new_errors) <= 1e-12, new_errors
+    assert max(subtraction_errors) > 10.0 * 1e-12, subtraction_errors
 
 
 @pytest.mark.parametrize("backend", EXACT_BACKENDS)
