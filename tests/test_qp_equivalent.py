@@ -26,12 +26,16 @@ from mmqp.control.closed_form import closed_form_velocity, saturate
 from mmqp.control.qp_equivalent import (
     QPWorkspace,
     solve_equivalent,
-    weighted_dls_null_projector,
 )
 from mmqp.control.situation import Reference, Situation, observe
 from mmqp.controller import Controller
 from mmqp.geometry.gains import safety_radii
-from mmqp.geometry.pinv import dls_damping_sq, smallest_singular_value, weighted_dls_pinv
+from mmqp.geometry.pinv import (
+    dls_damping_sq,
+    smallest_singular_value,
+    weighted_dls_null_projector,
+    weighted_dls_pinv,
+)
 from mmqp.geometry.rotations import pose_to_vector
 from mmqp.params import AVOIDANCE_MODES, Params
 
@@ -284,7 +288,7 @@ def test_qp_equivalent_agrees_with_closed_form_over_the_whole_domain(
 
     Regression: with a stretched arm (J damped) and a weight ≲ 1e-3 the null-space term was
     off by up to 2e-5 (every backend alike): N = I − J*·J rounded at ~1e-11 and (J_0p N)*
-    amplified that by 1/λ_max² (``qp_equivalent.weighted_dls_null_projector``).
+    amplified that by 1/λ_max² (``geometry.pinv.weighted_dls_null_projector``).
     """
     check_agreement(
         robot, workspace, backend, (seed, 10.0**log_w_mp, 10.0**log_w_a, avoidance, singular)

@@ -16,7 +16,7 @@ from ..errors import unknown_name
 #: (docs/theory.md, "Numerics"; daqp and quadprog are exact
 #: active-set solvers already).
 TOLERANCES: dict[str, dict[str, Any]] = {
-    "daqp": {},
+    "daqp": {"primal_tol": 1e-10},  # default 1e-6: equality residuals of 7e-10 were accepted
     "quadprog": {},
     "osqp": {
         "eps_abs": 1e-9,

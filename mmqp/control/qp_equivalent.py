@@ -8,7 +8,12 @@ import mink
 import numpy as np
 import qpsolvers
 
-from ..geometry.pinv import dls_damping_sq, smallest_singular_value, weighted_dls_pinv
+from ..geometry.pinv import (
+    dls_damping_sq,
+    smallest_singular_value,
+    weighted_dls_null_projector,
+    weighted_dls_pinv,
+)
 from ..geometry.unicycle import base_map
 from ..params import Params
 from ..robot import Robot
@@ -251,41 +256,6 @@ def solve_equivalent(
         notes += [note] if note else []
         u = u + du
     return u, "; ".join(notes)
-
-
-def weighted_dls_null_projector(
-    jac: np.ndarray, weights: np.ndarray, epsilon: float, lambda_max: float
-) -> np.ndarray:
-    r"""N = I − J_W*·J of Eq. (19), accurate in the weighted frame where (J_0p N)_W* acts.
-
-    The damped inverse of J_0p·N sees N as :math:`W^{1/2} N W^{-1/2}` and amplifies its
-    errors by up to 1/λ_max² = 1e6. I − J*·J in float64 is accurate entry by entry (1e-15),
-    but that frame multiplies entry (i, j) by sqrt(w_i/w_j), up to 1e5: 3e-11 there, 2e-5 in
-    u with a stretched arm and base-priority weights. Damped (λ > 0), N is therefore formed
-    from the SVD :math:`J W^{-1/2} = U \Sigma V^T` (V square) as
-    :math:`W^{1/2} N W^{-1/2} = V \mathrm{diag}(\lambda^2/(\sigma_i^2 + \lambda^2), 1, \dots)
-    V^T`: at most 3e-13 off in that frame (the SVD's own backward error). Undamped (λ = 0), it
-    stays I − J*·J as in the closed form: J·J* = I to rounding there, so J_0p·N stays O(eps)
-    for a point whose velocity is a combination of the end effector's (J_0p = C·J, a wrist
-    link), which the SVD form does not guarantee (4e-9 instead of 1e-11 off in u).
-
-    Args:
-        jac: (k, m) matrix with k ≤ m (J of the end-effector task).
-        weights: (m,) positive diagonal of W.
-        epsilon: Singular-value threshold ε of Eq. (12).
-        lambda_max: Largest damping factor λ_max.
-
-    Returns:
-        The (m, m) matrix N, with J_W* as in :func:`weighted_dls_pinv`.
-    """
-    lam_sq = dls_damping_sq(smallest_singular_value(jac), epsilon, lambda_max)
-    if lam_sq == 0.0:
-        return np.eye(weights.size) - weighted_dls_pinv(jac, weights, epsilon, lambda_max) @ jac
-    w_sqrt = np.sqrt(weights)
-    _, sigma, Vt = np.linalg.svd(jac / w_sqrt[None, :], full_matrices=True)
-    kept = np.ones(weights.size)  # the part of each right-singular direction N keeps
-    kept[: sigma.size] = lam_sq / (sigma**2 + lam_sq)
-    return ((Vt.T * kept[None, :]) / w_sqrt[:, None]) @ (Vt * w_sqrt[None, :])
 
 
 def _repulsion_term(

@@ -3,7 +3,7 @@
 from .distances import SegmentDistances, point_in_polygon, point_segment_distances, polygon_edges
 from .footprint import BaseGeometry
 from .gains import Radii, gain_end_effector, gain_homogeneous, gain_repulsion, safety_radii
-from .pinv import dls_damping_sq, dls_pinv, weighted_dls_pinv
+from .pinv import dls_damping_sq, dls_pinv, weighted_dls_null_projector, weighted_dls_pinv
 from .rotations import (
     matrix_to_zyz,
     orientation_error,
@@ -40,6 +40,7 @@ __all__ = [
     "quintic",
     "safety_radii",
     "vector_to_pose",
+    "weighted_dls_null_projector",
     "weighted_dls_pinv",
     "wheel_matrix",
     "zyz_rate_matrix",
