@@ -86,6 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--solvers", default=",".join(SOLVERS), help="comma-separated solvers")
     bench.add_argument("--backends", default="daqp", help="comma-separated QP backends")
     bench.add_argument("--dt", type=float, default=None, help="control period in s")
+    bench.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="closed-loop runs per solver and backend, their ticks pooled (default 3)",
+    )
     bench.add_argument("--json", action="store_true", help="print one JSON object per run")
     return parser
 
@@ -276,17 +282,24 @@ def _bench(args: argparse.Namespace) -> int:
             raise UnknownNameError(
                 f"solver '{solver}' does not exist. Available solver names: {list(SOLVERS)}"
             )
+    if args.repeat < 1:
+        raise InvalidInputError(f"--repeat must be an integer >= 1, got {args.repeat}")
     if not args.json:
         print(
-            f"{scenario.name}: controller.step() wall time per tick, one core, dt = {scenario.dt} s"
+            f"{scenario.name}: controller.step() wall time per tick, one core, dt = {scenario.dt} s,"
+            f" {args.repeat} run(s) pooled"
         )
         print(
             f"  {'solver':<14s} {'backend':<9s} {'ticks':>6s} {'median':>9s} {'p99':>9s} {'max':>9s}"
         )
     for solver in solvers:
         for backend in backends if solver != "closed_form" else backends[:1]:
-            result = simulate(scenario, solver=solver, backend=backend)
-            us = result.log["tick_us"]
+            us = np.concatenate(
+                [
+                    simulate(scenario, solver=solver, backend=backend).log["tick_us"]
+                    for _ in range(args.repeat)
+                ]
+            )
             row = {
                 "scenario": scenario.name,
                 "solver": solver,

@@ -267,14 +267,21 @@ def test_bad_names_exit_2(argv, message, capsys):
     assert message in capsys.readouterr().err
 
 
-def test_bench_reports_median_and_p99(capsys):
-    code = main(["bench", "example1_equal", "--solvers", "closed_form,qp", *FAST, "--json"])
+@pytest.mark.parametrize("repeat", [1, 2])
+def test_bench_reports_median_and_p99(capsys, repeat):
+    argv = ["bench", "example1_equal", "--solvers", "closed_form,qp", *FAST, "--json"]
+    code = main([*argv, "--repeat", str(repeat)])
     assert code == EXIT_OK
     rows = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
     assert [r["solver"] for r in rows] == ["closed_form", "qp"]
     for row in rows:
         assert 0 < row["tick_us_median"] <= row["tick_us_p99"] <= row["tick_us_max"]
-        assert row["ticks"] == 501
+        assert row["ticks"] == 501 * repeat  # the runs' ticks are pooled
+
+
+def test_bench_rejects_a_repeat_below_one(capsys):
+    assert main(["bench", "example1_equal", "--repeat", "0"]) == EXIT_BAD_INPUT
+    assert "--repeat must be an integer >= 1, got 0" in capsys.readouterr().err
 
 
 def test_view_without_display_points_to_video(monkeypatch, capsys):

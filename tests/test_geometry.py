@@ -23,6 +23,7 @@ from mmqp.geometry import (
     matrix_to_zyz,
     orientation_error,
     point_in_polygon,
+    point_polygon_distances,
     point_segment_distances,
     polygon_edges,
     pose_to_vector,
@@ -239,6 +240,26 @@ def test_polygon_edges_and_point_in_polygon():
     np.testing.assert_allclose(edges[-1], [[0.0, 1.0], [0.0, 0.0]], rtol=0, atol=0)
     inside = point_in_polygon(np.array([[0.5, 0.5], [1.5, 0.5], [0.0, 0.5], [-0.1, -0.1]]), square)
     np.testing.assert_array_equal(inside, [True, False, True, False])
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    points=arrays(np.float64, (6, 2), elements=st.floats(-2.0, 2.0)),
+    angle=st.floats(-np.pi, np.pi),
+    alpha=st.floats(np.radians(34.0), np.radians(80.0)),
+)
+def test_point_polygon_distances_is_the_two_separate_tests(points, angle, alpha):
+    """The fused pass equals point_segment_distances + point_in_polygon on a base footprint."""
+    from mmqp.geometry.footprint import BaseGeometry
+
+    c, s = np.cos(angle), np.sin(angle)
+    vertices = BaseGeometry().outline(True, alpha) @ np.array([[c, s], [-s, c]])
+    edges = polygon_edges(vertices)
+    fused, inside = point_polygon_distances(points, edges)
+    separate = point_segment_distances(points, edges)
+    for a, b in zip(fused, separate, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(inside, point_in_polygon(points, vertices))
 
 
 # --------------------------------------------------------------------------- trajectories

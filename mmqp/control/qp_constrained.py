@@ -26,7 +26,7 @@ METRIC_SCALE = 1e-4
 RELAXED_HOLD_COST = 10.0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class TickSolution:
     """u (or None), the status, the reason of any fallback, and the lateral residual [m/s]."""
 

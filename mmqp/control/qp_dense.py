@@ -88,9 +88,7 @@ class DenseTickQP:
             wheel_matrix(robot.base.wheel_radius, robot.base.wheel_separation)
         )
         self.lower_q, self.upper_q = robot.joint_range[:, 0], robot.joint_range[:, 1]
-        self._mid_q = 0.5 * (self.lower_q + self.upper_q)
-        self._half_q = 0.5 * (self.upper_q - self.lower_q)
-        self._far: tuple[float, np.ndarray] = (float("nan"), self._half_q)
+        self._far: tuple[float, list[tuple[float, float]]] = (float("nan"), [])
         self.settings = {"iter_limit": 1000, "primal_tol": PRIMAL_TOL}
         self._scalings: dict[tuple[bytes, bool], _Scaling] = {}
 
@@ -131,7 +129,8 @@ class DenseTickQP:
         else:
             Jz = sit.jac_ee * D
             b = sit.xdot_d + p.gains * sit.error
-            b[:3] += sit.a_e * p.v_rep * sit.d_hat_ee
+            if sit.a_e > 0.0:
+                b[:3] += sit.a_e * p.v_rep * sit.d_hat_ee
             if sit.a_h > 0.0:
                 row = (sit.d_hat @ sit.jac_pr) * D
                 H += (sit.a_h**2) * np.outer(row, row)
@@ -156,7 +155,9 @@ class DenseTickQP:
         z = np.asarray(z, dtype=float)
         if not math.isfinite(float(z.sum())):  # feasible to PRIMAL_TOL by daqp's own test
             return None, "daqp returned a non-finite point"
-        u = np.zeros(self.robot.nu)
+        if D.size == self.robot.nu:
+            return D * z, ""
+        u = np.zeros(self.robot.nu)  # zone 1: the arm is frozen
         u[: D.size] = D * z
         return u, ""
 
@@ -186,12 +187,11 @@ class DenseTickQP:
             np.maximum(lower[2:n], room * (self.lower_q - q[3:]), out=lower[2:n])
         A[:2] = sc.wheel_rows
         if n_pairs:
-            theta = float(q[2])
-            rows = A[2 : 2 + n_pairs]
+            rows_q = np.empty((n_pairs, self.robot.nq))  # n̂ᵀJ_P in q̇, then in u
             for i, pair in enumerate(pairs):
-                jac = times_base_map(self.robot.jacobian_q(q, pair.body_id, pair.point), theta)
-                rows[i] = pair.normal @ jac[:, :n]
-            rows *= -sc.D
+                rows_q[i] = pair.normal @ self.robot.jacobian_q(q, pair.body_id, pair.point)
+            rows = A[2 : 2 + n_pairs]
+            rows[:] = times_base_map(rows_q, float(q[2]))[:, :n] * -sc.D
             r_min, span = sit.radii.r_min, sit.radii.r - sit.radii.r_min
             bound = np.array(
                 [
@@ -216,6 +216,10 @@ class DenseTickQP:
 
     def _near_joint_limit(self, q: np.ndarray, dt: float) -> bool:
         """Whether a joint is close enough to its limit for the room to bind at ``|q̇| ≤ q̇_max``."""
-        if self._far[0] != dt:  # |q − mid| ≤ half − q̇_max·dt/gain: the room exceeds q̇_max
-            self._far = (dt, self._half_q - self.u_max[2:] * dt / self.joint_gain)
-        return bool((np.abs(q[3:] - self._mid_q) > self._far[1]).any())
+        if self._far[0] != dt:  # inside [lower + m, upper − m], m = q̇_max·dt/gain, it cannot
+            margin = self.u_max[2:] * dt / self.joint_gain
+            lows, highs = (self.lower_q + margin).tolist(), (self.upper_q - margin).tolist()
+            self._far = (dt, list(zip(lows, highs, strict=True)))
+        return not all(
+            lo <= x <= hi for x, (lo, hi) in zip(q[3:].tolist(), self._far[1], strict=True)
+        )

@@ -9,7 +9,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..geometry.distances import SegmentDistances, point_in_polygon, point_segment_distances
+from ..geometry.distances import (
+    SegmentDistances,
+    point_polygon_distances,
+    point_segment_distances,
+)
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -25,6 +29,7 @@ from ..robot import Robot
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
 _UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
+_NONE_INSIDE = np.zeros(0, dtype=bool)  # no footprint candidate
 #: The base reference outside zone 1 (only zone 1 uses it).
 _NO_BASE_REFERENCE = BaseReference(np.zeros(3), 0.0, 0.0)
 
@@ -57,9 +62,12 @@ class Reference:
         return base_reference(self.base_start, self.base_goal, k_path, t, self.duration)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Situation:
     """Everything a solver needs at one tick; all vectors in the world frame, SI units.
+
+    A snapshot that no solver modifies (not frozen: a frozen dataclass of 21 fields costs
+    5 µs to build, 5 % of the tick budget; use :func:`dataclasses.replace` for variants).
 
     Attributes:
         zone: 1 (base only), 2 (base priority) or 3 (equal weights).
@@ -166,10 +174,9 @@ def obstacle_distances(
     segments = point_segment_distances(obstacles, robot.segments(q))
     candidates = footprint_candidates(obstacles, robot.base.height, zone)
     if not candidates.size:
-        return ObstacleDistances(segments, candidates, None, np.zeros(0, dtype=bool))
+        return ObstacleDistances(segments, candidates, None, _NONE_INSIDE)
     edges = robot.footprint(q, params.pointed, params.alpha_mp)
-    planar = point_segment_distances(obstacles[candidates, :2], edges)
-    inside = point_in_polygon(obstacles[candidates, :2], edges[:, 0, :])
+    planar, inside = point_polygon_distances(obstacles[candidates, :2], edges)
     return ObstacleDistances(segments, candidates, planar, inside)
 
 
@@ -203,6 +210,22 @@ def nearest_obstacle(
             return float(dist[o_fp, e_fp]), p_r, obstacles[index], True, index, robot.base_body_id
     body_id = int(robot.segment_body_ids[best[3]])
     return best[0], best[1], obstacles[best[2]], False, best[2], body_id
+
+
+def _nearest_to_point(point: np.ndarray, obstacles: np.ndarray) -> tuple[float, np.ndarray]:
+    """Distance [m] from ``point`` to the nearest obstacle and the unit vector from it to
+    ``point`` (``_UP`` if they coincide); a loop over plain floats, faster than numpy for the
+    handful of obstacles of a tick."""
+    px, py, pz = point.tolist()
+    best, best_d = (0.0, 0.0, 1.0), math.inf
+    for ox, oy, oz in obstacles.tolist():
+        dx, dy, dz = px - ox, py - oy, pz - oz
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if d < best_d:
+            best_d, best = d, (dx, dy, dz)
+    if best_d <= 1e-12:
+        return best_d, _UP.copy()
+    return best_d, np.array(best) / best_d
 
 
 def unit(vector: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -251,10 +274,7 @@ def observe(
         d_hat = unit(p_r - p_o, _UP)
         v_obs = math.sqrt(float(velocities[index] @ velocities[index]))
         jac_pr = times_base_map(robot.jacobian_q(q, body_id, p_r), float(q[2]))
-        to_ee = p_ee - obstacles
-        dists = np.sqrt(np.einsum("ij,ij->i", to_ee, to_ee))
-        k = int(np.argmin(dists))
-        d_ee, d_hat_ee = float(dists[k]), unit(to_ee[k], _UP)
+        d_ee, d_hat_ee = _nearest_to_point(p_ee, obstacles)
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return Situation(
         zone=zone,

@@ -1,6 +1,12 @@
 """Pure geometry and math of the paper: no MuJoCo, no mink, trivially testable."""
 
-from .distances import SegmentDistances, point_in_polygon, point_segment_distances, polygon_edges
+from .distances import (
+    SegmentDistances,
+    point_in_polygon,
+    point_polygon_distances,
+    point_segment_distances,
+    polygon_edges,
+)
 from .footprint import BaseGeometry
 from .gains import Radii, gain_end_effector, gain_homogeneous, gain_repulsion, safety_radii
 from .pinv import dls_damping_sq, dls_pinv, weighted_dls_null_projector, weighted_dls_pinv
@@ -34,6 +40,7 @@ __all__ = [
     "matrix_to_zyz",
     "orientation_error",
     "point_in_polygon",
+    "point_polygon_distances",
     "point_segment_distances",
     "polygon_edges",
     "pose_to_vector",

@@ -49,6 +49,34 @@ def point_segment_distances(points: np.ndarray, segments: np.ndarray) -> Segment
     return SegmentDistances(distance, closest, fraction)
 
 
+def point_polygon_distances(
+    points: np.ndarray, edges: np.ndarray
+) -> tuple[SegmentDistances, np.ndarray]:
+    """Planar distances to the edges of a convex counter-clockwise polygon, and insideness.
+
+    :func:`point_segment_distances` and :func:`point_in_polygon` in one pass: the cross
+    product of each edge with P − (its start) is the inside test.
+
+    Args:
+        points: (n, 2) points in [m].
+        edges: (n_edge, 2, 2) closed-polygon edges (:func:`polygon_edges`), CCW.
+
+    Returns:
+        The distances to every edge, and (n,) whether each point lies inside (or on) it.
+    """
+    prox = edges[:, 0, :]
+    link = edges[:, 1, :] - prox
+    length_sq = (link * link).sum(axis=1)
+    safe = length_sq + (length_sq == 0.0)
+    d_p = points[:, None, :] - prox[None, :, :]
+    fraction = np.minimum(np.maximum((d_p * link).sum(axis=2) / safe, 0.0), 1.0)
+    closest = prox + fraction[..., None] * link
+    gap = closest - points[:, None, :]
+    distance = np.sqrt((gap * gap).sum(axis=2))
+    cross = link[:, 0] * d_p[..., 1] - link[:, 1] * d_p[..., 0]
+    return SegmentDistances(distance, closest, fraction), (cross >= 0.0).all(axis=1)
+
+
 def polygon_edges(vertices: np.ndarray) -> np.ndarray:
     """(n, 2, dim) closed-polygon edges of (n, dim) vertices given in order."""
     return np.stack([vertices, np.concatenate([vertices[1:], vertices[:1]])], axis=1)

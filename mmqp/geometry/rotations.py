@@ -83,8 +83,16 @@ def orientation_error(R_world_frame: npt.ArrayLike, R_world_desired: npt.ArrayLi
     Returns:
         The (3,) error vector in the world frame, zero when both agree.
     """
-    R = np.asarray(R_world_frame, dtype=float)
-    Rd = np.asarray(R_world_desired, dtype=float)
-    # Σ_k a_k × b_k = vee(B·Aᵀ − A·Bᵀ) for the columns a_k of A = R and b_k of B = R_d.
-    M = Rd @ R.T
-    return 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    (r0, r1, r2), (d0, d1, d2) = (  # rows of R and R_d, as plain floats (nine each)
+        np.asarray(R_world_frame, dtype=float).tolist(),
+        np.asarray(R_world_desired, dtype=float).tolist(),
+    )
+
+    def dot(a: list[float], b: list[float]) -> float:
+        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+    # Σ_k a_k × b_k = vee(B·Aᵀ − A·Bᵀ) for the columns a_k of A = R and b_k of B = R_d, with
+    # (B·Aᵀ)_ij = (row i of R_d)·(row j of R).
+    return 0.5 * np.array(
+        [dot(d2, r1) - dot(d1, r2), dot(d0, r2) - dot(d2, r0), dot(d1, r0) - dot(d0, r1)]
+    )

@@ -90,18 +90,32 @@ def base_path_coefficients(pose_i: np.ndarray, pose_f: np.ndarray, k: float) -> 
 
 def base_path_point(pose_i: np.ndarray, pose_f: np.ndarray, k: float, s: float) -> np.ndarray:
     """Eq. (4): the (3, 2) array of [x, y] and its first and second s-derivatives at s."""
-    coef = base_path_coefficients(pose_i, pose_f, k)
-    ends = np.array([[pose_i[0], pose_f[0]], [pose_i[1], pose_f[1]]])
-    # Basis -(s-1)^3, s^3, s^2(s-1), s(s-1)^2 and its derivatives.
-    basis = np.array(
-        [
-            [-((s - 1) ** 3), s**3, s**2 * (s - 1), s * (s - 1) ** 2],
-            [-3 * (s - 1) ** 2, 3 * s**2, 3 * s**2 - 2 * s, 3 * s**2 - 4 * s + 1],
-            [-6 * (s - 1), 6 * s, 6 * s - 2, 6 * s - 4],
-        ]
-    )
-    weights = np.hstack([ends, coef])  # (2, 4): x_i, x_f, α, β per axis
-    return basis @ weights.T
+    return np.array(_base_path_point(pose_i.tolist(), pose_f.tolist(), float(k), float(s)))
+
+
+def _base_path_point(
+    pose_i: list[float], pose_f: list[float], k: float, s: float
+) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+    """:func:`base_path_point` in plain floats: ``((x, y), (x', y'), (x'', y''))``."""
+    xi, yi, thi = pose_i
+    xf, yf, thf = pose_f
+    # Eq. (5): α, β per axis.
+    ax, bx = k * math.cos(thf) - 3.0 * xf, k * math.cos(thi) + 3.0 * xi
+    ay, by = k * math.sin(thf) - 3.0 * yf, k * math.sin(thi) + 3.0 * yi
+    # Basis -(s-1)^3, s^3, s^2(s-1), s(s-1)^2 and its first and second derivatives.
+    r = s - 1.0
+    b0 = (-(r**3), s**3, s * s * r, s * r * r)
+    b1 = (-3.0 * r * r, 3.0 * s * s, 3.0 * s * s - 2.0 * s, 3.0 * s * s - 4.0 * s + 1.0)
+    b2 = (-6.0 * r, 6.0 * s, 6.0 * s - 2.0, 6.0 * s - 4.0)
+    wx, wy = (xi, xf, ax, bx), (yi, yf, ay, by)
+
+    def combine(basis: tuple[float, float, float, float]) -> tuple[float, float]:
+        return (
+            sum(b * w for b, w in zip(basis, wx, strict=True)),
+            sum(b * w for b, w in zip(basis, wy, strict=True)),
+        )
+
+    return combine(b0), combine(b1), combine(b2)
 
 
 def base_reference(
@@ -120,11 +134,11 @@ def base_reference(
         duration: Duration T in [s].
     """
     s, s_dot = quintic(t, duration)
-    p, dp, ddp = base_path_point(pose_i, pose_f, k, s)
-    speed_s = float(np.hypot(dp[0], dp[1]))  # |dp/ds| in [m]
+    p, dp, ddp = _base_path_point(pose_i.tolist(), pose_f.tolist(), float(k), s)
+    speed_s = math.hypot(dp[0], dp[1])  # |dp/ds| in [m]
     if speed_s > 1e-12:
-        theta = float(np.arctan2(dp[1], dp[0]))
-        curvature = float((dp[0] * ddp[1] - dp[1] * ddp[0]) / speed_s**3)  # [1/m]
+        theta = math.atan2(dp[1], dp[0])
+        curvature = (dp[0] * ddp[1] - dp[1] * ddp[0]) / speed_s**3  # [1/m]
     else:  # straight-in-place: keep the start or end heading
         theta = float(pose_i[2] if s < 0.5 else pose_f[2])
         curvature = 0.0

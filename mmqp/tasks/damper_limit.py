@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class DamperPair:
     """One (robot point, obstacle) pair.
 
