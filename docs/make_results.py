@@ -62,8 +62,8 @@ BACKENDS = [
 ]
 
 
-def _fmt(value: float | None) -> str:
-    return format_value(value, digits=3)
+def _fmt(value: float | None, unit: str = "") -> str:
+    return format_value(value, digits=0 if unit == "µs" else 3)
 
 
 def _scenario_section(name: str, paper: dict) -> list[str]:
@@ -85,13 +85,13 @@ def _scenario_section(name: str, paper: dict) -> list[str]:
         "|---|---|---|---|---|---|---|---|",
     ]
     for key in METRICS:
-        ours, ref = closed.metrics[key], paper.get(key)
+        ours, ref, unit = closed.metrics[key], paper.get(key), UNITS.get(key, "")
         dev = "–" if ref in (None, 0.0) else f"{100 * (ours - ref) / ref:+.0f} %"
         lines.append(
-            f"| {key} | {UNITS.get(key, '')} | {_fmt(ref)} | {_fmt(ours)} | {dev} "
-            f"| {_fmt(fine.metrics[key]) if not key.startswith('tick') else '–'} "
-            f"| {_fmt(runs['qp_equivalent', 'daqp'].metrics[key])} "
-            f"| {_fmt(runs['qp', 'daqp'].metrics[key])} |"
+            f"| {key} | {unit} | {_fmt(ref, unit)} | {_fmt(ours, unit)} | {dev} "
+            f"| {_fmt(fine.metrics[key], unit) if not key.startswith('tick') else '–'} "
+            f"| {_fmt(runs['qp_equivalent', 'daqp'].metrics[key], unit)} "
+            f"| {_fmt(runs['qp', 'daqp'].metrics[key], unit)} |"
         )
     lines += [
         "",

@@ -55,7 +55,8 @@ class Comparison:
         head = [f"{k} [{u}]" if u else k for k, u in COLUMNS.items()]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for row in self.rows:
-            lines.append("| " + " | ".join(format_value(row[k]) for k in COLUMNS) + " |")
+            cells = (format_value(row[k], 0 if u == "µs" else 4) for k, u in COLUMNS.items())
+            lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
     def to_csv(self) -> str:

@@ -207,22 +207,20 @@ class Controller:
 
         Returns u, the status and the wheel speeds ``[ω_l, ω_r]`` in [rad/s].
         """
-        if math.isfinite(float(u.sum())) and bool((np.abs(u) <= self._u_max_tol).all()):
-            wheels = self._wheel_speeds(float(u[0]), float(u[1]))
-            if self.solver == "closed_form" or max(abs(wheels[0]), abs(wheels[1])) <= (
-                self._wheel_limit_tol
-            ):
+        magnitude = np.abs(u)
+        if math.isfinite(float(u.sum())) and bool((magnitude <= self._u_max_tol).all()):
+            if not (magnitude <= self._u_max).all():  # round-off above a limit: clip it
                 u = np.minimum(np.maximum(u, -self._u_max), self._u_max)
-                return u, status, self._wheel_speeds(float(u[0]), float(u[1]))
+            v, omega = u[:2].tolist()
+            R, half_d = self.robot.base.wheel_radius, 0.5 * self.robot.base.wheel_separation
+            left, right = (v - half_d * omega) / R, (v + half_d * omega) / R
+            wheel_limit = self._wheel_limit_tol
+            if self.solver == "closed_form" or (abs(left) <= wheel_limit >= abs(right)):
+                return u, status, np.array([left, right])
         info["reason"] = (info["reason"] + "; " if info["reason"] else "") + (
             f"{status} command {u} is not finite or exceeds the limits"
         )
         return np.zeros(self.robot.nu), "fallback_stop", np.zeros(2)
-
-    def _wheel_speeds(self, v: float, omega: float) -> np.ndarray:
-        """``[ω_l, ω_r]`` in [rad/s] of v [m/s] and ω [rad/s] (Eq. 3 inverted), unchecked."""
-        R, half_d = self.robot.base.wheel_radius, 0.5 * self.robot.base.wheel_separation
-        return np.array([(v - half_d * omega) / R, (v + half_d * omega) / R])
 
     def _command(
         self, q: np.ndarray, sit: Situation, obstacles: np.ndarray, velocity: np.ndarray

@@ -239,6 +239,9 @@ def test_compare_prints_table_and_writes_files(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 0
     csv_lines = (tmp_path / "compare.csv").read_text().strip().splitlines()
     assert len(csv_lines) == 1 + 5  # header + closed form + 2 solvers x 2 backends
+    for row in (tmp_path / "compare.md").read_text().strip().splitlines()[2:]:
+        median, p99 = row.strip(" |").split(" | ")[-2:]  # whole microseconds
+        assert median.isdigit() and p99.isdigit(), row
 
 
 def test_compare_json_rows(capsys):
