@@ -425,6 +425,33 @@ def test_zone1_qp_equals_the_base_law(robot, workspace, backend):
 
 
 # ----------------------------------------------------------------------------- an active limit
+@pytest.mark.parametrize("backend", EXACT_BACKENDS)
+def test_the_sum_of_the_terms_stays_within_the_joint_room(robot, workspace, backend):
+    """A joint 20 µrad inside its limit, on the side the command drives it to: the terms are
+    solved one after the other, and their sum (not each term) must keep within 0.95 of the
+    room. Measured before the joint limit carried the spent displacement: 114 of 262 such
+    states overshot, by up to 1.9 times the room."""
+    checked = 0
+    for seed in range(60):
+        q, sit, params = random_state(robot, seed, 1.0, 1.0, AVOIDANCE_MODES[seed % 2], False)
+        if sit.a_h == 0.0 and sit.a_e == 0.0:
+            continue  # one term only: nothing to sum
+        u0, _ = solve_equivalent(workspace, q, sit, params, N_ARM, DT, backend)
+        assert u0 is not None
+        i = int(np.argmax(np.abs(u0[2:])))
+        lower, upper = robot.joint_range[i]
+        q_near = q.copy()
+        q_near[3 + i] = upper - 2e-5 if u0[2 + i] > 0 else lower + 2e-5
+        u, note = solve_equivalent(workspace, q_near, sit, params, N_ARM, DT, backend)
+        assert u is not None, note
+        step = u[2 + i] * DT
+        assert (
+            0.95 * (lower - q_near[3 + i]) - 1e-12 <= step <= 0.95 * (upper - q_near[3 + i]) + 1e-12
+        )
+        checked += 1
+    assert checked >= 30
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("fraction", [0.9, 0.7, 0.5])
 def test_active_limit_gives_a_feasible_point_not_the_clipped_vector(robot, backend, fraction):

@@ -19,6 +19,7 @@ from mmqp.params import Params
 from mmqp.tasks import (
     DamperPair,
     EndEffectorTask,
+    JointRoomLimit,
     NonholonomicTask,
     ObstacleDamperLimit,
     PointVelocityTask,
@@ -383,6 +384,29 @@ def test_velocity_limit_rows_are_u_and_wheel_speeds(robot, configuration, dt):
         assert bool(np.all(constraint.G @ delta_q <= constraint.h)) == within_limits(robot, u)
         agree += within_limits(robot, u)
     assert 20 <= agree <= 180  # both outcomes were exercised
+
+
+def test_joint_room_limit_is_minks_limit_minus_the_spent_displacement(robot, configuration):
+    q = random_q(robot, 4)
+    q[3] = robot.joint_range[0, 1] - 0.01  # shoulder pan 10 mrad below its upper limit
+    configuration.update(q)
+    limit = JointRoomLimit(robot.model)
+    mink_limit = mink.ConfigurationLimit(robot.model)
+    plain = limit.compute_qp_inequalities(configuration, 0.002)
+    reference = mink_limit.compute_qp_inequalities(configuration, 0.002)
+    np.testing.assert_array_equal(plain.G, reference.G)
+    np.testing.assert_array_equal(plain.h, reference.h)
+    spent = np.zeros(robot.nq)
+    spent[3] = 0.006  # 6 mrad already commanded towards the limit: 0.95·10 − 6 = 3.5 mrad left
+    limit.set_offset(spent)
+    constraint = limit.compute_qp_inequalities(configuration, 0.002)
+    for step, fits in ((0.0034, True), (0.0036, False), (-0.5, True)):
+        dq = np.zeros(robot.nq)
+        dq[3] = step
+        assert bool(np.all(constraint.G @ dq <= constraint.h)) == fits, step
+    np.testing.assert_array_equal(limit.offset, spent)  # a copy, not the caller's array
+    spent[3] = 1.0
+    assert limit.offset[3] == 0.006
 
 
 @pytest.mark.parametrize("dt", [0.01, 0.002])

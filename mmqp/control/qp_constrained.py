@@ -101,6 +101,7 @@ class ConstrainedQP:
     def _prepare(self, q: np.ndarray, sit: Situation, pairs: list[DamperPair]) -> None:
         self.ws.update(q)
         self.ws.limit.set_offset(np.zeros(self.robot.n_arm + 2))
+        self.ws.joints.set_offset(np.zeros(self.robot.nq))
         self.dampers.set_pairs(pairs, sit.radii.r_min, sit.radii.r)
 
     def _run_fallbacks(

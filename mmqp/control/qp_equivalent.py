@@ -19,6 +19,7 @@ from ..params import Params
 from ..robot import Robot
 from ..tasks import (
     EndEffectorTask,
+    JointRoomLimit,
     NonholonomicTask,
     PointVelocityTask,
     UnicycleVelocityLimit,
@@ -43,7 +44,7 @@ class QPWorkspace:
     metric: mink.DampingTask
     arm_freeze: mink.DofFreezingTask
     limit: UnicycleVelocityLimit
-    joints: mink.ConfigurationLimit
+    joints: JointRoomLimit
 
     @classmethod
     def build(cls, robot: Robot, params: Params) -> QPWorkspace:
@@ -68,7 +69,7 @@ class QPWorkspace:
                 robot.base.wheel_separation,
                 params.wheel_speed_max,
             ),
-            joints=mink.ConfigurationLimit(model),
+            joints=JointRoomLimit(model),
         )
 
     def update(self, q: np.ndarray) -> None:
@@ -221,6 +222,7 @@ def solve_equivalent(
     """
     ws.update(q)
     ws.limit.set_offset(np.zeros(n_arm + 2))
+    ws.joints.set_offset(np.zeros(q.size))
     if sit.zone == 1:
         ws.velocity.set_target(zone1_velocity(q, sit, params, n_arm), dt)
         # A vanishing metric makes the Hessian positive definite (quadprog requires it; the
@@ -249,7 +251,8 @@ def solve_equivalent(
     u = np.zeros(n_arm + 2)
     notes = []
     for task, jac_u, extra in terms:
-        ws.limit.set_offset(u)
+        ws.limit.set_offset(u)  # the velocity budget and the joint room left by earlier terms
+        ws.joints.set_offset(base_map(q[2], n_arm) @ u * dt)
         du, note, _ = weighted_dls_qp(ws, task, jac_u, w, params, dt, backend, extra)
         if du is None:
             return None, note

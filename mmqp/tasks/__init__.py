@@ -2,6 +2,7 @@
 
 from .damper_limit import DamperPair, ObstacleDamperLimit
 from .end_effector_task import EndEffectorTask
+from .joint_room_limit import JointRoomLimit
 from .nonholonomic_task import NonholonomicTask
 from .point_velocity_task import PointVelocityTask
 from .velocity_limit import UnicycleVelocityLimit
@@ -10,6 +11,7 @@ from .velocity_target_task import VelocityTargetTask
 __all__ = [
     "DamperPair",
     "EndEffectorTask",
+    "JointRoomLimit",
     "NonholonomicTask",
     "ObstacleDamperLimit",
     "PointVelocityTask",
