@@ -37,6 +37,33 @@ def point_segment_distances(points: np.ndarray, segments: np.ndarray) -> Segment
     Returns:
         The distances, closest points and fractions; a zero-length segment is a point.
     """
+    return _project(points, segments)[0]
+
+
+def point_polygon_distances(
+    points: np.ndarray, edges: np.ndarray
+) -> tuple[SegmentDistances, np.ndarray]:
+    """Planar distances to the edges of a convex counter-clockwise polygon, and insideness.
+
+    :func:`point_segment_distances` and :func:`point_in_polygon` in one pass: the offsets
+    P − (edge start) of the distances are those of the inside test.
+
+    Args:
+        points: (n, 2) points in [m].
+        edges: (n_edge, 2, 2) closed-polygon edges (:func:`polygon_edges`), CCW.
+
+    Returns:
+        The distances to every edge, and (n,) whether each point lies inside (or on) it.
+    """
+    result, d_p, link = _project(points, edges)
+    return result, _left_of_every_edge(d_p, link)
+
+
+def _project(
+    points: np.ndarray, segments: np.ndarray
+) -> tuple[SegmentDistances, np.ndarray, np.ndarray]:
+    """The distances, with the offsets d_p = P − P_prox (n_obs, n_seg, dim) and the segment
+    vectors d_l (n_seg, dim) they came from."""
     prox = segments[:, 0, :]  # (n_seg, dim)
     link = segments[:, 1, :] - prox  # d_l, (n_seg, dim)
     length_sq = (link * link).sum(axis=1)
@@ -46,35 +73,14 @@ def point_segment_distances(points: np.ndarray, segments: np.ndarray) -> Segment
     closest = prox + fraction[..., None] * link
     gap = closest - points[:, None, :]
     distance = np.sqrt((gap * gap).sum(axis=2))
-    return SegmentDistances(distance, closest, fraction)
+    return SegmentDistances(distance, closest, fraction), d_p, link
 
 
-def point_polygon_distances(
-    points: np.ndarray, edges: np.ndarray
-) -> tuple[SegmentDistances, np.ndarray]:
-    """Planar distances to the edges of a convex counter-clockwise polygon, and insideness.
-
-    :func:`point_segment_distances` and :func:`point_in_polygon` in one pass: the cross
-    product of each edge with P − (its start) is the inside test.
-
-    Args:
-        points: (n, 2) points in [m].
-        edges: (n_edge, 2, 2) closed-polygon edges (:func:`polygon_edges`), CCW.
-
-    Returns:
-        The distances to every edge, and (n,) whether each point lies inside (or on) it.
-    """
-    prox = edges[:, 0, :]
-    link = edges[:, 1, :] - prox
-    length_sq = (link * link).sum(axis=1)
-    safe = length_sq + (length_sq == 0.0)
-    d_p = points[:, None, :] - prox[None, :, :]
-    fraction = np.minimum(np.maximum((d_p * link).sum(axis=2) / safe, 0.0), 1.0)
-    closest = prox + fraction[..., None] * link
-    gap = closest - points[:, None, :]
-    distance = np.sqrt((gap * gap).sum(axis=2))
-    cross = link[:, 0] * d_p[..., 1] - link[:, 1] * d_p[..., 0]
-    return SegmentDistances(distance, closest, fraction), (cross >= 0.0).all(axis=1)
+def _left_of_every_edge(offsets: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """(n_p,) whether each point is left of (or on) every edge: ``offsets`` (n_p, n_e, 2) are
+    P − (edge start), ``edges`` (n_e, 2) the edge vectors."""
+    cross = edges[:, 0] * offsets[..., 1] - edges[:, 1] * offsets[..., 0]
+    return (cross >= 0.0).all(axis=1)
 
 
 def polygon_edges(vertices: np.ndarray) -> np.ndarray:
@@ -85,6 +91,4 @@ def polygon_edges(vertices: np.ndarray) -> np.ndarray:
 def point_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """(n_points,) bool: whether planar points lie inside a convex polygon (vertices CCW)."""
     edges = np.concatenate([vertices[1:], vertices[:1]]) - vertices  # (n_v, 2)
-    rel = points[:, None, :] - vertices[None, :, :]  # (n_p, n_v, 2)
-    cross = edges[:, 0] * rel[..., 1] - edges[:, 1] * rel[..., 0]
-    return (cross >= 0.0).all(axis=1)
+    return _left_of_every_edge(points[:, None, :] - vertices[None, :, :], edges)

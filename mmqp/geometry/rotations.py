@@ -23,8 +23,20 @@ def rot_y(angle: float) -> np.ndarray:
 def zyz_to_matrix(angles: npt.ArrayLike) -> np.ndarray:
     """Rotation matrix ``Rz(α)·Ry(β)·Rz(γ)`` of the ZYZ angles ``[α, β, γ]`` in [rad]."""
     alpha, beta, gamma = np.asarray(angles, dtype=float).tolist()
-    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
-    cg, sg = math.cos(gamma), math.sin(gamma)
+    return zyz_matrix_from_trig(
+        math.cos(alpha),
+        math.sin(alpha),
+        math.cos(beta),
+        math.sin(beta),
+        math.cos(gamma),
+        math.sin(gamma),
+    )
+
+
+def zyz_matrix_from_trig(
+    ca: float, sa: float, cb: float, sb: float, cg: float, sg: float
+) -> np.ndarray:
+    """:func:`zyz_to_matrix` from the cosines and sines of α, β, γ (for callers that need them too)."""
     return np.array(
         [
             [ca * cb * cg - sa * sg, -ca * cb * sg - sa * cg, ca * sb],

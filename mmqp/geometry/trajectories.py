@@ -7,6 +7,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .rotations import zyz_matrix_from_trig
+
 
 def quintic(t: float, duration: float) -> tuple[float, float]:
     """Quintic time law s(t) = 10τ³ − 15τ⁴ + 6τ⁵, τ = t/T clipped to [0, 1], and ds/dt.
@@ -56,13 +58,7 @@ def ee_reference(x_start: np.ndarray, x_goal: np.ndarray, t: float, duration: fl
     vx, vy, vz, rate_a, rate_b, rate_g = (s_dot * d for d in delta)
     ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
     cg, sg = math.cos(gamma), math.sin(gamma)
-    rotation = np.array(  # zyz_to_matrix, expanded
-        [
-            [ca * cb * cg - sa * sg, -ca * cb * sg - sa * cg, ca * sb],
-            [sa * cb * cg + ca * sg, -sa * cb * sg + ca * cg, sa * sb],
-            [-sb * cg, sb * sg, cb],
-        ]
-    )
+    rotation = zyz_matrix_from_trig(ca, sa, cb, sb, cg, sg)
     # Angular velocity ω = E·[α̇, β̇, γ̇] (zyz_rate_matrix), not the angle rates.
     omega = (-sa * rate_b + ca * sb * rate_g, ca * rate_b + sa * sb * rate_g, rate_a + cb * rate_g)
     return EEReference(np.array([x, y, z]), rotation, np.array([vx, vy, vz, *omega]))
@@ -76,18 +72,6 @@ class BaseReference(NamedTuple):
     omega: float
 
 
-def base_path_coefficients(pose_i: np.ndarray, pose_f: np.ndarray, k: float) -> np.ndarray:
-    """Eq. (5): the (2, 2) array ``[[α_x, β_x], [α_y, β_y]]`` of the cubic base path."""
-    xi, yi, thi = pose_i
-    xf, yf, thf = pose_f
-    return np.array(
-        [
-            [k * np.cos(thf) - 3.0 * xf, k * np.cos(thi) + 3.0 * xi],
-            [k * np.sin(thf) - 3.0 * yf, k * np.sin(thi) + 3.0 * yi],
-        ]
-    )
-
-
 def base_path_point(pose_i: np.ndarray, pose_f: np.ndarray, k: float, s: float) -> np.ndarray:
     """Eq. (4): the (3, 2) array of [x, y] and its first and second s-derivatives at s."""
     return np.array(_base_path_point(pose_i.tolist(), pose_f.tolist(), float(k), float(s)))
@@ -99,7 +83,7 @@ def _base_path_point(
     """:func:`base_path_point` in plain floats: ``((x, y), (x', y'), (x'', y''))``."""
     xi, yi, thi = pose_i
     xf, yf, thf = pose_f
-    # Eq. (5): α, β per axis.
+    # Eq. (5): the coefficients α, β per axis.
     ax, bx = k * math.cos(thf) - 3.0 * xf, k * math.cos(thi) + 3.0 * xi
     ay, by = k * math.sin(thf) - 3.0 * yf, k * math.sin(thi) + 3.0 * yi
     # Basis -(s-1)^3, s^3, s^2(s-1), s(s-1)^2 and its first and second derivatives.
