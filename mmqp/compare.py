@@ -89,7 +89,7 @@ def limit_violations(result: Result, scenario: Scenario, rtol: float = 1e-9) -> 
     """Ticks whose command exceeds a ``|v|``, ``|ω|`` or ``|q̇_i|`` limit by more than ``rtol`` (relative)."""
     p = scenario.params
     u = result.log["u"]
-    limits = np.concatenate([[p.v_max, p.omega_max], np.full(u.shape[1] - 2, p.qdot_max)])
+    limits = p.u_max(u.shape[1] - 2)
     return int(np.sum(np.any(np.abs(u) > limits * (1 + rtol), axis=1)))
 
 

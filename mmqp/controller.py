@@ -95,9 +95,7 @@ class Controller:
         self._previous: tuple[float, np.ndarray] | None = None
         self._qp = ConstrainedQP(robot, self.params, self.backend)
         self._equivalent = QPWorkspace.build(robot, self.params)
-        self._u_max = np.concatenate(
-            [[self.params.v_max, self.params.omega_max], np.full(robot.n_arm, self.params.qdot_max)]
-        )
+        self._u_max = self.params.u_max(robot.n_arm)
         self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
         self._wheel_limit_tol = self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
 

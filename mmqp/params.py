@@ -90,6 +90,10 @@ class Params:
         """α_mp in [rad]."""
         return float(np.radians(self.alpha_mp_deg))
 
+    def u_max(self, n_arm: int) -> np.ndarray:
+        """(n_arm + 2,) limits of ``|u|``: ``[v_max, ω_max, q̇_max …]`` in [m/s, rad/s, rad/s …]."""
+        return np.concatenate([[self.v_max, self.omega_max], np.full(n_arm, self.qdot_max)])
+
     @property
     def gains(self) -> np.ndarray:
         """Diagonal of K = diag(k_ep·I₃, k_er·I₃)."""

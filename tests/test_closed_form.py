@@ -221,6 +221,12 @@ def test_saturate_clips_per_component_and_reports():
     np.testing.assert_array_equal(u[[2, 5, 6]], clipped[[2, 5, 6]])  # untouched, not scaled
 
 
+def test_params_u_max_is_table2_limits_per_component():
+    params = Params(v_max=0.4, omega_max=1.2, qdot_max=0.9)
+    np.testing.assert_array_equal(params.u_max(3), [0.4, 1.2, 0.9, 0.9, 0.9])
+    assert params.u_max(0).shape == (2,)
+
+
 def test_saturate_inside_limits_is_identity():
     params = Params()
     u = np.array([0.5, -np.pi / 2, 0.1, np.pi / 2, 0.0, 0.0, 0.0, -1.0])  # limits included

@@ -45,6 +45,11 @@ RUN_SCENARIOS = (
 )
 
 
+def limits(p: mmqp.Params, n_arm: int) -> np.ndarray:
+    """``[v_max, ω_max, q̇_max …]``, spelled out here (the test's own oracle)."""
+    return np.concatenate([[p.v_max, p.omega_max], np.full(n_arm, p.qdot_max)])
+
+
 def relative(u: np.ndarray, ref: np.ndarray) -> float:
     return float(np.max(np.abs(u - ref)) / max(1.0, float(np.max(np.abs(ref)))))
 
@@ -61,7 +66,7 @@ def tick(controller: mmqp.Controller, q: np.ndarray, t: float, obstacles, veloci
 def check_feasible(controller: mmqp.Controller, q, sit, pairs, u: np.ndarray) -> None:
     """Every bound of the qp mode at u: box, wheels, dampers, lateral velocity."""
     robot, p, dt = controller.robot, controller.params, controller.dt
-    u_max = np.concatenate([[p.v_max, p.omega_max], np.full(robot.n_arm, p.qdot_max)])
+    u_max = limits(p, robot.n_arm)
     assert np.all(np.abs(u) <= u_max * (1.0 + BOUND_RTOL)), u / u_max
     wheels = robot.wheel_speeds(u[0], u[1])
     assert np.all(np.abs(wheels) <= p.wheel_speed_max * (1.0 + BOUND_RTOL)), wheels
@@ -158,7 +163,7 @@ def test_dense_is_the_exact_optimum_when_no_constraint_is_active(run_ticks):
             continue
         u_exact = exact_optimum(controller, sit)
         p = controller.params
-        u_max = np.concatenate([[p.v_max, p.omega_max], np.full(6, p.qdot_max)])
+        u_max = limits(p, 6)
         wheels = controller.robot.wheel_speeds(u_exact[0], u_exact[1])
         if np.any(np.abs(u_exact) >= u_max) or np.any(np.abs(wheels) >= p.wheel_speed_max):
             continue  # a limit is active: not this test's case

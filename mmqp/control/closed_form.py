@@ -103,9 +103,7 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
 
 def saturate(u: np.ndarray, params: Params) -> tuple[np.ndarray, bool]:
     """The paper's saturation: per-component clipping of v, ω and every q̇_i; and whether it clipped."""
-    limits = np.concatenate(
-        [[params.v_max, params.omega_max], np.full(u.size - 2, params.qdot_max)]
-    )
+    limits = params.u_max(u.size - 2)
     clipped = np.clip(u, -limits, limits)
     return clipped, bool(np.any(clipped != u))
 

@@ -81,9 +81,7 @@ class DenseTickQP:
         self.robot, self.params, self.xi = robot, params, float(xi)
         self.metric_sq = float(metric_scale) ** 2
         self.joint_gain = float(joint_gain)
-        self.u_max = np.concatenate(
-            [[params.v_max, params.omega_max], np.full(robot.n_arm, params.qdot_max)]
-        )
+        self.u_max = params.u_max(robot.n_arm)
         self.wheel_inv = np.linalg.inv(
             wheel_matrix(robot.base.wheel_radius, robot.base.wheel_separation)
         )
