@@ -209,12 +209,9 @@ class Controller:
         if math.isfinite(float(u.sum())) and bool((magnitude <= self._u_max_tol).all()):
             if not (magnitude <= self._u_max).all():  # round-off above a limit: clip it
                 u = np.minimum(np.maximum(u, -self._u_max), self._u_max)
-            v, omega = u[:2].tolist()
-            R, half_d = self.robot.base.wheel_radius, 0.5 * self.robot.base.wheel_separation
-            left, right = (v - half_d * omega) / R, (v + half_d * omega) / R
-            wheel_limit = self._wheel_limit_tol
-            if self.solver == "closed_form" or (abs(left) <= wheel_limit >= abs(right)):
-                return u, status, np.array([left, right])
+            wheels = self.robot.wheel_speeds(*u[:2].tolist())
+            if self.solver == "closed_form" or float(np.abs(wheels).max()) <= self._wheel_limit_tol:
+                return u, status, wheels
         info["reason"] = (info["reason"] + "; " if info["reason"] else "") + (
             f"{status} command {u} is not finite or exceeds the limits"
         )

@@ -58,18 +58,18 @@ def scaled(problem: qpsolvers.Problem, scale: np.ndarray) -> qpsolvers.Problem:
     D = np.asarray(scale, dtype=float)
     P = problem.P * D[:, None] * D[None, :]
     factor = 1.0 / max(float(np.max(np.abs(np.diag(P)))), 1e-300)
-    G, h = _unit_rows(None if problem.G is None else problem.G * D[None, :], problem.h)
-    A, b = _unit_rows(None if problem.A is None else problem.A * D[None, :], problem.b)
+    G, h = problem.G, problem.h
+    if G is not None and h is not None:
+        G, h = unit_rows(G * D[None, :], h)
+    A, b = problem.A, problem.b
+    if A is not None and b is not None:
+        A, b = unit_rows(A * D[None, :], b)
     return qpsolvers.Problem(P * factor, problem.q * D * factor, G, h, A, b)
 
 
-def _unit_rows(
-    M: np.ndarray | None, rhs: np.ndarray | None
-) -> tuple[np.ndarray | None, np.ndarray | None]:
+def unit_rows(M: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows of M·x (≤ or =) rhs divided by their norms (zero rows kept as they are)."""
-    if M is None or rhs is None:
-        return M, rhs
-    norms = np.linalg.norm(M, axis=1)
+    norms = np.sqrt(np.add.reduce(M * M, axis=1))  # np.linalg.norm(M, axis=1), bit for bit
     norms[norms == 0.0] = 1.0
     return M / norms[:, None], rhs / norms
 

@@ -12,6 +12,7 @@ from ..geometry.unicycle import times_base_map, wheel_matrix
 from ..params import Params
 from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
+from .backends import unit_rows
 from .closed_form import zone1_velocity
 from .situation import Situation
 
@@ -188,8 +189,7 @@ class DenseTickQP:
             rows_q = np.empty((n_pairs, self.robot.nq))  # n̂ᵀJ_P in q̇, then in u
             for i, pair in enumerate(pairs):
                 rows_q[i] = pair.normal @ self.robot.jacobian_q(q, pair.body_id, pair.point)
-            rows = A[2 : 2 + n_pairs]
-            rows[:] = times_base_map(rows_q, float(q[2]))[:, :n] * -sc.D
+            rows = times_base_map(rows_q, float(q[2]))[:, :n] * -sc.D
             r_min, span = sit.radii.r_min, sit.radii.r - sit.radii.r_min
             bound = np.array(
                 [
@@ -197,18 +197,12 @@ class DenseTickQP:
                     for pair in pairs
                 ]
             )
-            norms = np.sqrt(np.einsum("ij,ij->i", rows, rows))
-            norms[norms == 0.0] = 1.0
-            rows /= norms[:, None]
-            upper[n + 2 : n + 2 + n_pairs] = bound / norms
+            A[2 : 2 + n_pairs], upper[n + 2 : n + 2 + n_pairs] = unit_rows(rows, bound)
             lower[n + 2 : n + 2 + n_pairs] = -_INF
         sense = np.zeros(n + m, dtype=np.int32)
         if equality is not None:
-            rows, rhs = equality
-            norms = np.sqrt(np.einsum("ij,ij->i", rows, rows))
-            norms[norms == 0.0] = 1.0
-            A[m - n_eq :] = rows / norms[:, None]
-            upper[n + m - n_eq :] = lower[n + m - n_eq :] = rhs / norms
+            A[m - n_eq :], upper[n + m - n_eq :] = unit_rows(*equality)
+            lower[n + m - n_eq :] = upper[n + m - n_eq :]
             sense[n + m - n_eq :] = _EQUALITY
         return A, upper, lower, sense
 
