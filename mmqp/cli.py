@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .benchmark import BUDGET_RATIO, time_ticks
 from .control.backends import available_backends
 from .controller import SOLVERS
 from .errors import InvalidInputError, MmqpError, RenderError, ScenarioError, UnknownNameError
@@ -75,7 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--json", action="store_true", help="print one JSON object per run")
     compare.add_argument("--quiet", action="store_true", help="no progress bar")
     bench = sub.add_parser(
-        "bench", help="time the controller tick (median and p99) per solver and backend"
+        "bench",
+        help="time the controller tick (median and p99) per solver and backend, beside a bare "
+        "mink.solve_ik",
+        description="Time Controller.step over a closed-loop run of the scenario; each tick is "
+        "followed by one bare mink.solve_ik (one frame task, two limits), the yardstick of the "
+        f"tick budget (100 µs where that solve takes 80: a ratio of {BUDGET_RATIO:.2f}).",
     )
     bench.add_argument(
         "scenario",
@@ -90,7 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--repeat",
         type=int,
         default=3,
-        help="closed-loop runs per solver and backend, their ticks pooled (default 3)",
+        help="replays of the closed-loop run per solver and backend, their ticks pooled "
+        "(default 3)",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object per run")
     return parser
@@ -286,37 +293,33 @@ def _bench(args: argparse.Namespace) -> int:
         raise InvalidInputError(f"--repeat must be an integer >= 1, got {args.repeat}")
     if not args.json:
         print(
-            f"{scenario.name}: controller.step() wall time per tick, one core, dt = {scenario.dt} s,"
-            f" {args.repeat} run(s) pooled"
+            f"{scenario.name}: Controller.step() wall time per tick, one core, dt = {scenario.dt} s,"
+            f" {args.repeat} replay(s) pooled; each tick followed by one bare mink.solve_ik"
+            " (one frame task, two limits)"
         )
         print(
-            f"  {'solver':<14s} {'backend':<9s} {'ticks':>6s} {'median':>9s} {'p99':>9s} {'max':>9s}"
+            f"  {'solver':<14s} {'backend':<9s} {'ticks':>6s} {'median':>9s} {'p99':>9s} "
+            f"{'max':>9s} {'solve_ik':>9s} {'ratio':>6s}"
         )
     for solver in solvers:
         for backend in backends if solver != "closed_form" else backends[:1]:
-            us = np.concatenate(
-                [
-                    simulate(scenario, solver=solver, backend=backend).log["tick_us"]
-                    for _ in range(args.repeat)
-                ]
-            )
-            row = {
-                "scenario": scenario.name,
-                "solver": solver,
-                "backend": backend,
-                "ticks": int(us.size),
-                "tick_us_median": float(np.median(us)),
-                "tick_us_p99": float(np.percentile(us, 99)),
-                "tick_us_max": float(np.max(us)),
-            }
+            timing = time_ticks(scenario, solver, backend, args.repeat)
+            row = {"scenario": scenario.name, "solver": solver, "backend": backend}
+            row.update(timing.summary())
             if args.json:
                 print(json.dumps(row))
             else:
                 shown = backend if solver != "closed_form" else "–"
                 print(
                     f"  {solver:<14s} {shown:<9s} {row['ticks']:>6d} {row['tick_us_median']:>7.0f}µs "
-                    f"{row['tick_us_p99']:>7.0f}µs {row['tick_us_max']:>7.0f}µs"
+                    f"{row['tick_us_p99']:>7.0f}µs {row['tick_us_max']:>7.0f}µs "
+                    f"{row['yardstick_us_median']:>7.0f}µs {row['ratio']:>6.2f}"
                 )
+    if not args.json:
+        print(
+            f"  budget: ratio ≤ {BUDGET_RATIO:.2f} (a tick under 100 µs where the bare solve_ik "
+            "takes 80 µs); the ratio carries across machines, the microseconds do not"
+        )
     return EXIT_OK
 
 

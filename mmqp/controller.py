@@ -15,7 +15,7 @@ from .control.dampers import damper_pairs
 from .control.qp_constrained import ConstrainedQP
 from .control.qp_equivalent import QPWorkspace, solve_equivalent
 from .control.situation import Reference, Situation, observe
-from .errors import InvalidInputError, as_points, as_vector, check_positive, unknown_name
+from .errors import InvalidInputError, as_points, check_positive, unknown_name
 from .geometry.rotations import pose_to_vector
 from .params import Params
 from .robot import Robot
@@ -98,6 +98,7 @@ class Controller:
         self._u_max = self.params.u_max(robot.n_arm)
         self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
         self._wheel_limit_tol = self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
+        self._limits = list(zip(self._u_max.tolist(), self._u_max_tol.tolist(), strict=True))
 
     @classmethod
     def from_scenario(
@@ -144,7 +145,7 @@ class Controller:
             obstacles_velocity: (n, 3) obstacle velocities in [m/s]; estimated by finite
                 differences of successive calls if omitted.
         """
-        q = as_vector(q, self.robot.nq, "q")
+        q = self.robot.update(q)  # validated, and the kinematics computed once for the tick
         t = float(t)
         if not math.isfinite(t):
             raise InvalidInputError(f"t must be finite, got {t}")
@@ -205,13 +206,23 @@ class Controller:
 
         Returns u, the status and the wheel speeds ``[ω_l, ω_r]`` in [rad/s].
         """
-        magnitude = np.abs(u)
-        if math.isfinite(float(u.sum())) and bool((magnitude <= self._u_max_tol).all()):
-            if not (magnitude <= self._u_max).all():  # round-off above a limit: clip it
-                u = np.minimum(np.maximum(u, -self._u_max), self._u_max)
-            wheels = self.robot.wheel_speeds(*u[:2].tolist())
-            if self.solver == "closed_form" or float(np.abs(wheels).max()) <= self._wheel_limit_tol:
-                return u, status, wheels
+        values = u.tolist()  # a handful of plain floats: cheaper than numpy's reductions
+        clip = False
+        for x, (limit, limit_tol) in zip(values, self._limits, strict=True):
+            if not abs(x) <= limit_tol:  # also NaN
+                return self._stop(u, status, info)
+            clip = clip or abs(x) > limit
+        if clip:  # round-off above a limit
+            u = np.minimum(np.maximum(u, -self._u_max), self._u_max)
+        wheels = self.robot.wheel_speeds(float(u[0]), float(u[1]))
+        left, right = wheels.tolist()
+        if self.solver == "closed_form" or max(abs(left), abs(right)) <= self._wheel_limit_tol:
+            return u, status, wheels
+        return self._stop(u, status, info)
+
+    def _stop(
+        self, u: np.ndarray, status: str, info: dict[str, Any]
+    ) -> tuple[np.ndarray, str, np.ndarray]:
         info["reason"] = (info["reason"] + "; " if info["reason"] else "") + (
             f"{status} command {u} is not finite or exceeds the limits"
         )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -85,7 +86,7 @@ class Params:
                 f"{self.zone1_distance} m"
             )
 
-    @property
+    @functools.cached_property
     def alpha_mp(self) -> float:
         """α_mp in [rad]."""
         return float(np.radians(self.alpha_mp_deg))
@@ -94,7 +95,9 @@ class Params:
         """(n_arm + 2,) limits of ``|u|``: ``[v_max, ω_max, q̇_max …]`` in [m/s, rad/s, rad/s …]."""
         return np.concatenate([[self.v_max, self.omega_max], np.full(n_arm, self.qdot_max)])
 
-    @property
+    @functools.cached_property
     def gains(self) -> np.ndarray:
-        """Diagonal of K = diag(k_ep·I₃, k_er·I₃)."""
-        return np.array([self.k_ep] * 3 + [self.k_er] * 3)
+        """Diagonal of K = diag(k_ep·I₃, k_er·I₃) (read-only: computed once, read every tick)."""
+        gains = np.array([self.k_ep] * 3 + [self.k_er] * 3)
+        gains.setflags(write=False)
+        return gains

@@ -17,7 +17,7 @@ from .errors import InvalidInputError, MmqpError, as_vector, unknown_name
 from .geometry.distances import polygon_edges
 from .geometry.footprint import BaseGeometry
 from .geometry.rotations import orientation_error, vector_to_pose
-from .geometry.unicycle import base_map, integrate_base, times_base_map, wheel_matrix
+from .geometry.unicycle import base_map, integrate_base, wheel_matrix
 
 _DEG = np.pi / 180.0
 
@@ -110,9 +110,12 @@ class Robot:
             if seg.body not in bodies:
                 raise unknown_name("body", seg.body, bodies)
         self.segment_specs = tuple(segments)
-        self._seg_sites = np.array(
-            [[sites.index(s.start_site), sites.index(s.end_site)] for s in segments], dtype=int
+        #: (n_seg, 2) site ids of each segment's two ends (read-only).
+        self.segment_sites = np.array(
+            [[sites.index(s.start_site), sites.index(s.end_site)] for s in segments],
+            dtype=np.int64,
         ).reshape(-1, 2)
+        self.segment_sites.setflags(write=False)
         self.segment_bodies = tuple(s.body for s in segments)
         self._body_names = bodies
         self._body_ids = {name: i for i, name in enumerate(bodies)}
@@ -128,6 +131,10 @@ class Robot:
         self._outlines: dict[tuple[bool, float], np.ndarray] = {}
         self._jacp = np.zeros((3, model.nv))
         self._jac6 = np.zeros((6, model.nv))
+        self._jac_lin, self._jac_ang = self._jac6[:3], self._jac6[3:]  # MuJoCo fills these
+        self._map = base_map(0.0, self.n_arm)
+        self._map.setflags(write=False)
+        self._map_theta = 0.0
         self._T_template = np.eye(4)
 
     # ----------------------------------------------------------------- construction
@@ -217,8 +224,12 @@ class Robot:
         """``u`` as a finite (nu,) array, or a clear error."""
         return as_vector(u, self.nu, "u")
 
-    def _at(self, q: npt.ArrayLike) -> np.ndarray:
-        """``q`` validated, with the MjData at q; the q already there is not validated again."""
+    def update(self, q: npt.ArrayLike) -> np.ndarray:
+        """Validate ``q`` and compute the kinematics there; returns q as a float array.
+
+        Every query (pose, Jacobians, segments) does this itself; a q the model is already at
+        is neither validated nor computed again, so a control tick pays for it once.
+        """
         if (
             isinstance(q, np.ndarray)
             and q.ndim == 1
@@ -258,7 +269,7 @@ class Robot:
 
     def ee_pose(self, q: npt.ArrayLike) -> np.ndarray:
         """4×4 transform ``T_world_ee`` of the end-effector frame."""
-        self._at(q)
+        self.update(q)
         T = self._T_template.copy()
         T[:3, :3] = self.data.site_xmat[self._ee_id].reshape(3, 3)
         T[:3, 3] = self.data.site_xpos[self._ee_id]
@@ -266,35 +277,47 @@ class Robot:
 
     def ee_jacobian(self, q: npt.ArrayLike) -> np.ndarray:
         """(6, nu) end-effector Jacobian in u: world linear velocity, then angular velocity."""
-        q = self._at(q)
-        jac = self._jac6  # rows 0–2 linear, 3–5 angular, filled in place by MuJoCo
-        mujoco.mj_jacSite(self.model, self.data, jac[:3], jac[3:], self._ee_id)
-        return times_base_map(jac, float(q[2]))
+        q = self.update(q)
+        mujoco.mj_jacSite(self.model, self.data, self._jac_lin, self._jac_ang, self._ee_id)
+        return np.dot(self._jac6, self._map_at(float(q[2])))
 
     def point_jacobian(self, q: npt.ArrayLike, body: str, p_world: npt.ArrayLike) -> np.ndarray:
         """(3, nu) Jacobian J₀ (Eqs. 6, 13) of a world point rigidly attached to ``body``."""
         q = self.check_q(q)
-        body_id = self.body_id(body)
-        point = as_vector(p_world, 3, "p_world")
-        self._update(q)
-        mujoco.mj_jac(self.model, self.data, self._jacp, None, point, body_id)
-        return times_base_map(self._jacp, float(q[2]))
+        return self.jacobian_u(q, self.body_id(body), as_vector(p_world, 3, "p_world"))
 
-    def jacobian_q(self, q: np.ndarray, body_id: int, p_world: np.ndarray) -> np.ndarray:
-        """(3, nv) point Jacobian in q̇ (model coordinates); no validation, for the hot loop."""
+    def jacobian_u(self, q: np.ndarray, body_id: int, p_world: np.ndarray) -> np.ndarray:
+        """(3, nu) :meth:`point_jacobian` by body id; no validation, for the hot loop."""
         self._update(q)
         mujoco.mj_jac(self.model, self.data, self._jacp, None, p_world, body_id)
-        return self._jacp.copy()
+        return np.dot(self._jacp, self._map_at(float(q[2])))
+
+    def _map_at(self, theta: float) -> np.ndarray:
+        """S(θ) of Eq. (2) (:meth:`base_map`), one buffer updated when θ changes (read-only)."""
+        if theta != self._map_theta:
+            self._map.setflags(write=True)
+            self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
+            self._map.setflags(write=False)
+            self._map_theta = theta
+        return self._map
 
     def site_positions(self, q: npt.ArrayLike) -> np.ndarray:
         """(n_sites, 3) world positions of all sites of the model."""
-        self._at(q)
+        self.update(q)
         return self.data.site_xpos.copy()
+
+    def site_positions_view(self, q: npt.ArrayLike) -> np.ndarray:
+        """:meth:`site_positions` without the copy: MuJoCo's own (read-only) array, valid
+        until the next query at another q (for the hot loop)."""
+        self.update(q)
+        view = self.data.site_xpos.view()
+        view.setflags(write=False)
+        return view
 
     def segments(self, q: npt.ArrayLike) -> np.ndarray:
         """(n_seg, 2, 3) world endpoints of the arm segments; ``segment_bodies`` tags them."""
-        self._at(q)
-        return self.data.site_xpos[self._seg_sites]
+        self.update(q)
+        return self.data.site_xpos[self.segment_sites]
 
     def footprint(
         self, q: npt.ArrayLike, pointed: bool = True, alpha_mp: float = 40.0 * _DEG
@@ -306,12 +329,20 @@ class Robot:
             pointed: The five-segment pointed outline (Fig. 2b) or the rectangle (Fig. 2a).
             alpha_mp: Angle α_mp of the pointed front in [rad]; must exceed atan(D/L).
         """
-        q = self.check_q(q)
-        c, s = math.cos(q[2]), math.sin(q[2])
+        return self._edges(self.check_q(q), pointed, alpha_mp)
+
+    def outline_edges(self, pointed: bool = True, alpha_mp: float = 40.0 * _DEG) -> np.ndarray:
+        """(4 or 5, 2, 2) the safety polygon's edges in the base frame (read-only, cached)."""
         key = (bool(pointed), float(alpha_mp))
         if key not in self._outlines:  # validated once per shape, then reused every tick
-            self._outlines[key] = polygon_edges(self.base.outline(pointed, alpha_mp))
-        return self._outlines[key] @ np.array([[c, s], [-s, c]]) + q[:2]
+            edges = polygon_edges(self.base.outline(pointed, alpha_mp))
+            edges.setflags(write=False)
+            self._outlines[key] = edges
+        return self._outlines[key]
+
+    def _edges(self, q: np.ndarray, pointed: bool, alpha_mp: float) -> np.ndarray:
+        c, s = math.cos(q[2]), math.sin(q[2])
+        return self.outline_edges(pointed, alpha_mp) @ np.array([[c, s], [-s, c]]) + q[:2]
 
     def integrate(self, q: npt.ArrayLike, u: npt.ArrayLike, dt: float) -> np.ndarray:
         """Exact step: the base on an arc (straight line as ω → 0), the arm joints linearly.

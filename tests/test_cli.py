@@ -280,6 +280,15 @@ def test_bench_reports_median_and_p99(capsys, repeat):
     for row in rows:
         assert 0 < row["tick_us_median"] <= row["tick_us_p99"] <= row["tick_us_max"]
         assert row["ticks"] == 501 * repeat  # the runs' ticks are pooled
+        assert row["yardstick_us_median"] > 0
+        assert row["ratio"] == pytest.approx(row["tick_us_median"] / row["yardstick_us_median"])
+
+
+def test_bench_table_names_the_yardstick_and_the_budget(capsys):
+    assert main(["bench", "example1_equal", "--solvers", "qp", *FAST, "--repeat", "1"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "solve_ik" in out and "ratio" in out
+    assert "budget: ratio ≤ 1.25" in out
 
 
 def test_bench_rejects_a_repeat_below_one(capsys):

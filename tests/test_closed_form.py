@@ -27,7 +27,7 @@ from mmqp.control.closed_form import (
 from mmqp.control.situation import (
     Reference,
     Situation,
-    footprint_candidates,
+    footprint_sees,
     nearest_obstacle,
     observe,
     zone_of,
@@ -398,14 +398,17 @@ def test_zone_weights_custom_zone2_and_n_arm():
     np.testing.assert_array_equal(zone_weights(2, 7, params), [0.5, 0.5] + [4.0] * 7)
 
 
-@pytest.mark.parametrize("zone, expected", [(1, [0, 1, 2, 3]), (2, [0, 3]), (3, [0, 3])])
-def test_footprint_candidates(zone, expected):
+@pytest.mark.parametrize("zone", [2, 3])
+def test_footprint_sees_obstacles_below_the_platform(zone):
     obstacles = np.array([[0, 0, 0.1], [0, 0, 0.667], [0, 0, 0.7], [0, 0, 0.5]])
-    np.testing.assert_array_equal(footprint_candidates(obstacles, 0.667, zone), expected)
+    sees = footprint_sees(obstacles, 0.667, zone)
+    np.testing.assert_array_equal(sees, [True, False, False, True])
 
 
-def test_footprint_candidates_empty():
-    assert footprint_candidates(np.zeros((0, 3)), 0.667, 3).size == 0
+def test_footprint_sees_everything_in_zone_1_and_nothing_without_obstacles():
+    assert footprint_sees(np.array([[0, 0, 5.0]]), 0.667, 1) is None
+    sees = footprint_sees(np.zeros((0, 3)), 0.667, 3)
+    assert sees is not None and sees.size == 0
 
 
 # ----------------------------------------------------------------------------- critical pair

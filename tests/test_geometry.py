@@ -22,6 +22,7 @@ from mmqp.geometry import (
     kanayama,
     matrix_to_zyz,
     orientation_error,
+    part_distances,
     point_in_polygon,
     point_polygon_distances,
     point_segment_distances,
@@ -260,6 +261,65 @@ def test_point_polygon_distances_is_the_two_separate_tests(points, angle, alpha)
     for a, b in zip(fused, separate, strict=True):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(inside, point_in_polygon(points, vertices))
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    points=arrays(np.float64, (5, 3), elements=st.floats(-2.0, 2.0)),
+    segments=arrays(np.float64, (4, 2, 3), elements=st.floats(-1.0, 1.0)),
+    pose=arrays(np.float64, 3, elements=st.floats(-1.0, 1.0)),
+    sees=arrays(np.bool_, 5),
+)
+def test_part_distances_is_the_segment_and_polygon_passes(points, segments, pose, sees):
+    """The compiled pass equals the numpy passes on the segments and the placed footprint."""
+    from mmqp.geometry.footprint import BaseGeometry
+
+    outline = polygon_edges(BaseGeometry().outline())
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    edges = outline @ np.array([[c, s], [-s, c]]) + pose[:2]
+    fused = part_distances(points, segments, outline, pose, sees)
+    arm = point_segment_distances(points, segments)
+    planar, inside = point_polygon_distances(points[:, :2], edges)
+    np.testing.assert_allclose(fused.distance[:, :4], arm.distance, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(fused.closest[:, :4], arm.closest, rtol=0, atol=1e-15)
+    expected = np.where(sees[:, None], planar.distance, np.inf)
+    np.testing.assert_allclose(fused.distance[:, 4:], expected, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(fused.closest[:, 4:, :2], planar.closest, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(fused.closest[:, 4:, 2], np.repeat(points[:, 2:], 5, axis=1))
+    np.testing.assert_array_equal(fused.inside, inside & sees)
+    assert fused.n_segments == 4
+    # nearest: the first minimum, the footprint at distance 0 from a point inside it
+    effective = fused.distance.copy()
+    effective[fused.inside, 4:] = 0.0
+    assert fused.nearest == int(np.argmin(effective))
+    assert fused.nearest_distance == effective.min()
+    everything = part_distances(points, segments, outline, pose)  # the footprint sees all
+    np.testing.assert_array_equal(everything.inside, inside)
+    assert np.all(np.isfinite(everything.distance))
+
+
+def test_part_distances_without_points_or_footprint():
+    segments = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]])
+    none = part_distances(np.zeros((0, 3)), segments, np.zeros((0, 2, 2)), [0, 0, 0])
+    assert none.distance.shape == (0, 1) and none.nearest == -1
+    assert none.nearest_distance == np.inf
+    arm_only = part_distances(np.array([[0.5, 2.0, 0.0]]), segments, np.zeros((0, 2, 2)), [0, 0, 0])
+    assert arm_only.distance.shape == (1, 1) and arm_only.distance[0, 0] == 2.0
+    assert not arm_only.inside[0] and arm_only.nearest == 0
+
+
+@pytest.mark.parametrize(
+    ("points", "segments", "outline", "pose", "sees", "match"),
+    [
+        (np.zeros((2, 2)), np.zeros((1, 2, 3)), np.zeros((0, 2, 2)), [0, 0, 0], None, "points"),
+        (np.zeros((2, 3)), np.zeros((1, 3)), np.zeros((0, 2, 2)), [0, 0, 0], None, "segments"),
+        (np.zeros((2, 3)), np.zeros((1, 2, 3)), np.zeros((4, 2)), [0, 0, 0], None, "outline"),
+        (np.zeros((2, 3)), np.zeros((1, 2, 3)), np.zeros((0, 2, 2)), [0, 0, 0], [True], "sees"),
+    ],
+)
+def test_part_distances_rejects_bad_shapes(points, segments, outline, pose, sees, match):
+    with pytest.raises(ValueError, match=match):
+        part_distances(points, segments, outline, pose, sees)
 
 
 # --------------------------------------------------------------------------- trajectories

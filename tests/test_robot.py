@@ -576,6 +576,17 @@ def test_footprint_edge_counts_and_closure(robot):
         np.testing.assert_allclose(edges[:, 1], np.roll(edges[:, 0], -1, axis=0), rtol=0, atol=0)
 
 
+@pytest.mark.parametrize("pointed", [False, True])
+def test_outline_edges_placed_at_the_base_pose_are_the_footprint(robot, pointed):
+    q = np.r_[1.3, -2.1, 0.7, np.zeros(6)]
+    outline = robot.outline_edges(pointed=pointed)
+    c, s = np.cos(q[2]), np.sin(q[2])
+    placed = outline @ np.array([[c, s], [-s, c]]) + q[:2]
+    np.testing.assert_allclose(placed, robot.footprint(q, pointed=pointed), rtol=0, atol=1e-15)
+    assert not outline.flags.writeable  # cached and shared by every tick
+    assert robot.outline_edges(pointed=pointed) is outline
+
+
 def test_rectangle_corners_in_world(robot):
     q = np.r_[1.3, -2.1, 0.7, np.zeros(6)]
     c, s = np.cos(0.7), np.sin(0.7)

@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.distances import PartDistances
 from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
-from .situation import ObstacleDistances, unit
+from .situation import unit
+
+_UP = np.array([0.0, 0.0, 1.0])  # fallback normal (copied, never handed out)
 
 
 def damper_pairs(
     robot: Robot,
     obstacles: np.ndarray,
     velocities: np.ndarray,
-    distances: ObstacleDistances | None,
+    distances: PartDistances | None,
     influence: float,
 ) -> list[DamperPair]:
     """Every arm segment and footprint edge closer than ``influence`` [m] to an obstacle.
@@ -26,38 +29,21 @@ def damper_pairs(
         influence: The influence distance r in [m].
 
     Footprint pairs use the footprint at the obstacle's height (the obstacles the footprint
-    sees, :func:`~mmqp.control.situation.footprint_candidates`) with a horizontal normal.
+    sees, :func:`~mmqp.control.situation.footprint_sees`) with a horizontal normal.
     """
-    if distances is None:
-        return []
-    up = np.array([0.0, 0.0, 1.0])
-    seg = distances.segments
-    pairs = [
-        DamperPair(
-            int(robot.segment_body_ids[s]),
-            seg.closest[o, s],
-            unit(seg.closest[o, s] - obstacles[o], up),
-            float(seg.distance[o, s]),
-            velocities[o],
-        )
-        for o, s in zip(*np.nonzero(seg.distance < influence), strict=True)
-    ]
-    planar = distances.footprint
-    if planar is None:
-        return pairs
-    for i, e in zip(*np.nonzero(planar.distance < influence), strict=True):
-        o = int(distances.candidates[i])
-        point = np.append(planar.closest[i, e], obstacles[o, 2])
-        normal = unit(point - obstacles[o], up)
-        inside = bool(distances.inside[i])
-        # An obstacle inside the footprint (distance 0): push it out through the nearest edge.
-        pairs.append(
-            DamperPair(
-                robot.base_body_id,
-                point,
-                -normal if inside else normal,
-                0.0 if inside else float(planar.distance[i, e]),
-                velocities[o],
-            )
-        )
+    if distances is None or distances.nearest_distance >= influence:
+        return []  # no pair inside r (every raw distance is at least the nearest one)
+    n_seg = distances.n_segments
+    pairs = []
+    for o, part in zip(*np.nonzero(distances.distance < influence), strict=True):
+        point = distances.closest[o, part]
+        normal = unit(point - obstacles[o], _UP)
+        distance = float(distances.distance[o, part])
+        if part < n_seg:
+            body_id = int(robot.segment_body_ids[part])
+        else:
+            body_id = robot.base_body_id
+            if distances.inside[o]:  # inside the footprint (distance 0): out through this edge
+                normal, distance = -normal, 0.0
+        pairs.append(DamperPair(body_id, point, normal, distance, velocities[o]))
     return pairs

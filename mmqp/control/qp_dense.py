@@ -6,9 +6,11 @@ import math
 from typing import NamedTuple
 
 import daqp
+import numba
 import numpy as np
 
-from ..geometry.unicycle import times_base_map, wheel_matrix
+from .._jit import array_in, kernel
+from ..geometry.unicycle import wheel_matrix
 from ..params import Params
 from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
@@ -25,11 +27,70 @@ PRIMAL_TOL = 1e-9
 _INF = 1e30  # daqp's "no bound"
 
 
+@kernel(
+    numba.types.Tuple((numba.float64[:, :], numba.float64[:]))(
+        array_in(2),
+        array_in(1),
+        numba.boolean,
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        array_in(1),
+        array_in(1),
+    ),
+)
+def least_squares_objective(
+    J: np.ndarray,
+    b: np.ndarray,
+    use_J: bool,
+    row: np.ndarray,
+    weight: float,
+    value: float,
+    D: np.ndarray,
+    metric: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    r"""H and f of :math:`\tfrac12\|J u - b\|^2 + \tfrac12 w^2 (r^T u - c)^2 + \tfrac12 z^T M z`
+    in z = u / D, both divided by H's largest diagonal entry (``use_J`` False drops the first
+    term; ``metric`` is diag M). Compiled: a microsecond for the nine numpy calls it replaces."""
+    n = D.shape[0]
+    H = np.zeros((n, n))
+    f = np.zeros(n)
+    w2 = weight * weight
+    for i in range(n):
+        ri = row[i] * D[i]
+        for j in range(i, n):
+            h = w2 * ri * row[j] * D[j]
+            if use_J:
+                s = 0.0
+                for k in range(J.shape[0]):
+                    s += J[k, i] * J[k, j]
+                h += s * D[i] * D[j]
+            H[i, j] = h
+            H[j, i] = h
+        g = -w2 * value * ri
+        if use_J:
+            s = 0.0
+            for k in range(J.shape[0]):
+                s += b[k] * J[k, i]
+            g -= s * D[i]
+        f[i] = g
+        H[i, i] += metric[i]
+    largest = 0.0
+    for i in range(n):
+        largest = max(largest, H[i, i])
+    for i in range(n):
+        f[i] /= largest
+        for j in range(n):
+            H[i, j] /= largest
+    return H, f
+
+
 class _Scaling(NamedTuple):
     """The part of the problem fixed by the weights, in the preconditioned variable z, u = D·z."""
 
     D: np.ndarray  # (n,) W^{-1/8}
-    hessian: np.ndarray  # (n, n) the metric (and zone 1's identity) in z
+    metric: np.ndarray  # (n,) the diagonal of the metric (and zone 1's identity) in z
+    hessian: np.ndarray  # (n, n) that diagonal as a matrix
     wheel_rows: np.ndarray  # (2, n) unit rows of the wheel speeds in z
     upper: np.ndarray  # (n + 2,) box (u_max / D) and wheel bounds
     lower: np.ndarray  # (n + 2,) −upper
@@ -90,9 +151,14 @@ class DenseTickQP:
         self._far: tuple[float, list[tuple[float, float]]] = (float("nan"), [])
         self.settings = {"iter_limit": 1000, "primal_tol": PRIMAL_TOL}
         self._scalings: dict[tuple[bytes, bool], _Scaling] = {}
+        self._last: tuple[np.ndarray, bool, _Scaling] | None = None
+        self._no_row = np.zeros(robot.nu)  # the repulsion row when a_h = 0 (weight 0)
 
     def _scaling(self, weights: np.ndarray, zone1: bool) -> _Scaling:
         """The cached :class:`_Scaling` of these weights (zone 1: the [v, ω] block only)."""
+        last = self._last
+        if last is not None and last[0] is weights and last[1] == zone1:
+            return last[2]  # the zone's weights are one cached array: no hashing needed
         key = (weights.tobytes(), zone1)
         if key not in self._scalings:
             n = 2 if zone1 else weights.size
@@ -104,6 +170,7 @@ class DenseTickQP:
             upper = np.concatenate([self.u_max[:n] / D, self.params.wheel_speed_max / norms])
             self._scalings[key] = _Scaling(
                 D,
+                diag,
                 np.diag(diag),
                 rows / norms[:, None],
                 upper,
@@ -111,7 +178,8 @@ class DenseTickQP:
                 np.zeros(upper.size, dtype=np.int32),
                 self.joint_gain / D[2:],
             )
-        return self._scalings[key]
+        self._last = (weights, zone1, self._scalings[key])
+        return self._last[2]
 
     def solve(
         self, q: np.ndarray, sit: Situation, pairs: list[DamperPair], dt: float
@@ -121,44 +189,43 @@ class DenseTickQP:
         zone1 = sit.zone == 1
         sc = self._scaling(sit.weights, zone1)
         D = sc.D
-        H = sc.hessian.copy()
         equality: tuple[np.ndarray, np.ndarray] | None = None
         if zone1:
+            H = sc.hessian
             f = -D * zone1_velocity(q, sit, p, self.robot.n_arm)[:2]
+            constraints = self._constraints(q, sit, pairs, sc, dt, None)
+            factor = 1.0 / float(np.maximum.reduce(sc.metric))
+            H, f = H * factor, f * factor
         else:
-            Jz = sit.jac_ee * D
-            b = sit.xdot_d + p.gains * sit.error
+            b = sit.xdot_d + p.gains * sit.error  # the end-effector target
             if sit.a_e > 0.0:
                 b[:3] += sit.a_e * p.v_rep * sit.d_hat_ee
-            if sit.a_h > 0.0:
-                row = (sit.d_hat @ sit.jac_pr) * D
-                H += (sit.a_h**2) * np.outer(row, row)
-                f = (-(sit.a_h**2) * sit.a_v * p.v_rep) * row
+            hold = p.avoidance == "null_space"  # the end-effector rows as equalities
+            if hold:
+                equality = (sit.jac_ee * D, b)
+            if sit.a_h > 0.0:  # the repulsion row, weighted by a_h
+                row, value = sit.d_hat @ sit.jac_pr, sit.a_v * p.v_rep
             else:
-                f = np.zeros(D.size)
-            if p.avoidance == "null_space":
-                equality = (Jz, b)
-            else:
-                H += Jz.T @ Jz
-                f -= Jz.T @ b
-        A, upper, lower, sense = self._constraints(q, sit, pairs, sc, dt, equality)
-        factor = 1.0 / float(H.diagonal().max())
-        try:
-            z, _, exitflag, _ = daqp.solve(
-                H * factor, f * factor, A, upper, lower, sense, **self.settings
+                row, value = self._no_row, 0.0
+            H, f = least_squares_objective(
+                sit.jac_ee, b, not hold, row, sit.a_h, value, D, sc.metric
             )
+            constraints = self._constraints(q, sit, pairs, sc, dt, equality)
+        A, upper, lower, sense = constraints
+        try:
+            z, _, exitflag, _ = daqp.solve(H, f, A, upper, lower, sense, **self.settings)
         except Exception as exc:  # the loop never raises: report, and let the caller fall back
             return None, f"daqp raised {type(exc).__name__}: {exc}"
         if exitflag != _OPTIMAL:
             return None, f"daqp exit flag {exitflag}"
-        z = np.asarray(z, dtype=float)
-        if not math.isfinite(float(z.sum())):  # feasible to PRIMAL_TOL by daqp's own test
+        u = D * z
+        if not math.isfinite(float(u @ u)):  # feasible to PRIMAL_TOL by daqp's own test
             return None, "daqp returned a non-finite point"
         if D.size == self.robot.nu:
-            return D * z, ""
-        u = np.zeros(self.robot.nu)  # zone 1: the arm is frozen
-        u[: D.size] = D * z
-        return u, ""
+            return u, ""
+        full = np.zeros(self.robot.nu)  # zone 1: the arm is frozen
+        full[: D.size] = u
+        return full, ""
 
     def _constraints(
         self,
@@ -186,10 +253,10 @@ class DenseTickQP:
             np.maximum(lower[2:n], room * (self.lower_q - q[3:]), out=lower[2:n])
         A[:2] = sc.wheel_rows
         if n_pairs:
-            rows_q = np.empty((n_pairs, self.robot.nq))  # n̂ᵀJ_P in q̇, then in u
+            rows = np.empty((n_pairs, self.robot.nu))  # n̂ᵀJ_P in u
             for i, pair in enumerate(pairs):
-                rows_q[i] = pair.normal @ self.robot.jacobian_q(q, pair.body_id, pair.point)
-            rows = times_base_map(rows_q, float(q[2]))[:, :n] * -sc.D
+                rows[i] = pair.normal @ self.robot.jacobian_u(q, pair.body_id, pair.point)
+            rows = rows[:, :n] * -sc.D
             r_min, span = sit.radii.r_min, sit.radii.r - sit.radii.r_min
             bound = np.array(
                 [

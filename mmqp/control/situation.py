@@ -5,15 +5,10 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
-from ..geometry.distances import (
-    SegmentDistances,
-    point_polygon_distances,
-    point_segment_distances,
-)
+from ..geometry.distances import PartDistances, distances_to_parts
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -21,15 +16,13 @@ from ..geometry.gains import (
     gain_repulsion,
     safety_radii,
 )
-from ..geometry.rotations import orientation_error
+from ..geometry.rotations import orientation_error_rows
 from ..geometry.trajectories import BaseReference, EEReference, base_reference, ee_reference
-from ..geometry.unicycle import times_base_map
 from ..params import Params
 from ..robot import Robot
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
 _UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
-_NONE_INSIDE = np.zeros(0, dtype=bool)  # no footprint candidate
 #: The base reference outside zone 1 (only zone 1 uses it).
 _NO_BASE_REFERENCE = BaseReference(np.zeros(3), 0.0, 0.0)
 
@@ -113,7 +106,7 @@ class Situation:
     a_e: float
     a_h: float
     v_obstacle: float
-    distances: ObstacleDistances | None = None
+    distances: PartDistances | None = None
 
 
 def zone_of(planar_distance: float, params: Params) -> int:
@@ -143,41 +136,26 @@ def _weights(w_mp: float, w_a: float, n_arm: int) -> np.ndarray:
     return weights
 
 
-def footprint_candidates(obstacles: np.ndarray, height: float, zone: int) -> np.ndarray:
-    """Indices of the obstacles the footprint sees: lower than h, or all of them in zone 1."""
+def footprint_sees(obstacles: np.ndarray, height: float, zone: int) -> np.ndarray | None:
+    """(n,) whether the footprint sees each obstacle: lower than h; None (all) in zone 1."""
     if zone == 1:
-        return np.arange(len(obstacles))
-    return np.flatnonzero(obstacles[:, 2] < height)
-
-
-class ObstacleDistances(NamedTuple):
-    """Every obstacle's distance to every arm segment and footprint edge at one tick.
-
-    Attributes:
-        segments: Point–segment distances to the arm segments (Eqs. 14–16), (n_obs, n_seg).
-        candidates: Indices of the obstacles the footprint sees (:func:`footprint_candidates`).
-        footprint: Planar distances of those obstacles to the footprint edges, (n_cand, n_edge);
-            None when no obstacle is a candidate.
-        inside: (n_cand,) whether a candidate lies inside the footprint (its distance is 0).
-    """
-
-    segments: SegmentDistances
-    candidates: np.ndarray
-    footprint: SegmentDistances | None
-    inside: np.ndarray
+        return None
+    return obstacles[:, 2] < height
 
 
 def obstacle_distances(
     robot: Robot, q: np.ndarray, obstacles: np.ndarray, zone: int, params: Params
-) -> ObstacleDistances:
+) -> PartDistances:
     """The distances of one tick, computed once for the critical pair and the dampers."""
-    segments = point_segment_distances(obstacles, robot.segments(q))
-    candidates = footprint_candidates(obstacles, robot.base.height, zone)
-    if not candidates.size:
-        return ObstacleDistances(segments, candidates, None, _NONE_INSIDE)
-    edges = robot.footprint(q, params.pointed, params.alpha_mp)
-    planar, inside = point_polygon_distances(obstacles[candidates, :2], edges)
-    return ObstacleDistances(segments, candidates, planar, inside)
+    sees = footprint_sees(obstacles, robot.base.height, zone)
+    outline = robot.outline_edges(params.pointed, params.alpha_mp)
+    if sees is None:
+        sees = np.ones(len(obstacles), dtype=bool)
+    elif not sees.any():
+        outline = outline[:0]  # no footprint columns at all
+    x, y, theta = q[:3].tolist()
+    sites = robot.site_positions_view(q)
+    return distances_to_parts(obstacles, sites, robot.segment_sites, outline, x, y, theta, sees)
 
 
 def nearest_obstacle(
@@ -186,7 +164,7 @@ def nearest_obstacle(
     obstacles: np.ndarray,
     zone: int,
     params: Params,
-    distances: ObstacleDistances | None = None,
+    distances: PartDistances | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray, bool, int, int]:
     """Eqs. (14)–(16) and the footprint distance: the critical pair over links and footprint.
 
@@ -198,18 +176,11 @@ def nearest_obstacle(
         taken at the obstacle's height and ``segment_body_id`` is the base body.
     """
     dists = distances or obstacle_distances(robot, q, obstacles, zone, params)
-    seg = dists.segments
-    o_arm, s_arm = divmod(int(seg.distance.argmin()), seg.distance.shape[1])
-    best = (float(seg.distance[o_arm, s_arm]), seg.closest[o_arm, s_arm], int(o_arm), int(s_arm))
-    if dists.footprint is not None:
-        dist = np.where(dists.inside[:, None], 0.0, dists.footprint.distance)
-        o_fp, e_fp = divmod(int(dist.argmin()), dist.shape[1])
-        if dist[o_fp, e_fp] < best[0]:
-            index = int(dists.candidates[o_fp])
-            p_r = np.append(dists.footprint.closest[o_fp, e_fp], obstacles[index, 2])
-            return float(dist[o_fp, e_fp]), p_r, obstacles[index], True, index, robot.base_body_id
-    body_id = int(robot.segment_body_ids[best[3]])
-    return best[0], best[1], obstacles[best[2]], False, best[2], body_id
+    index, part = divmod(dists.nearest, dists.distance.shape[1])
+    on_base = part >= dists.n_segments
+    body_id = robot.base_body_id if on_base else int(robot.segment_body_ids[part])
+    d = 0.0 if on_base and dists.inside[index] else float(dists.distance[index, part])
+    return d, dists.closest[index, part], obstacles[index], on_base, index, body_id
 
 
 def _nearest_to_point(point: np.ndarray, obstacles: np.ndarray) -> tuple[float, np.ndarray]:
@@ -257,14 +228,13 @@ def observe(
     T_ee = robot.ee_pose(q)
     p_ee = T_ee[:3, 3]
     ref = reference.ee(t)
-    target = reference.ee_target
-    zone = zone_of(math.hypot(target[0] - p_ee[0], target[1] - p_ee[1]), params)
-    error = np.empty(6)
-    error[:3] = ref.position - p_ee
-    error[3:] = orientation_error(T_ee[:3, :3], ref.rotation)
+    x, y, z = p_ee.tolist()  # the handful of scalars below: plain floats are cheaper
+    x_t, y_t = reference.ee_target[:2].tolist()
+    zone = zone_of(math.hypot(x_t - x, y_t - y), params)
+    x_d, y_d, z_d = ref.position.tolist()
+    rotation_error = orientation_error_rows(T_ee[:3, :3].tolist(), ref.rotation.tolist())
+    error = np.array([x_d - x, y_d - y, z_d - z, *rotation_error])
     jac_ee = robot.ee_jacobian(q)
-    d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
-    on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0
     distances = None
     if len(obstacles):
         distances = obstacle_distances(robot, q, obstacles, zone, params)
@@ -273,8 +243,11 @@ def observe(
         )
         d_hat = unit(p_r - p_o, _UP)
         v_obs = math.sqrt(float(velocities[index] @ velocities[index]))
-        jac_pr = times_base_map(robot.jacobian_q(q, body_id, p_r), float(q[2]))
+        jac_pr = robot.jacobian_u(q, body_id, p_r)
         d_ee, d_hat_ee = _nearest_to_point(p_ee, obstacles)
+    else:
+        d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
+        on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return Situation(
         zone=zone,

@@ -1,7 +1,9 @@
 """Pure geometry and math of the paper: no MuJoCo, no mink, trivially testable."""
 
 from .distances import (
+    PartDistances,
     SegmentDistances,
+    part_distances,
     point_in_polygon,
     point_polygon_distances,
     point_segment_distances,
@@ -25,6 +27,7 @@ __all__ = [
     "BaseGeometry",
     "BaseReference",
     "EEReference",
+    "PartDistances",
     "Radii",
     "SegmentDistances",
     "base_map",
@@ -39,6 +42,7 @@ __all__ = [
     "kanayama",
     "matrix_to_zyz",
     "orientation_error",
+    "part_distances",
     "point_in_polygon",
     "point_polygon_distances",
     "point_segment_distances",

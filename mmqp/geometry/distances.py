@@ -1,10 +1,13 @@
-"""Obstacle distances: point–segment (Eqs. 14–16 of the paper), vectorised over all pairs."""
+"""Obstacle distances: point–segment (Eqs. 14–16 of the paper), vectorised, and the tick's compiled pass."""
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
+import numba
 import numpy as np
+
+from .._jit import array_in, kernel
 
 
 class SegmentDistances(NamedTuple):
@@ -19,6 +22,31 @@ class SegmentDistances(NamedTuple):
     distance: np.ndarray
     closest: np.ndarray
     fraction: np.ndarray
+
+
+class PartDistances(NamedTuple):
+    """Distances from every obstacle to every part of a robot (:func:`part_distances`).
+
+    Attributes:
+        distance: (n_obstacles, n_segments + n_edges) in [m]: to the arm segments (3-D), then
+            to the footprint edges (planar; +inf where the footprint does not see the obstacle).
+            An obstacle inside the footprint keeps its distances to the edges here.
+        closest: (n_obstacles, n_segments + n_edges, 3) the closest points P_r on the parts;
+            on a footprint edge at the obstacle's height.
+        inside: (n_obstacles,) whether an obstacle the footprint sees lies inside (or on) it.
+        n_segments: Number of arm-segment columns.
+        nearest: Flat index into ``distance`` of the nearest part, an obstacle inside the
+            footprint being at distance 0 from it (the first on a tie: within an obstacle's
+            row the arm before the footprint); −1 without points.
+        nearest_distance: That distance in [m] (0 inside the footprint; +inf without points).
+    """
+
+    distance: np.ndarray
+    closest: np.ndarray
+    inside: np.ndarray
+    n_segments: int
+    nearest: int
+    nearest_distance: float
 
 
 def point_segment_distances(points: np.ndarray, segments: np.ndarray) -> SegmentDistances:
@@ -59,6 +87,146 @@ def point_polygon_distances(
     return result, _left_of_every_edge(d_p, link)
 
 
+def part_distances(
+    points: np.ndarray,
+    segments: np.ndarray,
+    outline: np.ndarray,
+    base_pose: np.ndarray,
+    footprint_sees: np.ndarray | None = None,
+) -> PartDistances:
+    """Every point's distance to a robot's arm segments and footprint edges, in one pass.
+
+    The arm segments are measured in 3-D (Eqs. 14–16); the footprint edges in the horizontal
+    plane, as the faces of a vertical prism: the closest point on an edge is taken at the
+    point's height. The numbers are those of :func:`point_segment_distances` and
+    :func:`point_polygon_distances` (on the footprint placed at the base pose); this is the
+    control tick's version, compiled (numba): a microsecond where the numpy passes take tens.
+
+    Args:
+        points: (n, 3) obstacle centres in [m].
+        segments: (n_seg, 2, 3) arm segment endpoints in [m].
+        outline: (n_edge, 2, 2) closed CCW footprint edges in the base frame
+            (:func:`polygon_edges` of :meth:`BaseGeometry.outline`) in [m]; n_edge may be 0.
+        base_pose: (3,) ``[x, y, θ]`` of the base in [m, rad].
+        footprint_sees: (n,) whether the footprint sees each point (all if None); the footprint
+            distances of the others are +inf and they are never inside.
+    """
+    points, segments, outline = (np.asarray(a, dtype=float) for a in (points, segments, outline))
+    x, y, theta = np.asarray(base_pose, dtype=float).reshape(3).tolist()
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise ValueError(f"points must have shape (n, 3), got {points.shape}")
+    if segments.ndim != 3 or segments.shape[1:] != (2, 3):
+        raise ValueError(f"segments must have shape (n_seg, 2, 3), got {segments.shape}")
+    if outline.ndim != 3 or outline.shape[1:] != (2, 2):
+        raise ValueError(f"outline must have shape (n_edge, 2, 2), got {outline.shape}")
+    sees = np.ones(len(points), dtype=bool) if footprint_sees is None else footprint_sees
+    sees = np.asarray(sees, dtype=bool)
+    if sees.shape != (len(points),):
+        raise ValueError(f"footprint_sees must have shape ({len(points)},), got {sees.shape}")
+    ends = np.arange(2 * len(segments)).reshape(-1, 2)
+    return distances_to_parts(points, segments.reshape(-1, 3), ends, outline, x, y, theta, sees)
+
+
+def distances_to_parts(
+    points: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    sees: np.ndarray,
+) -> PartDistances:
+    """:func:`part_distances` without its checks, for the control tick.
+
+    Args:
+        points: (n, 3) float64 obstacle centres in [m].
+        sites: (n_site, 3) float64 site positions in [m] (the model's ``site_xpos``).
+        segment_sites: (n_seg, 2) int64 indices into ``sites`` of each segment's two ends,
+            each in range (unchecked).
+        outline, x, y, theta, sees: As for :func:`part_distances` (``sees`` a bool array).
+    """
+    distance, closest, inside, nearest, nearest_distance = _part_distances(
+        points, sites, segment_sites, outline, x, y, theta, sees
+    )
+    n_seg = len(segment_sites)
+    return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
+
+
+@kernel(
+    numba.types.Tuple(
+        (numba.float64[:, :], numba.float64[:, :, :], numba.boolean[:], numba.int64, numba.float64)
+    )(
+        array_in(2),
+        array_in(2),
+        array_in(2, numba.int64),
+        array_in(3),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(1, numba.boolean),
+    ),
+)
+def _part_distances(
+    points: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    sees: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
+    """The arrays of :class:`PartDistances`, its ``nearest`` and ``nearest_distance``."""
+    n, n_seg, n_edge = points.shape[0], segment_sites.shape[0], outline.shape[0]
+    m = n_seg + n_edge
+    parts = np.empty((m, 2, 3))  # the segments, then the edges placed at the pose, z = 0
+    for j in range(n_seg):
+        for k in range(2):
+            parts[j, k] = sites[segment_sites[j, k]]
+    c, s = np.cos(theta), np.sin(theta)
+    for j in range(n_edge):
+        for k in range(2):
+            bx, by = outline[j, k, 0], outline[j, k, 1]
+            parts[n_seg + j, k, 0] = c * bx - s * by + x
+            parts[n_seg + j, k, 1] = s * bx + c * by + y
+            parts[n_seg + j, k, 2] = 0.0
+    distance = np.empty((n, m))
+    closest = np.empty((n, m, 3))
+    inside = np.zeros(n, dtype=np.bool_)
+    best, nearest = np.inf, -1
+    for i in range(n):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        is_inside = sees[i] and n_edge > 0
+        for j in range(m):
+            ax, ay, az = parts[j, 0, 0], parts[j, 0, 1], parts[j, 0, 2]
+            lx, ly, lz = parts[j, 1, 0] - ax, parts[j, 1, 1] - ay, parts[j, 1, 2] - az
+            dx, dy, dz = px - ax, py - ay, pz - az
+            length_sq = lx * lx + ly * ly + lz * lz
+            t = (dx * lx + dy * ly + dz * lz) / length_sq if length_sq > 0.0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            gx, gy, gz = dx - t * lx, dy - t * ly, dz - t * lz  # P − P_r
+            closest[i, j, 0] = ax + t * lx
+            closest[i, j, 1] = ay + t * ly
+            closest[i, j, 2] = az + t * lz
+            if j >= n_seg:  # a footprint edge: planar, P_r at the point's height
+                gz = 0.0
+                closest[i, j, 2] = pz
+                if lx * dy - ly * dx < 0.0:  # right of a CCW edge: outside
+                    is_inside = False
+            d = np.sqrt(gx * gx + gy * gy + gz * gz)
+            distance[i, j] = np.inf if j >= n_seg and not sees[i] else d
+        inside[i] = is_inside
+        for j in range(m):
+            effective = 0.0 if j >= n_seg and is_inside else distance[i, j]
+            if effective < best:
+                best, nearest = effective, i * m + j
+    return distance, closest, inside, nearest, best
+
+
+_add = np.add.reduce  # ndarray.sum without its Python wrapper (a microsecond a call)
+
+
 def _project(
     points: np.ndarray, segments: np.ndarray
 ) -> tuple[SegmentDistances, np.ndarray, np.ndarray]:
@@ -66,13 +234,14 @@ def _project(
     vectors d_l (n_seg, dim) they came from."""
     prox = segments[:, 0, :]  # (n_seg, dim)
     link = segments[:, 1, :] - prox  # d_l, (n_seg, dim)
-    length_sq = (link * link).sum(axis=1)
+    length_sq = _add(link * link, 1)
     safe = length_sq + (length_sq == 0.0)  # a point segment: link = 0, so the fraction is 0
     d_p = points[:, None, :] - prox[None, :, :]  # (n_obs, n_seg, dim)
-    fraction = np.minimum(np.maximum((d_p * link).sum(axis=2) / safe, 0.0), 1.0)
-    closest = prox + fraction[..., None] * link
-    gap = closest - points[:, None, :]
-    distance = np.sqrt((gap * gap).sum(axis=2))
+    fraction = np.minimum(np.maximum(_add(d_p * link, 2) / safe, 0.0), 1.0)
+    step = fraction[..., None] * link
+    closest = prox + step
+    gap = d_p - step  # P − P_r
+    distance = np.sqrt(_add(gap * gap, 2))
     return SegmentDistances(distance, closest, fraction), d_p, link
 
 

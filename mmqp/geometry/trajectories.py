@@ -52,16 +52,24 @@ def ee_reference(x_start: np.ndarray, x_goal: np.ndarray, t: float, duration: fl
         duration: Duration T in [s].
     """
     s, s_dot = quintic(t, duration)
-    start, goal = x_start.tolist(), x_goal.tolist()  # six scalars: plain floats are faster
-    delta = [g - a for a, g in zip(start, goal, strict=True)]
-    x, y, z, alpha, beta, gamma = (a + s * d for a, d in zip(start, delta, strict=True))
-    vx, vy, vz, rate_a, rate_b, rate_g = (s_dot * d for d in delta)
+    x0, y0, z0, a0, b0, g0 = x_start.tolist()  # six scalars: plain floats are faster
+    x1, y1, z1, a1, b1, g1 = x_goal.tolist()
+    rate_a, rate_b, rate_g = s_dot * (a1 - a0), s_dot * (b1 - b0), s_dot * (g1 - g0)
+    alpha, beta, gamma = a0 + s * (a1 - a0), b0 + s * (b1 - b0), g0 + s * (g1 - g0)
     ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
     cg, sg = math.cos(gamma), math.sin(gamma)
     rotation = zyz_matrix_from_trig(ca, sa, cb, sb, cg, sg)
     # Angular velocity ω = E·[α̇, β̇, γ̇] (zyz_rate_matrix), not the angle rates.
-    omega = (-sa * rate_b + ca * sb * rate_g, ca * rate_b + sa * sb * rate_g, rate_a + cb * rate_g)
-    return EEReference(np.array([x, y, z]), rotation, np.array([vx, vy, vz, *omega]))
+    velocity = [
+        s_dot * (x1 - x0),
+        s_dot * (y1 - y0),
+        s_dot * (z1 - z0),
+        -sa * rate_b + ca * sb * rate_g,
+        ca * rate_b + sa * sb * rate_g,
+        rate_a + cb * rate_g,
+    ]
+    position = [x0 + s * (x1 - x0), y0 + s * (y1 - y0), z0 + s * (z1 - z0)]
+    return EEReference(np.array(position), rotation, np.array(velocity))
 
 
 class BaseReference(NamedTuple):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 
@@ -20,20 +18,6 @@ def base_map(theta: float, n_arm: int) -> np.ndarray:
     S[2, 1] = 1.0
     S[3:, 2:] = np.eye(n_arm)
     return S
-
-
-def times_base_map(jac_q: np.ndarray, theta: float) -> np.ndarray:
-    """``jac_q @ S(θ)`` without forming S: a Jacobian in q̇ (m, 3 + n) turned into one in u.
-
-    Column 0 (v) is ``cos θ·J_x + sin θ·J_y``; the yaw and arm columns are kept.
-
-    Args:
-        jac_q: (m, 3 + n) Jacobian in the model's velocity coordinates.
-        theta: Base heading θ_b in [rad].
-    """
-    out = jac_q[:, 1:].copy()
-    out[:, 0] = math.cos(theta) * jac_q[:, 0] + math.sin(theta) * jac_q[:, 1]
-    return out
 
 
 def wheel_matrix(wheel_radius: float, wheel_separation: float) -> np.ndarray:

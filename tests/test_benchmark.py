@@ -1,0 +1,56 @@
+"""The benchmark measures what the closed loop runs: the replay, the yardstick, the summary."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import mmqp
+from mmqp.benchmark import BUDGET_RATIO, Timing, Yardstick, time_ticks
+from mmqp.controller import Controller
+from mmqp.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return dataclasses.replace(load_scenario("example1_equal"), dt=0.01)
+
+
+def test_the_replay_makes_the_closed_loop_calls(scenario):
+    """Replaying the logged states through a fresh controller gives the closed loop's commands,
+    so the timed ticks are the ticks of the run."""
+    log = mmqp.simulate(scenario, solver="qp").log
+    controller = Controller.from_scenario(scenario, solver="qp")
+    for q, t, u in zip(log["q"], log["t"], log["u"], strict=True):
+        command = controller.step(q, t, *scenario.obstacle_state(t))
+        np.testing.assert_array_equal(command.u, u)
+
+
+def test_time_ticks_pools_the_replays(scenario):
+    timing = time_ticks(scenario, "qp", "daqp", repeat=2)
+    ticks = round(scenario.duration / scenario.dt) + 1
+    assert timing.tick_us.shape == timing.yardstick_us.shape == (2 * ticks,)
+    assert np.all(timing.tick_us > 0) and np.all(timing.yardstick_us > 0)
+
+
+def test_yardstick_solves_a_moving_target(robot):
+    yardstick = Yardstick(robot)
+    start = yardstick.configuration.q.copy()
+    times = [yardstick.tick() for _ in range(50)]
+    assert all(t > 0 for t in times)
+    assert not np.allclose(yardstick.configuration.q, start)  # the arm follows the target
+    assert np.all(np.isfinite(yardstick.configuration.q))
+
+
+def test_summary_is_median_p99_max_and_the_ratio_of_medians():
+    timing = Timing(np.arange(1.0, 101.0), np.full(100, 20.0))
+    summary = timing.summary()
+    assert summary["ticks"] == 100
+    assert summary["tick_us_median"] == 50.5
+    assert summary["tick_us_p99"] == pytest.approx(99.01)
+    assert summary["tick_us_max"] == 100.0
+    assert summary["yardstick_us_median"] == 20.0
+    assert summary["ratio"] == pytest.approx(50.5 / 20.0)
+    assert BUDGET_RATIO == pytest.approx(1.25)
