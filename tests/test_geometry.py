@@ -21,6 +21,7 @@ from mmqp.geometry import (
     integrate_base,
     kanayama,
     matrix_to_zyz,
+    nearest_to_point,
     orientation_error,
     part_distances,
     point_in_polygon,
@@ -320,6 +321,19 @@ def test_part_distances_without_points_or_footprint():
 def test_part_distances_rejects_bad_shapes(points, segments, outline, pose, sees, match):
     with pytest.raises(ValueError, match=match):
         part_distances(points, segments, outline, pose, sees)
+
+
+def test_nearest_to_point_distance_direction_and_coincidence():
+    obstacles = np.array([[3.0, 0.0, 0.0], [0.0, 0.0, -2.0], [0.0, 2.0, 0.0]])
+    d, direction = nearest_to_point(np.zeros(3), obstacles)
+    assert d == 2.0  # the first of the two at 2 m
+    np.testing.assert_array_equal(direction, [0.0, 0.0, 1.0])
+    d, direction = nearest_to_point(np.array([0.0, 1.5, 0.0]), obstacles)
+    assert d == 0.5
+    np.testing.assert_allclose(direction, [0.0, -1.0, 0.0], rtol=0, atol=0)
+    d, direction = nearest_to_point(np.array([3.0, 0.0, 0.0]), obstacles)  # on an obstacle
+    assert d == 0.0
+    np.testing.assert_array_equal(direction, [0.0, 0.0, 1.0])
 
 
 # --------------------------------------------------------------------------- trajectories

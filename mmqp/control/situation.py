@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.distances import PartDistances, distances_to_parts
+from ..geometry.distances import PartDistances, distances_to_parts, nearest_to_point
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -183,22 +183,6 @@ def nearest_obstacle(
     return d, dists.closest[index, part], obstacles[index], on_base, index, body_id
 
 
-def _nearest_to_point(point: np.ndarray, obstacles: np.ndarray) -> tuple[float, np.ndarray]:
-    """Distance [m] from ``point`` to the nearest obstacle and the unit vector from it to
-    ``point`` (``_UP`` if they coincide); a loop over plain floats, faster than numpy for the
-    handful of obstacles of a tick."""
-    px, py, pz = point.tolist()
-    best, best_d = (0.0, 0.0, 1.0), math.inf
-    for ox, oy, oz in obstacles.tolist():
-        dx, dy, dz = px - ox, py - oy, pz - oz
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if d < best_d:
-            best_d, best = d, (dx, dy, dz)
-    if best_d <= 1e-12:
-        return best_d, _UP.copy()
-    return best_d, np.array(best) / best_d
-
-
 def unit(vector: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """``vector`` normalised, or ``fallback`` for a (near) zero vector."""
     norm = math.sqrt(float(vector @ vector))
@@ -244,7 +228,7 @@ def observe(
         d_hat = unit(p_r - p_o, _UP)
         v_obs = math.sqrt(float(velocities[index] @ velocities[index]))
         jac_pr = robot.jacobian_u(q, body_id, p_r)
-        d_ee, d_hat_ee = _nearest_to_point(p_ee, obstacles)
+        d_ee, d_hat_ee = nearest_to_point(p_ee, obstacles)
     else:
         d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
         on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0

@@ -3,6 +3,7 @@
 from .distances import (
     PartDistances,
     SegmentDistances,
+    nearest_to_point,
     part_distances,
     point_in_polygon,
     point_polygon_distances,
@@ -41,6 +42,7 @@ __all__ = [
     "integrate_base",
     "kanayama",
     "matrix_to_zyz",
+    "nearest_to_point",
     "orientation_error",
     "part_distances",
     "point_in_polygon",

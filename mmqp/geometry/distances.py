@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba
@@ -222,6 +223,24 @@ def _part_distances(
             if effective < best:
                 best, nearest = effective, i * m + j
     return distance, closest, inside, nearest, best
+
+
+def nearest_to_point(point: np.ndarray, obstacles: np.ndarray) -> tuple[float, np.ndarray]:
+    """Distance in [m] from ``point`` (3,) to the nearest of ``obstacles`` (n ≥ 1, 3), and the
+    unit vector from that obstacle to ``point`` (+z if they coincide); the first on a tie.
+
+    A loop over plain floats: for the handful of obstacles of a tick it is cheaper than numpy
+    and than a compiled kernel's call."""
+    px, py, pz = point.tolist()
+    best, best_d = (0.0, 0.0, 1.0), math.inf
+    for ox, oy, oz in obstacles.tolist():
+        dx, dy, dz = px - ox, py - oy, pz - oz
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if d < best_d:
+            best_d, best = d, (dx, dy, dz)
+    if best_d <= 1e-12:
+        return best_d, np.array([0.0, 0.0, 1.0])
+    return best_d, np.array(best) / best_d
 
 
 _add = np.add.reduce  # ndarray.sum without its Python wrapper (a microsecond a call)

@@ -99,12 +99,11 @@ def _base_path_point(
     b0 = (-(r**3), s**3, s * s * r, s * r * r)
     b1 = (-3.0 * r * r, 3.0 * s * s, 3.0 * s * s - 2.0 * s, 3.0 * s * s - 4.0 * s + 1.0)
     b2 = (-6.0 * r, 6.0 * s, 6.0 * s - 2.0, 6.0 * s - 4.0)
-    wx, wy = (xi, xf, ax, bx), (yi, yf, ay, by)
 
-    def combine(basis: tuple[float, float, float, float]) -> tuple[float, float]:
+    def combine(b: tuple[float, float, float, float]) -> tuple[float, float]:
         return (
-            sum(b * w for b, w in zip(basis, wx, strict=True)),
-            sum(b * w for b, w in zip(basis, wy, strict=True)),
+            b[0] * xi + b[1] * xf + b[2] * ax + b[3] * bx,
+            b[0] * yi + b[1] * yf + b[2] * ay + b[3] * by,
         )
 
     return combine(b0), combine(b1), combine(b2)
