@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..geometry.pinv import dls_pinv, weighted_dls_pinv
@@ -31,11 +33,16 @@ def to_base_frame(
     q: np.ndarray, p_world: np.ndarray, d_world: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Planar P_r − P_mp and d̂ (renormalised) in the base frame of pose q[:3]."""
-    c, s = np.cos(q[2]), np.sin(q[2])
-    rot = np.array([[c, s], [-s, c]])
-    p = rot @ (p_world[:2] - q[:2])
-    d = rot @ d_world[:2]
-    norm = float(np.linalg.norm(d))
+    (x, y, theta), (p_x, p_y), (d_x, d_y) = (
+        q[:3].tolist(),
+        p_world[:2].tolist(),
+        d_world[:2].tolist(),
+    )
+    c, s = math.cos(theta), math.sin(theta)  # plain floats: two planar vectors
+    p = np.array([c * (p_x - x) + s * (p_y - y), -s * (p_x - x) + c * (p_y - y)])
+    e_x, e_y = c * d_x + s * d_y, -s * d_x + c * d_y
+    d = np.array([e_x, e_y])
+    norm = math.hypot(e_x, e_y)
     return p, (d / norm if norm > 1e-12 else d)
 
 

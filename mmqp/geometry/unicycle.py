@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -80,13 +82,14 @@ def kanayama(
     """
     if form not in ("paper", "original"):
         raise ValueError(f"form must be 'paper' or 'original', got {form!r}")
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    dx, dy = pose_ref[0] - pose[0], pose_ref[1] - pose[1]
+    (x, y, theta), (x_r, y_r, theta_r) = np.asarray(pose).tolist(), np.asarray(pose_ref).tolist()
+    c, s = math.cos(theta), math.sin(theta)  # plain floats: a tick's handful of scalars
+    dx, dy = x_r - x, y_r - y
     e_x, e_y = c * dx + s * dy, -s * dx + c * dy
-    e_theta = float(np.arctan2(np.sin(pose_ref[2] - pose[2]), np.cos(pose_ref[2] - pose[2])))
-    v = v_ref * np.cos(e_theta) + k_x * e_x
+    e_theta = math.atan2(math.sin(theta_r - theta), math.cos(theta_r - theta))
+    v = v_ref * math.cos(e_theta) + k_x * e_x
     if form == "paper":
-        omega = omega_ref + v_ref * k_y * e_y + k_theta * np.sin(e_theta)
+        omega = omega_ref + v_ref * k_y * e_y + k_theta * math.sin(e_theta)
     else:
-        omega = omega_ref + v_ref * (k_y * e_y + k_theta * np.sin(e_theta))
+        omega = omega_ref + v_ref * (k_y * e_y + k_theta * math.sin(e_theta))
     return float(v), float(omega)
