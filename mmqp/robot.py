@@ -329,7 +329,9 @@ class Robot:
             pointed: The five-segment pointed outline (Fig. 2b) or the rectangle (Fig. 2a).
             alpha_mp: Angle α_mp of the pointed front in [rad]; must exceed atan(D/L).
         """
-        return self._edges(self.check_q(q), pointed, alpha_mp)
+        q = self.check_q(q)
+        c, s = math.cos(q[2]), math.sin(q[2])
+        return self.outline_edges(pointed, alpha_mp) @ np.array([[c, s], [-s, c]]) + q[:2]
 
     def outline_edges(self, pointed: bool = True, alpha_mp: float = 40.0 * _DEG) -> np.ndarray:
         """(4 or 5, 2, 2) the safety polygon's edges in the base frame (read-only, cached)."""
@@ -339,10 +341,6 @@ class Robot:
             edges.setflags(write=False)
             self._outlines[key] = edges
         return self._outlines[key]
-
-    def _edges(self, q: np.ndarray, pointed: bool, alpha_mp: float) -> np.ndarray:
-        c, s = math.cos(q[2]), math.sin(q[2])
-        return self.outline_edges(pointed, alpha_mp) @ np.array([[c, s], [-s, c]]) + q[:2]
 
     def integrate(self, q: npt.ArrayLike, u: npt.ArrayLike, dt: float) -> np.ndarray:
         """Exact step: the base on an arc (straight line as ω → 0), the arm joints linearly.

@@ -406,7 +406,7 @@ def test_footprint_sees_obstacles_below_the_platform(zone):
 
 
 def test_footprint_sees_everything_in_zone_1_and_nothing_without_obstacles():
-    assert footprint_sees(np.array([[0, 0, 5.0]]), 0.667, 1) is None
+    np.testing.assert_array_equal(footprint_sees(np.array([[0, 0, 5.0]]), 0.667, 1), [True])
     sees = footprint_sees(np.zeros((0, 3)), 0.667, 3)
     assert sees is not None and sees.size == 0
 

@@ -9,8 +9,6 @@ from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
 from .situation import unit
 
-_UP = np.array([0.0, 0.0, 1.0])  # fallback normal (copied, never handed out)
-
 
 def damper_pairs(
     robot: Robot,
@@ -37,7 +35,7 @@ def damper_pairs(
     pairs = []
     for o, part in zip(*np.nonzero(distances.distance < influence), strict=True):
         point = distances.closest[o, part]
-        normal = unit(point - obstacles[o], _UP)
+        normal = unit(point - obstacles[o])
         distance = float(distances.distance[o, part])
         if part < n_seg:
             body_id = int(robot.segment_body_ids[part])

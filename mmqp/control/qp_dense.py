@@ -193,7 +193,6 @@ class DenseTickQP:
         if zone1:
             H = sc.hessian
             f = -D * zone1_velocity(q, sit, p, self.robot.n_arm)[:2]
-            constraints = self._constraints(q, sit, pairs, sc, dt, None)
             factor = 1.0 / float(np.maximum.reduce(sc.metric))
             H, f = H * factor, f * factor
         else:
@@ -210,8 +209,7 @@ class DenseTickQP:
             H, f = least_squares_objective(
                 sit.jac_ee, b, not hold, row, sit.a_h, value, D, sc.metric
             )
-            constraints = self._constraints(q, sit, pairs, sc, dt, equality)
-        A, upper, lower, sense = constraints
+        A, upper, lower, sense = self._constraints(q, sit, pairs, sc, dt, equality)
         try:
             z, _, exitflag, _ = daqp.solve(H, f, A, upper, lower, sense, **self.settings)
         except Exception as exc:  # the loop never raises: report, and let the caller fall back

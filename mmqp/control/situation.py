@@ -136,10 +136,10 @@ def _weights(w_mp: float, w_a: float, n_arm: int) -> np.ndarray:
     return weights
 
 
-def footprint_sees(obstacles: np.ndarray, height: float, zone: int) -> np.ndarray | None:
-    """(n,) whether the footprint sees each obstacle: lower than h; None (all) in zone 1."""
+def footprint_sees(obstacles: np.ndarray, height: float, zone: int) -> np.ndarray:
+    """(n,) whether the footprint sees each obstacle: lower than h, or all of them in zone 1."""
     if zone == 1:
-        return None
+        return np.ones(len(obstacles), dtype=bool)
     return obstacles[:, 2] < height
 
 
@@ -149,9 +149,7 @@ def obstacle_distances(
     """The distances of one tick, computed once for the critical pair and the dampers."""
     sees = footprint_sees(obstacles, robot.base.height, zone)
     outline = robot.outline_edges(params.pointed, params.alpha_mp)
-    if sees is None:
-        sees = np.ones(len(obstacles), dtype=bool)
-    elif not sees.any():
+    if not sees.any():
         outline = outline[:0]  # no footprint columns at all
     x, y, theta = q[:3].tolist()
     sites = robot.site_positions_view(q)
@@ -179,14 +177,14 @@ def nearest_obstacle(
     index, part = divmod(dists.nearest, dists.distance.shape[1])
     on_base = part >= dists.n_segments
     body_id = robot.base_body_id if on_base else int(robot.segment_body_ids[part])
-    d = 0.0 if on_base and dists.inside[index] else float(dists.distance[index, part])
-    return d, dists.closest[index, part], obstacles[index], on_base, index, body_id
+    p_r = dists.closest[index, part]
+    return dists.nearest_distance, p_r, obstacles[index], on_base, index, body_id
 
 
-def unit(vector: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """``vector`` normalised, or ``fallback`` for a (near) zero vector."""
+def unit(vector: np.ndarray) -> np.ndarray:
+    """``vector`` normalised, or +z for a (near) zero vector."""
     norm = math.sqrt(float(vector @ vector))
-    return vector / norm if norm > 1e-12 else fallback.copy()
+    return vector / norm if norm > 1e-12 else _UP.copy()
 
 
 def observe(
@@ -225,7 +223,7 @@ def observe(
         d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
             robot, q, obstacles, zone, params, distances
         )
-        d_hat = unit(p_r - p_o, _UP)
+        d_hat = unit(p_r - p_o)
         v_obs = math.sqrt(float(velocities[index] @ velocities[index]))
         jac_pr = robot.jacobian_u(q, body_id, p_r)
         d_ee, d_hat_ee = nearest_to_point(p_ee, obstacles)

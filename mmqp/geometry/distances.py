@@ -243,9 +243,6 @@ def nearest_to_point(point: np.ndarray, obstacles: np.ndarray) -> tuple[float, n
     return best_d, np.array(best) / best_d
 
 
-_add = np.add.reduce  # ndarray.sum without its Python wrapper (a microsecond a call)
-
-
 def _project(
     points: np.ndarray, segments: np.ndarray
 ) -> tuple[SegmentDistances, np.ndarray, np.ndarray]:
@@ -253,14 +250,14 @@ def _project(
     vectors d_l (n_seg, dim) they came from."""
     prox = segments[:, 0, :]  # (n_seg, dim)
     link = segments[:, 1, :] - prox  # d_l, (n_seg, dim)
-    length_sq = _add(link * link, 1)
+    length_sq = (link * link).sum(axis=1)
     safe = length_sq + (length_sq == 0.0)  # a point segment: link = 0, so the fraction is 0
     d_p = points[:, None, :] - prox[None, :, :]  # (n_obs, n_seg, dim)
-    fraction = np.minimum(np.maximum(_add(d_p * link, 2) / safe, 0.0), 1.0)
+    fraction = np.minimum(np.maximum((d_p * link).sum(axis=2) / safe, 0.0), 1.0)
     step = fraction[..., None] * link
     closest = prox + step
     gap = d_p - step  # P − P_r
-    distance = np.sqrt(_add(gap * gap, 2))
+    distance = np.sqrt((gap * gap).sum(axis=2))
     return SegmentDistances(distance, closest, fraction), d_p, link
 
 
