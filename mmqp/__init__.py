@@ -5,7 +5,9 @@ The main entry points: :class:`Robot` (model and kinematics), :func:`load_scenar
 time, for real-time loops) and :func:`available_backends` (the installed QP backends).
 """
 
+from .control.assemble import TickProblem
 from .control.backends import available_backends
+from .control.solution import Residuals, Status
 from .controller import SOLVERS, Command, Controller
 from .errors import (
     InvalidInputError,
@@ -32,12 +34,15 @@ __all__ = [
     "Obstacle",
     "Params",
     "RenderError",
+    "Residuals",
     "Result",
     "Robot",
     "Scenario",
     "ScenarioError",
     "Segment",
     "SolverError",
+    "Status",
+    "TickProblem",
     "UnknownNameError",
     "__version__",
     "available_backends",

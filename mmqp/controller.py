@@ -3,25 +3,25 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import mink
 import numpy as np
 import numpy.typing as npt
 
+from .control.assemble import TickProblem
 from .control.backends import check_backend
-from .control.closed_form import closed_form_velocity, saturate
-from .control.dampers import damper_pairs
-from .control.qp_constrained import ConstrainedQP
-from .control.qp_equivalent import QPWorkspace, solve_equivalent
 from .control.situation import Reference, Situation, observe
+from .control.solution import Residuals, Solution, Status
+from .control.solvers import SOLVERS, QPSolver, make_solver
 from .errors import InvalidInputError, as_points, check_positive, unknown_name
 from .geometry.rotations import pose_to_vector
 from .params import Params
 from .robot import Robot
 from .scenario import Scenario
 
-SOLVERS = ("closed_form", "qp_equivalent", "qp")
 #: Relative overshoot of a limit accepted as solver round-off (then clipped to the limit);
 #: iterative backends (proxqp at 1e-9) were seen 3e-8 over. Anything larger stops the robot.
 LIMIT_RTOL = 1e-6
@@ -37,14 +37,11 @@ class Command:
         omega: Base yaw rate in [rad/s].
         qdot: (n,) arm joint speeds in [rad/s].
         wheel_speeds: ``[ω_l, ω_r]`` in [rad/s].
-        status: ``"ok"``; ``"saturated"`` (closed form: a component was clipped); ``"stop"``
-            (closed form and qp_equivalent: a distance fell below r_min, the command is zero);
-            ``"hold_relaxed"`` (qp: the end-effector hold and the dampers could not both be
-            met, the hold became a soft task); ``"fallback_min_motion"``,
-            ``"fallback_retreat"``, ``"fallback_stop"`` (a QP failed; see ``info["reason"]``).
-        info: ``situation`` (the tick's :class:`Situation`), ``reason`` (why a fallback was
-            taken, empty otherwise), ``lateral_residual`` (QP non-holonomic residual in [m/s]),
-            ``n_dampers`` (active dampers, qp mode).
+        status: The outcome (:class:`~mmqp.control.solution.Status`, str-valued).
+        reason: Why a fallback, retry, refinement or guard clip happened; empty otherwise.
+        residuals: The command's lateral velocity [m/s] and QP residuals.
+        info: ``situation`` (the tick's :class:`Situation`) and ``n_dampers`` (active
+            dampers, qp mode).
     """
 
     u: np.ndarray
@@ -52,7 +49,9 @@ class Command:
     omega: float
     qdot: np.ndarray
     wheel_speeds: np.ndarray
-    status: str
+    status: Status
+    reason: str = ""
+    residuals: Residuals = field(default_factory=Residuals)
     info: dict[str, Any] = field(default_factory=dict)
 
 
@@ -70,9 +69,15 @@ class Controller:
         params: Controller parameters.
         reference: The references to follow; if omitted the end-effector pose at the first
             :meth:`step` is held (target = start, as in the paper's Examples 1 and 2).
-        solver: ``"closed_form"``, ``"qp_equivalent"`` or ``"qp"``.
+        solver: ``"closed_form"``, ``"qp_equivalent"`` or ``"qp"`` (:data:`SOLVERS`).
         backend: qpsolvers backend of the QP solvers (see :func:`mmqp.available_backends`).
         dt: Control period in [s] (the QP's displacement Δq = q̇·dt).
+        tasks: Extra mink tasks (costs) for every ``qp`` tick, e.g. ``mink.PostureTask``.
+        constraints: Extra mink tasks held as equalities in every ``qp`` tick.
+        limits: Extra mink limits for every ``qp`` tick, e.g. ``mink.CollisionAvoidanceLimit``.
+
+    Raises:
+        InvalidInputError: extra tasks, constraints or limits for a mode other than ``qp``.
     """
 
     def __init__(
@@ -83,6 +88,9 @@ class Controller:
         solver: str = "closed_form",
         backend: str = "daqp",
         dt: float = 0.002,
+        tasks: Sequence[mink.Task] = (),
+        constraints: Sequence[mink.Task] = (),
+        limits: Sequence[mink.Limit] = (),
     ) -> None:
         if solver not in SOLVERS:
             raise unknown_name("solver", solver, SOLVERS)
@@ -93,8 +101,9 @@ class Controller:
         self.backend = check_backend(backend)
         self.dt = check_positive(dt, "dt", " s")
         self._previous: tuple[float, np.ndarray] | None = None
-        self._qp = ConstrainedQP(robot, self.params, self.backend)
-        self._equivalent = QPWorkspace.build(robot, self.params)
+        self._solver = make_solver(
+            solver, robot, self.params, self.backend, self.dt, tasks, constraints, limits
+        )
         self._u_max = self.params.u_max(robot.n_arm)
         self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
         self._wheel_limit_tol = self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
@@ -107,6 +116,9 @@ class Controller:
         robot: Robot | None = None,
         solver: str = "closed_form",
         backend: str = "daqp",
+        tasks: Sequence[mink.Task] = (),
+        constraints: Sequence[mink.Task] = (),
+        limits: Sequence[mink.Limit] = (),
     ) -> Controller:
         """Controller with the scenario's parameters and references (the paper's robot by default)."""
         robot = robot or Robot.mir100_ur10()
@@ -118,7 +130,17 @@ class Controller:
             base_goal_pose(robot, q0, scenario.ee_target),
             scenario.duration,
         )
-        return cls(robot, scenario.params, reference, solver, backend, scenario.dt)
+        return cls(
+            robot,
+            scenario.params,
+            reference,
+            solver,
+            backend,
+            scenario.dt,
+            tasks,
+            constraints,
+            limits,
+        )
 
     def _obstacle_velocity(self, t: float, obstacles: np.ndarray) -> np.ndarray:
         """Finite-difference estimate from the previous call when no velocity is given."""
@@ -128,6 +150,37 @@ class Controller:
             if prev.shape == obstacles.shape and t > t_prev:
                 velocity = (obstacles - prev) / (t - t_prev)
         return velocity
+
+    def _observe(
+        self,
+        q: npt.ArrayLike,
+        t: float,
+        obstacles_xyz: npt.ArrayLike,
+        obstacles_velocity: npt.ArrayLike | None,
+    ) -> tuple[np.ndarray, Situation, float, np.ndarray]:
+        """Validated q, the tick's situation, t and the obstacles (the kinematics computed)."""
+        q = self.robot.update(q)  # validated, and the kinematics computed once for the tick
+        t = float(t)
+        if not math.isfinite(t):
+            raise InvalidInputError(f"t must be finite, got {t}")
+        obstacles = as_points(obstacles_xyz, "obstacles_xyz")
+        if obstacles_velocity is None:
+            velocity = self._obstacle_velocity(t, obstacles)
+        else:
+            velocity = as_points(obstacles_velocity, "obstacles_velocity")
+            if velocity.shape != obstacles.shape:
+                raise InvalidInputError(
+                    f"obstacles_velocity must have the shape of obstacles_xyz {obstacles.shape}, "
+                    f"got {velocity.shape}"
+                )
+        reference = self.reference or self._hold(q)
+        sit = observe(self.robot, self.params, reference, q, t, obstacles, velocity)
+        return q, sit, t, obstacles
+
+    def _hold(self, q: np.ndarray) -> Reference:
+        """The reference that holds the end-effector pose and the base pose of q."""
+        x0 = pose_to_vector(self.robot.ee_pose(q))
+        return Reference(x0, x0, q[:3].copy(), q[:3].copy(), 1.0)
 
     def step(
         self,
@@ -145,94 +198,55 @@ class Controller:
             obstacles_velocity: (n, 3) obstacle velocities in [m/s]; estimated by finite
                 differences of successive calls if omitted.
         """
-        q = self.robot.update(q)  # validated, and the kinematics computed once for the tick
-        t = float(t)
-        if not math.isfinite(t):
-            raise InvalidInputError(f"t must be finite, got {t}")
-        obstacles = as_points(obstacles_xyz, "obstacles_xyz")
-        if obstacles_velocity is None:
-            velocity = self._obstacle_velocity(t, obstacles)
-        else:
-            velocity = as_points(obstacles_velocity, "obstacles_velocity")
-            if velocity.shape != obstacles.shape:
-                raise InvalidInputError(
-                    f"obstacles_velocity must have the shape of obstacles_xyz {obstacles.shape}, "
-                    f"got {velocity.shape}"
-                )
+        if self.reference is None:  # hold the end-effector pose of the first tick
+            self.reference = self._hold(self.robot.update(q))
+        q, sit, t, obstacles = self._observe(q, t, obstacles_xyz, obstacles_velocity)
         self._previous = (t, obstacles.copy())
-        if self.reference is None:
-            x0 = pose_to_vector(self.robot.ee_pose(q))
-            self.reference = Reference(x0, x0, q[:3].copy(), q[:3].copy(), 1.0)
-        sit = observe(self.robot, self.params, self.reference, q, t, obstacles, velocity)
-        return self._command(q, sit, obstacles, velocity)
+        solution = self._solver.solve(q, sit)
+        return self._guard(solution, sit)
 
-    def _solve(
-        self, q: np.ndarray, sit: Situation, obstacles: np.ndarray, velocity: np.ndarray
-    ) -> tuple[np.ndarray, str, dict[str, Any]]:
-        """u, status and info of the selected solver (before the final guard)."""
-        info: dict[str, Any] = {"situation": sit, "reason": "", "lateral_residual": 0.0}
-        nu, dt = self.robot.nu, self.dt
-        if self.solver == "qp":
-            pairs = damper_pairs(self.robot, obstacles, velocity, sit.distances, sit.radii.r)
-            sol = self._qp.solve(q, sit, pairs, dt)
-            info.update(
-                reason=sol.reason, lateral_residual=sol.lateral_residual, n_dampers=len(pairs)
-            )
-            return (np.zeros(nu) if sol.u is None else sol.u), sol.status, info
-        if sit.distance < sit.radii.r_min:
-            return np.zeros(nu), "stop", info
-        if self.solver == "closed_form":
-            raw = closed_form_velocity(q, sit, self.params, self.robot.n_arm)
-            if not np.all(np.isfinite(raw)):
-                info["reason"] = "closed form produced a non-finite velocity"
-                return np.zeros(nu), "fallback_stop", info
-            u, clipped = saturate(raw, self.params)
-            return u, ("saturated" if clipped else "ok"), info
-        u_eq, reason = solve_equivalent(
-            self._equivalent, q, sit, self.params, self.robot.n_arm, dt, self.backend
-        )
-        if u_eq is not None:
-            info["reason"] = reason
-            return u_eq, "ok", info
-        pairs = damper_pairs(self.robot, obstacles, velocity, sit.distances, sit.radii.r)
-        sol = self._qp.fallback(q, sit, pairs, dt, f"qp_equivalent: {reason}")
-        info.update(reason=sol.reason, lateral_residual=sol.lateral_residual)
-        return (np.zeros(nu) if sol.u is None else sol.u), sol.status, info
+    def build_problem(
+        self,
+        q: npt.ArrayLike,
+        t: float,
+        obstacles_xyz: npt.ArrayLike,
+        obstacles_velocity: npt.ArrayLike | None = None,
+    ) -> TickProblem:
+        """The ``qp`` tick's primary QP in u, without solving it (nor changing the controller).
 
-    def _guard(
-        self, u: np.ndarray, status: str, info: dict[str, Any]
-    ) -> tuple[np.ndarray, str, np.ndarray]:
-        """Never NaN, never above the limits: round-off is clipped, anything else stops.
+        The returned :class:`~mmqp.control.assemble.TickProblem` is a ``qpsolvers.Problem``;
+        its ``terms`` name the mink tasks and limits that built it and their rows. Arguments
+        as :meth:`step`.
 
-        Returns u, the status and the wheel speeds ``[ω_l, ω_r]`` in [rad/s].
+        Raises:
+            InvalidInputError: if the controller's mode is not ``qp``.
         """
+        if not isinstance(self._solver, QPSolver):
+            raise InvalidInputError(
+                f"build_problem needs solver='qp' (one QP a tick); this controller's is "
+                f"{self.solver!r}"
+            )
+        q, sit, _, _ = self._observe(q, t, obstacles_xyz, obstacles_velocity)
+        return self._solver.build(q, sit)
+
+    def _guard(self, solution: Solution, sit: Situation) -> Command:
+        """Never NaN, never above the limits: round-off is clipped and reported, anything else stops."""
+        u, status, reason = solution.u, solution.status, solution.reason
         values = u.tolist()  # a handful of plain floats: cheaper than numpy's reductions
-        clip = False
+        excess = 0.0
         for x, (limit, limit_tol) in zip(values, self._limits, strict=True):
             if not abs(x) <= limit_tol:  # also NaN
-                return self._stop(u, status, info)
-            clip = clip or abs(x) > limit
-        if clip:  # round-off above a limit
+                return self._stop(solution, sit)
+            excess = max(excess, abs(x) - limit)
+        if excess > 0.0:  # round-off above a limit
             u = np.minimum(np.maximum(u, -self._u_max), self._u_max)
+            note = f"guard: clipped round-off of {excess:.1e} above a velocity limit"
+            reason = f"{reason}; {note}" if reason else note
         wheels = self.robot.wheel_speeds(float(u[0]), float(u[1]))
         left, right = wheels.tolist()
-        if self.solver == "closed_form" or max(abs(left), abs(right)) <= self._wheel_limit_tol:
-            return u, status, wheels
-        return self._stop(u, status, info)
-
-    def _stop(
-        self, u: np.ndarray, status: str, info: dict[str, Any]
-    ) -> tuple[np.ndarray, str, np.ndarray]:
-        info["reason"] = (info["reason"] + "; " if info["reason"] else "") + (
-            f"{status} command {u} is not finite or exceeds the limits"
-        )
-        return np.zeros(self.robot.nu), "fallback_stop", np.zeros(2)
-
-    def _command(
-        self, q: np.ndarray, sit: Situation, obstacles: np.ndarray, velocity: np.ndarray
-    ) -> Command:
-        u, status, info = self._solve(q, sit, obstacles, velocity)
-        u, status, wheels = self._guard(u, status, info)
+        checked = self.solver != "closed_form"  # the paper's law has no wheel limit
+        if checked and not max(abs(left), abs(right)) <= self._wheel_limit_tol:
+            return self._stop(solution, sit)
         return Command(
             u=u,
             v=float(u[0]),
@@ -240,7 +254,24 @@ class Controller:
             qdot=u[2:].copy(),
             wheel_speeds=wheels,
             status=status,
-            info=info,
+            reason=reason,
+            residuals=solution.residuals,
+            info={"situation": sit, "n_dampers": solution.n_dampers},
+        )
+
+    def _stop(self, solution: Solution, sit: Situation) -> Command:
+        note = f"{solution.status} command {solution.u} is not finite or exceeds the limits"
+        u = np.zeros(self.robot.nu)
+        return Command(
+            u=u,
+            v=0.0,
+            omega=0.0,
+            qdot=u[2:].copy(),
+            wheel_speeds=np.zeros(2),
+            status=Status.FALLBACK_STOP,
+            reason=f"{solution.reason}; {note}" if solution.reason else note,
+            residuals=Residuals(),
+            info={"situation": sit, "n_dampers": solution.n_dampers},
         )
 
 

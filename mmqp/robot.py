@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+import mink
 import mujoco
 import numpy as np
 import numpy.typing as npt
@@ -75,7 +76,10 @@ class Robot:
         home: npt.ArrayLike | None = None,
     ) -> None:
         self.model = model
-        self.data = mujoco.MjData(model)
+        #: The mink configuration of the robot's kinematics: tasks and limits read the same
+        #: MjData as every query here, so a tick computes the kinematics once.
+        self.configuration = mink.Configuration(model)
+        self.data = self.configuration.data
         self.base = base
         joints = _names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
         expected = [*base_joints, *arm_joints]
@@ -279,7 +283,7 @@ class Robot:
         """(6, nu) end-effector Jacobian in u: world linear velocity, then angular velocity."""
         q = self.update(q)
         mujoco.mj_jacSite(self.model, self.data, self._jac_lin, self._jac_ang, self._ee_id)
-        return np.dot(self._jac6, self._map_at(float(q[2])))
+        return np.dot(self._jac6, self.map_at(float(q[2])))
 
     def point_jacobian(self, q: npt.ArrayLike, body: str, p_world: npt.ArrayLike) -> np.ndarray:
         """(3, nu) Jacobian J₀ (Eqs. 6, 13) of a world point rigidly attached to ``body``."""
@@ -290,9 +294,9 @@ class Robot:
         """(3, nu) :meth:`point_jacobian` by body id; no validation, for the hot loop."""
         self._update(q)
         mujoco.mj_jac(self.model, self.data, self._jacp, None, p_world, body_id)
-        return np.dot(self._jacp, self._map_at(float(q[2])))
+        return np.dot(self._jacp, self.map_at(float(q[2])))
 
-    def _map_at(self, theta: float) -> np.ndarray:
+    def map_at(self, theta: float) -> np.ndarray:
         """S(θ) of Eq. (2) (:meth:`base_map`), one buffer updated when θ changes (read-only)."""
         if theta != self._map_theta:
             self._map.setflags(write=True)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from .control.solution import Status
 from .controller import Controller, initial_configuration
 from .errors import InvalidInputError
 from .geometry.rotations import pose_to_vector
@@ -72,24 +73,12 @@ class Result:
 
 
 #: Integer codes of :attr:`Command.status` in ``log["status"]``.
-STATUS_CODES = {
-    "ok": 0,
-    "saturated": 1,
-    "stop": 2,
-    "hold_relaxed": 3,
-    "fallback_min_motion": 4,
-    "fallback_retreat": 5,
-    "fallback_stop": 6,
-}
+STATUS_CODES = {status.value: status.code for status in Status}
 
 
 def json_safe(metrics: dict[str, float]) -> dict[str, float | None]:
     """Metrics with non-finite values (e.g. min_distance without obstacles: inf) as None."""
     return {k: (float(v) if np.isfinite(v) else None) for k, v in metrics.items()}
-
-
-def _status_code(status: str) -> int:
-    return STATUS_CODES[status]
 
 
 def simulate(
@@ -165,11 +154,11 @@ def simulate(
         log["a_h"].append(sit.a_h)
         log["a_e"].append(sit.a_e)
         log["zone"].append(sit.zone)
-        log["status"].append(_status_code(cmd.status))
+        log["status"].append(cmd.status.code)
         log["obstacles"].append(obstacles)
         log["p_r"].append(sit.p_r)
         log["ee_velocity"].append(sit.jac_ee @ cmd.u)
-        log["lateral_residual"].append(cmd.info["lateral_residual"])
+        log["lateral_residual"].append(cmd.residuals.lateral)
         if k < n:
             q = robot.integrate(q, cmd.u, scenario.dt)
     arrays = {key: np.asarray(value) for key, value in log.items()}

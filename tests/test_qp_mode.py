@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 import mmqp
-import mmqp.control.qp_constrained
-import mmqp.control.qp_dense
 import mmqp.control.qp_equivalent
+import mmqp.control.solvers.qp
 from mmqp.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from mmqp.control.solution import Solution, Status
 from mmqp.controller import Command, initial_configuration
 from mmqp.simulation import STATUS_CODES
 
@@ -147,21 +147,10 @@ def check_command(robot: mmqp.Robot, params: mmqp.Params, cmd: Command) -> None:
     np.testing.assert_allclose(cmd.u, [cmd.v, cmd.omega, *cmd.qdot], rtol=0, atol=0)
 
 
-class _FailingDaqp:
-    """Stands in for the daqp module inside mmqp.control.qp_dense: every solve raises."""
-
-    @staticmethod
-    def solve(*args, **kwargs):
-        raise RuntimeError("forced")
-
-
 def failing_first(monkeypatch, module, k: float) -> dict[str, int]:
-    """Make ``module.solve`` return (None, "forced") for its first k calls; for the qp mode's
-    module the dense daqp path (tried before any ``solve``) fails too."""
+    """Make ``module.solve`` return (None, "forced") for its first k calls."""
     real = module.solve
     calls = {"n": 0}
-    if module is mmqp.control.qp_constrained:
-        monkeypatch.setattr(mmqp.control.qp_dense, "daqp", _FailingDaqp())
 
     def solve(problem, backend, scale=None):
         calls["n"] += 1
@@ -189,14 +178,14 @@ def test_every_fallback_of_the_qp_mode_is_taken_and_reported(monkeypatch, name, 
     controller, q = controller_at(name)
     obstacles, normal = arm_obstacle(controller.robot, q, 0.11)  # r_min = 0.1 < d < r = 0.133
     baseline = controller.step(q, 0.5, obstacles, np.zeros((1, 3)))
-    assert baseline.status == "ok", baseline.info["reason"]
+    assert baseline.status == "ok", baseline.reason
     assert baseline.info["n_dampers"] > 0
     sit = baseline.info["situation"]
     assert sit.radii.r_min < sit.distance < sit.radii.r and sit.a_v > 0.0
-    calls = failing_first(monkeypatch, mmqp.control.qp_constrained, k)
+    calls = failing_first(monkeypatch, mmqp.control.solvers.qp, k)
     cmd = controller.step(q, 0.5, obstacles, np.zeros((1, 3)))
-    assert cmd.status == expected, (cmd.status, cmd.info["reason"])
-    assert "forced" in cmd.info["reason"], cmd.info["reason"]
+    assert cmd.status == expected, (cmd.status, cmd.reason)
+    assert "forced" in cmd.reason, cmd.reason
     assert calls["n"] == (min(k + 1, 4 if name == "example2_nullspace" else 3))
     check_command(controller.robot, controller.params, cmd)
     if expected == "fallback_stop":
@@ -217,10 +206,10 @@ def test_qp_equivalent_failure_uses_the_fallback_chain(monkeypatch, also_qp, exp
     assert controller.step(q, 0.5, obstacles, np.zeros((1, 3))).status == "ok"
     failing_first(monkeypatch, mmqp.control.qp_equivalent, np.inf)
     if also_qp:
-        failing_first(monkeypatch, mmqp.control.qp_constrained, np.inf)
+        failing_first(monkeypatch, mmqp.control.solvers.qp, np.inf)
     cmd = controller.step(q, 0.5, obstacles, np.zeros((1, 3)))
-    assert cmd.status == expected, (cmd.status, cmd.info["reason"])
-    assert "qp_equivalent" in cmd.info["reason"] and "forced" in cmd.info["reason"]
+    assert cmd.status == expected, (cmd.status, cmd.reason)
+    assert "qp_equivalent" in cmd.reason and "forced" in cmd.reason
     check_command(controller.robot, controller.params, cmd)
     if expected == "fallback_stop":
         np.testing.assert_array_equal(cmd.u, np.zeros(controller.robot.nu))
@@ -246,7 +235,7 @@ def test_obstacle_faster_than_any_retreat_is_handled(robot, name, solver, backen
     assert sit.distance == pytest.approx(0.135, abs=1e-9)
     assert cmd.status in ("ok", *FALLBACKS), cmd.status
     if cmd.status != "ok":
-        assert cmd.info["reason"], cmd.status
+        assert cmd.reason, cmd.status
     if solver == "qp":
         assert cmd.status != "ok", "a damper at 5 m/s cannot be met within the limits"
     check_command(controller.robot, controller.params, cmd)
@@ -256,7 +245,7 @@ def test_obstacle_faster_than_any_retreat_is_handled(robot, name, solver, backen
         cmd = controller.step(q, 0.5 + k * dt, obstacles + velocity * k * dt, velocity)
         assert cmd.status in ("ok", "stop", *FALLBACKS), cmd.status
         if cmd.status not in ("ok", "stop"):
-            assert cmd.info["reason"], cmd.status
+            assert cmd.reason, cmd.status
         check_command(controller.robot, controller.params, cmd)
 
 
@@ -306,9 +295,22 @@ def test_shortened_scenario_keeps_the_obstacle_timing():
 def test_guard_stops_a_non_finite_command_without_raising(robot):
     """The last guard turns a NaN command (from any solver) into a reported stop."""
     controller = mmqp.Controller(robot, solver="qp")
-    info = {"reason": ""}
-    u, status, wheels = controller._guard(np.full(robot.nu, np.nan), "ok", info)
-    assert status == "fallback_stop"
-    assert np.array_equal(u, np.zeros(robot.nu))
-    assert np.array_equal(wheels, np.zeros(2))
-    assert "not finite" in info["reason"]
+    q = robot.home.copy()
+    sit = controller._observe(q, 0.0, np.zeros((0, 3)), None)[1]
+    cmd = controller._guard(Solution(np.full(robot.nu, np.nan), Status.OK), sit)
+    assert cmd.status is Status.FALLBACK_STOP
+    assert np.array_equal(cmd.u, np.zeros(robot.nu))
+    assert np.array_equal(cmd.wheel_speeds, np.zeros(2))
+    assert "not finite" in cmd.reason
+
+
+def test_guard_reports_the_round_off_it_clips(robot):
+    """A command a hair above a limit (solver round-off) is clipped to it, and the reason says so."""
+    controller = mmqp.Controller(robot, solver="qp")
+    sit = controller._observe(robot.home.copy(), 0.0, np.zeros((0, 3)), None)[1]
+    u = np.zeros(robot.nu)
+    u[3] = controller.params.qdot_max * (1.0 + 1e-8)
+    cmd = controller._guard(Solution(u, Status.OK), sit)
+    assert cmd.status is Status.OK
+    assert cmd.u[3] == controller.params.qdot_max
+    assert "guard: clipped round-off" in cmd.reason

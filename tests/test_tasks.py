@@ -20,11 +20,13 @@ from mmqp.tasks import (
     DamperPair,
     EndEffectorTask,
     JointRoomLimit,
+    MetricTask,
     NonholonomicTask,
     ObstacleDamperLimit,
     PointVelocityTask,
     UnicycleVelocityLimit,
     VelocityTargetTask,
+    build_ik,
 )
 
 SEEDS = (0, 1, 2, 3, 4)
@@ -146,7 +148,7 @@ def test_end_effector_jacobian_in_u_is_the_robot_jacobian(robot, configuration):
 def test_end_effector_task_rejects_unknown_names(robot):
     with pytest.raises(ValueError, match="components must be 'pose' or 'position'"):
         EndEffectorTask(robot.model, robot.ee_site, "orientation")
-    with pytest.raises(ValueError, match="site 'nope' does not exist"):
+    with pytest.raises(mmqp.UnknownNameError, match="site 'nope' does not exist. Available"):
         EndEffectorTask(robot.model, "nope")
 
 
@@ -161,7 +163,7 @@ def test_point_velocity_jacobian_matches_finite_differences(robot, configuration
     rng = np.random.default_rng(seed)
     p_world = configuration.data.xpos[bid] + rng.uniform(-0.2, 0.2, 3)
     p_body = to_body(configuration, bid, p_world)
-    task = PointVelocityTask(robot.model)
+    task = PointVelocityTask(robot.model, along_direction=False)
     task.set_point(bid, p_world)
     jac = task.compute_jacobian(configuration)
     assert jac.shape == (3, NV)
@@ -179,7 +181,7 @@ def test_point_velocity_with_direction_is_one_projected_row(robot, configuration
     p_body = to_body(configuration, bid, p_world)
     direction = rng.normal(size=3)
     direction /= np.linalg.norm(direction)
-    task = PointVelocityTask(robot.model, cost=2.0)
+    task = PointVelocityTask(robot.model, along_direction=True, cost=2.0)
     task.set_point(bid, p_world, direction)
     jac = task.compute_jacobian(configuration)
     assert jac.shape == (1, NV)
@@ -198,7 +200,7 @@ def test_point_velocity_with_projector_is_jacobian_times_projector(robot, config
     p_world = configuration.data.xpos[bid] + rng.uniform(-0.1, 0.1, 3)
     p_body = to_body(configuration, bid, p_world)
     projector = rng.normal(size=(NV, NV))
-    task = PointVelocityTask(robot.model)
+    task = PointVelocityTask(robot.model, along_direction=False)
     task.set_point(bid, p_world)
     plain = task.compute_jacobian(configuration)
     task.set_projector(projector)
@@ -211,14 +213,72 @@ def test_point_velocity_with_projector_is_jacobian_times_projector(robot, config
     np.testing.assert_allclose(task.compute_jacobian(configuration), plain, rtol=0, atol=0)
 
 
-def test_point_velocity_cost_follows_rows(robot):
-    task = PointVelocityTask(robot.model, cost=3.0)
-    assert task.cost.shape == (3,)
-    task.set_point(1, np.zeros(3), np.array([0.0, 0.0, 1.0]))
-    task.set_cost(0.5)
-    np.testing.assert_allclose(task.cost, [0.5], rtol=0, atol=0)
-    task.set_point(1, np.zeros(3))
-    np.testing.assert_allclose(task.cost, [0.5, 0.5, 0.5], rtol=0, atol=0)
+def test_point_velocity_rows_are_fixed_per_instance(robot):
+    full = PointVelocityTask(robot.model, along_direction=False, cost=3.0)
+    assert full.cost.shape == (3,)
+    one = PointVelocityTask(robot.model, along_direction=True)
+    one.set_cost(0.5)
+    np.testing.assert_allclose(one.cost, [0.5], rtol=0, atol=0)
+    with pytest.raises(ValueError, match="needs a direction"):
+        one.set_point(1, np.zeros(3))
+    with pytest.raises(mink.exceptions.TargetNotSet):
+        one.compute_jacobian(mink.Configuration(robot.model))  # no point set yet
+
+
+# ----------------------------------------------------------------------------- mink's contract
+def velocity_tasks(robot) -> list:
+    return [
+        EndEffectorTask(robot.model, robot.ee_site, "pose"),
+        EndEffectorTask(robot.model, robot.ee_site, "position"),
+        PointVelocityTask(robot.model, along_direction=True),
+        PointVelocityTask(robot.model, along_direction=False),
+        VelocityTargetTask(N_ARM),
+    ]
+
+
+def test_an_unset_target_or_dt_raises_as_mink_does(robot, configuration):
+    for task in velocity_tasks(robot):
+        with pytest.raises(mink.exceptions.TargetNotSet):
+            task.compute_error(configuration)
+        task.set_velocity(np.zeros(task.rows))
+        with pytest.raises(mink.exceptions.IntegrationTimestepNotSet):
+            task.compute_error(configuration)
+        task.set_dt(0.002)
+        np.testing.assert_array_equal(task.compute_error(configuration), np.zeros(task.rows))
+
+
+@pytest.mark.parametrize("bad", [-1.0, np.nan, np.inf, [1.0, 2.0], "high"])
+def test_costs_are_validated(robot, bad):
+    with pytest.raises(mink.exceptions.TaskDefinitionError, match="cost"):
+        EndEffectorTask(robot.model, robot.ee_site, cost=bad)
+    task = VelocityTargetTask(N_ARM)
+    with pytest.raises(mink.exceptions.TaskDefinitionError, match="cost"):
+        task.set_cost(bad)
+
+
+@pytest.mark.parametrize("bad", [np.zeros(5), np.full(6, np.nan), [[0.0] * 6] * 2])
+def test_targets_are_validated(robot, bad):
+    task = EndEffectorTask(robot.model, robot.ee_site, "pose")
+    with pytest.raises(mink.exceptions.TaskDefinitionError, match=r"finite \(6,\) vector"):
+        task.set_velocity(bad)
+    with pytest.raises(mink.exceptions.TaskDefinitionError, match="dt must be > 0"):
+        task.set_dt(0.0)
+
+
+def test_metric_task_is_the_weighted_norm_of_u(robot, configuration):
+    """½·s²·ΔqᵀW_qΔq at Δq = S·u·dt equals ½·s²·‖u‖²_W·dt²."""
+    q = random_q(robot, 4)
+    configuration.update(q)
+    weights = np.array([1e-3, 1e-3, *np.full(N_ARM, 1e3)])
+    task = MetricTask(robot.model)
+    task.set_weights(weights, 1e-2)
+    H, c = task.compute_qp_objective(configuration)
+    u = np.random.default_rng(4).normal(size=N_ARM + 2)
+    dq = base_map(q[2], N_ARM) @ u * 0.002
+    assert 0.5 * dq @ H @ dq == pytest.approx(0.5 * 1e-4 * (weights * u) @ u * 0.002**2, rel=1e-12)
+    np.testing.assert_array_equal(c, np.zeros(NV))
+    with pytest.raises(mink.exceptions.TaskDefinitionError, match="positive"):
+        task.set_weights(np.zeros(N_ARM + 2))
 
 
 # ----------------------------------------------------------------------------- NonholonomicTask
@@ -293,12 +353,12 @@ def test_task_errors_follow_minks_convention(robot, configuration, dt):
         velocity: rng.normal(size=N_ARM + 2),
     }
     for task, target in targets.items():
-        task.set_target(target, dt)
-        expected = target[: task.compute_jacobian(configuration).shape[0]] * dt
+        task.set_velocity(target[: task.rows])
+        expected = target[: task.rows] * dt
+        problem = build_ik(configuration, [], dt, limits=[], constraints=[task])
         np.testing.assert_allclose(task.compute_error(configuration), -expected, rtol=0, atol=0)
-        problem = mink.build_ik(configuration, [], dt, damping=0.0, limits=[], constraints=[task])
         np.testing.assert_allclose(problem.b, expected, rtol=0, atol=0)
-        objective = mink.build_ik(configuration, [task], dt, damping=0.0, limits=[])
+        objective = build_ik(configuration, [task], dt, limits=[])
         delta_q = np.linalg.lstsq(objective.P, -objective.q, rcond=None)[0]
         jac = task.compute_jacobian(configuration)
         np.testing.assert_allclose(jac @ delta_q, expected, rtol=0, atol=1e-12)
@@ -453,7 +513,7 @@ def damper_pair(
     normal /= np.linalg.norm(normal)
     p_obstacle = p_world - distance * normal
     # approach_speed > 0: the obstacle moves along n̂, towards P.
-    pair = DamperPair(bid, p_world, normal, distance, approach_speed * normal)
+    pair = DamperPair(bid, p_world, normal, distance, approach_speed * normal, R_MIN, R)
     return pair, p_obstacle, to_body(configuration, bid, p_world)
 
 
@@ -464,7 +524,7 @@ def test_damper_rows_are_the_distance_gradient(robot, configuration, seed, body)
     configuration.update(q)
     pair, p_obstacle, p_body = damper_pair(configuration, robot, seed, 0.12, body)
     limit = ObstacleDamperLimit(robot.model, XI)
-    limit.set_pairs([pair], R_MIN, R)
+    limit.set_pairs([pair])
     rows = limit.rows(configuration)
     assert rows.shape == (1, NV)
     fd = central_difference(
@@ -485,7 +545,7 @@ def test_damper_constraint_is_dt_times_velocity_bound(robot, configuration, dt):
         damper_pair(configuration, robot, 2, 0.125, "wrist_1_link", -0.1)[0],
     ]
     limit = ObstacleDamperLimit(robot.model, XI)
-    limit.set_pairs(pairs, R_MIN, R)
+    limit.set_pairs(pairs)
     constraint = limit.compute_qp_inequalities(configuration, dt)
     np.testing.assert_allclose(constraint.G, -limit.rows(configuration), rtol=0, atol=0)
     expected = [
@@ -493,7 +553,7 @@ def test_damper_constraint_is_dt_times_velocity_bound(robot, configuration, dt):
         for p in pairs
     ]
     np.testing.assert_allclose(constraint.h, expected, rtol=0, atol=1e-15)
-    limit.set_pairs([], R_MIN, R)
+    limit.set_pairs([])
     assert limit.compute_qp_inequalities(configuration, dt).inactive
 
 
@@ -511,7 +571,7 @@ def test_damper_step_keeps_distance_above_r_min(robot, configuration, dt, approa
         configuration, robot, seed, d0, "forearm_link", approach_speed
     )
     limit = ObstacleDamperLimit(robot.model, XI)
-    limit.set_pairs([pair], R_MIN, R)
+    limit.set_pairs([pair])
     constraint = limit.compute_qp_inequalities(configuration, dt)
     G, h = constraint.G[0], constraint.h[0]
     rng = np.random.default_rng(seed)

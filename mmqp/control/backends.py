@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
+import daqp
 import numpy as np
 import qpsolvers
+import quadprog
 
 from ..errors import unknown_name
+from .daqp_form import daqp_form
 
 #: Per-backend options. The iterative solvers (osqp, proxqp, clarabel, piqp) stop at 1e-9 to
 #: 1e-10; :func:`refine` then solves the KKT system of their active set exactly, which is what
@@ -79,8 +83,9 @@ def solve(
 ) -> tuple[np.ndarray | None, str]:
     """Solve a QP; returns ``(x, note)`` or ``(None, reason)``, never raises, never returns NaN.
 
-    ``note`` is empty unless the backend failed and the exact KKT solve of the inactive set
-    (verified feasible, hence optimal) was used instead.
+    ``note`` is empty when the backend solved the problem as given; it names every retry and
+    refinement otherwise (the raw problem after the preconditioned one failed, the KKT polish
+    of an iterative backend's point, the exact KKT solve of the inactive set).
 
     Args:
         problem: The QP in x.
@@ -88,20 +93,24 @@ def solve(
         scale: Optional diagonal preconditioner: the backend solves for z, x = scale·z. If
             the backend fails on the preconditioned problem, the raw problem is tried too
             (with extreme weights the preconditioned equalities can look rank-deficient to
-            an active-set solver's thresholds).
+            an active-set solver's thresholds), and the note says so.
     """
     if scale is not None:
-        x, reason = _solve_once(scaled(problem, scale), backend)
+        if backend == "daqp":  # scaled inside its compiled form
+            x, note = _daqp(problem, scale)
+        else:
+            x, note = _solve_once(scaled(problem, scale), backend)
+            x = None if x is None else x * scale
         if x is not None:
-            return x * scale, ""
-        x, reason_raw = _solve_once(problem, backend)
+            return x, note
+        x, note_raw = _solve_once(problem, backend)
         if x is not None:
-            return x, ""
-        reason = f"{reason} (raw problem: {reason_raw})"
+            return x, _join(f"preconditioned problem: {note}; the raw problem was solved", note_raw)
+        reason = f"{note} (raw problem: {note_raw})"
     else:
         x, reason = _solve_once(problem, backend)
         if x is not None:
-            return x, ""
+            return x, reason
     # Last resort, reported: the KKT system with no inequality active, accepted only if it is
     # feasible (then it is the QP's optimum). Active-set solvers can misjudge feasibility of
     # QPs whose Hessian spans 1e-5..1e5 (the paper's extreme weights).
@@ -115,7 +124,15 @@ def solve(
     return None, reason
 
 
+def _join(*notes: str) -> str:
+    return "; ".join(note for note in notes if note)
+
+
 def _solve_once(target: qpsolvers.Problem, backend: str) -> tuple[np.ndarray | None, str]:
+    """One backend call: ``(x, note)`` (note non-empty for a refinement) or ``(None, reason)``."""
+    direct = _DIRECT.get(backend)
+    if direct is not None:
+        return direct(target)
     try:
         with warnings.catch_warnings():
             # Backends' own chatter (sparse conversion, "max iterations", "insufficient
@@ -129,15 +146,74 @@ def _solve_once(target: qpsolvers.Problem, backend: str) -> tuple[np.ndarray | N
     if solution.x is None or not np.all(np.isfinite(solution.x)):
         return None, f"{backend} found no solution (infeasible or failed)"
     x = np.asarray(solution.x, dtype=float)
-    if solution.found and backend in EXACT_BACKENDS and feasible(target, x):
-        return x, ""
     refined, verified = refine(target, x)
-    if verified:
-        return refined, ""
+    if verified:  # the iterative backends' polish: the exact optimum of their active set
+        if solution.found:
+            return refined, ""
+        return refined, (
+            f"{backend} reported no solution; the KKT solve of its active set was verified optimal"
+        )
     if solution.found and feasible(target, x):
         return x, ""
     what = "returned an infeasible point" if solution.found else "found no solution"
     return None, f"{backend} {what} (infeasible or failed)"
+
+
+def _daqp(problem: qpsolvers.Problem, scale: np.ndarray | None = None) -> tuple[np.ndarray | None, str]:
+    """daqp called directly on :func:`~mmqp.control.daqp_form.daqp_form` (x = scale·z)."""
+    P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
+    n = c.size
+    D = np.ones(n) if scale is None else scale
+    empty = _EMPTY.get(n)
+    if empty is None:
+        empty = _EMPTY[n] = (np.zeros((0, n)), np.zeros(0))
+    G, h = (G, h) if G is not None and h is not None else empty
+    A, b = (A, b) if A is not None and b is not None else empty
+    H, f, M, bupper, blower, sense = daqp_form(P, c, G, h, A, b, D)
+    try:
+        z, _, exitflag, _ = daqp.solve(H, f, M, bupper, blower, sense, **_DAQP_SETTINGS)
+    except Exception as exc:
+        return None, f"daqp raised {type(exc).__name__}: {exc}"
+    if exitflag != _DAQP_OPTIMAL:
+        return None, f"daqp exit flag {exitflag} (infeasible or failed)"
+    x = D * z
+    if not math.isfinite(float(x @ x)):
+        return None, "daqp returned a non-finite point"
+    return x, ""
+
+
+_DAQP_OPTIMAL = 1
+_EMPTY: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _quadprog(problem: qpsolvers.Problem) -> tuple[np.ndarray | None, str]:
+    """quadprog called directly (equalities first, then −G x ≥ −h)."""
+    P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
+    parts, rhs, meq = [], [], 0
+    if A is not None and b is not None:
+        parts.append(A)
+        rhs.append(b)
+        meq = b.size
+    if G is not None and h is not None:
+        parts.append(-G)
+        rhs.append(-h)
+    try:
+        if parts:
+            C = np.concatenate(parts)
+            x = quadprog.solve_qp(P, -c, C.T.copy(), np.concatenate(rhs), meq)[0]
+        else:
+            x = quadprog.solve_qp(P, -c)[0]
+    except Exception as exc:
+        return None, f"quadprog raised {type(exc).__name__}: {exc}"
+    if not math.isfinite(float(x @ x)):
+        return None, "quadprog returned a non-finite point"
+    return np.asarray(x, dtype=float), ""
+
+
+#: daqp's settings: those of the table and an iteration cap.
+_DAQP_SETTINGS = {**TOLERANCES["daqp"], "iter_limit": 1000}
+#: Backends called directly rather than through qpsolvers (the exact active-set solvers).
+_DIRECT = {"daqp": _daqp, "quadprog": _quadprog}
 
 
 def feasible(problem: qpsolvers.Problem, x: np.ndarray, rtol: float = 1e-9) -> bool:

@@ -4,38 +4,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.distances import PartDistances
 from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
-from .situation import unit
+from .situation import Situation, unit
 
 
-def damper_pairs(
-    robot: Robot,
-    obstacles: np.ndarray,
-    velocities: np.ndarray,
-    distances: PartDistances | None,
-    influence: float,
-) -> list[DamperPair]:
-    """Every arm segment and footprint edge closer than ``influence`` [m] to an obstacle.
+def damper_pairs(robot: Robot, sit: Situation) -> list[DamperPair]:
+    """Every arm segment and footprint edge closer than the influence distance r to an obstacle.
 
-    Args:
-        robot: The robot.
-        obstacles: (n, 3) obstacle centres in [m].
-        velocities: (n, 3) obstacle velocities in [m/s] (fed forward).
-        distances: The tick's distances (``Situation.distances``); None without obstacles.
-        influence: The influence distance r in [m].
-
-    Footprint pairs use the footprint at the obstacle's height (the obstacles the footprint
-    sees, :func:`~mmqp.control.situation.footprint_sees`) with a horizontal normal.
+    Each pair carries the tick's radii (``sit.radii``) and its obstacle's velocity (fed
+    forward). Footprint pairs use the footprint at the obstacle's height (the obstacles the
+    footprint sees, :func:`~mmqp.control.situation.footprint_sees`) with a horizontal normal;
+    an obstacle inside the footprint is at distance 0 and pushed out through the nearest edge.
     """
-    if distances is None or distances.nearest_distance >= influence:
+    distances, r_min, r = sit.distances, sit.radii.r_min, sit.radii.r
+    if distances is None or distances.nearest_distance >= r:
         return []  # no pair inside r (every raw distance is at least the nearest one)
     n_seg = distances.n_segments
     pairs = []
-    for o, part in zip(*np.nonzero(distances.distance < influence), strict=True):
+    for o, part in zip(*np.nonzero(distances.distance < r), strict=True):
         point = distances.closest[o, part]
-        normal = unit(point - obstacles[o])
+        normal = unit(point - sit.obstacles[o])
         distance = float(distances.distance[o, part])
         if part < n_seg:
             body_id = int(robot.segment_body_ids[part])
@@ -43,5 +32,7 @@ def damper_pairs(
             body_id = robot.base_body_id
             if distances.inside[o]:  # inside the footprint (distance 0): out through this edge
                 normal, distance = -normal, 0.0
-        pairs.append(DamperPair(body_id, point, normal, distance, velocities[o]))
+        pairs.append(
+            DamperPair(body_id, point, normal, distance, sit.velocities[o], r_min, r, int(o))
+        )
     return pairs

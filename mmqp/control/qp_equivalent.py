@@ -24,6 +24,9 @@ from ..tasks import (
     PointVelocityTask,
     UnicycleVelocityLimit,
     VelocityTargetTask,
+    build_ik,
+    metric_cost,
+    set_dt,
 )
 from .backends import solve
 from .closed_form import zone1_velocity
@@ -32,8 +35,10 @@ from .situation import Situation
 
 @dataclass
 class QPWorkspace:
-    """The mink objects of one robot, built once and updated every tick."""
+    """The mink objects of one robot, built once and updated every tick (on the robot's own
+    mink configuration)."""
 
+    robot: Robot
     configuration: mink.Configuration
     ee: EndEffectorTask
     ee_position: EndEffectorTask
@@ -51,39 +56,23 @@ class QPWorkspace:
         """All tasks and limits for ``robot`` with the limits of ``params``."""
         model = robot.model
         return cls(
-            configuration=mink.Configuration(model),
+            robot=robot,
+            configuration=robot.configuration,
             ee=EndEffectorTask(model, robot.ee_site, "pose"),
             ee_position=EndEffectorTask(model, robot.ee_site, "position"),
             ee_hold=EndEffectorTask(model, robot.ee_site, "pose"),
-            point=PointVelocityTask(model),
+            point=PointVelocityTask(model, along_direction=False),
             velocity=VelocityTargetTask(robot.n_arm),
             nonholonomic=NonholonomicTask(model.nv),
             metric=mink.DampingTask(model, np.ones(model.nv)),
             arm_freeze=mink.DofFreezingTask(model, list(range(3, model.nv))),
-            limit=UnicycleVelocityLimit(
-                robot.n_arm,
-                params.v_max,
-                params.omega_max,
-                params.qdot_max,
-                robot.base.wheel_radius,
-                robot.base.wheel_separation,
-                params.wheel_speed_max,
-            ),
+            limit=UnicycleVelocityLimit.from_params(robot, params),
             joints=JointRoomLimit(model),
         )
 
     def update(self, q: np.ndarray) -> None:
-        """Move the mink configuration to q."""
-        self.configuration.update(q)
-
-
-def metric_cost(weights_u: np.ndarray, scale: float) -> np.ndarray:
-    """DampingTask costs giving ½·scale²·ΔqᵀW_qΔq, W_q = diag(w_mp, w_mp, w_mp, w_a, …).
-
-    On the non-holonomic subspace ΔqᵀW_qΔq = ‖u‖²_W·dt² (cos² + sin² = 1).
-    """
-    w_q = np.concatenate([[weights_u[0]], weights_u])  # x, y, yaw share w_mp
-    return scale * np.sqrt(w_q)
+        """Move the robot (and so the mink configuration) to q."""
+        self.robot.update(q)
 
 
 #: λ² of the least-squares fallback when a task equality cannot be met within the limits.
@@ -151,23 +140,22 @@ def _solve_dls(
     scale = preconditioner(weights, dt)
     if lam_sq == 0.0:
         ws.metric.cost = metric_cost(weights, 1.0)
-        problem = mink.build_ik(
+        problem = build_ik(
             ws.configuration,
             [ws.metric],
             dt,
-            damping=0.0,
             limits=[ws.limit, ws.joints],
             constraints=[task, *hard],
         )
         x, note = solve(problem, backend, scale=scale)
         return x, note, problem
     ws.metric.cost = metric_cost(weights, np.sqrt(lam_sq))
+    set_dt([task], dt)
     problem = with_residual(
-        mink.build_ik(
+        build_ik(
             ws.configuration,
             [ws.metric],
             dt,
-            damping=0.0,
             limits=[ws.limit, ws.joints],
             constraints=list(hard),
         ),
@@ -224,15 +212,14 @@ def solve_equivalent(
     ws.limit.set_offset(np.zeros(n_arm + 2))
     ws.joints.set_offset(np.zeros(q.size))
     if sit.zone == 1:
-        ws.velocity.set_target(zone1_velocity(q, sit, params, n_arm), dt)
+        ws.velocity.set_velocity(zone1_velocity(q, sit, params, n_arm))
         # A vanishing metric makes the Hessian positive definite (quadprog requires it; the
         # lateral direction is otherwise only fixed by the equality).
         ws.metric.cost = metric_cost(sit.weights, np.sqrt(LEAST_SQUARES_METRIC))
-        problem = mink.build_ik(
+        problem = build_ik(
             ws.configuration,
             [ws.velocity, ws.metric],
             dt,
-            damping=0.0,
             limits=[ws.limit, ws.joints],
             constraints=[ws.nonholonomic, ws.arm_freeze],
         )
@@ -241,10 +228,10 @@ def solve_equivalent(
     w = sit.weights
     J = sit.jac_ee
     terms: list[tuple[mink.Task, np.ndarray, tuple[mink.Task, ...]]] = []
-    ws.ee.set_target(sit.xdot_d + params.gains * sit.error, dt)
+    ws.ee.set_velocity(sit.xdot_d + params.gains * sit.error)
     terms.append((ws.ee, J, ()))
     if sit.a_e > 0.0:
-        ws.ee_position.set_target(sit.a_e * params.v_rep * sit.d_hat_ee, dt)
+        ws.ee_position.set_velocity(sit.ee_repulsion)
         terms.append((ws.ee_position, J[:3], ()))
     if sit.a_h > 0.0:
         terms.append(_repulsion_term(ws, q, sit, params, n_arm, dt))
@@ -272,16 +259,16 @@ def _repulsion_term(
     """The link-repulsion term: (J_0p)_W* target (additive) or (J_0p N)_W* target (Eq. 19)."""
     ws.point.set_point(sit.body_id, sit.p_r)
     ws.point.set_projector(None)
-    x0 = sit.a_v * params.v_rep * sit.d_hat
+    x0 = sit.repulsion
     if params.avoidance == "additive":
-        ws.point.set_target(sit.a_h * x0, dt)
+        ws.point.set_velocity(sit.a_h * x0)
         return ws.point, sit.jac_pr, ()
     J, w = sit.jac_ee, sit.weights
     J_star = weighted_dls_pinv(J, w, params.epsilon, params.lambda_max)
     N_u = weighted_dls_null_projector(J, w, params.epsilon, params.lambda_max)
     S = base_map(q[2], n_arm)
     ws.point.set_projector(S @ N_u @ S.T)
-    ws.point.set_target(sit.a_h * (x0 - sit.jac_pr @ J_star @ sit.xdot_d), dt)
+    ws.point.set_velocity(sit.a_h * (x0 - sit.jac_pr @ J_star @ sit.xdot_d))
     undamped = dls_damping_sq(smallest_singular_value(J), params.epsilon, params.lambda_max) == 0.0
-    ws.ee_hold.set_target(np.zeros(6), dt)  # level 1 kept: J·Δu = 0
+    ws.ee_hold.set_velocity(np.zeros(6))  # level 1 kept: J·Δu = 0
     return ws.point, sit.jac_pr @ N_u, (ws.ee_hold,) if undamped else ()

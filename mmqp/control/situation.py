@@ -84,6 +84,10 @@ class Situation:
         v_obstacle: Speed of the obstacle nearest the critical point [m/s].
         distances: Every obstacle's distances to the segments and footprint (None without
             obstacles), reused by the dampers of the ``qp`` mode.
+        obstacles: (n, 3) the tick's obstacle centres in [m].
+        velocities: (n, 3) their velocities in [m/s].
+        ee_repulsion: (3,) the end-effector repulsion a_e·v_rep·d̂_ee in [m/s].
+        repulsion: (3,) the critical point's repulsion ẋ₀ = a_v·v_rep·d̂₀ in [m/s].
     """
 
     zone: int
@@ -106,7 +110,11 @@ class Situation:
     a_e: float
     a_h: float
     v_obstacle: float
-    distances: PartDistances | None = None
+    distances: PartDistances | None
+    obstacles: np.ndarray
+    velocities: np.ndarray
+    ee_repulsion: np.ndarray
+    repulsion: np.ndarray
 
 
 def zone_of(planar_distance: float, params: Params) -> int:
@@ -231,6 +239,7 @@ def observe(
         d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
         on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
+    a_v, a_e = gain_repulsion(d, radii), gain_end_effector(d_ee, radii)
     return Situation(
         zone=zone,
         weights=zone_weights(zone, robot.n_arm, params),
@@ -248,9 +257,13 @@ def observe(
         distance_ee=d_ee,
         d_hat_ee=d_hat_ee,
         radii=radii,
-        a_v=gain_repulsion(d, radii),
-        a_e=gain_end_effector(d_ee, radii),
+        a_v=a_v,
+        a_e=a_e,
         a_h=gain_homogeneous(d, d_ee, radii),
         v_obstacle=v_obs,
         distances=distances,
+        obstacles=obstacles,
+        velocities=velocities,
+        ee_repulsion=(a_e * params.v_rep) * d_hat_ee,
+        repulsion=(a_v * params.v_rep) * d_hat,
     )

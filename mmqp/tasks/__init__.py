@@ -1,20 +1,28 @@
 """QP tasks (``mink.Task``) and limits (``mink.Limit``) of mmqp, one class per module."""
 
 from .damper_limit import DamperPair, ObstacleDamperLimit
-from .end_effector_task import EndEffectorTask
+from .end_effector_task import EndEffectorTask, clik_target
 from .joint_room_limit import JointRoomLimit
+from .metric_task import MetricTask, metric_cost
 from .nonholonomic_task import NonholonomicTask
 from .point_velocity_task import PointVelocityTask
 from .velocity_limit import UnicycleVelocityLimit
 from .velocity_target_task import VelocityTargetTask
+from .velocity_task import VelocityTask, build_ik, set_dt
 
 __all__ = [
     "DamperPair",
     "EndEffectorTask",
     "JointRoomLimit",
+    "MetricTask",
     "NonholonomicTask",
     "ObstacleDamperLimit",
     "PointVelocityTask",
     "UnicycleVelocityLimit",
     "VelocityTargetTask",
+    "VelocityTask",
+    "build_ik",
+    "clik_target",
+    "metric_cost",
+    "set_dt",
 ]

@@ -11,14 +11,17 @@ import numpy as np
 
 @dataclass(slots=True)
 class DamperPair:
-    """One (robot point, obstacle) pair.
+    """One (robot point, obstacle) pair with that obstacle's radii.
 
     Attributes:
         body_id: Body the point P moves with.
         point: (3,) world point P on the robot in [m].
         normal: (3,) unit vector from the obstacle to P.
-        distance: d = ‖P − P_o‖ in [m].
+        distance: d = ‖P − P_o‖ in [m] (0 for an obstacle inside the footprint).
         obstacle_velocity: (3,) obstacle velocity in [m/s] (fed forward).
+        r_min: Stop distance r_min of this pair in [m].
+        r: Influence distance r > r_min of this pair in [m].
+        obstacle: Index of the obstacle in the tick's obstacle array.
     """
 
     body_id: int
@@ -26,10 +29,13 @@ class DamperPair:
     normal: np.ndarray
     distance: float
     obstacle_velocity: np.ndarray
+    r_min: float
+    r: float
+    obstacle: int = 0
 
 
 class ObstacleDamperLimit(mink.Limit):
-    r"""Velocity dampers keeping every pair out of r_min, with the dt scaling right.
+    r"""Velocity dampers keeping every pair out of its own r_min, with the dt scaling right.
 
     With n̂ the unit vector from the obstacle to the robot point P and
     :math:`\dot d = \hat n^T (J_P \Delta q / dt - v_o)`:
@@ -41,33 +47,43 @@ class ObstacleDamperLimit(mink.Limit):
 
     Unlike mink's ``CollisionAvoidanceLimit`` the right-hand side is a velocity bound times
     dt, so the per-tick approach is at most ξ·dt·(d − r_min)/(r − r_min): no part crosses
-    r_min while ξ·dt < r − r_min.
+    r_min while ξ·dt < r − r_min. One row per pair: the row count is that of the pairs set
+    for the tick (:meth:`set_pairs`), none without pairs.
 
     Args:
         model: MuJoCo model.
-        xi: Damper speed ξ in [m/s].
+        xi: Damper speed ξ in [m/s] (> 0).
     """
 
     def __init__(self, model: mujoco.MjModel, xi: float = 0.5) -> None:
+        if not xi > 0.0:
+            raise mink.exceptions.LimitDefinitionError(f"xi must be > 0 m/s, got {xi!r}")
         self.xi = float(xi)
         self.pairs: list[DamperPair] = []
-        self.r_min = 0.1
-        self.r = 4.0 / 3.0 * 0.1
         self._jacp = np.zeros((3, model.nv))
 
-    def set_pairs(self, pairs: list[DamperPair], r_min: float, r: float) -> None:
-        """The active pairs and the radii r_min < r in [m]."""
-        self.pairs, self.r_min, self.r = pairs, float(r_min), float(r)
+    def set_pairs(self, pairs: list[DamperPair]) -> None:
+        """The tick's active pairs (each with r_min < r)."""
+        self.pairs = pairs
 
     def rows(self, configuration: mink.Configuration) -> np.ndarray:
         """(n_pairs, nv) rows n̂ᵀJ_P: the rate of each distance per unit Δq."""
-        out = np.zeros((len(self.pairs), configuration.model.nv))
+        out = np.empty((len(self.pairs), configuration.model.nv))
+        model, data, jacp = configuration.model, configuration.data, self._jacp
         for i, pair in enumerate(self.pairs):
-            mujoco.mj_jac(
-                configuration.model, configuration.data, self._jacp, None, pair.point, pair.body_id
-            )
-            out[i] = pair.normal @ self._jacp
+            mujoco.mj_jac(model, data, jacp, None, pair.point, pair.body_id)
+            np.dot(pair.normal, jacp, out=out[i])
         return out
+
+    def bounds(self) -> np.ndarray:
+        """(n_pairs,) the bound on −ḋ of each pair in [m/s]: ξ·(d − r_min)/(r − r_min) − n̂ᵀv_o."""
+        return np.array(
+            [
+                self.xi * (p.distance - p.r_min) / (p.r - p.r_min)
+                - float(p.normal @ p.obstacle_velocity)
+                for p in self.pairs
+            ]
+        )
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
@@ -75,7 +91,4 @@ class ObstacleDamperLimit(mink.Limit):
         """G·Δq ≤ h, one row per pair; inactive when there is no pair."""
         if not self.pairs:
             return mink.Constraint()
-        G = -self.rows(configuration)
-        margin = np.array([(p.distance - self.r_min) / (self.r - self.r_min) for p in self.pairs])
-        feed = np.array([p.normal @ p.obstacle_velocity for p in self.pairs])
-        return mink.Constraint(G=G, h=dt * (self.xi * margin - feed))
+        return mink.Constraint(G=-self.rows(configuration), h=dt * self.bounds())

@@ -1,4 +1,4 @@
-"""End-effector velocity task: J·Δq = ẋ_cmd·dt, the CLIK target of Eqs. (17)/(19)."""
+"""End-effector velocity task: J·Δq = ẋ_cmd·dt with the CLIK target of Eqs. (17)/(19) written once."""
 
 from __future__ import annotations
 
@@ -7,47 +7,64 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import unknown_name
+from .velocity_task import VelocityTask
 
-class EndEffectorTask(mink.Task):
+
+def clik_target(
+    xdot_d: np.ndarray, gains: np.ndarray, error: np.ndarray, ee_repulsion: np.ndarray
+) -> np.ndarray:
+    r"""The commanded end-effector twist :math:`\dot x_d + K e + [a_e v_{rep} \hat d_{ee}; 0]`.
+
+    Args:
+        xdot_d: (6,) reference twist in [m/s, rad/s].
+        gains: (6,) diagonal of K in [1/s].
+        error: (6,) pose error e of Eq. (18) in [m, rad].
+        ee_repulsion: (3,) the end-effector repulsion :math:`a_e v_{rep}\hat d_{ee}` in [m/s].
+    """
+    target = xdot_d + gains * error
+    target[:3] += ee_repulsion
+    return target
+
+
+class EndEffectorTask(VelocityTask):
     r"""Track a commanded end-effector twist: :math:`J(q)\,\Delta q = \dot x_{cmd}\,dt`.
 
-    ``components="pose"`` uses the 6 rows (linear then angular velocity, world frame);
-    ``"position"`` only the 3 linear rows (the :math:`J_p` of Eq. 19).
+    ``components="pose"`` has 6 rows (linear then angular velocity, world frame);
+    ``"position"`` the 3 linear rows (the :math:`J_p` of Eq. 19).
 
     Args:
         model: MuJoCo model.
         site: Name of the end-effector site.
         components: ``"pose"`` or ``"position"``.
-        cost: Cost of every row (unit: 1/[m] per row of the residual in [m]).
+        cost: Cost of every row, in [s/m] (linear) and [s/rad] (angular) per unit of dt.
     """
 
     def __init__(
-        self, model: mujoco.MjModel, site: str, components: str = "pose", cost: float = 1.0
+        self,
+        model: mujoco.MjModel,
+        site: str,
+        components: str = "pose",
+        cost: npt.ArrayLike = 1.0,
     ) -> None:
         if components not in ("pose", "position"):
             raise ValueError(f"components must be 'pose' or 'position', got {components!r}")
-        self.rows = 6 if components == "pose" else 3
-        super().__init__(cost=np.full(self.rows, float(cost)), gain=1.0)
+        super().__init__(6 if components == "pose" else 3, cost)
         self.site_id = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site))
         if self.site_id < 0:
-            raise ValueError(f"site '{site}' does not exist in the model")
-        self.target = np.zeros(self.rows)
-        self.dt = 1.0
-        self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
+            names = [model.site(i).name for i in range(model.nsite)]
+            raise unknown_name("site", site, names)
+        self._jac = np.zeros((6, model.nv))
 
-    def set_target(self, xdot_cmd: npt.ArrayLike, dt: float) -> None:
-        """Commanded twist ẋ_cmd in [m/s, rad/s] and control period dt in [s]."""
-        self.target = np.asarray(xdot_cmd, dtype=float)[: self.rows].copy()
-        self.dt = float(dt)
-
-    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
-        """mink convention J·Δq = −e: e = −ẋ_cmd·dt."""
-        return -self.target * self.dt
+    def set_clik(
+        self, xdot_d: np.ndarray, gains: np.ndarray, error: np.ndarray, ee_repulsion: np.ndarray
+    ) -> None:
+        """Target :func:`clik_target` (the first ``rows`` components)."""
+        self.set_velocity(clik_target(xdot_d, gains, error, ee_repulsion)[: self.rows])
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
-        """(rows, nv) site Jacobian in the model's velocity coordinates q̇."""
+        """(rows, nv) site Jacobian in the model's velocity coordinates."""
         mujoco.mj_jacSite(
-            configuration.model, configuration.data, self._jacp, self._jacr, self.site_id
+            configuration.model, configuration.data, self._jac[:3], self._jac[3:], self.site_id
         )
-        return np.vstack([self._jacp, self._jacr])[: self.rows].copy()
+        return self._jac[: self.rows].copy()

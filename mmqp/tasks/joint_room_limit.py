@@ -16,17 +16,26 @@ class JointRoomLimit(mink.ConfigurationLimit):
         g\,(q_{min} - q) \le \Delta q_0 + \Delta q \le g\,(q_{max} - q)
 
     on the limited joints (g the gain, 0.95 by default). With Δq₀ = 0 (the default) this is
-    mink's limit; a sum of terms solved one after the other (``qp_equivalent``) sets Δq₀ to the
-    sum so far, so that the total, not each term, stays within the room.
+    mink's limit, row for row; a sum of terms solved one after the other (``qp_equivalent``)
+    sets Δq₀ to the sum so far, so that the total, not each term, stays within the room.
+    Rows: 2 per limited joint, the upper bounds first (as mink's).
 
     Args:
-        model: MuJoCo model.
+        model: MuJoCo model (1-DoF joints: hinges and slides).
         gain: Fraction g of the remaining range one tick may use, in (0, 1].
     """
 
     def __init__(self, model: mujoco.MjModel, gain: float = 0.95) -> None:
         super().__init__(model, gain=gain)
+        if len(self._ball_qposadr) or model.nq != model.nv:
+            raise mink.exceptions.LimitDefinitionError(
+                "JointRoomLimit handles 1-DoF joints only (no ball or free joint)"
+            )
         self.offset = np.zeros(model.nv)
+        if self.projection_matrix is not None:
+            self._G = np.concatenate([self.projection_matrix, -self.projection_matrix])
+            self._upper = self.upper[self.indices]
+            self._lower = self.lower[self.indices]
 
     def set_offset(self, delta_q: npt.ArrayLike) -> None:
         """Displacement Δq₀ in [rad] (or [m]) already commanded this tick, (nv,)."""
@@ -35,13 +44,11 @@ class JointRoomLimit(mink.ConfigurationLimit):
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
-        """G·Δq ≤ h of mink's limit with h shifted by ∓ the offset on the limited joints."""
-        constraint = super().compute_qp_inequalities(configuration, dt)
-        if constraint.G is None or constraint.h is None or self.projection_matrix is None:
-            return constraint
-        spent = self.projection_matrix @ self.offset
-        k = spent.size
-        h = np.asarray(constraint.h, dtype=float).copy()
-        h[:k] -= spent  # upper rows:  Δq ≤ g(q_max − q) − Δq₀
-        h[k : 2 * k] += spent  # lower rows: −Δq ≤ g(q − q_min) + Δq₀
-        return mink.Constraint(G=constraint.G, h=h)
+        """``[P; −P]·Δq ≤ [g(q_max − q) − Δq₀; g(q − q_min) + Δq₀]`` on the limited joints."""
+        if self.projection_matrix is None:
+            return mink.Constraint()
+        q = configuration.data.qpos[self.indices]
+        spent = self.offset[self.indices]
+        g = self.gain  # mink's g·(q_max − q) and g·(q − q_min), bit for bit
+        h = np.concatenate([g * (self._upper - q) - spent, g * (q - self._lower) + spent])
+        return mink.Constraint(G=self._G.copy(), h=h)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mink
 import numpy as np
 
@@ -31,8 +33,8 @@ class NonholonomicTask(mink.Task):
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         """(1, nv) Pfaffian row at the current heading."""
-        theta = float(configuration.q[self.yaw_dof])
+        theta = float(configuration.data.qpos[self.yaw_dof])
         jac = np.zeros((1, self.nv))
-        jac[0, self.x_dof] = -np.sin(theta)
-        jac[0, self.y_dof] = np.cos(theta)
+        jac[0, self.x_dof] = -math.sin(theta)
+        jac[0, self.y_dof] = math.cos(theta)
         return jac

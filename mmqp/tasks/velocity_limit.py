@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import math
+from typing import TYPE_CHECKING
+
 import mink
 import numpy as np
 import numpy.typing as npt
 
-from ..geometry.unicycle import base_map, wheel_matrix
+from ..geometry.unicycle import wheel_matrix
+
+if TYPE_CHECKING:
+    from ..params import Params
+    from ..robot import Robot
 
 
 class UnicycleVelocityLimit(mink.Limit):
@@ -18,7 +25,8 @@ class UnicycleVelocityLimit(mink.Limit):
         |M^{-1} [v, \omega]^T + \omega_{w,0}| \le \omega_{wheel}
 
     with M the wheel matrix of Eq. (3) and u₀ an offset (the part of the command already
-    spent by earlier terms of a sum, zero by default). All bounds carry the dt.
+    spent by earlier terms of a sum, zero by default). All bounds carry the dt. Rows: always
+    2·(nu + 2), the upper bounds first.
 
     Args:
         n_arm: Number of arm joints.
@@ -47,22 +55,55 @@ class UnicycleVelocityLimit(mink.Limit):
         self.wheel_inv = np.linalg.inv(wheel_matrix(wheel_radius, wheel_separation))
         self.wheel_speed_max = float(wheel_speed_max)
         self.offset = np.zeros(n_arm + 2)
+        nu = n_arm + 2
+        # [Sᵀ; M⁻¹Sᵀ[:2]] with S at θ = 0; only the (x, y) entries of the v-rows change.
+        self._P = np.zeros((nu + 2, nu + 1))
+        self._P[1, 2] = 1.0
+        self._P[2:nu, 3:] = np.eye(n_arm)
+        self._P[nu:, 2] = self.wheel_inv[:, 1]
+        self._theta = math.nan
+        self._h: tuple[float, bytes, np.ndarray] | None = None
+
+    @classmethod
+    def from_params(cls, robot: Robot, params: Params) -> UnicycleVelocityLimit:
+        """The limits of ``params`` on ``robot``'s base and arm."""
+        return cls(
+            robot.n_arm,
+            params.v_max,
+            params.omega_max,
+            params.qdot_max,
+            robot.base.wheel_radius,
+            robot.base.wheel_separation,
+            params.wheel_speed_max,
+        )
 
     def set_offset(self, u_offset: npt.ArrayLike) -> None:
         """Velocity u₀ already commanded, subtracted from the budget."""
         self.offset = np.asarray(u_offset, dtype=float).copy()
 
     def matrix(self, configuration: mink.Configuration) -> np.ndarray:
-        """(nu + 2, nv) map from Δq to [u; ω_l; ω_r]·dt."""
-        St = base_map(float(configuration.q[2]), self.n_arm).T
-        return np.vstack([St, self.wheel_inv @ St[:2]])
+        """(nu + 2, nv) map from Δq to [u; ω_l; ω_r]·dt (a copy)."""
+        theta = float(configuration.data.qpos[2])
+        if theta != self._theta:
+            c, s = math.cos(theta), math.sin(theta)
+            nu = self.n_arm + 2
+            self._P[0, 0], self._P[0, 1] = c, s
+            self._P[nu:, 0] = self.wheel_inv[:, 0] * c
+            self._P[nu:, 1] = self.wheel_inv[:, 0] * s
+            self._theta = theta
+        return self._P.copy()
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
         """G·Δq ≤ h for the upper and lower bounds."""
         P = self.matrix(configuration)
-        wheel_offset = self.wheel_inv @ self.offset[:2]
-        upper = np.concatenate([self.u_max - self.offset, self.wheel_speed_max - wheel_offset])
-        lower = np.concatenate([-self.u_max - self.offset, -self.wheel_speed_max - wheel_offset])
-        return mink.Constraint(G=np.vstack([P, -P]), h=dt * np.concatenate([upper, -lower]))
+        key = self.offset.tobytes()
+        if self._h is None or self._h[0] != dt or self._h[1] != key:
+            wheel_offset = self.wheel_inv @ self.offset[:2]
+            upper = np.concatenate([self.u_max - self.offset, self.wheel_speed_max - wheel_offset])
+            lower = np.concatenate(
+                [-self.u_max - self.offset, -self.wheel_speed_max - wheel_offset]
+            )
+            self._h = (dt, key, dt * np.concatenate([upper, -lower]))
+        return mink.Constraint(G=np.concatenate([P, -P]), h=self._h[2].copy())

@@ -1,0 +1,78 @@
+"""What a solver returns for one tick: u, a typed status, the reason of any fallback and the residuals."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+
+class Status(str, Enum):
+    """The outcome of a tick (str-valued: JSON, logs and ``status == "ok"`` keep the names).
+
+    Attributes:
+        OK: The solver's own law or primary QP, as specified.
+        SATURATED: Closed form: a component was clipped to its limit (the paper's saturation).
+        STOP: Closed form and qp_equivalent: a distance fell below r_min, the command is zero.
+        HOLD_RELAXED: qp, null_space: the end-effector hold and the constraints could not
+            both be met; the hold became a heavy soft task.
+        FALLBACK_MIN_MOTION: qp: the primary QP failed; the least motion within every
+            constraint.
+        FALLBACK_RETREAT: qp: that failed too; the dampers were replaced by retreat tasks.
+        FALLBACK_STOP: Every QP failed, or the command was not finite or above a limit.
+    """
+
+    OK = "ok"
+    SATURATED = "saturated"
+    STOP = "stop"
+    HOLD_RELAXED = "hold_relaxed"
+    FALLBACK_MIN_MOTION = "fallback_min_motion"
+    FALLBACK_RETREAT = "fallback_retreat"
+    FALLBACK_STOP = "fallback_stop"
+
+    def __str__(self) -> str:
+        return self.value
+
+    @property
+    def code(self) -> int:
+        """Integer code of the status in ``log["status"]`` (0 … 6, in declaration order)."""
+        return _CODES[self]
+
+
+_CODES = {status: i for i, status in enumerate(Status)}
+
+
+@dataclass(frozen=True, slots=True)
+class Residuals:
+    """How well the returned command meets the tick's constraints (0 for the closed form).
+
+    Attributes:
+        lateral: ``|J_nh(θ)·S(θ)·u|``, the base's lateral velocity of the command in [m/s],
+            computed from the returned u with the non-holonomic task's own row.
+        equality: Largest ``|A u − b|`` of the QP's equality rows, in the rows' units.
+        inequality: Largest violation ``max(G u − h, 0)`` of the QP's inequality rows.
+    """
+
+    lateral: float = 0.0
+    equality: float = 0.0
+    inequality: float = 0.0
+
+
+@dataclass(slots=True)
+class Solution:
+    """One solver's answer for a tick, before the controller's guard.
+
+    Attributes:
+        u: (nu,) command ``[v, ω, q̇]``.
+        status: The outcome.
+        reason: Why a fallback, a retry or a refinement was taken; empty otherwise.
+        residuals: The command's constraint residuals.
+        n_dampers: Dampers in the tick's QP (qp mode).
+    """
+
+    u: np.ndarray
+    status: Status
+    reason: str = ""
+    residuals: Residuals = field(default_factory=Residuals)
+    n_dampers: int = 0

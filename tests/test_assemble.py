@@ -1,0 +1,350 @@
+"""One formulation: the qp tick's QP is its mink tasks and limits, assembled in u for every backend.
+
+The u-assembler (:func:`mmqp.control.assemble.assemble`) and ``mink.build_ik`` are fed the same
+objects; the first is the product path, the second the reference in Δq (with the Pfaffian
+equality that S(θ) satisfies identically in u). Both must give the same minimiser, every
+backend the same command, and the problem of a logged tick must be rebuildable and solvable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mink
+import mpmath
+import numpy as np
+import pytest
+
+import mmqp
+from mmqp.control.assemble import assemble
+from mmqp.control.backends import feasible, solve
+from mmqp.control.qp_equivalent import preconditioner
+from mmqp.control.situation import Reference, zone_weights
+from mmqp.control.solvers.qp import METRIC_SCALE
+from mmqp.controller import initial_configuration
+from mmqp.geometry.gains import safety_radii
+from mmqp.geometry.rotations import pose_to_vector
+from mmqp.tasks import build_ik
+
+EXACT = [b for b in ("daqp", "quadprog") if b in mmqp.available_backends()]
+#: u-assembled vs mink.build_ik minimiser, relative to max(1, ‖u‖∞), per backend. Measured
+#: worst over the 270 states: 2.7e-8 (daqp), 5.4e-8 (quadprog). Not 1e-9: the metric's
+#: curvature s² = 1e-8 against the task's ~1 gives the Hessian a condition number of ~1e8,
+#: so either minimiser is only determined to ~1e-8 in double precision (each is within
+#: 1.5e-8 of the 40-digit optimum, EXACT_RTOL below); the two differ by that much.
+MINIMISER_RTOL = {"daqp": 1e-7, "quadprog": 1e-7}
+#: The same for the relaxed hold (the end effector a soft task of cost 10, hence a condition
+#: number ~100× larger): one of the 270 states, where daqp and quadprog already differ by
+#: 1.4e-6 on the same u problem; measured 3.9e-6 (daqp) and 5.5e-7 (quadprog).
+RELAXED_RTOL = 1e-5
+#: daqp vs quadprog on the same problem [relative to max(1, ‖u‖∞)]: the issue's 1e-6.
+BACKEND_RTOL = 1e-6
+#: The u problem's minimiser vs its 40-digit optimum (no constraint active).
+EXACT_RTOL = 5e-8
+
+
+def relative(u: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.max(np.abs(u - ref)) / max(1.0, float(np.max(np.abs(ref)))))
+
+
+def random_state(robot: mmqp.Robot, rng: np.random.Generator, avoidance: str, zone: int):
+    """A controller and a tick (q, situation) with 1–3 obstacles within [r_min + 5 mm, r − 2 mm]
+    of random arm segments, moving at up to 0.1 m/s: every obstacle has a damper; zone 2
+    (1e-3/1e3 weights) or 3."""
+    params = dataclasses.replace(mmqp.Params(), avoidance=avoidance)
+    q = robot.home.copy()
+    q[:2] = rng.uniform(-2.0, 2.0, 2)
+    q[2] = rng.uniform(-np.pi, np.pi)
+    q[3:] += rng.normal(0.0, 0.3, robot.n_arm)
+    x0 = pose_to_vector(robot.ee_pose(q))
+    xt = x0.copy()
+    xt[:3] += rng.normal(0.0, 0.05, 3)
+    reference = Reference(x0, xt, q[:3].copy(), q[:3].copy(), 2.0)
+    controller = mmqp.Controller(robot, params, reference, solver="qp", dt=0.002)
+    n = int(rng.integers(1, 4))
+    speed = float(rng.uniform(0.0, 0.1))
+    velocities = rng.normal(size=(n, 3))
+    velocities *= speed / np.linalg.norm(velocities, axis=1, keepdims=True)  # one speed: one r_min
+    radii = safety_radii(speed, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
+    segments = robot.segments(q)
+    obstacles = []
+    for s in rng.integers(len(segments), size=n):
+        start, end = segments[s]
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        # away from the segment's ends so that the nearest point is the foot of the normal
+        point = start + rng.uniform(0.2, 0.8) * (end - start)
+        obstacles.append(point + rng.uniform(radii.r_min + 0.005, radii.r - 0.002) * normal)
+    q, sit, _, _ = controller._observe(q, 1.0, np.array(obstacles), velocities)
+    sit = dataclasses.replace(sit, zone=zone, weights=zone_weights(zone, robot.n_arm, params))
+    return controller, q, sit
+
+
+def both_problems(controller: mmqp.Controller, q: np.ndarray, sit, attempt):
+    """One attempt of the tick as the u problem and as mink.build_ik's Δq problem."""
+    qp = controller._solver
+    problem_u = qp.assemble(q, attempt)
+    problem_q = build_ik(
+        qp.configuration,
+        list(attempt.tasks),
+        controller.dt,
+        limits=list(attempt.limits),
+        constraints=list(attempt.constraints),
+    )
+    return problem_u, problem_q
+
+
+def test_u_problem_and_mink_build_ik_have_the_same_minimiser(robot):
+    """≥ 200 random states with active dampers, both variants, zones 2 and 3, daqp and quadprog.
+
+    For each state the tick's attempts in order (the hold, then the relaxed hold): the first
+    one that either formulation solves must be solved by both, to the same minimiser.
+    """
+    rng = np.random.default_rng(20261216)
+    worst = {backend: 0.0 for backend in EXACT}
+    worst_relaxed = 0.0
+    compared, infeasible, reference_failed = 0, 0, 0
+    for i in range(270):
+        avoidance = ("additive", "null_space")[i % 2]
+        controller, q, sit = random_state(robot, rng, avoidance, zone=(2, 3)[(i // 2) % 2])
+        qp = controller._solver
+        solved = False
+        for attempt in qp.primary(q, sit):
+            problem_u, problem_q = both_problems(controller, q, sit, attempt)
+            n_dampers = len(qp.dampers.pairs)
+            rows = problem_u.term("ObstacleDamperLimit").rows
+            assert n_dampers >= 1 and rows.stop - rows.start == n_dampers
+            scale_q = preconditioner(sit.weights, controller.dt)
+            for backend in EXACT:
+                u, note_u = solve(problem_u, backend, problem_u.scale)
+                dq, note_q = solve(problem_q, backend, scale_q)
+                if u is not None and dq is None:
+                    # Seen with the zone-2 weights (1e-3/1e3), v at its bound: daqp reports the
+                    # 9-variable Δq problem infeasible while the u point is feasible in it
+                    # (the u problem is the better conditioned of the two). Bounded below.
+                    assert feasible(problem_q, problem_u.S @ u * controller.dt, rtol=1e-9)
+                    reference_failed += 1
+                    continue
+                assert (u is None) == (dq is None), (i, backend, note_u, note_q)
+                if u is None:
+                    continue
+                pfaffian = qp.nonholonomic.compute_jacobian(qp.configuration)
+                assert abs(pfaffian @ dq)[0] <= 1e-9 * controller.dt  # < 1e-9 m/s
+                error = relative(u, problem_u.S.T @ dq / controller.dt)
+                if attempt.status == "hold_relaxed":
+                    worst_relaxed = max(worst_relaxed, error)
+                else:
+                    worst[backend] = max(worst[backend], error)
+                solved = True
+            if solved:
+                break
+        compared += solved
+        infeasible += not solved  # the dampers against the limits: no attempt is feasible
+    assert compared >= 200, (compared, infeasible, reference_failed)
+    assert reference_failed <= 5, reference_failed
+    for backend in EXACT:
+        assert worst[backend] <= MINIMISER_RTOL[backend], worst
+    assert worst_relaxed <= RELAXED_RTOL
+
+
+@pytest.fixture(scope="module")
+def logged_ticks():
+    """Every 100th tick of the qp runs of Examples 1 (null-space hold) and 3 (all zones)."""
+    out = []
+    for name, dt in (("example2_nullspace", 0.002), ("example3_zones", 0.01), ("head_on_arm", 0.002)):
+        scenario = mmqp.load_scenario(name).with_dt(dt)
+        result = mmqp.simulate(scenario, solver="qp")
+        for k in range(0, len(result.log["t"]), 100):
+            t = float(result.log["t"][k])
+            out.append((scenario, result.log["q"][k], t, result.log["u"][k]))
+    return out
+
+
+def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
+    """build_problem on a logged (q, t, obstacles) gives the QP whose daqp solution is the
+    logged command; every installed backend solves it to the same u."""
+    controllers: dict[str, mmqp.Controller] = {}
+    worst: dict[str, float] = {}
+    with_dampers = 0
+    for scenario, q, t, u_logged in logged_ticks:
+        controller = controllers.setdefault(
+            scenario.name, mmqp.Controller.from_scenario(scenario, solver="qp")
+        )
+        problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
+        assert isinstance(problem, mmqp.TickProblem)
+        with_dampers += problem.term("ObstacleDamperLimit").rows.stop > problem.term(
+            "ObstacleDamperLimit"
+        ).rows.start
+        u, note = solve(problem, "daqp", problem.scale)
+        assert u is not None, note
+        np.testing.assert_allclose(u, u_logged, rtol=0, atol=1e-12)
+        for backend in mmqp.available_backends():
+            x, note = solve(problem, backend, problem.scale)
+            assert x is not None, f"{backend}: {note}"
+            worst[backend] = max(worst.get(backend, 0.0), relative(x, u_logged))
+    assert with_dampers >= 3
+    for backend in EXACT:
+        assert worst[backend] <= BACKEND_RTOL, worst
+    assert max(worst.values()) <= 1e-5, worst  # the iterative backends, KKT-polished
+
+
+def test_daqp_and_quadprog_controllers_command_the_same_u(logged_ticks):
+    if "quadprog" not in mmqp.available_backends():
+        pytest.skip("quadprog is not installed")
+    scenario, q, t, _ = logged_ticks[5]
+    for scenario, q, t, _ in logged_ticks:
+        cmds = [
+            mmqp.Controller.from_scenario(scenario, solver="qp", backend=b).step(
+                q, t, *scenario.obstacle_state(t)
+            )
+            for b in ("daqp", "quadprog")
+        ]
+        assert cmds[0].status == cmds[1].status == "ok", [c.reason for c in cmds]
+        assert relative(cmds[1].u, cmds[0].u) <= BACKEND_RTOL
+
+
+def test_problem_lists_its_terms_with_their_rows(robot):
+    rng = np.random.default_rng(3)
+    controller, q, sit = random_state(robot, rng, "null_space", zone=3)
+    problem = controller._solver.build(q, sit)
+    names = [term.name for term in problem.terms]
+    for name in ("MetricTask", "NonholonomicTask", "EndEffectorTask", "UnicycleVelocityLimit",
+                 "JointRoomLimit", "ObstacleDamperLimit"):
+        assert name in names, names
+    hold = problem.term("EndEffectorTask")
+    assert hold.kind == "equality" and hold.rows.stop - hold.rows.start == 6
+    pfaffian = problem.term("NonholonomicTask")
+    assert pfaffian.kind == "equality" and pfaffian.rows.stop == pfaffian.rows.start  # S·A = 0
+    assert problem.A.shape == (6, robot.nu)
+    velocity = problem.term("UnicycleVelocityLimit")
+    assert velocity.rows.stop - velocity.rows.start == 2 * (robot.nu + 2)
+    with pytest.raises(KeyError, match="the problem's terms"):
+        problem.term("Nope")
+
+
+def exact_optimum(problem) -> np.ndarray:
+    """The minimiser of the u problem with only its equalities, in 40-digit arithmetic."""
+    mpmath.mp.dps = 40
+    P = mpmath.matrix(problem.P.tolist())
+    c = mpmath.matrix(problem.q.tolist())
+    n = problem.P.shape[0]
+    if problem.A is None:
+        sol = mpmath.lu_solve(P, -c)
+        return np.array([float(sol[i]) for i in range(n)])
+    A = mpmath.matrix(problem.A.tolist())
+    m = A.rows
+    K = mpmath.matrix(n + m, n + m)
+    rhs = mpmath.matrix(n + m, 1)
+    for i in range(n):
+        rhs[i] = -c[i]
+        for j in range(n):
+            K[i, j] = P[i, j]
+        for j in range(m):
+            K[i, n + j] = A[j, i]
+            K[n + j, i] = A[j, i]
+    for j in range(m):
+        rhs[n + j] = problem.b[j]
+    sol = mpmath.lu_solve(K, rhs)
+    return np.array([float(sol[i]) for i in range(n)])
+
+
+def test_u_problem_solution_is_the_exact_optimum_when_no_limit_binds(logged_ticks):
+    compared, worst = 0, 0.0
+    controllers: dict[str, mmqp.Controller] = {}
+    for scenario, q, t, u_logged in logged_ticks[::2]:
+        controller = controllers.setdefault(
+            scenario.name, mmqp.Controller.from_scenario(scenario, solver="qp")
+        )
+        problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
+        if problem.G is not None and np.max(problem.G @ u_logged - problem.h) > -1e-9:
+            continue  # an inequality is active: not this test's case
+        worst = max(worst, relative(u_logged, exact_optimum(problem)))
+        compared += 1
+    assert compared >= 10, compared
+    assert worst <= EXACT_RTOL, worst
+
+
+def test_joint_room_binds_near_a_joint_limit(robot):
+    """A joint 1e-4 rad inside its upper limit: the joint-position room bounds its speed."""
+    scenario = mmqp.load_scenario("example1_equal")
+    controller = mmqp.Controller.from_scenario(scenario, robot=robot, solver="qp")
+    q = initial_configuration(robot, scenario)
+    q[3] = robot.joint_range[0, 1] - 1e-4  # shoulder pan at its upper limit
+    cmd = controller.step(q, 1.0, np.zeros((0, 3)))
+    assert cmd.status == "ok", cmd.reason
+    assert cmd.u[2] <= 0.95 * 1e-4 / controller.dt * (1.0 + 1e-9)
+
+
+# ----------------------------------------------------------------------------- composable
+def scenario_controller(robot, **kwargs) -> tuple[mmqp.Controller, np.ndarray, mmqp.Scenario]:
+    scenario = mmqp.load_scenario("example1_equal")
+    controller = mmqp.Controller.from_scenario(scenario, robot=robot, solver="qp", **kwargs)
+    return controller, initial_configuration(robot, scenario), scenario
+
+
+def test_a_heavy_posture_task_changes_the_command(robot):
+    plain, q, scenario = scenario_controller(robot)
+    posture = mink.PostureTask(robot.model, cost=10.0)
+    target = q.copy()
+    target[3:] += 0.2  # a posture away from the current one
+    posture.set_target(target)
+    biased, _, _ = scenario_controller(robot, tasks=[posture])
+    obstacles, velocities = scenario.obstacle_state(1.0)
+    u_plain = plain.step(q, 1.0, obstacles, velocities).u
+    cmd = biased.step(q, 1.0, obstacles, velocities)
+    assert cmd.status == "ok", cmd.reason
+    assert np.max(np.abs(cmd.u - u_plain)) > 1e-2
+    assert biased.build_problem(q, 1.0, obstacles, velocities).term("PostureTask").kind == "cost"
+
+
+class KeepToolHeight(mink.Task):
+    """A user's own task: the end effector's vertical velocity is zero."""
+
+    def __init__(self, robot: mmqp.Robot) -> None:
+        super().__init__(cost=np.ones(1), gain=1.0)
+        self.site = robot.ee_site
+        self.jac = np.zeros((3, robot.model.nv))
+
+    def compute_error(self, configuration):
+        return np.zeros(1)
+
+    def compute_jacobian(self, configuration):
+        import mujoco
+
+        site_id = configuration.model.site(self.site).id
+        mujoco.mj_jacSite(configuration.model, configuration.data, self.jac, None, site_id)
+        return self.jac[2:3].copy()
+
+
+def test_a_users_equality_holds_in_every_tick(robot):
+    controller, q, scenario = scenario_controller(robot, constraints=[KeepToolHeight(robot)])
+    dt = controller.dt
+    for k in range(200):
+        t = k * dt
+        cmd = controller.step(q, t, *scenario.obstacle_state(t))
+        assert cmd.status == "ok", cmd.reason
+        v_z = (robot.ee_jacobian(q) @ cmd.u)[2]
+        assert abs(v_z) <= 1e-9, (k, v_z)
+        assert cmd.residuals.equality <= 1e-9
+        q = robot.integrate(q, cmd.u, dt)
+
+
+def test_extra_terms_are_refused_outside_the_qp_mode(robot):
+    posture = mink.PostureTask(robot.model, cost=1.0)
+    for solver in ("closed_form", "qp_equivalent"):
+        with pytest.raises(mmqp.InvalidInputError, match="enter the 'qp' mode only"):
+            mmqp.Controller(robot, solver=solver, tasks=[posture])
+    with pytest.raises(mmqp.InvalidInputError, match="build_problem needs solver='qp'"):
+        mmqp.Controller(robot).build_problem(robot.home, 0.0, np.zeros((0, 3)))
+
+
+def test_build_problem_does_not_change_the_controller(robot):
+    controller, q, scenario = scenario_controller(robot)
+    obstacles, _ = scenario.obstacle_state(1.0)
+    first = controller.step(q, 1.0, obstacles)
+    controller.build_problem(q, 1.5, obstacles + 1.0)  # would imply a velocity if it were kept
+    again = controller.step(q, 1.0 + controller.dt, obstacles)
+    fresh, _, _ = scenario_controller(robot)
+    fresh.step(q, 1.0, obstacles)
+    np.testing.assert_array_equal(again.u, fresh.step(q, 1.0 + controller.dt, obstacles).u)
+    assert first.status == "ok"
