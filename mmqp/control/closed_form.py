@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..geometry.pinv import dls_pinv, weighted_dls_pinv
+from ..geometry.pinv import dls_pinv, weighted_dls_null_projector, weighted_dls_pinv
 from ..geometry.unicycle import kanayama
 from ..params import Params
 from .situation import Situation
@@ -85,7 +85,9 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
     """Zones 2–3: the CLIK law with repulsion, Eq. (19) or its additive variant.
 
     ``null_space``: :math:`u = J_W^*(\\dot x_d + Ke) + J_{p,W}^* a_e v_{rep}\\hat d_{ee}
-    + a_h (J_{0p}N)_W^*(a_v v_{rep}\\hat d_0 - J_{0p}J_W^*\\dot x_d)`, N = I − J_W^* J;
+    + a_h (J_{0p}N)_W^*(a_v v_{rep}\\hat d_0 - J_{0p}J_W^*\\dot x_d)`, N = I − J_W^* J
+    (formed by :func:`~mmqp.geometry.pinv.weighted_dls_null_projector`, accurate in the
+    weighted frame where its damped inverse amplifies errors);
     ``additive``: the last term is :math:`a_h (J_{0p})_W^* a_v v_{rep}\\hat d_0`.
     """
     eps, lam = params.epsilon, params.lambda_max
@@ -100,8 +102,7 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
         x0 = sit.a_v * params.v_rep * sit.d_hat
         J_0p = sit.jac_pr
         if params.avoidance == "null_space":
-            N = np.eye(J.shape[1]) - J_star @ J
-            JN = J_0p @ N
+            JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam)
             u += sit.a_h * weighted_dls_pinv(JN, w, eps, lam) @ (x0 - J_0p @ J_star @ sit.xdot_d)
         else:
             u += sit.a_h * weighted_dls_pinv(J_0p, w, eps, lam) @ x0
