@@ -322,10 +322,13 @@ def link_situation(robot, q_home) -> Situation:
     return sit
 
 
-# Measured relative residuals of the null-space mode: 1.4e-10 (equal), 2.2e-4 (base priority),
-# 5.5e-5 (arm priority): round-off of N = I − J_W*·J at weights of 1e±5, amplified by the damped
-# inverse of the rank-deficient J_0p·N (its spurious third singular value is not ≪ λ_max).
-NULL_SPACE_RTOL = {(1.0, 1.0): 1e-8, (1e-5, 1e5): 1e-3, (1e5, 1e-5): 1e-3}
+# Bounds ≈ 3× the measured relative residuals |J·u − (ẋ_d + K·e)|∞ / |ẋ_d + K·e|∞ of the
+# null-space mode, with N from geometry.pinv.weighted_dls_null_projector: 1.64e-10 (equal),
+# 1.89e-4 (base priority), 1.73e-4 (arm priority). J is undamped at this posture, where the
+# projector is I − J_W*·J as before (the same figures with the former subtraction; the bounds
+# were 1e-8, 1e-3, 1e-3): round-off of N at weights of 1e±5, amplified by the damped inverse
+# of the rank-deficient J_0p·N (its spurious third singular value is not ≪ λ_max).
+NULL_SPACE_RTOL = {(1.0, 1.0): 5e-10, (1e-5, 1e5): 5e-4, (1e5, 1e-5): 5e-4}
 
 
 @pytest.mark.parametrize("w_mp, w_a", list(NULL_SPACE_RTOL))
