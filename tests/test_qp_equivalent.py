@@ -3,9 +3,10 @@
 When no limit is active, :func:`mmqp.control.qp_equivalent.solve_equivalent` must return the
 closed form's velocity (Eqs. 17–21). The reference is the closed form evaluated in 50-digit
 arithmetic (:func:`closed_form_mp`): the float64 closed form of the ``null_space`` variant
-(Eq. 19) is itself inaccurate at extreme weights, because J_0p·N is rank-deficient by
-construction (null(J) is 2-D) and its damped inverse amplifies the rounding of N = I − J*J by
-1/λ_max² = 1e6.
+(Eq. 19) is itself inaccurate at extreme weights with J undamped, because J_0p·N is
+rank-deficient by construction (null(J) is 2-D) and its damped inverse amplifies the rounding
+of N = I − J*J by 1/λ_max² = 1e6 (with J damped, ``weighted_dls_null_projector`` forms N
+accurately in the weighted frame, for the closed form and the QP alike).
 
 Over whole runs the QP solver reproduces the closed form until the closed form first clips
 a component; past that, the QP stays within the limits without bending the tool path.
@@ -114,8 +115,9 @@ def closed_form_terms_mp(sit: Situation, params: Params) -> list[np.ndarray]:
                 n = J.cols
                 N = mpmath.eye(n) - J_star * J
                 # λ² from the float J_0p·N, exactly as the float closed form decides it.
-                J_star_f = weighted_dls_pinv(J_f, w, params.epsilon, params.lambda_max)
-                JN_f = sit.jac_pr @ (np.eye(n) - J_star_f @ J_f)
+                JN_f = sit.jac_pr @ weighted_dls_null_projector(
+                    J_f, w, params.epsilon, params.lambda_max
+                )
                 JN_star = weighted_dls_pinv_mp(J_0p * N, JN_f, w, params)
                 target = x0 - J_0p * (J_star * _mp(sit.xdot_d))
                 terms.append(JN_star * target * mpmath.mpf(sit.a_h))
@@ -166,8 +168,10 @@ def random_state(
     w_a: float,
     avoidance: str,
     singular: bool,
+    within_r: bool = False,
 ) -> tuple[np.ndarray, Situation, Params]:
-    """A zone-3 tick with ẋ_d ≠ 0 and an obstacle within [r_min + 5 mm, r + 1 cm] of a link.
+    """A zone-3 tick with ẋ_d ≠ 0 and an obstacle within [r_min + 5 mm, r + 1 cm] of a link
+    (``within_r``: [r_min + 5 mm, r − 5 mm], so that a_v > 0 and a repulsion term is on).
 
     Random base pose; arm = the start posture + N(0, 0.3) rad, or stretched (near-singular);
     a target ~5 cm (and ~0.02 rad) away, observed half-way through a 2 s motion.
@@ -201,7 +205,7 @@ def random_state(
     radii = safety_radii(
         float(np.linalg.norm(velocity)), params.r_inf, params.r_sup, params.v_inf, params.v_sup
     )
-    distance = rng.uniform(radii.r_min + 0.005, radii.r + 0.01)
+    distance = rng.uniform(radii.r_min + 0.005, radii.r - 0.005 if within_r else radii.r + 0.01)
     obstacles = (point + distance * normal)[None, :]
     sit = observe(robot, params, reference, q, 0.5 * duration, obstacles, velocity[None, :])
     assert sit.zone == 3 and np.linalg.norm(sit.xdot_d) > 0.0
@@ -220,58 +224,73 @@ def relative_error(u: np.ndarray, u_ref: np.ndarray) -> float:
     return float(np.max(np.abs(u - u_ref)) / max(1.0, float(np.max(np.abs(u_ref)))))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def workspace(robot: mmqp.Robot) -> QPWorkspace:
-    """mink objects with the UNLIMITED limits (the weights come with each Situation)."""
+    """mink objects with the UNLIMITED limits (the weights come with each Situation), built
+    for each test (4 ms): no test sees the targets and offsets another one left."""
     return QPWorkspace.build(robot, UNLIMITED)
 
 
-_REFERENCES: dict[tuple, tuple] = {}  # the mp work, shared by the backends (same examples)
-
-
-def reference_of(robot, key: tuple) -> tuple:
-    if key not in _REFERENCES:
-        q, sit, params = random_state(robot, *key)
-        terms = closed_form_terms_mp(sit, params)
-        sensitivity = reference_sensitivity(sit, params, terms[0], key[0])
-        _REFERENCES[key] = (q, sit, params, terms, sensitivity)
-    return _REFERENCES[key]
-
-
 # ----------------------------------------------------------------------------- property tests
-def check_agreement(robot, workspace, backend: str, key: tuple) -> None:
-    """QP vs the mp reference (and, additive, vs the float closed form) at AGREEMENT_RTOL."""
-    q, sit, params, terms, sensitivity = reference_of(robot, key)
+def check_agreement(robot, key: tuple, closed_form_rtol: dict[str, float]) -> None:
+    """Every backend's QP vs the mp reference at AGREEMENT_RTOL, and the float closed form vs
+    the mp reference at ``closed_form_rtol[avoidance]``, at one state (one mp reference).
+
+    States are dropped (``assume``) only where a joint limit could be active or where the
+    float inputs do not determine u_ref to the tightest backend's tolerance: measured, 9 of
+    209 (whole domain) and 1 of 201 (moderate weights) of the examples generated.
+    """
+    q, sit, params = random_state(robot, *key)
+    terms = closed_form_terms_mp(sit, params)
     u_ref = terms[0]
-    tol = AGREEMENT_RTOL[backend] * max(1.0, float(np.max(np.abs(u_ref))))
+    scale = max(1.0, float(np.max(np.abs(u_ref))))
     assume(joint_limits_inactive(robot, q, terms))  # then no limit of the QPs is active
-    assume(sensitivity <= 0.1 * tol)  # the float inputs determine u_ref to the tolerance
-    u_qp, note = solve_equivalent(workspace, q, sit, params, N_ARM, DT, backend)
-    assert u_qp is not None, note
-    err = float(np.max(np.abs(u_qp - u_ref)))
-    assert err <= tol, (
-        f"{backend}: |u_qp − u_mp|∞ = {err:.3e} > {tol:.1e} (w_mp = {params.w_mp:.1e}, "
-        f"w_a = {params.w_a:.1e}, {params.avoidance}, σ_min(J) = "
+    sensitivity = reference_sensitivity(sit, params, u_ref, key[0])
+    # the float inputs determine u_ref to every tolerance asked for below
+    assume(sensitivity <= 0.1 * min(AGREEMENT_RTOL[b] for b in BACKENDS) * scale)
+    context = (
+        f"w_mp = {params.w_mp:.1e}, w_a = {params.w_a:.1e}, {params.avoidance}, σ_min(J) = "
         f"{smallest_singular_value(sit.jac_ee):.1e}, a_e = {sit.a_e:.2f}, a_h = {sit.a_h:.2f}, "
-        f"|u| = {np.max(np.abs(u_ref)):.2e}, note: {note!r})"
+        f"|u| = {np.max(np.abs(u_ref)):.2e}"
     )
-    if params.avoidance == "additive":
-        u_float = closed_form_velocity(q, sit, params, N_ARM)
-        err_float = float(np.max(np.abs(u_qp - u_float)))
-        assert err_float <= tol, f"{backend}: |u_qp − u_closed_form|∞ = {err_float:.3e} > {tol:.1e}"
+    u_float = closed_form_velocity(q, sit, params, N_ARM)
+    err_float = float(np.max(np.abs(u_float - u_ref)))
+    tol_float = closed_form_rtol[params.avoidance] * scale
+    assert err_float <= tol_float, (
+        f"|u_closed_form − u_mp|∞ = {err_float:.3e} > {tol_float:.1e} ({context})"
+    )
+    workspace = QPWorkspace.build(robot, UNLIMITED)
+    failures = []
+    for backend in BACKENDS:
+        tol = AGREEMENT_RTOL[backend] * scale
+        u_qp, note = solve_equivalent(workspace, q, sit, params, N_ARM, DT, backend)
+        assert u_qp is not None, f"{backend}: {note}"
+        err = float(np.max(np.abs(u_qp - u_ref)))
+        if err > tol:
+            failures.append(f"{backend}: |u_qp − u_mp|∞ = {err:.3e} > {tol:.1e} (note: {note!r})")
+    assert not failures, f"{'; '.join(failures)} ({context})"
 
 
 PROPERTY_SETTINGS = settings(
     max_examples=N_STATES,
     deadline=None,
-    derandomize=True,  # the same examples for every backend (the mp work is shared)
+    derandomize=True,  # the same examples on every run
     database=None,
     phases=[Phase.explicit, Phase.generate],  # a failure reports its first example, unshrunk
-    suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow],
+    # filter_too_much is not suppressed: a generator whose states are mostly dropped fails.
+    suppress_health_check=[HealthCheck.too_slow],
 )
 
+#: |u_closed_form − u_mp|∞ ≤ rtol·max(1, |u_mp|∞), weights in [1e-5, 1e5], ≈ 3× the measured
+#: worst over the 200 examples: additive 4.2e-11, null-space 4.5e-7 (J undamped, weights of
+#: 1e±5: N is then I − J*·J, whose round-off the damped inverse of J_0p·N amplifies).
+CLOSED_FORM_RTOL_WHOLE = {"additive": 1.5e-10, "null_space": 1.5e-6}
+#: The same at weights in [1e-2, 1e5]: measured worst additive 1.4e-10, null-space 5.4e-9
+#: (an undamped state). With the former N = I − J*·J at damped states the null-space mode was
+#: off by up to 4.4e-8 here (400 states of random_state); weighted_dls_null_projector: 2.7e-10.
+CLOSED_FORM_RTOL_MODERATE = {"additive": 5e-10, "null_space": 2e-8}
 
-@pytest.mark.parametrize("backend", BACKENDS)
+
 @PROPERTY_SETTINGS
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -281,7 +300,7 @@ PROPERTY_SETTINGS = settings(
     singular=st.booleans(),
 )
 def test_qp_equivalent_agrees_with_closed_form_over_the_whole_domain(
-    robot, workspace, backend, seed, log_w_mp, log_w_a, avoidance, singular
+    robot, seed, log_w_mp, log_w_a, avoidance, singular
 ):
     """Weights in [1e-5, 1e5] independently, near-singular postures, both variants, at
     AGREEMENT_RTOL (1e-8 daqp/quadprog, 1e-6 the others).
@@ -291,11 +310,12 @@ def test_qp_equivalent_agrees_with_closed_form_over_the_whole_domain(
     amplified that by 1/λ_max² (``geometry.pinv.weighted_dls_null_projector``).
     """
     check_agreement(
-        robot, workspace, backend, (seed, 10.0**log_w_mp, 10.0**log_w_a, avoidance, singular)
+        robot,
+        (seed, 10.0**log_w_mp, 10.0**log_w_a, avoidance, singular),
+        CLOSED_FORM_RTOL_WHOLE,
     )
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 @PROPERTY_SETTINGS
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -305,12 +325,14 @@ def test_qp_equivalent_agrees_with_closed_form_over_the_whole_domain(
     singular=st.booleans(),
 )
 def test_qp_equivalent_agrees_with_closed_form_at_moderate_weights(
-    robot, workspace, backend, seed, log_w_mp, log_w_a, avoidance, singular
+    robot, seed, log_w_mp, log_w_a, avoidance, singular
 ):
     """The agreement at AGREEMENT_RTOL (1e-8 daqp/quadprog, 1e-6 the others): weights in
     [1e-2, 1e5], near-singular postures (damping on) included."""
     check_agreement(
-        robot, workspace, backend, (seed, 10.0**log_w_mp, 10.0**log_w_a, avoidance, singular)
+        robot,
+        (seed, 10.0**log_w_mp, 10.0**log_w_a, avoidance, singular),
+        CLOSED_FORM_RTOL_MODERATE,
     )
 
 
@@ -337,9 +359,9 @@ def test_damped_null_projector_is_exact_in_the_weighted_frame(robot):
         new_errors.append(float(np.max(np.abs((N - N_ref) * frame))))
         subtraction_errors.append(float(np.max(np.abs((N_sub - N_ref) * frame))))
     # Measured: SVD form ≤ 3e-13 (the SVD's normwise backward error on the columns of the
-    # heavily weighted joints), subtraction up to 3e-11 (base-priority weights 1e-5, 1e5).
+    # heavily weighted joints), subtraction up to 3.0e-11 (base-priority weights 1e-5, 1e5).
     assert max(new_errors) <= 1e-12, new_errors
-    assert max(subtraction_errors) > 10.0 * 1e-12, subtraction_errors
+    assert 10.0 * 1e-12 < max(subtraction_errors) <= 1e-10, subtraction_errors
 
 
 @pytest.mark.parametrize("backend", EXACT_BACKENDS)
@@ -357,7 +379,35 @@ def test_null_space_float_closed_form_is_less_accurate_than_the_qp(robot, worksp
         qp_errors.append(relative_error(u_qp, u_ref))
     assert max(qp_errors) <= 1e-8, qp_errors
     assert max(float_errors) > 100.0 * max(qp_errors), (float_errors, qp_errors)
-    assert max(float_errors) > 1e-7, float_errors  # the float closed form's error is real
+    # J is undamped at these postures, where weighted_dls_null_projector is I − J*·J: the
+    # closed form's error is real (measured 7.2e-12 to 1.6e-4 over the 8 seeds) and bounded.
+    assert 1e-7 < max(float_errors) <= 5e-4, float_errors
+
+
+#: (w_mp, w_a) -> bound on the float closed form's relative error vs the mp reference, stretched
+#: arm (J damped), null-space mode, the states of 10 seeds with a_h > 0; ≈ 3× the measured worst with N from
+#: weighted_dls_null_projector (in brackets: the former N = I − J_W*·J).
+DAMPED_NULL_SPACE_RTOL = {
+    (1e-5, 1e5): 1e-9,  # measured 3.6e-10 (1.0e-4)
+    (1e5, 1e-5): 5e-8,  # measured 1.4e-8 (5.8e-5)
+    (1e-5, 1e2): 1e-11,  # measured 2.8e-12 (2.8e-6)
+    (1e-4, 1e-5): 3e-7,  # measured 9.8e-8 (6.3e-6)
+}
+
+
+@pytest.mark.parametrize("w_mp, w_a", list(DAMPED_NULL_SPACE_RTOL))
+def test_damped_null_space_closed_form_matches_the_mp_reference(robot, w_mp, w_a):
+    """Eq. (19) with J damped at extreme weights: the float closed form, with N accurate in
+    the weighted frame, is within DAMPED_NULL_SPACE_RTOL of the 50-digit closed form."""
+    errors = {}
+    for seed in range(10):
+        q, sit, params = random_state(robot, seed, w_mp, w_a, "null_space", True, within_r=True)
+        if sit.a_h == 0.0:
+            continue  # the tool within r_m of the obstacle: no null-space term
+        u_ref = closed_form_mp(sit, params)
+        errors[seed] = relative_error(closed_form_velocity(q, sit, params, N_ARM), u_ref)
+    assert len(errors) >= 8, f"only {len(errors)} of 10 states have a_h > 0"
+    assert max(errors.values()) <= DAMPED_NULL_SPACE_RTOL[(w_mp, w_a)], errors
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -430,10 +480,13 @@ def test_the_sum_of_the_terms_stays_within_the_joint_room(robot, workspace, back
     """A joint 20 µrad inside its limit, on the side the command drives it to: the terms are
     solved one after the other, and their sum (not each term) must keep within 0.95 of the
     room. Measured before the joint limit carried the spent displacement: 114 of 262 such
-    states overshot, by up to 1.9 times the room."""
+    states overshot, by up to 1.9 times the room. The obstacles lie within r (a_v > 0): all 60
+    states have two or more terms (11 of 60 had one only with obstacles out to r + 1 cm)."""
     checked = 0
     for seed in range(60):
-        q, sit, params = random_state(robot, seed, 1.0, 1.0, AVOIDANCE_MODES[seed % 2], False)
+        q, sit, params = random_state(
+            robot, seed, 1.0, 1.0, AVOIDANCE_MODES[seed % 2], False, within_r=True
+        )
         if sit.a_h == 0.0 and sit.a_e == 0.0:
             continue  # one term only: nothing to sum
         u0, _ = solve_equivalent(workspace, q, sit, params, N_ARM, DT, backend)
@@ -449,7 +502,7 @@ def test_the_sum_of_the_terms_stays_within_the_joint_room(robot, workspace, back
             0.95 * (lower - q_near[3 + i]) - 1e-12 <= step <= 0.95 * (upper - q_near[3 + i]) + 1e-12
         )
         checked += 1
-    assert checked >= 30
+    assert checked >= 57, f"only {checked} of 60 states have two terms or more"
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
