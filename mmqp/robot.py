@@ -18,7 +18,7 @@ from .errors import InvalidInputError, MmqpError, as_vector, unknown_name
 from .geometry.distances import polygon_edges
 from .geometry.footprint import BaseGeometry
 from .geometry.rotations import orientation_error, vector_to_pose
-from .geometry.unicycle import base_map, integrate_base, wheel_matrix
+from .geometry.unicycle import base_map, integrate_base, wheel_matrix, wheel_speed_matrix
 
 _DEG = np.pi / 180.0
 
@@ -140,6 +140,8 @@ class Robot:
         self._map.setflags(write=False)
         self._map_theta = 0.0
         self._T_template = np.eye(4)
+        #: The inverse of Eq. (3) as plain floats (the guard's wheel check, every tick).
+        self._wheel_inv = wheel_speed_matrix(base.wheel_radius, base.wheel_separation).tolist()
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -263,8 +265,8 @@ class Robot:
         """Inverse of Eq. (3): ``[ω_l, ω_r]`` in [rad/s] for v [m/s] and ω [rad/s]."""
         if not (math.isfinite(v) and math.isfinite(omega)):
             raise InvalidInputError(f"[v, omega] must be finite, got {[v, omega]}")
-        R, D = self.base.wheel_radius, self.base.wheel_separation
-        return np.array([(v - 0.5 * D * omega) / R, (v + 0.5 * D * omega) / R])
+        (a, b), (c, d) = self._wheel_inv
+        return np.array([a * v + b * omega, c * v + d * omega])
 
     def base_twist(self, omega_left: float, omega_right: float) -> np.ndarray:
         """Eq. (3): ``[v, ω]`` in [m/s, rad/s] of the wheel speeds ω_l, ω_r in [rad/s]."""

@@ -16,11 +16,9 @@ import numpy as np
 import pytest
 
 import mmqp
-from mmqp.control.assemble import assemble
 from mmqp.control.backends import feasible, solve
 from mmqp.control.qp_equivalent import preconditioner
 from mmqp.control.situation import Reference, zone_weights
-from mmqp.control.solvers.qp import METRIC_SCALE
 from mmqp.controller import initial_configuration
 from mmqp.geometry.gains import safety_radii
 from mmqp.geometry.rotations import pose_to_vector
@@ -151,7 +149,11 @@ def test_u_problem_and_mink_build_ik_have_the_same_minimiser(robot):
 def logged_ticks():
     """Every 100th tick of the qp runs of Examples 1 (null-space hold) and 3 (all zones)."""
     out = []
-    for name, dt in (("example2_nullspace", 0.002), ("example3_zones", 0.01), ("head_on_arm", 0.002)):
+    for name, dt in (
+        ("example2_nullspace", 0.002),
+        ("example3_zones", 0.01),
+        ("head_on_arm", 0.002),
+    ):
         scenario = mmqp.load_scenario(name).with_dt(dt)
         result = mmqp.simulate(scenario, solver="qp")
         for k in range(0, len(result.log["t"]), 100):
@@ -172,9 +174,10 @@ def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
         )
         problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
         assert isinstance(problem, mmqp.TickProblem)
-        with_dampers += problem.term("ObstacleDamperLimit").rows.stop > problem.term(
-            "ObstacleDamperLimit"
-        ).rows.start
+        with_dampers += (
+            problem.term("ObstacleDamperLimit").rows.stop
+            > problem.term("ObstacleDamperLimit").rows.start
+        )
         u, note = solve(problem, "daqp", problem.scale)
         assert u is not None, note
         np.testing.assert_allclose(u, u_logged, rtol=0, atol=1e-12)
@@ -208,8 +211,14 @@ def test_problem_lists_its_terms_with_their_rows(robot):
     controller, q, sit = random_state(robot, rng, "null_space", zone=3)
     problem = controller._solver.build(q, sit)
     names = [term.name for term in problem.terms]
-    for name in ("MetricTask", "NonholonomicTask", "EndEffectorTask", "UnicycleVelocityLimit",
-                 "JointRoomLimit", "ObstacleDamperLimit"):
+    for name in (
+        "MetricTask",
+        "NonholonomicTask",
+        "EndEffectorTask",
+        "UnicycleVelocityLimit",
+        "JointRoomLimit",
+        "ObstacleDamperLimit",
+    ):
         assert name in names, names
     hold = problem.term("EndEffectorTask")
     assert hold.kind == "equality" and hold.rows.stop - hold.rows.start == 6

@@ -26,6 +26,7 @@ pytestmark = pytest.mark.filterwarnings(
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 EXAMPLE = DOCS / "examples" / "own_robot.py"
+EXTRA_TERMS = DOCS / "examples" / "extra_terms.py"
 
 
 def _load_cli_reference() -> ModuleType:
@@ -55,7 +56,8 @@ def html(build: tuple[int, Path]) -> Path:
 def test_docs_build_without_warnings(build: tuple[int, Path]) -> None:
     status, html = build
     assert status == 0, "the Sphinx build failed or warned: the warnings are in the stderr above"
-    for page in ("index", "getting_started", "theory", "scenarios", "own_robot", "api", "cli"):
+    pages = ("index", "getting_started", "theory", "scenarios", "own_robot", "extending", "api")
+    for page in (*pages, "cli"):
         assert (html / f"{page}.html").is_file(), page
     # Relative Markdown links between the pages became links to the HTML pages.
     assert 'href="theory.html"' in (html / "getting_started.html").read_text(encoding="utf-8")
@@ -110,6 +112,22 @@ def test_own_robot_example_runs(tmp_path: Path) -> None:
         assert metrics["min_margin_to_r_min"] > 0.0, solver  # min_distance ≥ r_min throughout
         assert metrics["final_position_error"] < 0.05, solver  # [m]
         assert metrics["zone_sequence"] == 123, solver
+
+
+def test_extra_terms_example_runs(tmp_path: Path) -> None:
+    """docs/examples/extra_terms.py: the user's equality holds, the posture task acts."""
+    proc = subprocess.run(
+        [sys.executable, str(EXTRA_TERMS)],
+        cwd=tmp_path,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "equality   ToolHeightHeld         rows 0:1" in proc.stdout
+    assert "cost       PostureTask" in proc.stdout
 
 
 def test_readme_python_example_runs():

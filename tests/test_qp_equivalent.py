@@ -281,10 +281,13 @@ PROPERTY_SETTINGS = settings(
     suppress_health_check=[HealthCheck.too_slow],
 )
 
-#: |u_closed_form − u_mp|∞ ≤ rtol·max(1, |u_mp|∞), weights in [1e-5, 1e5], ≈ 3× the measured
-#: worst over the 200 examples: additive 4.2e-11, null-space 4.5e-7 (J undamped, weights of
-#: 1e±5: N is then I − J*·J, whose round-off the damped inverse of J_0p·N amplifies).
-CLOSED_FORM_RTOL_WHOLE = {"additive": 1.5e-10, "null_space": 1.5e-6}
+#: |u_closed_form − u_mp|∞ ≤ rtol·max(1, |u_mp|∞), weights in [1e-5, 1e5]. Additive: ≈ 3× the
+#: measured worst over the 200 examples (4.2e-11). Null space: J undamped at weights of 1e±5
+#: makes N = I − J*·J, whose round-off the damped inverse of J_0p·N amplifies by up to
+#: 1/λ_max² = 1e6; seen 4.5e-7 in one run of the examples and 1.3e-5 in another (w_mp = 1e5,
+#: w_a = 2e-5), and up to 1.6e-4 over the whole domain (docs/theory.md, "Numerics"): the
+#: bound is that documented figure, not a measured worst of one run.
+CLOSED_FORM_RTOL_WHOLE = {"additive": 1.5e-10, "null_space": 2e-4}
 #: The same at weights in [1e-2, 1e5]: measured worst additive 1.4e-10, null-space 5.4e-9
 #: (an undamped state). With the former N = I − J*·J at damped states the null-space mode was
 #: off by up to 4.4e-8 here (400 states of random_state); weighted_dls_null_projector: 2.7e-10.

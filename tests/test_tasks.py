@@ -148,7 +148,7 @@ def test_end_effector_jacobian_in_u_is_the_robot_jacobian(robot, configuration):
 def test_end_effector_task_rejects_unknown_names(robot):
     with pytest.raises(ValueError, match="components must be 'pose' or 'position'"):
         EndEffectorTask(robot.model, robot.ee_site, "orientation")
-    with pytest.raises(mmqp.UnknownNameError, match="site 'nope' does not exist. Available"):
+    with pytest.raises(mmqp.UnknownNameError, match=r"site 'nope' does not exist\. Available"):
         EndEffectorTask(robot.model, "nope")
 
 

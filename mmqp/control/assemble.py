@@ -18,6 +18,24 @@ import qpsolvers
 from ..tasks.velocity_task import VelocityTask
 from .map_to_u import map_to_u
 
+#: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
+_GENERIC_RESIDUAL = mink.Task.compute_qp_residual
+#: Per task class: (keeps mink's generic residual, is a VelocityTask). A dict lookup is
+#: cheaper than isinstance on an ABC, every tick.
+_KINDS: dict[type, tuple[bool, bool]] = {}
+
+
+def _kind(task: mink.Task) -> tuple[bool, bool]:
+    cls = type(task)
+    kind = _KINDS.get(cls)
+    if kind is None:
+        kind = _KINDS[cls] = (
+            cls.compute_qp_residual is _GENERIC_RESIDUAL,
+            issubclass(cls, VelocityTask),
+        )
+    return kind
+
+
 #: Relative size below which an equality row is taken as annihilated by S (then dropped when
 #: its right-hand side vanishes too).
 _VANISHING = 1e-12
@@ -69,7 +87,10 @@ class TickProblem(qpsolvers.Problem):
         S: np.ndarray,
         dt: float,
     ) -> None:
-        super().__init__(P, q, G, h, A, b)
+        # qpsolvers.Problem's fields, set directly: the assembler's arrays are float64 already
+        # (its __init__ would only check and copy them again).
+        self.P, self.q, self.G, self.h, self.A, self.b = P, q, G, h, A, b
+        self.lb = self.ub = None
         self._parts, self._kept = parts, kept
         self.scale = scale
         self.S = S
@@ -125,44 +146,60 @@ def assemble(
     """
     nv = S.shape[0]
     parts: list[tuple[str, mink.Task | mink.Limit, int]] = []
-    jacobians, errors, mu = [], [], 0.0
+    rows: list[np.ndarray] = []  # every term's rows in Δq: tasks, equalities, limits
+    rhs: list[np.ndarray] = []
+    costs: list[np.ndarray] = []
+    mu = 0.0
     dense: list[tuple[np.ndarray, np.ndarray]] = []
     for task in tasks:
-        if isinstance(task, VelocityTask):
-            task.set_dt(dt)
+        generic, velocity = _kind(task)
+        if velocity:
+            task.set_dt(dt)  # type: ignore[attr-defined]
+        if generic:  # mink's own residual (cost·J, cost·(−α e), LM term), weighted in the kernel
+            error = task.compute_error(configuration)  # the kernel takes −α·e with α = 1
+            error = error if task.gain == 1.0 else task.gain * error
+            rows.append(task.compute_jacobian(configuration))
+            rhs.append(error)
+            costs.append(task.cost)
+            if task.lm_damping:
+                weighted = task.cost * error
+                mu += task.lm_damping * float(weighted @ weighted)
+            parts.append(("cost", task, error.size))
+            continue
         residual = task.compute_qp_residual(configuration)
         if residual is None:  # a dense objective, mapped as it is
             dense.append(task.compute_qp_objective(configuration))
             parts.append(("cost", task, -1))
             continue
-        jacobians.append(residual[0])
-        errors.append(residual[1])
+        rows.append(residual[0])
+        rhs.append(-residual[1])  # mink's weighted error is already −α·e
+        costs.append(np.ones(residual[1].size))
         mu += residual[2]
         parts.append(("cost", task, residual[1].size))
-    rows_A, rows_b = [], []
+    n_cost = sum(x.size for x in rhs)
     for task in constraints:
-        if isinstance(task, VelocityTask):
-            task.set_dt(dt)
-        rows_A.append(task.compute_jacobian(configuration))
-        rows_b.append(-task.gain * task.compute_error(configuration))
-        parts.append(("equality", task, rows_b[-1].size))
-    rows_G, rows_h = [], []
+        if _kind(task)[1]:
+            task.set_dt(dt)  # type: ignore[attr-defined]
+        error = task.compute_error(configuration)
+        rows.append(task.compute_jacobian(configuration))
+        rhs.append(error if task.gain == 1.0 else task.gain * error)
+        parts.append(("equality", task, error.size))
+    n_equal = sum(x.size for x in rhs) - n_cost
     for limit in limits:
         constraint = limit.compute_qp_inequalities(configuration, dt)
         n = 0
         if constraint.G is not None and constraint.h is not None:
-            rows_G.append(constraint.G)
-            rows_h.append(constraint.h)
+            rows.append(constraint.G)
+            rhs.append(-constraint.h)  # the kernel negates every right-hand side
             n = constraint.h.size
         parts.append(("inequality", limit, n))
     P, c, A, b, kept, G, h = map_to_u(
-        _stack(jacobians, nv),
-        _stack(errors),
+        _stack(rows, nv),
+        _stack(rhs),
+        _stack(costs).astype(np.float64, copy=False),
+        n_cost,
+        n_equal,
         mu,
-        _stack(rows_A, nv),
-        _stack(rows_b),
-        _stack(rows_G, nv),
-        _stack(rows_h),
         S,
         dt,
         _VANISHING,

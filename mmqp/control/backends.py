@@ -159,7 +159,9 @@ def _solve_once(target: qpsolvers.Problem, backend: str) -> tuple[np.ndarray | N
     return None, f"{backend} {what} (infeasible or failed)"
 
 
-def _daqp(problem: qpsolvers.Problem, scale: np.ndarray | None = None) -> tuple[np.ndarray | None, str]:
+def _daqp(
+    problem: qpsolvers.Problem, scale: np.ndarray | None = None
+) -> tuple[np.ndarray | None, str]:
     """daqp called directly on :func:`~mmqp.control.daqp_form.daqp_form` (x = scale·z)."""
     P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
     n = c.size

@@ -97,9 +97,9 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
     u = J_star @ (sit.xdot_d + params.gains * sit.error)
     if sit.a_e > 0.0:
         J_p_star = weighted_dls_pinv(J[:3], w, eps, lam)
-        u += J_p_star @ (sit.a_e * params.v_rep * sit.d_hat_ee)
+        u += J_p_star @ sit.ee_repulsion
     if sit.a_h > 0.0:  # a_h > 0 implies d < r, hence a_v > 0
-        x0 = sit.a_v * params.v_rep * sit.d_hat
+        x0 = sit.repulsion
         J_0p = sit.jac_pr
         if params.avoidance == "null_space":
             JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam)

@@ -33,7 +33,9 @@ def daqp_form(
     A: np.ndarray,
     b: np.ndarray,
     D: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]:  # pragma: no cover (compiled)
     r"""``(H, f, M, bupper, blower, sense)`` of :math:`\min \tfrac12 x^TPx + c^Tx`,
     :math:`Gx \le h`, :math:`Ax = b` in the variable z, x = D·z.
 
@@ -96,4 +98,11 @@ def daqp_form(
         bl[n + rows] = b[i] / norm
         sense[n + rows] = EQUALITY
         rows += 1
-    return H, f, M[:rows].copy(), bu[: n + rows].copy(), bl[: n + rows].copy(), sense[: n + rows].copy()
+    return (
+        H,
+        f,
+        M[:rows].copy(),
+        bu[: n + rows].copy(),
+        bl[: n + rows].copy(),
+        sense[: n + rows].copy(),
+    )

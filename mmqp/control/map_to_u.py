@@ -22,24 +22,22 @@ from .._jit import array_in, kernel
     )(
         array_in(2),
         array_in(1),
+        array_in(1),
+        numba.int64,
+        numba.int64,
         numba.float64,
-        array_in(2),
-        array_in(1),
-        array_in(2),
-        array_in(1),
         array_in(2),
         numba.float64,
         numba.float64,
     )
 )
 def map_to_u(
-    W: np.ndarray,
-    E: np.ndarray,
+    R: np.ndarray,
+    v: np.ndarray,
+    weights: np.ndarray,
+    r: int,
+    m: int,
     mu: float,
-    Aq: np.ndarray,
-    bq: np.ndarray,
-    Gq: np.ndarray,
-    hq: np.ndarray,
     S: np.ndarray,
     dt: float,
     vanishing: float,
@@ -48,83 +46,91 @@ def map_to_u(
 ]:  # pragma: no cover (compiled)
     r"""The QP in u of mink's stacked QP in Δq, with Δq = S·u·dt, the objective divided by dt².
 
-    ``½‖W Δq − E‖² + ½ μ‖Δq‖²`` becomes ``P = (WS)ᵀ(WS) + μI``, ``c = −(WS)ᵀE/dt``;
-    ``Aq Δq = bq`` becomes ``A = Aq S``, ``b = bq/dt``, without the rows S annihilates
-    (``max|A_i| ≤ vanishing·max|Aq_i|`` and ``|b_i| ≤ vanishing``; ``kept`` marks the others);
-    ``Gq Δq ≤ hq`` becomes ``G = Gq S``, ``h = hq/dt``.
+    ``R``, ``v`` stack the rows of every term: the first ``r`` are the tasks' Jacobian rows
+    and errors ``α e`` (weighted by ``weights``, each row's cost), the next ``m`` the
+    equalities ``R Δq = −v``, the rest the inequalities ``R Δq ≤ −v`` (every right-hand side
+    negated, so that mink's errors enter as they are).
+    ``½‖w(W Δq − E)‖² + ½ μ‖Δq‖²`` becomes ``P = (wWS)ᵀ(wWS) + μI``, ``c = −(wWS)ᵀ(wE)/dt``;
+    the equalities ``A = Aq S``, ``b = bq/dt`` without the rows S annihilates
+    (``max|A_i| ≤ vanishing·max|Aq_i|`` and ``|b_i|/dt ≤ vanishing``; ``kept`` marks the
+    others); the inequalities ``G = Gq S``, ``h = hq/dt``.
 
     Returns:
         ``(P, c, A, b, kept, G, h)``.
     """
     nv, nu = S.shape
-    r = W.shape[0]
-    WS = np.zeros((r, nu))
-    for i in range(r):
+    total = R.shape[0]
+    RS = np.zeros((total, nu))  # every row mapped to u
+    for i in range(total):
+        wi = weights[i] if i < r else 1.0
         for k in range(nv):
-            w = W[i, k]
-            if w != 0.0:
+            a = R[i, k] * wi
+            if a != 0.0:
                 for j in range(nu):
-                    WS[i, j] += w * S[k, j]
+                    RS[i, j] += a * S[k, j]
     P = np.zeros((nu, nu))
     c = np.zeros(nu)
     for i in range(nu):
         for j in range(i, nu):
             s = 0.0
             for k in range(r):
-                s += WS[k, i] * WS[k, j]
+                s += RS[k, i] * RS[k, j]
             P[i, j] = s
             P[j, i] = s
         P[i, i] += mu
         s = 0.0
         for k in range(r):
-            s += E[k] * WS[k, i]
-        c[i] = -s / dt
-    m = Aq.shape[0]
-    A_all = np.zeros((m, nu))
+            s += weights[k] * v[k] * RS[k, i]
+        c[i] = s / dt
     kept = np.zeros(m, dtype=np.bool_)
     n_kept = 0
     for i in range(m):
+        row = r + i
         before, after = 0.0, 0.0
         for k in range(nv):
-            a = Aq[i, k]
-            before = max(before, abs(a))
-            if a != 0.0:
-                for j in range(nu):
-                    A_all[i, j] += a * S[k, j]
+            before = max(before, abs(R[row, k]))
         for j in range(nu):
-            after = max(after, abs(A_all[i, j]))
-        kept[i] = after > vanishing * before or abs(bq[i]) / dt > vanishing
+            after = max(after, abs(RS[row, j]))
+        kept[i] = after > vanishing * before or abs(v[row]) / dt > vanishing
         n_kept += kept[i]
     A = np.empty((n_kept, nu))
     b = np.empty(n_kept)
-    row = 0
+    out = 0
     for i in range(m):
         if kept[i]:
-            A[row] = A_all[i]
-            b[row] = bq[i] / dt
-            row += 1
-    g = Gq.shape[0]
-    G = np.zeros((g, nu))
+            A[out] = RS[r + i]
+            b[out] = -v[r + i] / dt
+            out += 1
+    g = total - r - m
+    G = RS[r + m :].copy()
     h = np.empty(g)
     for i in range(g):
-        for k in range(nv):
-            a = Gq[i, k]
-            if a != 0.0:
-                for j in range(nu):
-                    G[i, j] += a * S[k, j]
-        h[i] = hq[i] / dt
+        h[i] = -v[r + m + i] / dt
     return P, c, A, b, kept, G, h
 
 
 @kernel(
-    numba.types.UniTuple(numba.float64, 2)(
-        array_in(2), array_in(1), array_in(2), array_in(1), array_in(1)
+    numba.types.UniTuple(numba.float64, 3)(
+        array_in(1), array_in(2), array_in(2), array_in(1), array_in(2), array_in(1), array_in(1)
     )
 )
 def residuals(
-    A: np.ndarray, b: np.ndarray, G: np.ndarray, h: np.ndarray, u: np.ndarray
-) -> tuple[float, float]:  # pragma: no cover (compiled)
-    """``(max |A u − b|, max(G u − h, 0))``, 0 for an empty block."""
+    pfaffian: np.ndarray,
+    S: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    u: np.ndarray,
+) -> tuple[float, float, float]:  # pragma: no cover (compiled)
+    """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` with ``a`` the Pfaffian row (nv,); 0 for an
+    empty block."""
+    lateral = 0.0
+    for k in range(S.shape[0]):
+        s = 0.0
+        for j in range(u.size):
+            s += S[k, j] * u[j]
+        lateral += pfaffian[k] * s
     equality, inequality = 0.0, 0.0
     for i in range(A.shape[0]):
         s = -b[i]
@@ -136,4 +142,4 @@ def residuals(
         for j in range(u.size):
             s += G[i, j] * u[j]
         inequality = max(inequality, s)
-    return equality, inequality
+    return abs(lateral), equality, inequality

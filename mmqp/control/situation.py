@@ -86,8 +86,7 @@ class Situation:
             obstacles), reused by the dampers of the ``qp`` mode.
         obstacles: (n, 3) the tick's obstacle centres in [m].
         velocities: (n, 3) their velocities in [m/s].
-        ee_repulsion: (3,) the end-effector repulsion a_e·v_rep·d̂_ee in [m/s].
-        repulsion: (3,) the critical point's repulsion ẋ₀ = a_v·v_rep·d̂₀ in [m/s].
+        v_rep: The repulsive speed v_rep in [m/s].
     """
 
     zone: int
@@ -113,8 +112,17 @@ class Situation:
     distances: PartDistances | None
     obstacles: np.ndarray
     velocities: np.ndarray
-    ee_repulsion: np.ndarray
-    repulsion: np.ndarray
+    v_rep: float
+
+    @property
+    def ee_repulsion(self) -> np.ndarray:
+        """(3,) the end-effector repulsion a_e·v_rep·d̂_ee of Eq. (19) in [m/s]."""
+        return (self.a_e * self.v_rep) * self.d_hat_ee
+
+    @property
+    def repulsion(self) -> np.ndarray:
+        """(3,) the critical point's repulsive velocity ẋ₀ = a_v·v_rep·d̂₀ (Eq. 13) in [m/s]."""
+        return (self.a_v * self.v_rep) * self.d_hat
 
 
 def zone_of(planar_distance: float, params: Params) -> int:
@@ -239,7 +247,6 @@ def observe(
         d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
         on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
-    a_v, a_e = gain_repulsion(d, radii), gain_end_effector(d_ee, radii)
     return Situation(
         zone=zone,
         weights=zone_weights(zone, robot.n_arm, params),
@@ -257,13 +264,12 @@ def observe(
         distance_ee=d_ee,
         d_hat_ee=d_hat_ee,
         radii=radii,
-        a_v=a_v,
-        a_e=a_e,
+        a_v=gain_repulsion(d, radii),
+        a_e=gain_end_effector(d_ee, radii),
         a_h=gain_homogeneous(d, d_ee, radii),
         v_obstacle=v_obs,
         distances=distances,
         obstacles=obstacles,
         velocities=velocities,
-        ee_repulsion=(a_e * params.v_rep) * d_hat_ee,
-        repulsion=(a_v * params.v_rep) * d_hat,
+        v_rep=params.v_rep,
     )

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
+from typing import NamedTuple
 
 import numpy as np
 
 
-class Status(str, Enum):
+class Status(StrEnum):
     """The outcome of a tick (str-valued: JSON, logs and ``status == "ok"`` keep the names).
 
     Attributes:
@@ -31,9 +32,6 @@ class Status(str, Enum):
     FALLBACK_RETREAT = "fallback_retreat"
     FALLBACK_STOP = "fallback_stop"
 
-    def __str__(self) -> str:
-        return self.value
-
     @property
     def code(self) -> int:
         """Integer code of the status in ``log["status"]`` (0 … 6, in declaration order)."""
@@ -43,8 +41,7 @@ class Status(str, Enum):
 _CODES = {status: i for i, status in enumerate(Status)}
 
 
-@dataclass(frozen=True, slots=True)
-class Residuals:
+class Residuals(NamedTuple):
     """How well the returned command meets the tick's constraints (0 for the closed form).
 
     Attributes:

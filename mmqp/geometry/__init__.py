@@ -22,7 +22,7 @@ from .rotations import (
     zyz_to_matrix,
 )
 from .trajectories import BaseReference, EEReference, base_reference, ee_reference, quintic
-from .unicycle import base_map, integrate_base, kanayama, wheel_matrix
+from .unicycle import base_map, integrate_base, kanayama, wheel_matrix, wheel_speed_matrix
 
 __all__ = [
     "BaseGeometry",
@@ -56,6 +56,7 @@ __all__ = [
     "weighted_dls_null_projector",
     "weighted_dls_pinv",
     "wheel_matrix",
+    "wheel_speed_matrix",
     "zyz_rate_matrix",
     "zyz_to_matrix",
 ]

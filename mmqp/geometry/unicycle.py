@@ -33,6 +33,17 @@ def wheel_matrix(wheel_radius: float, wheel_separation: float) -> np.ndarray:
     return np.array([[R / 2.0, R / 2.0], [-R / D, R / D]])
 
 
+def wheel_speed_matrix(wheel_radius: float, wheel_separation: float) -> np.ndarray:
+    """The inverse of Eq. (3): the 2×2 matrix with [ω_l, ω_r] = M⁻¹·[v, ω].
+
+    Args:
+        wheel_radius: R in [m].
+        wheel_separation: D, distance between the drive wheels, in [m].
+    """
+    R, D = wheel_radius, wheel_separation
+    return np.array([[1.0 / R, -0.5 * D / R], [1.0 / R, 0.5 * D / R]])
+
+
 def integrate_base(pose: np.ndarray, v: float, omega: float, dt: float) -> np.ndarray:
     """Exact unicycle step: an arc of radius v/ω, or a straight line as ω → 0.
 

@@ -34,6 +34,7 @@ class JointRoomLimit(mink.ConfigurationLimit):
         self.offset = np.zeros(model.nv)
         if self.projection_matrix is not None:
             self._G = np.concatenate([self.projection_matrix, -self.projection_matrix])
+            self._G.setflags(write=False)
             self._upper = self.upper[self.indices]
             self._lower = self.lower[self.indices]
 
@@ -44,11 +45,12 @@ class JointRoomLimit(mink.ConfigurationLimit):
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
-        """``[P; −P]·Δq ≤ [g(q_max − q) − Δq₀; g(q − q_min) + Δq₀]`` on the limited joints."""
+        """``[P; −P]·Δq ≤ [g(q_max − q) − Δq₀; g(q − q_min) + Δq₀]`` on the limited joints
+        (G is one read-only array)."""
         if self.projection_matrix is None:
             return mink.Constraint()
         q = configuration.data.qpos[self.indices]
         spent = self.offset[self.indices]
         g = self.gain  # mink's g·(q_max − q) and g·(q − q_min), bit for bit
         h = np.concatenate([g * (self._upper - q) - spent, g * (q - self._lower) + spent])
-        return mink.Constraint(G=self._G.copy(), h=h)
+        return mink.Constraint(G=self._G, h=h)

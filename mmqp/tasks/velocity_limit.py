@@ -9,7 +9,7 @@ import mink
 import numpy as np
 import numpy.typing as npt
 
-from ..geometry.unicycle import wheel_matrix
+from ..geometry.unicycle import wheel_speed_matrix
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -52,7 +52,7 @@ class UnicycleVelocityLimit(mink.Limit):
         self.u_max = np.concatenate(
             [[v_max, omega_max], np.broadcast_to(np.asarray(qdot_max, float), (n_arm,))]
         )
-        self.wheel_inv = np.linalg.inv(wheel_matrix(wheel_radius, wheel_separation))
+        self.wheel_inv = wheel_speed_matrix(wheel_radius, wheel_separation)
         self.wheel_speed_max = float(wheel_speed_max)
         self.offset = np.zeros(n_arm + 2)
         nu = n_arm + 2
@@ -62,6 +62,7 @@ class UnicycleVelocityLimit(mink.Limit):
         self._P[2:nu, 3:] = np.eye(n_arm)
         self._P[nu:, 2] = self.wheel_inv[:, 1]
         self._theta = math.nan
+        self._G = np.zeros((2 * (nu + 2), nu + 1))
         self._h: tuple[float, bytes, np.ndarray] | None = None
 
     @classmethod
@@ -83,21 +84,28 @@ class UnicycleVelocityLimit(mink.Limit):
 
     def matrix(self, configuration: mink.Configuration) -> np.ndarray:
         """(nu + 2, nv) map from Δq to [u; ω_l; ω_r]·dt (a copy)."""
-        theta = float(configuration.data.qpos[2])
+        self._update(float(configuration.data.qpos[2]))
+        return self._P.copy()
+
+    def _update(self, theta: float) -> None:
+        """The matrix and the stacked rows [P; −P] at heading θ (recomputed when θ changes)."""
         if theta != self._theta:
             c, s = math.cos(theta), math.sin(theta)
             nu = self.n_arm + 2
             self._P[0, 0], self._P[0, 1] = c, s
             self._P[nu:, 0] = self.wheel_inv[:, 0] * c
             self._P[nu:, 1] = self.wheel_inv[:, 0] * s
+            self._G.setflags(write=True)
+            np.concatenate([self._P, -self._P], out=self._G)
+            self._G.setflags(write=False)
             self._theta = theta
-        return self._P.copy()
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
-        """G·Δq ≤ h for the upper and lower bounds."""
-        P = self.matrix(configuration)
+        """G·Δq ≤ h for the upper and lower bounds (read-only arrays, reused while θ, dt and the
+        offset are unchanged)."""
+        self._update(float(configuration.data.qpos[2]))
         key = self.offset.tobytes()
         if self._h is None or self._h[0] != dt or self._h[1] != key:
             wheel_offset = self.wheel_inv @ self.offset[:2]
@@ -105,5 +113,7 @@ class UnicycleVelocityLimit(mink.Limit):
             lower = np.concatenate(
                 [-self.u_max - self.offset, -self.wheel_speed_max - wheel_offset]
             )
-            self._h = (dt, key, dt * np.concatenate([upper, -lower]))
-        return mink.Constraint(G=np.concatenate([P, -P]), h=self._h[2].copy())
+            h = dt * np.concatenate([upper, -lower])
+            h.setflags(write=False)
+            self._h = (dt, key, h)
+        return mink.Constraint(G=self._G, h=self._h[2])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mink
 import numpy as np
 import numpy.typing as npt
@@ -24,7 +26,13 @@ class VelocityTargetTask(VelocityTask):
     def __init__(self, n_arm: int, cost: npt.ArrayLike = 1.0) -> None:
         super().__init__(n_arm + 2, cost)
         self.n_arm = n_arm
+        self._St = base_map(0.0, n_arm).T.copy()
+        self._theta = 0.0
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
-        """(nu, nv) Jacobian S(q)ᵀ."""
-        return base_map(float(configuration.data.qpos[2]), self.n_arm).T
+        """(nu, nv) Jacobian S(q)ᵀ (a copy)."""
+        theta = float(configuration.data.qpos[2])
+        if theta != self._theta:
+            self._St[0, 0], self._St[0, 1] = math.cos(theta), math.sin(theta)
+            self._theta = theta
+        return self._St.copy()

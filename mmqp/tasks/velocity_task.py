@@ -7,6 +7,7 @@ import math
 import mink
 import numpy as np
 import numpy.typing as npt
+import qpsolvers
 from mink.exceptions import IntegrationTimestepNotSet, TargetNotSet, TaskDefinitionError
 
 
@@ -62,7 +63,10 @@ class VelocityTask(mink.Task):
 
     def set_velocity(self, velocity: npt.ArrayLike) -> None:
         """The target velocity v, (rows,), in the task's units ([m/s], [rad/s] …)."""
-        target = np.array(velocity, dtype=float).reshape(-1)  # a copy: the caller keeps its own
+        if type(velocity) is np.ndarray and velocity.dtype == np.float64 and velocity.ndim == 1:
+            target = velocity.copy()  # the caller keeps its own
+        else:
+            target = np.array(velocity, dtype=float).reshape(-1)
         # (a sum of squares is finite iff every entry is, short of 1e154 m/s)
         if target.shape != (self.rows,) or not math.isfinite(float(target @ target)):
             raise TaskDefinitionError(
@@ -77,7 +81,7 @@ class VelocityTask(mink.Task):
             raise TargetNotSet(type(self).__name__)
         if self.dt is None:
             raise IntegrationTimestepNotSet(type(self).__name__)
-        return -self.target * self.dt
+        return self.target * -self.dt
 
 
 def set_dt(tasks: list[mink.Task] | tuple[mink.Task, ...], dt: float) -> None:
@@ -93,7 +97,7 @@ def build_ik(
     dt: float,
     limits: list[mink.Limit] | None = None,
     constraints: list[mink.Task] | None = None,
-) -> object:
+) -> qpsolvers.Problem:
     """``mink.build_ik`` (no damping) after giving the velocity tasks their dt: the QP in Δq."""
     set_dt([*tasks, *(constraints or [])], dt)
     return mink.build_ik(

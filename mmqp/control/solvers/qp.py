@@ -231,12 +231,10 @@ class QPSolver:
     def residuals(self, q: np.ndarray, problem: TickProblem, u: np.ndarray) -> Residuals:
         """The command's lateral velocity (the Pfaffian row times S(θ)·u) and QP residuals."""
         row = self.nonholonomic.compute_jacobian(self.configuration)[0]
-        lateral = abs(float(row @ (problem.S @ u)))
         nu = u.size
         A, b = (problem.A, problem.b) if problem.A is not None else (_NONE[0][:, :nu], _NONE[1])
         G, h = (problem.G, problem.h) if problem.G is not None else (_NONE[0][:, :nu], _NONE[1])
-        equality, inequality = constraint_residuals(A, b, G, h, u)
-        return Residuals(lateral, equality, inequality)
+        return Residuals(*constraint_residuals(row, problem.S, A, b, G, h, u))
 
 
 _NONE = (np.zeros((0, 64)), np.zeros(0))  # an empty block of rows
