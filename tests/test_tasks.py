@@ -455,7 +455,7 @@ def test_joint_room_limit_is_minks_limit_minus_the_spent_displacement(robot, con
     plain = limit.compute_qp_inequalities(configuration, 0.002)
     reference = mink_limit.compute_qp_inequalities(configuration, 0.002)
     np.testing.assert_array_equal(plain.G, reference.G)
-    np.testing.assert_array_equal(plain.h, reference.h)
+    np.testing.assert_allclose(plain.h, reference.h, rtol=1e-15, atol=1e-15)
     spent = np.zeros(robot.nq)
     spent[3] = 0.006  # 6 mrad already commanded towards the limit: 0.95·10 − 6 = 3.5 mrad left
     limit.set_offset(spent)

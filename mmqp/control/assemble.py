@@ -16,7 +16,8 @@ import numpy as np
 import qpsolvers
 
 from ..tasks.velocity_task import VelocityTask
-from .map_to_u import map_to_u
+from .daqp_form import daqp_form, daqp_form_of_rows
+from .map_to_u import map_to_u, row_residuals
 
 #: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
 _GENERIC_RESIDUAL = mink.Task.compute_qp_residual
@@ -64,7 +65,10 @@ class TickProblem(qpsolvers.Problem):
     :math:`G u \le h`, :math:`A u = b`.
 
     The objective is mink's divided by dt² (the minimiser is unchanged), so that the rows are
-    velocities: a task row is ``cost·(J S u − v)``, a limit row ``G S u ≤ h/dt``.
+    velocities: a task row is ``cost·(J S u − v)``, a limit row ``G S u ≤ h/dt``. The terms'
+    rows are kept as mink gave them (in Δq); P, q, G, h, A and b are mapped to u by
+    :func:`~mmqp.control.map_to_u.map_to_u` when first read, and daqp takes its form straight
+    from the rows (:meth:`daqp_form`), in one compiled call.
 
     Attributes:
         terms: The :class:`Term` objects that built it, in order.
@@ -75,36 +79,74 @@ class TickProblem(qpsolvers.Problem):
 
     def __init__(
         self,
-        P: np.ndarray,
-        q: np.ndarray,
-        G: np.ndarray | None,
-        h: np.ndarray | None,
-        A: np.ndarray | None,
-        b: np.ndarray | None,
+        stacks: tuple[np.ndarray, np.ndarray, np.ndarray, int, int, float],
+        dense: list[tuple[np.ndarray, np.ndarray]],
         parts: list[tuple[str, mink.Task | mink.Limit, int]],
-        kept: np.ndarray,
         scale: np.ndarray | None,
         S: np.ndarray,
         dt: float,
     ) -> None:
-        # qpsolvers.Problem's fields, set directly: the assembler's arrays are float64 already
-        # (its __init__ would only check and copy them again).
-        self.P, self.q, self.G, self.h, self.A, self.b = P, q, G, h, A, b
+        # qpsolvers.Problem's fields are properties here (mapped on first use): its __init__
+        # would only check and copy float64 arrays again.
+        self._stacks, self._dense, self._parts = stacks, dense, parts
+        self._u: tuple | None = None
         self.lb = self.ub = None
-        self._parts, self._kept = parts, kept
         self.scale = scale
         self.S = S
         self.dt = dt
+
+    def _mapped(self) -> tuple:
+        if self._u is None:
+            R, v, w, r, m, mu = self._stacks
+            P, c, A, b, kept, G, h = map_to_u(R, v, w, r, m, mu, self.S, self.dt, _VANISHING)
+            for H_dense, c_dense in self._dense:  # dt²·SᵀHS / dt² and dt·Sᵀc / dt²
+                P += self.S.T @ H_dense @ self.S
+                c += (c_dense @ self.S) / self.dt
+            none = h.size == 0, b.size == 0
+            self._u = (
+                P,
+                c,
+                None if none[0] else G,
+                None if none[0] else h,
+                None if none[1] else A,
+                None if none[1] else b,
+                kept,
+            )
+        return self._u
+
+    P = property(lambda self: self._mapped()[0], doc="(nu, nu) Hessian in u.")
+    q = property(lambda self: self._mapped()[1], doc="(nu,) linear term in u.")
+    G = property(lambda self: self._mapped()[2], doc="Inequality rows in u, or None.")
+    h = property(lambda self: self._mapped()[3], doc="Inequality bounds, or None.")
+    A = property(lambda self: self._mapped()[4], doc="Equality rows in u, or None.")
+    b = property(lambda self: self._mapped()[5], doc="Equality right-hand sides, or None.")
+
+    def daqp_form(self, D: np.ndarray) -> tuple[np.ndarray, ...]:
+        """daqp's ``(H, f, M, bupper, blower, sense)`` in z, u = D·z
+        (:func:`~mmqp.control.daqp_form.daqp_form`)."""
+        if self._u is None and not self._dense:
+            R, v, w, r, m, mu = self._stacks
+            return daqp_form_of_rows(R, v, w, r, m, mu, self.S, self.dt, _VANISHING, D)
+        empty = np.zeros((0, D.size)), np.zeros(0)
+        G, h = (self.G, self.h) if self.G is not None else empty
+        A, b = (self.A, self.b) if self.A is not None else empty
+        return daqp_form(self.P, self.q, G, h, A, b, D)
+
+    def residuals(self, u: np.ndarray, pfaffian: np.ndarray) -> tuple[float, float, float]:
+        """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` for the Pfaffian row a (nv,)."""
+        R, v, _, r, m, _ = self._stacks
+        return row_residuals(R, v, r, m, self.S, self.dt, pfaffian, u)
 
     @property
     def terms(self) -> tuple[Term, ...]:
         """The terms in order (costs, equalities, inequalities), each with its rows."""
         out, rows = [], {"cost": 0, "equality": 0, "inequality": 0}
         eq_before = 0
+        kept = self._mapped()[6]
         for kind, term, n in self._parts:
             start = rows[kind]
             if kind == "equality":  # rows S annihilates were left out
-                n_kept = int(np.count_nonzero(self._kept[eq_before : eq_before + n]))
+                n_kept = int(np.count_nonzero(kept[eq_before : eq_before + n]))
                 eq_before += n
                 n = n_kept
             rows[kind] = start + max(n, 0)
@@ -149,7 +191,7 @@ def assemble(
     rows: list[np.ndarray] = []  # every term's rows in Δq: tasks, equalities, limits
     rhs: list[np.ndarray] = []
     costs: list[np.ndarray] = []
-    mu = 0.0
+    mu, n_cost = 0.0, 0
     dense: list[tuple[np.ndarray, np.ndarray]] = []
     for task in tasks:
         generic, velocity = _kind(task)
@@ -165,6 +207,7 @@ def assemble(
                 weighted = task.cost * error
                 mu += task.lm_damping * float(weighted @ weighted)
             parts.append(("cost", task, error.size))
+            n_cost += error.size
             continue
         residual = task.compute_qp_residual(configuration)
         if residual is None:  # a dense objective, mapped as it is
@@ -176,7 +219,8 @@ def assemble(
         costs.append(np.ones(residual[1].size))
         mu += residual[2]
         parts.append(("cost", task, residual[1].size))
-    n_cost = sum(x.size for x in rhs)
+        n_cost += residual[1].size
+    n_equal = 0
     for task in constraints:
         if _kind(task)[1]:
             task.set_dt(dt)  # type: ignore[attr-defined]
@@ -184,7 +228,7 @@ def assemble(
         rows.append(task.compute_jacobian(configuration))
         rhs.append(error if task.gain == 1.0 else task.gain * error)
         parts.append(("equality", task, error.size))
-    n_equal = sum(x.size for x in rhs) - n_cost
+        n_equal += error.size
     for limit in limits:
         constraint = limit.compute_qp_inequalities(configuration, dt)
         n = 0
@@ -193,33 +237,11 @@ def assemble(
             rhs.append(-constraint.h)  # the kernel negates every right-hand side
             n = constraint.h.size
         parts.append(("inequality", limit, n))
-    P, c, A, b, kept, G, h = map_to_u(
-        _stack(rows, nv),
-        _stack(rhs),
-        _stack(costs).astype(np.float64, copy=False),
-        n_cost,
-        n_equal,
-        mu,
-        S,
-        dt,
-        _VANISHING,
-    )
-    for H_dense, c_dense in dense:  # dt²·SᵀHS / dt² and dt·Sᵀc / dt²
-        P += S.T @ H_dense @ S
-        c += (c_dense @ S) / dt
-    return TickProblem(
-        P,
-        c,
-        G if h.size else None,
-        h if h.size else None,
-        A if b.size else None,
-        b if b.size else None,
-        parts,
-        kept,
-        scale,
-        S,
-        dt,
-    )
+    weights = _stack(costs)
+    if weights.dtype != np.float64:  # a user's integer costs
+        weights = weights.astype(np.float64)
+    stacks = (_stack(rows, nv), _stack(rhs), weights, n_cost, n_equal, mu)
+    return TickProblem(stacks, dense, parts, scale, S, dt)
 
 
 def _stack(blocks: list[np.ndarray], width: int | None = None) -> np.ndarray:

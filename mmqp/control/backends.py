@@ -163,15 +163,21 @@ def _daqp(
     problem: qpsolvers.Problem, scale: np.ndarray | None = None
 ) -> tuple[np.ndarray | None, str]:
     """daqp called directly on :func:`~mmqp.control.daqp_form.daqp_form` (x = scale·z)."""
-    P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
-    n = c.size
-    D = np.ones(n) if scale is None else scale
-    empty = _EMPTY.get(n)
-    if empty is None:
-        empty = _EMPTY[n] = (np.zeros((0, n)), np.zeros(0))
-    G, h = (G, h) if G is not None and h is not None else empty
-    A, b = (A, b) if A is not None and b is not None else empty
-    H, f, M, bupper, blower, sense = daqp_form(P, c, G, h, A, b, D)
+    form = getattr(problem, "daqp_form", None)  # a TickProblem forms it from its rows
+    if form is not None:
+        n = problem.S.shape[1]  # type: ignore[attr-defined]
+        D = np.ones(n) if scale is None else scale
+        H, f, M, bupper, blower, sense = form(D)
+    else:
+        P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
+        n = c.size
+        D = np.ones(n) if scale is None else scale
+        empty = _EMPTY.get(n)
+        if empty is None:
+            empty = _EMPTY[n] = (np.zeros((0, n)), np.zeros(0))
+        G, h = (G, h) if G is not None and h is not None else empty
+        A, b = (A, b) if A is not None and b is not None else empty
+        H, f, M, bupper, blower, sense = daqp_form(P, c, G, h, A, b, D)
     try:
         z, _, exitflag, _ = daqp.solve(H, f, M, bupper, blower, sense, **_DAQP_SETTINGS)
     except Exception as exc:

@@ -8,6 +8,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+from .map_to_u import map_to_u
 
 INF = 1e30  # daqp's "no bound"
 EQUALITY = 5  # daqp's sense flag of an equality row
@@ -106,3 +107,45 @@ def daqp_form(
         bl[: n + rows].copy(),
         sense[: n + rows].copy(),
     )
+
+
+@kernel(
+    numba.types.Tuple(
+        (
+            numba.float64[:, :],
+            numba.float64[:],
+            numba.float64[:, :],
+            numba.float64[:],
+            numba.float64[:],
+            numba.int32[:],
+        )
+    )(
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        numba.int64,
+        numba.int64,
+        numba.float64,
+        array_in(2),
+        numba.float64,
+        numba.float64,
+        array_in(1),
+    )
+)
+def daqp_form_of_rows(
+    R: np.ndarray,
+    v: np.ndarray,
+    weights: np.ndarray,
+    r: int,
+    m: int,
+    mu: float,
+    S: np.ndarray,
+    dt: float,
+    vanishing: float,
+    D: np.ndarray,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]:  # pragma: no cover (compiled)
+    """:func:`daqp_form` of :func:`~mmqp.control.map_to_u.map_to_u`'s problem, in one call."""
+    P, c, A, b, _, G, h = map_to_u(R, v, weights, r, m, mu, S, dt, vanishing)
+    return daqp_form(P, c, G, h, A, b, D)

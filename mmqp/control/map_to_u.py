@@ -111,35 +111,44 @@ def map_to_u(
 
 @kernel(
     numba.types.UniTuple(numba.float64, 3)(
-        array_in(1), array_in(2), array_in(2), array_in(1), array_in(2), array_in(1), array_in(1)
+        array_in(2),
+        array_in(1),
+        numba.int64,
+        numba.int64,
+        array_in(2),
+        numba.float64,
+        array_in(1),
+        array_in(1),
     )
 )
-def residuals(
-    pfaffian: np.ndarray,
+def row_residuals(
+    R: np.ndarray,
+    v: np.ndarray,
+    r: int,
+    m: int,
     S: np.ndarray,
-    A: np.ndarray,
-    b: np.ndarray,
-    G: np.ndarray,
-    h: np.ndarray,
+    dt: float,
+    pfaffian: np.ndarray,
     u: np.ndarray,
 ) -> tuple[float, float, float]:  # pragma: no cover (compiled)
-    """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` with ``a`` the Pfaffian row (nv,); 0 for an
-    empty block."""
+    """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` of u against the rows of :func:`map_to_u`
+    (the same stacks), a the Pfaffian row (nv,): the lateral velocity [m/s] and the equality
+    and inequality residuals, in u's units (rows divided by dt)."""
+    nv = S.shape[0]
+    qdot = np.zeros(nv)  # S·u
+    for k in range(nv):
+        for j in range(u.size):
+            qdot[k] += S[k, j] * u[j]
     lateral = 0.0
-    for k in range(S.shape[0]):
-        s = 0.0
-        for j in range(u.size):
-            s += S[k, j] * u[j]
-        lateral += pfaffian[k] * s
+    for k in range(nv):
+        lateral += pfaffian[k] * qdot[k]
     equality, inequality = 0.0, 0.0
-    for i in range(A.shape[0]):
-        s = -b[i]
-        for j in range(u.size):
-            s += A[i, j] * u[j]
-        equality = max(equality, abs(s))
-    for i in range(G.shape[0]):
-        s = -h[i]
-        for j in range(u.size):
-            s += G[i, j] * u[j]
-        inequality = max(inequality, s)
+    for i in range(r, R.shape[0]):
+        s = v[i] / dt  # rows R·Δq ≤ −v (or =), Δq = S u dt
+        for k in range(nv):
+            s += R[i, k] * qdot[k]
+        if i < r + m:
+            equality = max(equality, abs(s))
+        else:
+            inequality = max(inequality, s)
     return abs(lateral), equality, inequality

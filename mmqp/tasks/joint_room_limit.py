@@ -16,7 +16,7 @@ class JointRoomLimit(mink.ConfigurationLimit):
         g\,(q_{min} - q) \le \Delta q_0 + \Delta q \le g\,(q_{max} - q)
 
     on the limited joints (g the gain, 0.95 by default). With Δq₀ = 0 (the default) this is
-    mink's limit, row for row; a sum of terms solved one after the other (``qp_equivalent``)
+    mink's limit, row for row (to rounding: g·q_max − g·q for mink's g·(q_max − q)); a sum of terms solved one after the other (``qp_equivalent``)
     sets Δq₀ to the sum so far, so that the total, not each term, stays within the room.
     Rows: 2 per limited joint, the upper bounds first (as mink's).
 
@@ -32,15 +32,20 @@ class JointRoomLimit(mink.ConfigurationLimit):
                 "JointRoomLimit handles 1-DoF joints only (no ball or free joint)"
             )
         self.offset = np.zeros(model.nv)
+        self._spent = False  # whether the offset is nonzero on a limited joint
         if self.projection_matrix is not None:
             self._G = np.concatenate([self.projection_matrix, -self.projection_matrix])
             self._G.setflags(write=False)
-            self._upper = self.upper[self.indices]
-            self._lower = self.lower[self.indices]
+            self._g_upper = self.gain * self.upper[self.indices]
+            self._g_lower = self.gain * self.lower[self.indices]
+            first = int(self.indices[0])
+            contiguous = np.array_equal(self.indices, np.arange(first, first + self.indices.size))
+            self._rows = slice(first, first + self.indices.size) if contiguous else self.indices
 
     def set_offset(self, delta_q: npt.ArrayLike) -> None:
         """Displacement Δq₀ in [rad] (or [m]) already commanded this tick, (nv,)."""
         self.offset = np.asarray(delta_q, dtype=float).copy()
+        self._spent = self.projection_matrix is not None and bool(self.offset[self.indices].any())
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
@@ -49,8 +54,13 @@ class JointRoomLimit(mink.ConfigurationLimit):
         (G is one read-only array)."""
         if self.projection_matrix is None:
             return mink.Constraint()
-        q = configuration.data.qpos[self.indices]
+        gq = self.gain * configuration.data.qpos[self._rows]
+        if not self._spent:
+            k = gq.size
+            h = np.empty(2 * k)
+            np.subtract(self._g_upper, gq, out=h[:k])
+            np.subtract(gq, self._g_lower, out=h[k:])
+            return mink.Constraint(G=self._G, h=h)
         spent = self.offset[self.indices]
-        g = self.gain  # mink's g·(q_max − q) and g·(q − q_min), bit for bit
-        h = np.concatenate([g * (self._upper - q) - spent, g * (q - self._lower) + spent])
+        h = np.concatenate([self._g_upper - gq - spent, gq - self._g_lower + spent])
         return mink.Constraint(G=self._G, h=h)

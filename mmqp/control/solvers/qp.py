@@ -26,7 +26,6 @@ from ..assemble import TickProblem, assemble
 from ..backends import solve
 from ..closed_form import zone1_velocity
 from ..dampers import damper_pairs
-from ..map_to_u import residuals as constraint_residuals
 from ..situation import Situation
 from ..solution import Residuals, Solution, Status
 
@@ -231,10 +230,4 @@ class QPSolver:
     def residuals(self, q: np.ndarray, problem: TickProblem, u: np.ndarray) -> Residuals:
         """The command's lateral velocity (the Pfaffian row times S(θ)·u) and QP residuals."""
         row = self.nonholonomic.compute_jacobian(self.configuration)[0]
-        nu = u.size
-        A, b = (problem.A, problem.b) if problem.A is not None else (_NONE[0][:, :nu], _NONE[1])
-        G, h = (problem.G, problem.h) if problem.G is not None else (_NONE[0][:, :nu], _NONE[1])
-        return Residuals(*constraint_residuals(row, problem.S, A, b, G, h, u))
-
-
-_NONE = (np.zeros((0, 64)), np.zeros(0))  # an empty block of rows
+        return Residuals(*problem.residuals(u, row))
