@@ -245,7 +245,8 @@ def assemble(
 
 
 def _stack(blocks: list[np.ndarray], width: int | None = None) -> np.ndarray:
-    """The blocks stacked (rows), or an empty (0, width) / (0,) array."""
+    """The blocks stacked (rows) in a new array, or an empty (0, width) / (0,) array (terms may
+    hand out buffers they rewrite next tick; the problem keeps its own copy)."""
     if not blocks:
         return np.zeros((0, width)) if width is not None else np.zeros(0)
-    return blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
+    return blocks[0].copy() if len(blocks) == 1 else np.concatenate(blocks)

@@ -26,15 +26,24 @@ class NonholonomicTask(mink.Task):
         super().__init__(cost=np.ones(1), gain=1.0)
         self.nv = nv
         self.x_dof, self.y_dof, self.yaw_dof = x_dof, y_dof, yaw_dof
+        self._jac = np.zeros((1, nv))
+        self._jac[0, y_dof] = 1.0  # θ = 0
+        self._jac.setflags(write=False)
+        self._theta = 0.0
+        self._error = np.zeros(1)
+        self._error.setflags(write=False)
 
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
-        """Zero: the constraint has no reference to chase."""
-        return np.zeros(1)
+        """Zero: the constraint has no reference to chase (a read-only buffer)."""
+        return self._error
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
-        """(1, nv) Pfaffian row at the current heading."""
+        """(1, nv) Pfaffian row at the current heading (read-only; valid until the next call)."""
         theta = float(configuration.data.qpos[self.yaw_dof])
-        jac = np.zeros((1, self.nv))
-        jac[0, self.x_dof] = -math.sin(theta)
-        jac[0, self.y_dof] = math.cos(theta)
-        return jac
+        if theta != self._theta:  # one read-only buffer, rewritten when the heading changes
+            self._jac.setflags(write=True)
+            self._jac[0, self.x_dof] = -math.sin(theta)
+            self._jac[0, self.y_dof] = math.cos(theta)
+            self._jac.setflags(write=False)
+            self._theta = theta
+        return self._jac

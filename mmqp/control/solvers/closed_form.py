@@ -15,6 +15,15 @@ from ..situation import Situation
 from ..solution import Solution, Status
 
 
+def refuse_extra_terms(mode: str, *terms: Sequence[object]) -> None:
+    """Extra mink terms enter the ``qp`` mode only: the other modes are the paper's law."""
+    if any(terms):
+        raise InvalidInputError(
+            f"extra tasks, constraints and limits enter the 'qp' mode only; {mode} is the "
+            f"paper's law (use solver='qp')"
+        )
+
+
 def stop_reason(sit: Situation) -> str:
     """Why the closed form and qp_equivalent stop: the nearest distance below r_min."""
     return f"distance {sit.distance:.4f} m below r_min = {sit.radii.r_min:.4f} m: stop"
@@ -43,11 +52,7 @@ class ClosedFormSolver:
         constraints: Sequence[mink.Task] = (),
         limits: Sequence[mink.Limit] = (),
     ) -> None:
-        if tasks or constraints or limits:
-            raise InvalidInputError(
-                "extra tasks, constraints and limits enter the 'qp' mode only; the closed form "
-                "is the paper's law (use solver='qp')"
-            )
+        refuse_extra_terms(self.name, tasks, constraints, limits)
         self.robot, self.params = robot, params
 
     def solve(self, q: np.ndarray, sit: Situation) -> Solution:

@@ -7,13 +7,12 @@ from collections.abc import Sequence
 import mink
 import numpy as np
 
-from ...errors import InvalidInputError
 from ...params import Params
 from ...robot import Robot
 from ..qp_equivalent import QPWorkspace, solve_equivalent
 from ..situation import Situation
 from ..solution import Solution, Status
-from .closed_form import stop_reason
+from .closed_form import refuse_extra_terms, stop_reason
 from .qp import QPSolver
 
 
@@ -43,11 +42,7 @@ class QPEquivalentSolver:
         constraints: Sequence[mink.Task] = (),
         limits: Sequence[mink.Limit] = (),
     ) -> None:
-        if tasks or constraints or limits:
-            raise InvalidInputError(
-                "extra tasks, constraints and limits enter the 'qp' mode only; qp_equivalent "
-                "is the paper's law (use solver='qp')"
-            )
+        refuse_extra_terms(self.name, tasks, constraints, limits)
         self.robot, self.params, self.backend, self.dt = robot, params, backend, dt
         self.workspace = QPWorkspace.build(robot, params)
         self._fallback: QPSolver | None = None
