@@ -325,8 +325,11 @@ class KeepToolHeight(mink.Task):
         return self.jac[2:3].copy()
 
 
-def test_a_users_equality_holds_in_every_tick(robot):
-    controller, q, scenario = scenario_controller(robot, constraints=[KeepToolHeight(robot)])
+@pytest.mark.parametrize("backend", EXACT)
+def test_a_users_equality_holds_in_every_tick(robot, backend):
+    controller, q, scenario = scenario_controller(
+        robot, constraints=[KeepToolHeight(robot)], backend=backend
+    )
     dt = controller.dt
     for k in range(200):
         t = k * dt
@@ -336,6 +339,49 @@ def test_a_users_equality_holds_in_every_tick(robot):
         assert abs(v_z) <= 1e-9, (k, v_z)
         assert cmd.residuals.equality <= 1e-9
         q = robot.integrate(q, cmd.u, dt)
+
+
+class ToolSpeedLimit(mink.Limit):
+    """A user's own limit: the tool's velocity along ``axis`` is at most ``v_max`` [m/s]."""
+
+    def __init__(self, robot: mmqp.Robot, axis: np.ndarray, v_max: float) -> None:
+        self.site_id = robot.model.site(robot.ee_site).id
+        self.jac = np.zeros((3, robot.model.nv))
+        self.axis, self.v_max = axis, v_max
+
+    def compute_qp_inequalities(self, configuration, dt):
+        import mujoco
+
+        mujoco.mj_jacSite(configuration.model, configuration.data, self.jac, None, self.site_id)
+        return mink.Constraint(G=(self.axis @ self.jac)[None, :], h=np.array([self.v_max * dt]))
+
+
+@pytest.mark.parametrize("backend", EXACT)
+def test_a_users_limit_holds_in_every_tick(robot, backend):
+    """Example 3's first 2 s (zone 1: the base carries the tool towards the target) with the
+    tool's speed along the transfer capped at half of what it reaches without the cap."""
+    scenario = mmqp.load_scenario("example3_zones")
+    axis = scenario.ee_target[:3] - scenario.ee_start[:3]
+    axis /= np.linalg.norm(axis)
+    q0 = initial_configuration(robot, scenario)
+
+    def fastest(limits: list) -> float:
+        controller = mmqp.Controller.from_scenario(
+            scenario, robot=robot, solver="qp", backend=backend, limits=limits
+        )
+        q, worst = q0.copy(), 0.0
+        for k in range(1000):
+            t = k * controller.dt
+            cmd = controller.step(q, t, *scenario.obstacle_state(t))
+            assert cmd.status == "ok", cmd.reason
+            worst = max(worst, float(axis @ (robot.ee_jacobian(q) @ cmd.u)[:3]))
+            q = robot.integrate(q, cmd.u, controller.dt)
+        return worst
+
+    plain = fastest([])
+    assert plain > 0.01  # [m/s]
+    cap = 0.5 * plain
+    assert fastest([ToolSpeedLimit(robot, axis, cap)]) <= cap * (1.0 + 1e-9)
 
 
 def test_extra_terms_are_refused_outside_the_qp_mode(robot):
