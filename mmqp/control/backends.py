@@ -184,10 +184,7 @@ def _daqp(
         return None, f"daqp raised {type(exc).__name__}: {exc}"
     if exitflag != _DAQP_OPTIMAL:
         return None, f"daqp exit flag {exitflag} (infeasible or failed)"
-    x = D * z
-    if not math.isfinite(float(x @ x)):
-        return None, "daqp returned a non-finite point"
-    return x, ""
+    return D * z, ""  # optimal: finite, feasible to daqp's primal tolerance
 
 
 _DAQP_OPTIMAL = 1

@@ -27,12 +27,15 @@ class VelocityTargetTask(VelocityTask):
         super().__init__(n_arm + 2, cost)
         self.n_arm = n_arm
         self._St = base_map(0.0, n_arm).T.copy()
+        self._St.setflags(write=False)
         self._theta = 0.0
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
-        """(nu, nv) Jacobian S(q)ᵀ (a copy)."""
+        """(nu, nv) Jacobian S(q)ᵀ (read-only; rewritten by the next call at another heading)."""
         theta = float(configuration.data.qpos[2])
         if theta != self._theta:
+            self._St.setflags(write=True)
             self._St[0, 0], self._St[0, 1] = math.cos(theta), math.sin(theta)
+            self._St.setflags(write=False)
             self._theta = theta
-        return self._St.copy()
+        return self._St

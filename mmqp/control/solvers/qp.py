@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import mink
 import numpy as np
@@ -38,8 +38,7 @@ RELAXED_HOLD_COST = 10.0
 PRECONDITIONER = -0.125
 
 
-@dataclass(frozen=True, slots=True)
-class Attempt:
+class Attempt(NamedTuple):
     """One QP of the tick: the status it earns, its costs, equalities and limits."""
 
     status: Status
