@@ -4,6 +4,7 @@
 import importlib.util
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -41,9 +42,15 @@ def _load_cli_reference() -> ModuleType:
 
 @pytest.fixture(scope="module")
 def build(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
-    """Build the HTML site once, as CI does (warnings are errors): exit status and folder."""
+    """Build the HTML site once, as CI does (warnings are errors): exit status and folder.
+
+    The build runs on a copy of docs/ (its conf.py regenerates cli.md), so that the test suite
+    leaves the tracked files as they are.
+    """
+    source = tmp_path_factory.mktemp("docs") / "docs"
+    shutil.copytree(DOCS, source, ignore=shutil.ignore_patterns("_build", "__pycache__"))
     out = tmp_path_factory.mktemp("html")
-    status = build_main(["-W", "--keep-going", "-q", "-b", "html", str(DOCS), str(out)])
+    status = build_main(["-W", "--keep-going", "-q", "-b", "html", str(source), str(out)])
     return status, out
 
 
