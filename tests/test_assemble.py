@@ -306,6 +306,36 @@ def test_a_heavy_posture_task_changes_the_command(robot):
     assert biased.build_problem(q, 1.0, obstacles, velocities).term("PostureTask").kind == "cost"
 
 
+class DensePosture(mink.PostureTask):
+    """mink's PostureTask handing the assembler its dense objective (H, c), not its residual."""
+
+    def compute_qp_residual(self, configuration):
+        return None
+
+
+def test_a_dense_objective_task_is_the_same_term_as_its_residual(robot):
+    """The assembler's two paths for a cost (stacked residual, or mapped dense H and c) give
+    the same command, through daqp's form from the rows and from P, q, G, h, A, b."""
+    scenario = mmqp.load_scenario("example1_equal")
+    q = initial_configuration(robot, scenario)
+    target = q.copy()
+    target[3:] += 0.2
+    commands = []
+    for cls in (mink.PostureTask, DensePosture):
+        posture = cls(robot.model, cost=1.0, gain=scenario.dt)
+        posture.set_target(target)
+        controller = mmqp.Controller.from_scenario(
+            scenario, robot=robot, solver="qp", tasks=[posture]
+        )
+        cmd = controller.step(q, 1.0, *scenario.obstacle_state(1.0))
+        assert cmd.status == "ok", cmd.reason
+        commands.append(cmd.u)
+        problem = controller.build_problem(q, 1.0, *scenario.obstacle_state(1.0))
+        rows = problem.term(cls.__name__).rows
+        assert (rows is None) == (cls is DensePosture)
+    assert relative(commands[1], commands[0]) <= 1e-9
+
+
 class KeepToolHeight(mink.Task):
     """A user's own task: the end effector's vertical velocity is zero."""
 

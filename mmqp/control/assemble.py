@@ -16,7 +16,7 @@ import numpy as np
 import qpsolvers
 
 from ..tasks.velocity_task import VelocityTask
-from .daqp_form import daqp_form, daqp_form_of_rows
+from .daqp_form import daqp_form_of_rows
 from .map_to_u import map_to_u, row_residuals
 
 #: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
@@ -121,16 +121,14 @@ class TickProblem(qpsolvers.Problem):
     A = property(lambda self: self._mapped()[4], doc="Equality rows in u, or None.")
     b = property(lambda self: self._mapped()[5], doc="Equality right-hand sides, or None.")
 
-    def daqp_form(self, D: np.ndarray) -> tuple[np.ndarray, ...]:
-        """daqp's ``(H, f, M, bupper, blower, sense)`` in z, u = D·z
-        (:func:`~mmqp.control.daqp_form.daqp_form`)."""
-        if self._u is None and not self._dense:
-            R, v, w, r, m, mu = self._stacks
-            return daqp_form_of_rows(R, v, w, r, m, mu, self.S, self.dt, _VANISHING, D)
-        empty = np.zeros((0, D.size)), np.zeros(0)
-        G, h = (self.G, self.h) if self.G is not None else empty
-        A, b = (self.A, self.b) if self.A is not None else empty
-        return daqp_form(self.P, self.q, G, h, A, b, D)
+    def daqp_form(self, D: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        """daqp's ``(H, f, M, bupper, blower, sense)`` in z, u = D·z, straight from the rows
+        (:func:`~mmqp.control.daqp_form.daqp_form_of_rows`); None once the problem is mapped
+        or with a dense task (then daqp's form is taken from P, q, G, h, A, b)."""
+        if self._u is not None or self._dense:
+            return None
+        R, v, w, r, m, mu = self._stacks
+        return daqp_form_of_rows(R, v, w, r, m, mu, self.S, self.dt, _VANISHING, D)
 
     def residuals(self, u: np.ndarray, pfaffian: np.ndarray) -> tuple[float, float, float]:
         """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` for the Pfaffian row a (nv,)."""

@@ -36,10 +36,6 @@ TOLERANCES: dict[str, dict[str, Any]] = {
 }
 
 
-#: Active-set solvers whose solutions are exact: no KKT refinement needed.
-EXACT_BACKENDS = frozenset({"daqp", "quadprog"})
-
-
 def available_backends() -> list[str]:
     """Names of the installed qpsolvers backends mmqp can use (daqp first)."""
     installed = set(qpsolvers.available_solvers)
@@ -163,15 +159,14 @@ def _daqp(
     problem: qpsolvers.Problem, scale: np.ndarray | None = None
 ) -> tuple[np.ndarray | None, str]:
     """daqp called directly on :func:`~mmqp.control.daqp_form.daqp_form` (x = scale·z)."""
-    form = getattr(problem, "daqp_form", None)  # a TickProblem forms it from its rows
+    form_of_rows = getattr(problem, "daqp_form", None)  # a TickProblem forms it from its rows
+    n = problem.S.shape[1] if form_of_rows is not None else problem.q.size  # type: ignore[attr-defined]
+    D = np.ones(n) if scale is None else scale
+    form = None if form_of_rows is None else form_of_rows(D)
     if form is not None:
-        n = problem.S.shape[1]  # type: ignore[attr-defined]
-        D = np.ones(n) if scale is None else scale
-        H, f, M, bupper, blower, sense = form(D)
+        H, f, M, bupper, blower, sense = form
     else:
         P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
-        n = c.size
-        D = np.ones(n) if scale is None else scale
         empty = _EMPTY.get(n)
         if empty is None:
             empty = _EMPTY[n] = (np.zeros((0, n)), np.zeros(0))

@@ -109,13 +109,12 @@ class QPSolver:
         self._scale = np.ones(robot.nu)
 
     # ----------------------------------------------------------------- the terms
-    def _set_metric(self, weights: np.ndarray) -> np.ndarray:
+    def _set_metric(self, weights: np.ndarray) -> None:
         """The metric's weights and the preconditioner (set again only when the zone's change)."""
         if weights is not self._weights:
             self.metric.set_weights(weights, METRIC_SCALE)
             self._scale = weights**PRECONDITIONER
             self._weights = weights
-        return self._scale
 
     def primary(self, q: np.ndarray, sit: Situation) -> list[Attempt]:
         """The tick's QP (with null_space, also the relaxed hold), its terms set for ``sit``."""
@@ -194,7 +193,7 @@ class QPSolver:
 
     def solve(self, q: np.ndarray, sit: Situation) -> Solution:
         """The tick's command: the primary QP, else the fallbacks in order, else a stop."""
-        return self._first(q, [*self.primary(q, sit)], sit, [])
+        return self._first(q, self.primary(q, sit), sit, [])
 
     def solve_fallbacks(self, q: np.ndarray, sit: Situation, reason: str) -> Solution:
         """Only the fallback chain, for another solver whose QP failed with ``reason``."""
@@ -216,7 +215,7 @@ class QPSolver:
                     u,
                     attempt.status,
                     "; ".join(reasons),
-                    self.residuals(q, problem, u),
+                    self.residuals(problem, u),
                     len(self.dampers.pairs),
                 )
             reasons.append(f"{attempt.status} QP: {note}")
@@ -226,7 +225,7 @@ class QPSolver:
         u = np.zeros(self.robot.nu)
         return Solution(u, Status.FALLBACK_STOP, "; ".join(reasons), Residuals(), n_dampers)
 
-    def residuals(self, q: np.ndarray, problem: TickProblem, u: np.ndarray) -> Residuals:
+    def residuals(self, problem: TickProblem, u: np.ndarray) -> Residuals:
         """The command's lateral velocity (the Pfaffian row times S(θ)·u) and QP residuals."""
         row = self.nonholonomic.compute_jacobian(self.configuration)[0]
         return Residuals(*problem.residuals(u, row))
