@@ -40,8 +40,8 @@ class Command:
         status: The outcome (:class:`~mmqp.control.solution.Status`, str-valued).
         reason: Why a fallback, retry, refinement or guard clip happened; empty otherwise.
         residuals: The command's lateral velocity [m/s] and QP residuals.
-        info: ``situation`` (the tick's :class:`Situation`) and ``n_dampers`` (active
-            dampers, qp mode).
+        info: ``situation`` (the tick's :class:`Situation`), ``n_dampers`` (active
+            dampers, qp mode) and ``damper_slack`` (largest damper relaxation in [m/s]).
     """
 
     u: np.ndarray
@@ -256,7 +256,11 @@ class Controller:
             status=status,
             reason=reason,
             residuals=solution.residuals,
-            info={"situation": sit, "n_dampers": solution.n_dampers},
+            info={
+                "situation": sit,
+                "n_dampers": solution.n_dampers,
+                "damper_slack": solution.damper_slack,
+            },
         )
 
     def _stop(self, solution: Solution, sit: Situation) -> Command:
@@ -271,7 +275,11 @@ class Controller:
             status=Status.FALLBACK_STOP,
             reason=f"{solution.reason}; {note}" if solution.reason else note,
             residuals=Residuals(),
-            info={"situation": sit, "n_dampers": solution.n_dampers},
+            info={
+                "situation": sit,
+                "n_dampers": solution.n_dampers,
+                "damper_slack": solution.damper_slack,
+            },
         )
 
 

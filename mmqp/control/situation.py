@@ -87,6 +87,9 @@ class Situation:
         obstacles: (n, 3) the tick's obstacle centres in [m].
         velocities: (n, 3) their velocities in [m/s].
         v_rep: The repulsive speed v_rep in [m/s].
+        obstacle_distance: (n,) each obstacle's distance to its nearest robot part in [m]
+            (0 inside the base).
+        obstacle_r_min: (n,) each obstacle's own stop distance r_min in [m].
     """
 
     zone: int
@@ -113,6 +116,13 @@ class Situation:
     obstacles: np.ndarray
     velocities: np.ndarray
     v_rep: float
+    obstacle_distance: np.ndarray
+    obstacle_r_min: np.ndarray
+
+    @property
+    def obstacle_margin(self) -> np.ndarray:
+        """(n,) each obstacle's distance minus its own r_min in [m] (negative: inside r_min)."""
+        return self.obstacle_distance - self.obstacle_r_min
 
     @property
     def ee_repulsion(self) -> np.ndarray:
@@ -243,7 +253,17 @@ def observe(
         v_obs = math.sqrt(float(velocities[index] @ velocities[index]))
         jac_pr = robot.jacobian_u(q, body_id, p_r)
         d_ee, d_hat_ee = nearest_to_point(p_ee, obstacles)
+        per_obstacle = distances.distance.min(axis=1)
+        per_obstacle[distances.inside] = 0.0
+        speeds = np.sqrt((velocities * velocities).sum(axis=1))
+        r_mins = np.array(
+            [
+                safety_radii(s, params.r_inf, params.r_sup, params.v_inf, params.v_sup).r_min
+                for s in speeds.tolist()
+            ]
+        )
     else:
+        per_obstacle, r_mins = np.zeros(0), np.zeros(0)
         d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
         on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
@@ -272,4 +292,6 @@ def observe(
         obstacles=obstacles,
         velocities=velocities,
         v_rep=params.v_rep,
+        obstacle_distance=per_obstacle,
+        obstacle_r_min=r_mins,
     )

@@ -66,6 +66,8 @@ class Solution:
         reason: Why a fallback, a retry or a refinement was taken; empty otherwise.
         residuals: The command's constraint residuals.
         n_dampers: Dampers in the tick's QP (qp mode).
+        damper_slack: Largest relaxation of a damper bound in [m/s] (qp mode; 0 when every
+            damper holds as written).
     """
 
     u: np.ndarray
@@ -73,3 +75,4 @@ class Solution:
     reason: str = ""
     residuals: Residuals = field(default_factory=Residuals)
     n_dampers: int = 0
+    damper_slack: float = 0.0
