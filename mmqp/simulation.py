@@ -46,13 +46,24 @@ METRIC_UNITS = {
 
 @dataclass(frozen=True)
 class Result:
-    """A run: its scenario name, solver, metrics (SI units) and per-tick log arrays."""
+    """A run: its scenario name, solver, metrics (SI units), per-tick log arrays and verdict.
+
+    Attributes:
+        failures: Why the run failed, one reason with its figures per entry; empty if it
+            succeeded.
+    """
 
     scenario: str
     solver: str
     backend: str
     metrics: dict[str, float]
     log: dict[str, np.ndarray]
+    failures: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """Whether the run succeeded (no failure)."""
+        return not self.failures
 
     def save(self, folder: str | Path) -> Path:
         """Write ``metrics.json`` and ``log.npz`` into ``folder`` (created); returns it."""
