@@ -13,10 +13,11 @@ import numpy.typing as npt
 
 from .control.assemble import TickProblem
 from .control.backends import check_backend
+from .control.proximity import released
 from .control.situation import Reference, Situation, observe
 from .control.solution import Residuals, Solution, Status
 from .control.solvers import SOLVERS, QPSolver, make_solver
-from .errors import InvalidInputError, as_points, check_positive, unknown_name
+from .errors import InvalidInputError, as_points, as_vector, check_positive, unknown_name
 from .geometry.rotations import pose_to_vector
 from .params import Params
 from .robot import Robot
@@ -25,6 +26,9 @@ from .scenario import Scenario
 #: Relative overshoot of a limit accepted as solver round-off (then clipped to the limit);
 #: iterative backends (proxqp at 1e-9) were seen 3e-8 over. Anything larger stops the robot.
 LIMIT_RTOL = 1e-6
+#: An excess over an acceleration bound this small [m/s, rad/s] is the rounding of u_prev ± a·dt
+#: itself (ulps of u), neither clipped nor reported.
+_ROUNDING = 1e-12
 
 
 @dataclass(frozen=True)
@@ -101,6 +105,9 @@ class Controller:
         self.backend = check_backend(backend)
         self.dt = check_positive(dt, "dt", " s")
         self._previous: tuple[float, np.ndarray] | None = None
+        self._u_prev = np.zeros(robot.nu)
+        self._a_prev = np.zeros(robot.nu)
+        self._radii: tuple[float, np.ndarray, np.ndarray] | None = None  # t, pairs', ee's r_min
         self._solver = make_solver(
             solver, robot, self.params, self.backend, self.dt, tasks, constraints, limits
         )
@@ -174,8 +181,48 @@ class Controller:
                     f"got {velocity.shape}"
                 )
         reference = self.reference or self._hold(q)
-        sit = observe(self.robot, self.params, reference, q, t, obstacles, velocity)
+        floor = None
+        if self._radii is not None:
+            t_prev, pairs, ee = self._radii
+            floor = (
+                released(pairs, t - t_prev, self.params),
+                released(ee, t - t_prev, self.params),
+            )
+        sit = observe(
+            self.robot,
+            self.params,
+            reference,
+            q,
+            t,
+            obstacles,
+            velocity,
+            self._u_prev,
+            floor,
+            self._a_prev,
+        )
         return q, sit, t, obstacles
+
+    def reset(self, u: npt.ArrayLike | None = None) -> None:
+        """Forget the previous tick: the previous command becomes ``u`` (nu,) in
+        [m/s, rad/s, rad/s …] (rest if omitted), and obstacle velocities are estimated afresh.
+
+        The ``qp`` mode's acceleration limits are measured from this command; a new
+        controller starts from rest.
+
+        Raises:
+            InvalidInputError: ``u`` of the wrong size, not finite, or above the velocity limits.
+        """
+        self._previous = self._radii = None
+        self._a_prev = np.zeros(self.robot.nu)
+        if u is None:
+            self._u_prev = np.zeros(self.robot.nu)
+            return
+        u = as_vector(u, self.robot.nu, "u")
+        if np.any(np.abs(u) > self._u_max):
+            raise InvalidInputError(
+                f"u = {u.tolist()} exceeds the velocity limits {self._u_max.tolist()}"
+            )
+        self._u_prev = u
 
     def _hold(self, q: np.ndarray) -> Reference:
         """The reference that holds the end-effector pose and the base pose of q."""
@@ -203,7 +250,12 @@ class Controller:
         q, sit, t, obstacles = self._observe(q, t, obstacles_xyz, obstacles_velocity)
         self._previous = (t, obstacles.copy())
         solution = self._solver.solve(q, sit)
-        return self._guard(solution, sit)
+        command = self._guard(solution, sit)
+        self._a_prev = (command.u - self._u_prev) / self.dt
+        self._u_prev = command.u
+        if sit.proximity is not None:
+            self._radii = (t, sit.proximity.r_min, sit.ee_radii[:, 0])
+        return command
 
     def build_problem(
         self,
@@ -242,6 +294,16 @@ class Controller:
             u = np.minimum(np.maximum(u, -self._u_max), self._u_max)
             note = f"guard: clipped round-off of {excess:.1e} above a velocity limit"
             reason = f"{reason}; {note}" if reason else note
+        if isinstance(self._solver, QPSolver):  # the acceleration limits, the same way
+            lower, upper = self._solver.motion.bounds(self.dt, jerk=False)
+            slack = (upper - lower) * LIMIT_RTOL + 1e-12
+            over = float(np.max(np.maximum(u - upper, lower - u)))
+            if over > float(np.min(slack)):
+                return self._stop(solution, sit)
+            if over > _ROUNDING:
+                u = np.minimum(np.maximum(u, lower), upper)
+                note = f"guard: clipped round-off of {over:.1e} above an acceleration limit"
+                reason = f"{reason}; {note}" if reason else note
         wheels = self.robot.wheel_speeds(float(u[0]), float(u[1]))
         left, right = wheels.tolist()
         checked = self.solver != "closed_form"  # the paper's law has no wheel limit
@@ -264,14 +326,20 @@ class Controller:
         )
 
     def _stop(self, solution: Solution, sit: Situation) -> Command:
+        """A stop: braking from the previous command at the acceleration limits (qp mode), or
+        zero (the other modes have no acceleration limits)."""
         note = f"{solution.status} command {solution.u} is not finite or exceeds the limits"
-        u = np.zeros(self.robot.nu)
+        if isinstance(self._solver, QPSolver):
+            u = self._solver.motion.brake(self.dt)
+            note += "; braking at the acceleration limits"
+        else:
+            u = np.zeros(self.robot.nu)
         return Command(
             u=u,
-            v=0.0,
-            omega=0.0,
+            v=float(u[0]),
+            omega=float(u[1]),
             qdot=u[2:].copy(),
-            wheel_speeds=np.zeros(2),
+            wheel_speeds=self.robot.wheel_speeds(float(u[0]), float(u[1])),
             status=Status.FALLBACK_STOP,
             reason=f"{solution.reason}; {note}" if solution.reason else note,
             residuals=Residuals(),

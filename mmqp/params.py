@@ -54,6 +54,21 @@ class Params:
     #: Drive-wheel speed limit ``|ω_l|``, ``|ω_r|`` [rad/s] (QP modes): the MiR100's 1.5 m/s top speed
     #: (datasheet) over its 0.0625 m wheel radius.
     wheel_speed_max: float = 24.0
+    #: Base forward acceleration limit [m/s²] (qp mode, hard). MiR publishes no acceleration
+    #: for the MiR100; 1.0 m/s² is the ceiling the safety issue allows where none is published.
+    v_dot_max: float = 1.0
+    #: Base yaw acceleration limit [rad/s²] (qp mode, hard; unpublished for the MiR100, so the
+    #: 2.0 rad/s² ceiling).
+    omega_dot_max: float = 2.0
+    #: Arm joint acceleration limit [rad/s²] (qp mode, hard): the value of Universal Robots'
+    #: ROS MoveIt configuration (``joint_limits.yaml`` of ``ur_moveit_config``).
+    qddot_max: float = 10.0
+    #: Share of a point's largest deceleration along a damper's normal that the braking-aware
+    #: dampers plan with (qp mode), in (0, 1]: the rest is left for the tasks.
+    braking_share: float = 0.5
+    #: Half-width of the band around each zone boundary over which the qp mode blends the
+    #: zones' terms [m] (the closed form keeps the paper's hard switch).
+    zone_blend: float = 0.25
 
     def __post_init__(self) -> None:
         positive = [f.name for f in fields(self) if f.type in ("float", float)]
@@ -76,10 +91,17 @@ class Params:
             raise InvalidInputError(
                 f"kanayama must be one of {list(KANAYAMA_FORMS)}, got {self.kanayama!r}"
             )
+        if not self.braking_share <= 1.0:
+            raise InvalidInputError(f"braking_share = {self.braking_share} must lie in (0, 1]")
         if not self.r_inf <= self.r_sup:
             raise InvalidInputError(f"r_inf = {self.r_inf} must be <= r_sup = {self.r_sup}")
         if not self.v_inf < self.v_sup:
             raise InvalidInputError(f"v_inf = {self.v_inf} must be < v_sup = {self.v_sup}")
+        if not 2.0 * self.zone_blend < self.zone1_distance - self.zone2_distance:
+            raise InvalidInputError(
+                f"zone_blend = {self.zone_blend} m must be < half the gap between the zone "
+                f"boundaries, ({self.zone1_distance} − {self.zone2_distance})/2 m"
+            )
         if not self.zone2_distance < self.zone1_distance:
             raise InvalidInputError(
                 f"zone2_distance = {self.zone2_distance} m must be < zone1_distance = "
@@ -94,6 +116,12 @@ class Params:
     def u_max(self, n_arm: int) -> np.ndarray:
         """(n_arm + 2,) limits of ``|u|``: ``[v_max, ω_max, q̇_max …]`` in [m/s, rad/s, rad/s …]."""
         return np.concatenate([[self.v_max, self.omega_max], np.full(n_arm, self.qdot_max)])
+
+    def u_dot_max(self, n_arm: int) -> np.ndarray:
+        """(n_arm + 2,) acceleration limits ``[v̇_max, ω̇_max, q̈_max …]`` in [m/s², rad/s², rad/s² …]."""
+        return np.concatenate(
+            [[self.v_dot_max, self.omega_dot_max], np.full(n_arm, self.qddot_max)]
+        )
 
     @functools.cached_property
     def gains(self) -> np.ndarray:

@@ -17,7 +17,7 @@ from .params import Params
 _TOP_KEYS = {"description", "duration", "dt", "start", "target", "controller", "zones", "obstacles"}
 _POSE_KEYS = {"position", "zyz_deg"}
 _START_KEYS = _POSE_KEYS | {"base_position", "base_yaw_deg"}
-_ZONE_KEYS = {"enabled", "zone1_distance", "zone2_distance", "w_mp", "w_a"}
+_ZONE_KEYS = {"enabled", "zone1_distance", "zone2_distance", "w_mp", "w_a", "blend"}
 _OBSTACLE_KEYS = {"start", "end", "waypoints", "times", "name"}
 _CONTROLLER_KEYS = {f.name for f in dataclasses.fields(Params) if not f.name.startswith("zone")} - {
     "zones"
@@ -228,6 +228,7 @@ def _controller(raw: dict[str, Any], path: Path) -> dict[str, Any]:
         ("zone2_distance", "zone2_distance"),
         ("w_mp", "zone2_w_mp"),
         ("w_a", "zone2_w_a"),
+        ("blend", "zone_blend"),
     ):
         if key in zones:
             values[name] = _number(zones[key], f"zones.{key}", path, positive=True)

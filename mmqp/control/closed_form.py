@@ -67,13 +67,16 @@ def base_repulsion(q: np.ndarray, sit: Situation, params: Params) -> np.ndarray:
     return dls_pinv(J0, params.epsilon, params.lambda_max) @ x0
 
 
-def zone1_velocity(q: np.ndarray, sit: Situation, params: Params, n_arm: int) -> np.ndarray:
-    """Zone 1: Kanayama tracking (Eq. 8) plus the base's repulsion (Eq. 9 or 7); arm frozen."""
+def zone1_velocity(
+    q: np.ndarray, sit: Situation, params: Params, n_arm: int, repulsion: bool = True
+) -> np.ndarray:
+    """Zone 1: Kanayama tracking (Eq. 8) plus the base's repulsion (Eq. 9 or 7, unless
+    ``repulsion`` is False); arm frozen."""
     ref = sit.base_ref
     v, omega = kanayama(
         q[:3], ref.pose, ref.v, ref.omega, params.k_x, params.k_y, params.k_theta, params.kanayama
     )
-    if sit.a_v > 0.0:
+    if repulsion and sit.a_v > 0.0:
         dv, domega = base_repulsion(q, sit, params)
         v, omega = v + dv, omega + domega
     u = np.zeros(2 + n_arm)

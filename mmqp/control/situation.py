@@ -20,6 +20,7 @@ from ..geometry.rotations import orientation_error_rows
 from ..geometry.trajectories import BaseReference, EEReference, base_reference, ee_reference
 from ..params import Params
 from ..robot import Robot
+from .proximity import Proximity, pair_radii, proximity
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
 _UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
@@ -87,9 +88,21 @@ class Situation:
         obstacles: (n, 3) the tick's obstacle centres in [m].
         velocities: (n, 3) their velocities in [m/s].
         v_rep: The repulsive speed v_rep in [m/s].
-        obstacle_distance: (n,) each obstacle's distance to its nearest robot part in [m]
-            (0 inside the base).
-        obstacle_r_min: (n,) each obstacle's own stop distance r_min in [m].
+        obstacle_distance: (n,) each obstacle's distance in [m] to the robot part where its
+            margin is least (the arm segments and the base as a 3-D body; negative inside the
+            base): the truth every solver's run is judged by.
+        obstacle_r_min: (n,) that pair's own stop distance r_min in [m].
+        proximity: Every (part, obstacle) pair (:func:`~mmqp.control.proximity.proximity`),
+            None without obstacles.
+        blend_base: Zone 1's share in [0, 1] (1 well inside zone 1, 0 well outside), a smooth
+            step over ±``zone_blend`` around ``zone1_distance`` (the qp mode's blend).
+        blend_priority: Zone 2's share against zone 3, likewise around ``zone2_distance``.
+        u_prev: (nu,) the previous command.
+        a_prev: (nu,) the acceleration that led to it, in [m/s², rad/s² …].
+        ee_distance: (n,) each obstacle's distance to the end effector in [m].
+        ee_normal: (n, 3) unit vectors from each obstacle to the end effector.
+        ee_radii: (n, 3) each obstacle's r_min, r_m, r for the end effector in [m] (from the
+            speed at which it closes in on the end effector under the previous command).
     """
 
     zone: int
@@ -118,6 +131,14 @@ class Situation:
     v_rep: float
     obstacle_distance: np.ndarray
     obstacle_r_min: np.ndarray
+    proximity: Proximity | None
+    blend_base: float
+    blend_priority: float
+    u_prev: np.ndarray
+    a_prev: np.ndarray
+    ee_distance: np.ndarray
+    ee_normal: np.ndarray
+    ee_radii: np.ndarray
 
     @property
     def obstacle_margin(self) -> np.ndarray:
@@ -144,6 +165,23 @@ def zone_of(planar_distance: float, params: Params) -> int:
     if planar_distance > params.zone2_distance:
         return 2
     return 3
+
+
+def smooth_step(x: float) -> float:
+    """3x² − 2x³ on [0, 1], 0 below, 1 above: continuous with its slope."""
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def zone_blend(planar_distance: float, params: Params) -> tuple[float, float]:
+    """The qp mode's zone shares (zone 1's, zone 2's against zone 3's) at d_t [m]: smooth steps
+    over ±``zone_blend`` around each boundary; (0, 0) without zones."""
+    if not params.zones:
+        return 0.0, 0.0
+    b = params.zone_blend
+    base = smooth_step((planar_distance - params.zone1_distance + b) / (2.0 * b))
+    priority = smooth_step((planar_distance - params.zone2_distance + b) / (2.0 * b))
+    return base, priority
 
 
 def zone_weights(zone: int, n_arm: int, params: Params) -> np.ndarray:
@@ -221,6 +259,9 @@ def observe(
     t: float,
     obstacles: np.ndarray,
     velocities: np.ndarray,
+    u_prev: np.ndarray | None = None,
+    r_min_floor: tuple[np.ndarray, np.ndarray] | None = None,
+    a_prev: np.ndarray | None = None,
 ) -> Situation:
     """Build the tick's :class:`Situation` from the state, the time and the obstacles.
 
@@ -232,13 +273,21 @@ def observe(
         t: Time in [s].
         obstacles: (n, 3) obstacle centres in [m].
         velocities: (n, 3) obstacle velocities in [m/s].
+        u_prev: (nu,) the previous command (zero if omitted).
+        r_min_floor: The least r_min of every pair (n, m) and of every obstacle against the
+            end effector (n,) in [m] (:func:`~mmqp.control.proximity.released` of the last
+            tick's); none if omitted.
+        a_prev: (nu,) the acceleration that led to u_prev (zero if omitted).
     """
+    u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
     T_ee = robot.ee_pose(q)
     p_ee = T_ee[:3, 3]
     ref = reference.ee(t)
     x, y, z = p_ee.tolist()  # the handful of scalars below: plain floats are cheaper
     x_t, y_t = reference.ee_target[:2].tolist()
-    zone = zone_of(math.hypot(x_t - x, y_t - y), params)
+    planar = math.hypot(x_t - x, y_t - y)
+    zone = zone_of(planar, params)
+    blend_base, blend_priority = zone_blend(planar, params)
     x_d, y_d, z_d = ref.position.tolist()
     rotation_error = orientation_error_rows(T_ee[:3, :3].tolist(), ref.rotation.tolist())
     error = np.array([x_d - x, y_d - y, z_d - z, *rotation_error])
@@ -253,17 +302,33 @@ def observe(
         v_obs = math.sqrt(float(velocities[index] @ velocities[index]))
         jac_pr = robot.jacobian_u(q, body_id, p_r)
         d_ee, d_hat_ee = nearest_to_point(p_ee, obstacles)
-        per_obstacle = distances.distance.min(axis=1)
-        per_obstacle[distances.inside] = 0.0
-        speeds = np.sqrt((velocities * velocities).sum(axis=1))
-        r_mins = np.array(
-            [
-                safety_radii(s, params.r_inf, params.r_sup, params.v_inf, params.v_sup).r_min
-                for s in speeds.tolist()
-            ]
+        pairs = proximity(
+            robot,
+            q,
+            robot.map_at(float(q[2])),
+            u_prev,
+            obstacles,
+            velocities,
+            params,
+            None if r_min_floor is None else r_min_floor[0],
         )
+        margin = pairs.margin
+        worst = np.argmin(margin, axis=1)
+        rows = np.arange(len(obstacles))
+        per_obstacle, r_mins = pairs.distance[rows, worst], pairs.r_min[rows, worst]
+        offsets = p_ee[None, :] - obstacles
+        ee_distance = np.sqrt((offsets * offsets).sum(axis=1))
+        ee_normal = offsets / np.maximum(ee_distance, 1e-12)[:, None]
+        ee_normal[ee_distance <= 1e-12] = _UP
+        relative = velocities - jac_ee[:3] @ u_prev
+        closing = np.maximum(np.einsum("ni,ni->n", ee_normal, relative), 0.0)
+        r_min_ee = pair_radii(closing, params)[0]
+        if r_min_floor is not None and r_min_floor[1].shape == r_min_ee.shape:
+            np.maximum(r_min_ee, r_min_floor[1], out=r_min_ee)
+        ee_radii = np.stack([r_min_ee, r_min_ee * (7.0 / 6.0), r_min_ee * (4.0 / 3.0)], 1)
     else:
-        per_obstacle, r_mins = np.zeros(0), np.zeros(0)
+        per_obstacle, r_mins, pairs = np.zeros(0), np.zeros(0), None
+        ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
         d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
         on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
@@ -274,7 +339,11 @@ def observe(
         xdot_d=ref.velocity,
         error=error,
         jac_ee=jac_ee,
-        base_ref=reference.base(t, params.k_path) if zone == 1 else _NO_BASE_REFERENCE,
+        base_ref=(
+            reference.base(t, params.k_path)
+            if zone == 1 or blend_base > 0.0
+            else _NO_BASE_REFERENCE
+        ),
         distance=d,
         p_r=p_r,
         d_hat=d_hat,
@@ -294,4 +363,12 @@ def observe(
         v_rep=params.v_rep,
         obstacle_distance=per_obstacle,
         obstacle_r_min=r_mins,
+        proximity=pairs,
+        blend_base=blend_base,
+        blend_priority=blend_priority,
+        u_prev=u_prev,
+        a_prev=np.zeros(robot.nu) if a_prev is None else a_prev,
+        ee_distance=ee_distance,
+        ee_normal=ee_normal,
+        ee_radii=ee_radii,
     )

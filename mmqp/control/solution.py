@@ -18,18 +18,19 @@ class Status(StrEnum):
         STOP: Closed form and qp_equivalent: a distance fell below r_min, the command is zero.
         HOLD_RELAXED: qp, null_space: the end-effector hold and the constraints could not
             both be met; the hold became a heavy soft task.
-        FALLBACK_MIN_MOTION: qp: the primary QP failed; the least motion within every
-            constraint.
-        FALLBACK_RETREAT: qp: that failed too; the dampers were replaced by retreat tasks.
-        FALLBACK_STOP: Every QP failed, or the command was not finite or above a limit.
+        DAMPERS_RELAXED: qp: the dampers could not all hold; each was relaxed by the least
+            slack (one per damper, heavily weighted), so that every close part is still
+            pushed away as far as the limits allow.
+        FALLBACK_STOP: Every QP failed, or the command was not finite or above a limit; the
+            command brakes from the previous one at the acceleration limits (qp mode), or is
+            zero (the other modes).
     """
 
     OK = "ok"
     SATURATED = "saturated"
     STOP = "stop"
     HOLD_RELAXED = "hold_relaxed"
-    FALLBACK_MIN_MOTION = "fallback_min_motion"
-    FALLBACK_RETREAT = "fallback_retreat"
+    DAMPERS_RELAXED = "dampers_relaxed"
     FALLBACK_STOP = "fallback_stop"
 
     @property

@@ -277,3 +277,102 @@ def point_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """(n_points,) bool: whether planar points lie inside a convex polygon (vertices CCW)."""
     edges = np.concatenate([vertices[1:], vertices[:1]]) - vertices  # (n_v, 2)
     return _left_of_every_edge(points[:, None, :] - vertices[None, :, :], edges)
+
+
+class PrismDistances(NamedTuple):
+    """Signed distances from points to a vertical prism (the base as a 3-D body).
+
+    Attributes:
+        distance: (n,) signed distance in [m]: positive outside, minus the depth of
+            penetration inside (through the side faces or the top; never the floor).
+        closest: (n, 3) the closest point on the prism's surface (inside: on the face the
+            point is nearest to).
+        normal: (n, 3) unit vector along which moving the prism increases the distance: from
+            the point to the surface outside, from the surface to the point inside (continuous
+            across the surface).
+    """
+
+    distance: np.ndarray
+    closest: np.ndarray
+    normal: np.ndarray
+
+
+def prism_distances(
+    points: np.ndarray, outline: np.ndarray, x: float, y: float, theta: float, height: float
+) -> PrismDistances:
+    """Signed distances from (n, 3) points to the prism of a convex CCW outline from z = 0 to h.
+
+    Args:
+        points: (n, 3) float64 points in [m].
+        outline: (n_edge, 2, 2) closed CCW outline edges in the base frame in [m]
+            (:func:`polygon_edges`), n_edge ≥ 3.
+        x, y, theta: The base pose in [m, rad].
+        height: h, the prism's top (the deck) in [m].
+    """
+    return PrismDistances(*_prism_distances(points, outline, x, y, theta, height))
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:], numba.float64[:, :], numba.float64[:, :]))(
+        array_in(2), array_in(3), numba.float64, numba.float64, numba.float64, numba.float64
+    ),
+)
+def _prism_distances(
+    points: np.ndarray, outline: np.ndarray, x: float, y: float, theta: float, height: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    """The arrays of :class:`PrismDistances`."""
+    n, n_edge = points.shape[0], outline.shape[0]
+    distance = np.empty(n)
+    closest = np.empty((n, 3))
+    normal = np.empty((n, 3))
+    c, s = np.cos(theta), np.sin(theta)
+    for i in range(n):
+        wx, wy, z = points[i, 0] - x, points[i, 1] - y, points[i, 2]
+        px, py = c * wx + s * wy, -s * wx + c * wy  # in the base frame
+        inside = True
+        best, bx, by, ex, ey = np.inf, 0.0, 0.0, 0.0, 0.0  # nearest boundary point, its edge
+        for j in range(n_edge):
+            ax, ay = outline[j, 0, 0], outline[j, 0, 1]
+            lx, ly = outline[j, 1, 0] - ax, outline[j, 1, 1] - ay
+            dx, dy = px - ax, py - ay
+            if lx * dy - ly * dx < 0.0:
+                inside = False
+            length_sq = lx * lx + ly * ly
+            t = (dx * lx + dy * ly) / length_sq if length_sq > 0.0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            gx, gy = dx - t * lx, dy - t * ly
+            d = np.sqrt(gx * gx + gy * gy)
+            if d < best:
+                best, bx, by, ex, ey = d, ax + t * lx, ay + t * ly, lx, ly
+        zc = min(max(z, 0.0), height)
+        if not inside:  # the nearest point of the side faces, at the clamped height
+            cx, cy, cz = bx, by, zc
+            gx, gy, gz = cx - px, cy - py, cz - z
+            d = np.sqrt(gx * gx + gy * gy + gz * gz)
+            if d > 1e-12:
+                nx, ny, nz = gx / d, gy / d, gz / d
+            else:  # on the surface: the inward normal of the nearest edge
+                norm = np.sqrt(ex * ex + ey * ey)
+                nx, ny, nz = -ey / norm, ex / norm, 0.0
+            sign = 1.0
+        elif z > height:  # above the deck: the top face
+            cx, cy, cz = px, py, height
+            d, nx, ny, nz, sign = z - height, 0.0, 0.0, -1.0, 1.0
+        else:  # inside: out through the nearest side face or the top, whichever is nearer
+            sign = -1.0
+            if height - zc < best:
+                cx, cy, cz = px, py, height
+                d, nx, ny, nz = height - zc, 0.0, 0.0, -1.0
+            else:
+                cx, cy, cz = bx, by, zc
+                d = best
+                norm = np.sqrt(ex * ex + ey * ey)
+                nx, ny, nz = -ey / norm, ex / norm, 0.0  # inward edge normal (CCW)
+        distance[i] = sign * d
+        closest[i, 0] = c * cx - s * cy + x
+        closest[i, 1] = s * cx + c * cy + y
+        closest[i, 2] = cz
+        normal[i, 0] = c * nx - s * ny
+        normal[i, 1] = s * nx + c * ny
+        normal[i, 2] = nz
+    return distance, closest, normal

@@ -1,5 +1,7 @@
 """QP tasks (``mink.Task``) and limits (``mink.Limit``) of mmqp, one class per module."""
 
+from .acceleration_limit import AccelerationLimit
+from .braking_joint_limit import BrakingJointLimit
 from .damper_limit import DamperPair, ObstacleDamperLimit
 from .end_effector_task import EndEffectorTask, clik_target
 from .joint_room_limit import JointRoomLimit
@@ -11,6 +13,8 @@ from .velocity_target_task import VelocityTargetTask
 from .velocity_task import VelocityTask, build_ik, set_dt
 
 __all__ = [
+    "AccelerationLimit",
+    "BrakingJointLimit",
     "DamperPair",
     "EndEffectorTask",
     "JointRoomLimit",

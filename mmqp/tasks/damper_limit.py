@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mink
@@ -22,6 +23,9 @@ class DamperPair:
         r_min: Stop distance r_min of this pair in [m].
         r: Influence distance r > r_min of this pair in [m].
         obstacle: Index of the obstacle in the tick's obstacle array.
+        deceleration: Deceleration a of P along the normal the damper plans with in [m/s²]
+            (inf: the plain velocity damper, no braking curve).
+        part: Index of the robot part (its column in the tick's proximity pairs).
     """
 
     body_id: int
@@ -32,6 +36,19 @@ class DamperPair:
     r_min: float
     r: float
     obstacle: int = 0
+    deceleration: float = math.inf
+    part: int = 0
+
+    def allowed_approach(self, xi: float) -> float:
+        """How fast P may approach the obstacle in [m/s]: the velocity damper's
+        ξ·(d − r_min)/(r − r_min) (negative inside r_min: P must move away), and with a finite
+        deceleration a, outside r_min, at most √(2·a·(d − r_min)), the speed it can still
+        brake from at a before r_min."""
+        gap = self.distance - self.r_min
+        linear = xi * gap / (self.r - self.r_min)
+        if gap <= 0.0 or self.deceleration == math.inf:
+            return linear
+        return min(linear, math.sqrt(2.0 * self.deceleration * gap))
 
 
 class ObstacleDamperLimit(mink.Limit):
@@ -42,8 +59,11 @@ class ObstacleDamperLimit(mink.Limit):
 
     .. math::
 
-        -\hat n^T J_P\,\Delta q \le dt\,\Big(\xi\,\frac{d - r_{min}}{r - r_{min}}
-            - \hat n^T v_o\Big).
+        -\hat n^T J_P\,\Delta q \le dt\,\Big(\min\big(\xi\,\frac{d - r_{min}}{r - r_{min}},
+            \sqrt{2 a (d - r_{min})}\big) - \hat n^T v_o\Big)
+
+    (:meth:`DamperPair.allowed_approach`: the braking curve only for a pair with a finite
+    deceleration a, outside its r_min).
 
     Unlike mink's ``CollisionAvoidanceLimit`` the right-hand side is a velocity bound times
     dt, so the per-tick approach is at most ξ·dt·(d − r_min)/(r − r_min): no part crosses
@@ -76,11 +96,10 @@ class ObstacleDamperLimit(mink.Limit):
         return out
 
     def bounds(self) -> np.ndarray:
-        """(n_pairs,) the bound on −ḋ of each pair in [m/s]: ξ·(d − r_min)/(r − r_min) − n̂ᵀv_o."""
+        """(n_pairs,) the bound on −ḋ of each pair in [m/s]: its allowed approach − n̂ᵀv_o."""
         return np.array(
             [
-                self.xi * (p.distance - p.r_min) / (p.r - p.r_min)
-                - float(p.normal @ p.obstacle_velocity)
+                p.allowed_approach(self.xi) - float(p.normal @ p.obstacle_velocity)
                 for p in self.pairs
             ]
         )

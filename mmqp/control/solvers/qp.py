@@ -2,31 +2,33 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
 import mink
 import numpy as np
+import qpsolvers
 
+from ...geometry.gains import Radii, gain_end_effector, gain_repulsion
 from ...params import Params
 from ...robot import Robot
 from ...tasks import (
-    DamperPair,
+    AccelerationLimit,
+    BrakingJointLimit,
     EndEffectorTask,
-    JointRoomLimit,
     MetricTask,
     NonholonomicTask,
     ObstacleDamperLimit,
     PointVelocityTask,
-    UnicycleVelocityLimit,
     VelocityTargetTask,
     clik_target,
 )
 from ..assemble import TickProblem, assemble
 from ..backends import solve
 from ..closed_form import zone1_velocity
-from ..dampers import damper_pairs
-from ..situation import Situation
+from ..dampers import braking_pairs
+from ..situation import Situation, zone_weights
 from ..solution import Residuals, Solution, Status
 
 #: Cost of the W metric relative to the tasks: small, so that it only resolves the redundancy
@@ -36,6 +38,35 @@ METRIC_SCALE = 1e-4
 RELAXED_HOLD_COST = 10.0
 #: Exponent of the preconditioner u = W^PRECONDITIONER·z (see ``qp_equivalent.preconditioner``).
 PRECONDITIONER = -0.125
+#: Largest cost of the end-effector hold while zone 1 blends in (null_space mode).
+HOLD_BLEND_COST = 1e3
+#: Cost of the arm's rest in zone 1 at full share (soft, so that an arm still moving brakes
+#: within its acceleration limits and a damper may still move it).
+ARM_REST_COST = 30.0
+#: Cost of each damper's slack: a slack of 1 mm/s costs as much as 1 m/s of task error.
+SLACK_COST = 1e3
+#: Time over which a command's acceleration may swing from 0 to its limit [s]: a jerk limit
+#: wherever it leaves room (released, and reported, on a tick whose QP it makes infeasible).
+JERK_TIME = 0.02
+#: Cost of the change of the command from the previous tick, in the metric W like the metric
+#: itself and ten times its scale: a calm tie-break well below the tasks that keeps the
+#: metric's steady state (null-space motion decays by 1/101 a tick, ~0.2 s at 500 Hz).
+SMOOTHING_SCALE = 10.0 * METRIC_SCALE
+
+
+#: Cost of the base's yaw rate outside zone 1 [m/rad], times min(1, √(w_mp/w_a)) and faded
+#: by the tool's lag (:data:`LAG_SCALE`): the base turns when the tasks need it, not to shave
+#: the last part of an unreachable demand; where W gives the base priority it turns freely
+#: (the dampers are hard and override the cost).
+ROTATION_COST = 1.0
+#: Lag of the end effector behind its reference at which the yaw cost is halved [m]: the base
+#: turning is "needed" when the tool falls behind (e.g. around an obstacle), not while it tracks.
+LAG_SCALE = 0.1
+
+
+def yaw_ratio(weights: np.ndarray) -> float:
+    """√(w_mp/w_a) of W's diagonal (nu,): how much W prefers the arm to the base."""
+    return math.sqrt(float(weights[1]) / float(np.mean(weights[2:])))
 
 
 class Attempt(NamedTuple):
@@ -47,23 +78,75 @@ class Attempt(NamedTuple):
     limits: tuple[mink.Limit, ...]
 
 
+def blended_weights(sit: Situation, params: Params, n_arm: int) -> np.ndarray:
+    """W's diagonal between zone 3's and zone 2's, geometric in zone 2's share."""
+    share = sit.blend_priority
+    if not params.zones or share == 0.0:
+        return zone_weights(3, n_arm, params)
+    if share == 1.0:
+        return zone_weights(2, n_arm, params)
+    w3, w2 = zone_weights(3, n_arm, params), zone_weights(2, n_arm, params)
+    return np.exp((1.0 - share) * np.log(w3) + share * np.log(w2))
+
+
+def ee_repulsion(sit: Situation, v_rep: float) -> np.ndarray:
+    """(3,) Σ_o a_e,o·v_rep·d̂_o over the obstacles, each with its own radii, capped at v_rep
+    in [m/s] (continuous in the obstacles: no nearest-obstacle switch)."""
+    total = np.zeros(3)
+    for d, normal, (_, r_m, r) in zip(
+        sit.ee_distance.tolist(), sit.ee_normal, sit.ee_radii.tolist(), strict=True
+    ):
+        a_e = gain_end_effector(d, Radii(0.0, r_m, r))
+        if a_e > 0.0:
+            total += (a_e * v_rep) * normal
+    norm = math.sqrt(float(total @ total))
+    return total * (v_rep / norm) if norm > v_rep else total
+
+
+def repulsion_pairs(sit: Situation) -> list[tuple[int, np.ndarray, np.ndarray, float, float]]:
+    """``(body, point, normal, a_v, a_h)`` of every pair inside its own r: the link repulsion
+    per pair, with a_h = (1 − a_e of its obstacle)·the raised cosine of d (0 when the end
+    effector is within r_m, as the paper's a_h, and continuous)."""
+    prox = sit.proximity
+    if prox is None:
+        return []
+    out = []
+    for o, part in zip(*np.nonzero(prox.distance < prox.r), strict=True):
+        d = float(prox.distance[o, part])
+        radii = Radii(float(prox.r_min[o, part]), float(prox.r_m[o, part]), float(prox.r[o, part]))
+        _, r_m_ee, r_ee = sit.ee_radii[o].tolist()
+        a_e = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m_ee, r_ee))
+        a_h = (1.0 - a_e) * gain_end_effector(d, radii)
+        if a_h > 0.0:
+            point, normal = prox.point[o, part], prox.normal[o, part]
+            out.append((int(prox.body[part]), point, normal, gain_repulsion(d, radii), a_h))
+    return out
+
+
 class QPSolver:
     r"""The constrained controller: one QP per tick with hard limits and dampers.
 
     The terms, each a mink object of :mod:`mmqp.tasks` (or mink's own):
 
-    - costs: the end-effector task (target ẋ_d + Ke + a_e·v_rep·d̂_ee), the link repulsion
-      along d̂₀ weighted by a_h, the W metric (×:data:`METRIC_SCALE`); in zone 1 the base
-      law of Eqs. (8)–(9) as a velocity target instead of the end-effector task;
-    - equalities: the non-holonomic constraint; in zone 1 the arm frozen (mink's
-      ``DofFreezingTask``); with ``avoidance="null_space"`` the end-effector task (the hold);
-    - limits: ``|v|``, ``|ω|``, ``|q̇_i|`` and the wheel speeds, the joint positions (mink's
-      ``ConfigurationLimit``, as :class:`~mmqp.tasks.JointRoomLimit`), one velocity damper per (part, obstacle) pair closer than r;
+    - costs: the end-effector task (target ẋ_d + Ke + the end-effector repulsion summed over
+      the obstacles), the link repulsion of every pair inside its own r weighted by its a_h,
+      the W metric (×:data:`METRIC_SCALE`), the change of the command in W
+      (×:data:`SMOOTHING_SCALE`);
+      towards zone 1 the base law of Eq. (8) as a velocity target and the arm at rest,
+      blended in over ±``zone_blend`` (:func:`~mmqp.control.situation.zone_blend`);
+    - equalities: the non-holonomic constraint; with ``avoidance="null_space"`` the
+      end-effector task (the hold) outside the blend;
+    - limits: ``|v|``, ``|ω|``, ``|q̇_i|`` and the wheel speeds tightened to the acceleration
+      limits around the previous command (:class:`~mmqp.tasks.AccelerationLimit`), the joint
+      positions with room to brake (:class:`~mmqp.tasks.BrakingJointLimit`), and a
+      braking-aware damper for every (part, obstacle) pair that can bind
+      (:func:`~mmqp.control.dampers.braking_pairs`);
     - the user's extra tasks, constraints and limits, in every tick.
 
     They are assembled in u by :func:`~mmqp.control.assemble.assemble` for every backend. If
-    the primary QP fails: the hold relaxed (null_space), then the least motion within every
-    constraint, then retreat tasks instead of the dampers, then a stop; each is reported.
+    the primary QP fails: the hold relaxed (null_space), then every damper relaxed by its own
+    heavily weighted slack (``dampers_relaxed``), then a braking stop at the acceleration
+    limits; each is reported.
 
     Args:
         robot: The robot.
@@ -94,84 +177,100 @@ class QPSolver:
         self.configuration = robot.configuration
         self.ee = EndEffectorTask(model, robot.ee_site)
         self.ee_relaxed = EndEffectorTask(model, robot.ee_site, cost=RELAXED_HOLD_COST)
-        self.repulsion = PointVelocityTask(model, along_direction=True)
         self.metric = MetricTask(model)
         self.zone1 = VelocityTargetTask(robot.n_arm)
+        self.arm_rest = VelocityTargetTask(robot.n_arm)
+        self.arm_rest.set_velocity(np.zeros(robot.nu))
+        self._arm_mask = np.r_[0.0, 0.0, np.ones(robot.n_arm)]
+        self.smooth = VelocityTargetTask(robot.n_arm)
+        self.calm = VelocityTargetTask(robot.n_arm)
+        self.calm.set_velocity(np.zeros(robot.nu))
+        self._yaw_mask = np.r_[0.0, 1.0, np.zeros(robot.n_arm)]
         self.nonholonomic = NonholonomicTask(model.nv)
-        self.arm_freeze = mink.DofFreezingTask(model, list(range(3, model.nv)))
-        self.velocity = UnicycleVelocityLimit.from_params(robot, params)
-        self.joints = JointRoomLimit(model)
+        self.motion = AccelerationLimit.from_params(robot, params)
+        self.motion.jerk_time = JERK_TIME
+        decel = np.r_[np.ones(3), np.full(robot.n_arm, params.braking_share * params.qddot_max)]
+        self.joints = BrakingJointLimit(model, decel)
         self.dampers = ObstacleDamperLimit(model, xi)
         self.user_tasks, self.user_constraints = tuple(tasks), tuple(constraints)
         self.user_limits = tuple(limits)
-        self._retreat: list[PointVelocityTask] = []
+        self._repulsion: list[PointVelocityTask] = []
         self._weights: np.ndarray | None = None
+        self._yaw_cost = ROTATION_COST
         self._scale = np.ones(robot.nu)
 
     # ----------------------------------------------------------------- the terms
     def _set_metric(self, weights: np.ndarray) -> None:
-        """The metric's weights and the preconditioner (set again only when the zone's change)."""
-        if weights is not self._weights:
+        """The metric's weights and the preconditioner (set again only when they change)."""
+        if self._weights is None or not np.array_equal(weights, self._weights):
             self.metric.set_weights(weights, METRIC_SCALE)
+            self.smooth.set_cost(SMOOTHING_SCALE * np.sqrt(weights))
+            self._yaw_cost = ROTATION_COST * min(1.0, yaw_ratio(weights))
             self._scale = weights**PRECONDITIONER
             self._weights = weights
+
+    def _set_common(self, sit: Situation) -> None:
+        """The terms every attempt shares: the metric, the previous command, the dampers."""
+        self._set_metric(blended_weights(sit, self.params, self.robot.n_arm))
+        self.motion.set_previous(sit.u_prev, sit.a_prev)
+        self.motion.jerk_on = True
+        self.smooth.set_velocity(sit.u_prev)
+        pairs = braking_pairs(sit, self.dampers.xi, self.params.braking_share, self.dt)
+        self.dampers.set_pairs(pairs)
+        # The base reverses only when a damper gains from it (v's rate in its row < 0).
+        prox = sit.proximity
+        self.motion.forward_only = not any(
+            prox is not None and prox.rows[p.obstacle, p.part, 0] < -1e-9 for p in pairs
+        )
 
     def primary(self, q: np.ndarray, sit: Situation) -> list[Attempt]:
         """The tick's QP (with null_space, also the relaxed hold), its terms set for ``sit``."""
         p = self.params
-        self._set_metric(sit.weights)
-        self.dampers.set_pairs(damper_pairs(self.robot, sit))
-        limits = (self.velocity, self.joints, self.dampers, *self.user_limits)
-        if sit.zone == 1:
-            self.zone1.set_velocity(zone1_velocity(q, sit, p, self.robot.n_arm))
-            tasks = (self.zone1, self.metric, *self.user_tasks)
-            hard = (self.nonholonomic, self.arm_freeze, *self.user_constraints)
-            return [Attempt(Status.OK, tasks, hard, limits)]
-        target = clik_target(sit.xdot_d, p.gains, sit.error, sit.ee_repulsion)
-        self.ee.set_velocity(target)
-        costs: tuple[mink.Task, ...] = (self.metric, *self.user_tasks)
-        if sit.a_h > 0.0:
-            self.repulsion.set_point(sit.body_id, sit.p_r, sit.d_hat)
-            self.repulsion.set_velocity(sit.a_v * p.v_rep)
-            self.repulsion.set_cost(sit.a_h)
-            costs = (self.repulsion, *costs)
+        self._set_common(sit)
+        limits = (self.motion, self.joints, self.dampers, *self.user_limits)
+        share = sit.blend_base
+        lag = float(sit.error[:3] @ sit.error[:3])  # the end effector's lag behind its reference
+        fade = LAG_SCALE**2 / (LAG_SCALE**2 + lag)
+        self.calm.set_cost(self._yaw_mask * (self._yaw_cost * (1.0 - share) * fade))
+        costs: tuple[mink.Task, ...] = (
+            *self._repulsion_tasks(sit),
+            self.metric,
+            self.smooth,
+            *((self.calm,) if share < 1.0 else ()),
+            *self.user_tasks,
+        )
         hard = (self.nonholonomic, *self.user_constraints)
-        if p.avoidance == "null_space":
+        if share > 0.0:
+            self.zone1.set_velocity(zone1_velocity(q, sit, p, self.robot.n_arm, repulsion=False))
+            self.zone1.set_cost(share)
+            self.arm_rest.set_cost(self._arm_mask * (ARM_REST_COST * share / (1.001 - share)))
+            costs = (self.zone1, self.arm_rest, *costs)
+        if share == 1.0:
+            return [Attempt(Status.OK, costs, hard, limits)]
+        target = clik_target(sit.xdot_d, p.gains, sit.error, ee_repulsion(sit, p.v_rep))
+        self.ee.set_velocity(target)
+        if p.avoidance == "null_space" and share == 0.0:
             self.ee_relaxed.set_velocity(target)
             return [
                 Attempt(Status.OK, costs, (*hard, self.ee), limits),
                 Attempt(Status.HOLD_RELAXED, (self.ee_relaxed, *costs), hard, limits),
             ]
+        if p.avoidance == "null_space":
+            self.ee.set_cost(min(HOLD_BLEND_COST, (1.0 - share) / share))
+        else:
+            self.ee.set_cost(1.0 - share)
         return [Attempt(Status.OK, (self.ee, *costs), hard, limits)]
 
-    def fallbacks(self, sit: Situation) -> list[Attempt]:
-        """The degraded QPs, in order: the least motion, then retreat instead of the dampers."""
-        hard = (self.nonholonomic, *((self.arm_freeze,) if sit.zone == 1 else ()))
-        hard = (*hard, *self.user_constraints)
-        retreat = self._retreat_tasks(self.dampers.pairs)
-        return [
-            Attempt(
-                Status.FALLBACK_MIN_MOTION,
-                (self.metric,),
-                hard,
-                (self.velocity, self.joints, self.dampers, *self.user_limits),
-            ),
-            Attempt(
-                Status.FALLBACK_RETREAT,
-                (*retreat, self.metric),
-                hard,
-                (self.velocity, self.joints, *self.user_limits),
-            ),
-        ]
-
-    def _retreat_tasks(self, pairs: list[DamperPair]) -> list[PointVelocityTask]:
-        """One task per pair moving its point away from the obstacle at v_rep."""
-        while len(self._retreat) < len(pairs):
-            self._retreat.append(PointVelocityTask(self.robot.model, along_direction=True))
-        for task, pair in zip(self._retreat, pairs, strict=False):
-            task.set_point(pair.body_id, pair.point, pair.normal)
-            task.set_velocity(self.params.v_rep)
-        return self._retreat[: len(pairs)]
+    def _repulsion_tasks(self, sit: Situation) -> list[PointVelocityTask]:
+        """One task per pair inside its r, moving its point along the normal at a_v·v_rep."""
+        pairs = repulsion_pairs(sit)
+        while len(self._repulsion) < len(pairs):
+            self._repulsion.append(PointVelocityTask(self.robot.model, along_direction=True))
+        for task, (body, point, normal, a_v, a_h) in zip(self._repulsion, pairs, strict=False):
+            task.set_point(body, point, normal)
+            task.set_velocity(a_v * self.params.v_rep)
+            task.set_cost(a_h)
+        return self._repulsion[: len(pairs)]
 
     # ----------------------------------------------------------------- build and solve
     def assemble(self, q: np.ndarray, attempt: Attempt) -> TickProblem:
@@ -192,38 +291,86 @@ class QPSolver:
         return self.assemble(q, self.primary(q, sit)[0])
 
     def solve(self, q: np.ndarray, sit: Situation) -> Solution:
-        """The tick's command: the primary QP, else the fallbacks in order, else a stop."""
-        return self._first(q, self.primary(q, sit), sit, [])
+        """The tick's command: the primary QP, else the fallbacks in order, else a braking stop."""
+        return self._first(q, self.primary(q, sit), [])
 
     def solve_fallbacks(self, q: np.ndarray, sit: Situation, reason: str) -> Solution:
-        """Only the fallback chain, for another solver whose QP failed with ``reason``."""
-        self._set_metric(sit.weights)
-        self.dampers.set_pairs(damper_pairs(self.robot, sit))
-        return self._first(q, self.fallbacks(sit), None, [reason])
+        """Only the fallback chain, for another solver whose QP failed with ``reason``: the
+        dampers relaxed, then a braking stop."""
+        self._set_common(sit)
+        attempt = Attempt(
+            Status.DAMPERS_RELAXED,
+            (self.metric,),
+            (self.nonholonomic, *self.user_constraints),
+            (self.motion, self.joints, self.dampers, *self.user_limits),
+        )
+        return self._first(q, [], [reason], self.assemble(q, attempt))
 
     def _first(
-        self, q: np.ndarray, attempts: list[Attempt], sit: Situation | None, reasons: list[str]
+        self,
+        q: np.ndarray,
+        attempts: list[Attempt],
+        reasons: list[str],
+        last: TickProblem | None = None,
     ) -> Solution:
-        """The first attempt that solves; the fallbacks are built only if ``sit`` is given and
-        every attempt failed."""
+        """The first attempt that solves, else the last one with its dampers relaxed, else a
+        braking stop."""
+        n_dampers = len(self.dampers.pairs)
         for attempt in attempts:
-            problem = self.assemble(q, attempt)
-            u, note = solve(problem, self.backend, problem.scale)
+            last = self.assemble(q, attempt)
+            u, note = solve(last, self.backend, last.scale)
+            if u is None and self.motion.jerk_on:
+                reasons.append(f"{attempt.status} QP: {note}; the jerk limit released")
+                self.motion.jerk_on = False
+                last = self.assemble(q, attempt)
+                u, note = solve(last, self.backend, last.scale)
             if u is not None:
                 reasons += [note] if note else []
-                return Solution(
-                    u,
-                    attempt.status,
-                    "; ".join(reasons),
-                    self.residuals(problem, u),
-                    len(self.dampers.pairs),
-                )
+                residuals = self.residuals(last, u)
+                return Solution(u, attempt.status, "; ".join(reasons), residuals, n_dampers)
             reasons.append(f"{attempt.status} QP: {note}")
-        if sit is not None:
-            return self._first(q, self.fallbacks(sit), None, reasons)
-        n_dampers = len(self.dampers.pairs)
-        u = np.zeros(self.robot.nu)
+        if last is not None and n_dampers:
+            solution = self._relaxed(last, reasons)
+            if solution is not None:
+                return solution
+        reasons.append("braking at the acceleration limits")
+        u = self.motion.brake(self.dt)
         return Solution(u, Status.FALLBACK_STOP, "; ".join(reasons), Residuals(), n_dampers)
+
+    def _relaxed(self, problem: TickProblem, reasons: list[str]) -> Solution | None:
+        """The problem with one slack s_i ≥ 0 per damper row (G_i u − s_i ≤ h_i), each costing
+        :data:`SLACK_COST`; None if even that fails."""
+        rows = problem.term("ObstacleDamperLimit").rows
+        assert rows is not None and problem.G is not None and problem.h is not None
+        n, k = problem.P.shape[0], rows.stop - rows.start
+        P = np.zeros((n + k, n + k))
+        P[:n, :n] = problem.P
+        P[n:, n:] = np.eye(k) * SLACK_COST**2
+        c = np.concatenate([problem.q, np.zeros(k)])
+        m = problem.G.shape[0]
+        G = np.zeros((m + k, n + k))
+        G[:m, :n] = problem.G
+        G[rows.start + np.arange(k), n + np.arange(k)] = -1.0
+        G[m + np.arange(k), n + np.arange(k)] = -1.0  # s ≥ 0
+        h = np.concatenate([problem.h, np.zeros(k)])
+        A = None if problem.A is None else np.hstack([problem.A, np.zeros((problem.A.shape[0], k))])
+        relaxed = qpsolvers.Problem(P, c, G, h, A, problem.b)
+        scale = np.concatenate([problem.scale, np.full(k, 1.0 / SLACK_COST)])
+        x, note = solve(relaxed, self.backend, scale)
+        if x is None:
+            reasons.append(f"{Status.DAMPERS_RELAXED} QP: {note}")
+            return None
+        u, slack = x[:n], float(np.max(x[n:], initial=0.0))
+        reasons += [note] if note else []
+        reasons.append(f"dampers relaxed by up to {slack:.3g} m/s")
+        return Solution(
+            u,
+            Status.DAMPERS_RELAXED,
+            "; ".join(reasons),
+            self.residuals(problem, u),
+            k,
+            max(slack, 0.0),
+        )
 
     def residuals(self, problem: TickProblem, u: np.ndarray) -> Residuals:
         """The command's lateral velocity (the Pfaffian row times S(θ)·u) and QP residuals."""
