@@ -1,7 +1,8 @@
 """mmqp: reactive, plan-free obstacle avoidance for non-holonomic mobile manipulators.
 
 The main entry points: :class:`Robot` (model and kinematics), :func:`load_scenario`,
-:func:`simulate` (closed loop, returns a :class:`Result`), :class:`Controller` (one tick at a
+:func:`simulate` (closed loop, returns a :class:`Result`), :func:`sweep` (suites of scenes,
+solvers and parameter grids on a process pool or Ray), :class:`Controller` (one tick at a
 time, for real-time loops) and :func:`available_backends` (the installed QP backends).
 """
 
@@ -21,6 +22,7 @@ from .params import Params
 from .robot import BaseGeometry, Robot, Segment
 from .scenario import Obstacle, Scenario, list_scenarios, load_scenario
 from .simulation import Result, simulate
+from .sweeps import sweep
 
 __version__ = "0.1.0"
 
@@ -49,4 +51,5 @@ __all__ = [
     "list_scenarios",
     "load_scenario",
     "simulate",
+    "sweep",
 ]

@@ -100,6 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(default 3)",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object per run")
+    _add_sweep_parser(sub)
     return parser
 
 
@@ -323,6 +324,107 @@ def _bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ------------------------------------------------------------------------ mmqp sweep
+def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a suite of scenes x solvers x a parameter grid on a process pool or Ray",
+        description="Run every run of a sweep spec (TOML: scenes, solvers, backends, [grid], "
+        "[[generate]], [override], time_limit_s; see docs/sweeps.md) and write one row per run "
+        "to OUT/results.parquet and OUT/results.csv, then OUT/summary.md, summary.json and "
+        "summary.png. A rerun with the same OUT skips the runs already there. Exit code 1 if a "
+        "run raised, died or ran over its time limit.",
+    )
+    sweep.add_argument("spec", nargs="?", help="the sweep spec TOML file")
+    sweep.add_argument("--out", default=None, help="output folder (created; resumed if present)")
+    sweep.add_argument(
+        "--engine",
+        default="local",
+        choices=("local", "ray"),
+        help="local: a process pool; ray: Ray tasks on a local instance or a cluster",
+    )
+    sweep.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel runs (default: the CPU count; ray with --address: the cluster's CPUs)",
+    )
+    sweep.add_argument(
+        "--address",
+        default=None,
+        help="ray cluster to connect to, e.g. auto (default: start a local Ray instance)",
+    )
+    sweep.add_argument(
+        "--keep-logs", action="store_true", help="keep each run's log in OUT/logs/<run key>/"
+    )
+    sweep.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="on resume, rerun the runs recorded with an error",
+    )
+    sweep.add_argument(
+        "--summary",
+        metavar="DIR",
+        default=None,
+        help="print the summary of the sweep in DIR again (runs nothing)",
+    )
+    sweep.add_argument("--json", action="store_true", help="print one JSON object")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweeps import load_summary, summarize, sweep
+    from .sweeps.results import read
+
+    if args.summary is not None:
+        if args.spec or args.out:
+            raise InvalidInputError("--summary DIR prints a finished sweep: give no SPEC or --out")
+        summary = load_summary(args.summary)
+        print(
+            json.dumps(summary.to_dict()) if args.json else summary.to_text(),
+            end="\n" if args.json else "",
+        )
+        return EXIT_OK
+    if not args.spec or not args.out:
+        raise InvalidInputError("mmqp sweep needs SPEC and --out DIR (or --summary DIR)")
+    before = read(Path(args.out))
+    table = sweep(
+        args.spec,
+        args.out,
+        engine=args.engine,
+        workers=args.workers,
+        address=args.address,
+        keep_logs=args.keep_logs,
+        retry_errors=args.retry_errors,
+        progress=not (args.quiet or args.json),
+    )
+    rows = table.to_pylist()
+    errors = [r for r in rows if r["error"]]
+    old = before.to_pylist() if before is not None else []
+    kept = sum(1 for r in old if not (args.retry_errors and r.get("error")))
+    folder = Path(args.out)
+    files = [
+        str(folder / n)
+        for n in ("results.parquet", "results.csv", "summary.md", "summary.json", "summary.png")
+    ]
+    summary = summarize(rows)
+    if args.json:
+        report = {"runs": len(rows), "errors": len(errors), "files": files}
+        print(json.dumps(report | summary.to_dict()))
+    else:
+        ok = sum(1 for r in rows if r["ok"])
+        print(
+            f"sweep {args.spec}: {len(rows)} runs ({len(rows) - kept} new), {ok} ok, "
+            f"{len(errors)} with an error"
+        )
+        for r in errors[:10]:
+            print(f"  {r['run_key']}: {r['error']}")
+        print(summary.to_text(), end="")
+        for path in files:
+            print(f"wrote {path}")
+    return EXIT_FAILED if errors else EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns 0 on success, 1 for a failed run, 2 for bad input."""
     os.environ.setdefault("MPLBACKEND", "Agg")
@@ -336,6 +438,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _bench(args)
         if args.command == "compare":
             return _compare(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "render":
             path = _render(args)
             print(json.dumps({"video": path}) if args.json else f"wrote {path}")

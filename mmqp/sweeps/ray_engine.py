@@ -1,0 +1,93 @@
+"""The Ray engine: the sweep's run function as Ray tasks, each under the per-run time limit."""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+from ..errors import MmqpError
+from .engines import Outcome, RunFunction, failed
+from .spec import RunTask
+
+
+def _ray() -> Any:
+    try:
+        import ray
+    except ImportError as exc:
+        raise MmqpError(
+            "the ray engine needs Ray: pip install 'mmqp[ray]' (or pip install ray)"
+        ) from exc
+    return ray
+
+
+def run_ray(
+    tasks: Sequence[RunTask],
+    workers: int | None,
+    time_limit_s: float,
+    address: str | None,
+    function: RunFunction,
+) -> Iterator[tuple[RunTask, Outcome]]:
+    """The tasks as Ray tasks (one CPU each), yielded with their outcomes as they finish.
+
+    Connects to ``address`` if given, else starts a local Ray instance of ``workers`` CPUs
+    (default: the CPU count); an instance that was already initialised (a notebook's) is
+    used as it is. Only what this call initialised is shut down. At most as many tasks as
+    the cluster has CPUs are in flight, so that a task starts when it is submitted and its
+    time limit is counted from then; a task over it is cancelled (its worker killed), a
+    task whose worker died is reported: either becomes a failed outcome.
+    """
+    ray = _ray()
+    started = not ray.is_initialized()
+    if started:
+        options: dict[str, Any] = {"logging_level": logging.WARNING, "log_to_driver": False}
+        if address is None:
+            options |= {"num_cpus": workers or os.cpu_count(), "include_dashboard": False}
+        ray.init(address=address, **options)
+    try:
+        slots = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        remote = ray.remote(num_cpus=1, max_retries=0)(function)
+        yield from _drive(ray, remote, list(tasks), slots, time_limit_s)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _drive(
+    ray: Any, remote: Any, tasks: list[RunTask], slots: int, time_limit_s: float
+) -> Iterator[tuple[RunTask, Outcome]]:
+    pending = list(reversed(tasks))
+    flight: dict[Any, tuple[RunTask, float]] = {}
+    try:
+        while pending or flight:
+            while pending and len(flight) < slots:
+                task = pending.pop()
+                flight[remote.remote(task)] = (task, time.perf_counter())
+            deadline = min(start + time_limit_s for _, start in flight.values())
+            timeout = max(0.0, deadline - time.perf_counter())
+            done, _ = ray.wait(list(flight), num_returns=1, timeout=timeout)
+            for ref in done:
+                task, start = flight.pop(ref)
+                yield task, _result(ray, ref, time.perf_counter() - start)
+            now = time.perf_counter()
+            for ref, (task, start) in list(flight.items()):
+                if now - start >= time_limit_s:
+                    ray.cancel(ref, force=True)
+                    del flight[ref]
+                    message = f"time limit {time_limit_s:g} s exceeded: run stopped"
+                    yield task, failed(message, now - start)
+    finally:
+        for ref in flight:
+            ray.cancel(ref, force=True)
+
+
+def _result(ray: Any, ref: Any, elapsed: float) -> Outcome:
+    try:
+        outcome: Outcome = ray.get(ref)
+        return outcome
+    except ray.exceptions.WorkerCrashedError as exc:
+        return failed(f"worker died: {type(exc).__name__}", elapsed)
+    except Exception as exc:  # a task error, the node lost, ...: recorded, never lost
+        return failed(f"worker died: {type(exc).__name__}: {str(exc).splitlines()[0]}", elapsed)
