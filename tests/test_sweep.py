@@ -16,7 +16,7 @@ import mmqp
 from mmqp.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
 from mmqp.errors import InvalidInputError, UnknownNameError
 from mmqp.simulation import METRIC_UNITS
-from mmqp.sweeps import expand, load_spec, run_task, summarize
+from mmqp.sweeps import expand, load_spec, results, run_task, summarize
 from mmqp.sweeps.engines import run_local
 from mmqp.sweeps.results import TIMING_COLUMNS
 from mmqp.sweeps.spec import RunTask
@@ -324,14 +324,30 @@ def test_generated_scenes_are_rows_with_their_family(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------------ Ray
-def test_ray_engine_gives_the_process_pool_metrics_bit_for_bit(tmp_path: Path) -> None:
+def test_ray_engine_gives_the_pool_metrics_bit_for_bit_and_records_lost_runs(tmp_path) -> None:
+    """One local Ray instance of 2 CPUs (a start takes ~10 s): the spec's runs give the process
+    pool's rows exactly (wall-clock columns aside); a run whose worker dies and one over its
+    time limit come back as rows with their error; the instance started is shut down."""
     ray = pytest.importorskip("ray")
     spec = write_spec(tmp_path, FAST_SPEC.format(solvers='["qp"]'))
     local = mmqp.sweep(spec, tmp_path / "local", engine="local", workers=2, summary=False)
-    remote = mmqp.sweep(spec, tmp_path / "ray", engine="ray", workers=2, summary=False)
-    assert not ray.is_initialized()  # the instance it started is shut down
+    scenario = dataclasses.replace(mmqp.load_scenario("example1_equal"), duration=0.1)
+    lost = [RunTask(k, scenario, "closed_form", "daqp", {}) for k in ("hang", "die")]
+
+    def dies_or_hangs(task: RunTask) -> dict:  # nested: Ray ships it by value to its workers
+        if task.key == "die":
+            os._exit(3)
+        if task.key == "hang":
+            time.sleep(120)
+        return run_task(task)
+
+    tasks = expand(load_spec(spec))
+    outcomes = mmqp.sweeps.run([*lost, *tasks], "ray", 2, 10.0, function=dies_or_hangs)
+    by_key = {task.key: outcome for task, outcome in outcomes}
+    assert not ray.is_initialized()
+    assert by_key["die"]["error"].startswith("worker died") and not by_key["die"]["ok"]
+    assert by_key["hang"]["error"].startswith("time limit 10 s exceeded")
+    remote = results.table(None, [results.row(t, by_key[t.key]) for t in tasks], local.schema)
     assert remote.num_rows == local.num_rows == 2
-    assert remote.drop_columns(list(TIMING_COLUMNS)).equals(
-        local.drop_columns(list(TIMING_COLUMNS))
-    )
-    assert all(r["error"] == "" for r in remote.to_pylist())
+    timing = list(TIMING_COLUMNS)
+    assert remote.drop_columns(timing).equals(local.drop_columns(timing))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import time
 from collections.abc import Iterator, Sequence
 from typing import Any
@@ -34,10 +35,11 @@ def run_ray(
 
     Connects to ``address`` if given, else starts a local Ray instance of ``workers`` CPUs
     (default: the CPU count); an instance that was already initialised (a notebook's) is
-    used as it is. Only what this call initialised is shut down. At most as many tasks as
-    the cluster has CPUs are in flight, so that a task starts when it is submitted and its
-    time limit is counted from then; a task over it is cancelled (its worker killed), a
-    task whose worker died is reported: either becomes a failed outcome.
+    used as it is. Only what this call initialised is shut down. Each worker first imports
+    mmqp (a warm-up task per slot). At most ``workers`` (default: the cluster's CPUs) tasks
+    are in flight, so that a task starts when it is submitted and its time limit is counted
+    from then; a task over it is cancelled (its worker killed), a task whose worker died or
+    that raised is reported: each becomes a failed outcome.
     """
     ray = _ray()
     started = not ray.is_initialized()
@@ -49,10 +51,20 @@ def run_ray(
     try:
         slots = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         remote = ray.remote(num_cpus=1, max_retries=0)(function)
+        # Each worker imports mmqp (and loads its compiled kernels) once, before the first
+        # run's time limit starts counting.
+        ray.get([ray.remote(num_cpus=1)(_ready).remote() for _ in range(min(slots, len(tasks)))])
         yield from _drive(ray, remote, list(tasks), slots, time_limit_s)
     finally:
         if started:
             ray.shutdown()
+
+
+def _ready() -> bool:
+    """A warm-up task: mmqp imported on the worker."""
+    from .. import simulation  # noqa: F401
+
+    return True
 
 
 def _drive(
@@ -87,7 +99,14 @@ def _result(ray: Any, ref: Any, elapsed: float) -> Outcome:
     try:
         outcome: Outcome = ray.get(ref)
         return outcome
-    except ray.exceptions.WorkerCrashedError as exc:
-        return failed(f"worker died: {type(exc).__name__}", elapsed)
-    except Exception as exc:  # a task error, the node lost, ...: recorded, never lost
-        return failed(f"worker died: {type(exc).__name__}: {str(exc).splitlines()[0]}", elapsed)
+    except ray.exceptions.RayTaskError as exc:  # the function raised, or did not import there
+        cause = getattr(exc, "cause", None) or exc
+        return failed(f"task error on the worker: {type(cause).__name__}: {_line(cause)}", elapsed)
+    except Exception as exc:  # the worker crashed, its node was lost, ...: recorded, never lost
+        return failed(f"worker died: {type(exc).__name__}: {_line(exc)}", elapsed)
+
+
+def _line(exc: BaseException) -> str:
+    """The first line of an exception's message, without terminal colour codes."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip()
+    return text.splitlines()[0] if text else ""
