@@ -331,12 +331,14 @@ def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
         help="run a suite of scenes x solvers x a parameter grid on a process pool or Ray",
         description="Run every run of a sweep spec (TOML: scenes, solvers, backends, [grid], "
         "[[generate]], [override], time_limit_s; see docs/sweeps.md) and write one row per run "
-        "to OUT/results.parquet and OUT/results.csv, then OUT/summary.md, summary.json and "
-        "summary.png. A rerun with the same OUT skips the runs already there. Exit code 1 if a "
+        "to DIR/results.parquet and DIR/results.csv, then DIR/summary.md, summary.json and "
+        "summary.png. A rerun with the same DIR skips the runs already there. Exit code 1 if a "
         "run raised, died or ran over its time limit.",
     )
-    sweep.add_argument("spec", nargs="?", help="the sweep spec TOML file")
-    sweep.add_argument("--out", default=None, help="output folder (created; resumed if present)")
+    sweep.add_argument("spec", nargs="?", metavar="SPEC", help="the sweep spec TOML file")
+    sweep.add_argument(
+        "--out", metavar="DIR", default=None, help="output folder (created; resumed if present)"
+    )
     sweep.add_argument(
         "--engine",
         default="local",
@@ -346,16 +348,18 @@ def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
     sweep.add_argument(
         "--workers",
         type=int,
+        metavar="N",
         default=None,
         help="parallel runs (default: the CPU count; ray with --address: the cluster's CPUs)",
     )
     sweep.add_argument(
         "--address",
+        metavar="ADDR",
         default=None,
         help="ray cluster to connect to, e.g. auto (default: start a local Ray instance)",
     )
     sweep.add_argument(
-        "--keep-logs", action="store_true", help="keep each run's log in OUT/logs/<run key>/"
+        "--keep-logs", action="store_true", help="keep each run's log in DIR/logs/<run key>/"
     )
     sweep.add_argument(
         "--retry-errors",
