@@ -14,11 +14,36 @@ import numpy as np
 from .benchmark import BUDGET_RATIO, time_ticks
 from .control.backends import available_backends
 from .controller import SOLVERS
-from .errors import InvalidInputError, MmqpError, RenderError, ScenarioError, UnknownNameError
-from .scenario import Scenario, list_scenarios, load_scenario
+from .errors import (
+    InvalidInputError,
+    MissingDependencyError,
+    MmqpError,
+    ScenarioError,
+    UnknownNameError,
+)
+from .scenario import MAX_TICKS, Scenario, check_ticks, list_scenarios, load_scenario
 from .simulation import METRIC_UNITS, Result, json_safe, simulate
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+#: Exit codes: success; the run failed (its verdict); bad input (a file, key, value or option,
+#: an unreachable start pose included); the environment lacks something (no display, no
+#: renderer, a missing package).
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_ENVIRONMENT = 0, 1, 2, 3
+#: Solver of every command unless --solver says otherwise.
+DEFAULT_SOLVER = "closed_form"
+#: Columns of ``mmqp compare``'s table without --wide, with their short headers: the table
+#: then fits 100 columns.
+COMPARE_NARROW = {
+    "solver": "solver",
+    "backend": "backend",
+    "delta_L": "ΔL [m]",
+    "min_distance": "d_min [m]",
+    "final_position_error": "final [m]",
+    "deviation_from_closed_form": "dev_cf [m]",
+    "stop_ticks": "stops",
+    "tick_us_median": "tick [µs]",
+}
+#: Metrics that count ticks (integers in the JSON output).
+_INTEGER_METRICS = {"ticks", "stop_ticks", "saturated_ticks", "fallback_ticks", "zone_sequence"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,53 +53,41 @@ def build_parser() -> argparse.ArgumentParser:
         description="Reactive obstacle avoidance for non-holonomic mobile manipulators.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="list the shipped scenarios with one-line descriptions")
+    listing = sub.add_parser("list", help="list the shipped scenarios with one-line descriptions")
+    _output_options(listing, "print one JSON object {name: description}")
     run = sub.add_parser("run", help="simulate a scenario and print its metrics")
     run.add_argument("scenario", help="shipped scenario name (see `mmqp list`) or a TOML path")
-    run.add_argument(
-        "--solver",
-        default="closed_form",
-        choices=SOLVERS,
-        help="tick solver: the paper's closed form, the same as QPs, or the "
-        "constrained QP controller",
-    )
-    run.add_argument(
-        "--backend",
-        default="daqp",
-        help=f"QP backend of the QP solvers, one of {available_backends()}",
-    )
-    run.add_argument(
-        "--dt", type=float, default=None, help="control period in s (default: the scenario's)"
-    )
+    _solver_options(run)
+    _dt_options(run)
     run.add_argument("--out", default=None, help="folder for metrics.json, log.npz and plots")
     run.add_argument("--plot", action="store_true", help="write the PNG figures into --out")
-    run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     run.add_argument("--video", default=None, help="also render the run to this .mp4 (or .gif)")
     _video_options(run)
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    _output_options(run, "print one JSON object instead of a table")
     render = sub.add_parser("render", help="simulate a scenario and render it to a video file")
     render.add_argument("scenario", help="shipped scenario name or a TOML path")
     render.add_argument("video", help="output .mp4 (or .gif) file")
-    render.add_argument("--solver", default="closed_form", choices=SOLVERS, help="tick solver")
-    render.add_argument("--backend", default="daqp", help="QP backend of the QP solvers")
-    render.add_argument("--dt", type=float, default=None, help="control period in s")
+    _solver_options(render)
+    _dt_options(render)
     _video_options(render)
-    render.add_argument("--quiet", action="store_true", help="no progress bar")
-    render.add_argument("--json", action="store_true", help="print one JSON object")
+    _output_options(render, "print one JSON object")
     view = sub.add_parser("view", help="replay a scenario in MuJoCo's interactive viewer")
     view.add_argument("scenario", help="shipped scenario name or a TOML path")
-    view.add_argument("--solver", default="closed_form", choices=SOLVERS, help="tick solver")
-    view.add_argument("--backend", default="daqp", help="QP backend of the QP solvers")
+    _solver_options(view)
+    _dt_options(view)
+    _output_options(view, "print one JSON object (the solver, backend and scenario) at the start")
     compare = sub.add_parser("compare", help="run several solvers and backends on one scenario")
     compare.add_argument("scenario", help="shipped scenario name or a TOML path")
     compare.add_argument("--solvers", default=",".join(SOLVERS), help="comma-separated solvers")
     compare.add_argument("--backends", default="daqp", help="comma-separated QP backends")
-    compare.add_argument("--dt", type=float, default=None, help="control period in s")
+    _dt_options(compare)
     compare.add_argument(
         "--out", default=None, help="folder for compare.md, compare.csv and compare.png"
     )
-    compare.add_argument("--json", action="store_true", help="print one JSON object per run")
-    compare.add_argument("--quiet", action="store_true", help="no progress bar")
+    compare.add_argument(
+        "--wide", action="store_true", help="print every column (default: a 100-column table)"
+    )
+    _output_options(compare, "print one JSON object per run")
     bench = sub.add_parser(
         "bench",
         help="time the controller tick (median and p99) per solver and backend, beside a bare "
@@ -91,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--solvers", default=",".join(SOLVERS), help="comma-separated solvers")
     bench.add_argument("--backends", default="daqp", help="comma-separated QP backends")
-    bench.add_argument("--dt", type=float, default=None, help="control period in s")
+    _dt_options(bench)
     bench.add_argument(
         "--repeat",
         type=int,
@@ -99,8 +112,40 @@ def build_parser() -> argparse.ArgumentParser:
         help="replays of the closed-loop run per solver and backend, their ticks pooled "
         "(default 3)",
     )
-    bench.add_argument("--json", action="store_true", help="print one JSON object per run")
+    _output_options(bench, "print one JSON object per run")
     return parser
+
+
+def _solver_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--solver",
+        default=DEFAULT_SOLVER,
+        choices=SOLVERS,
+        help="tick solver: the paper's closed form, the same as QPs, or the "
+        f"constrained QP controller (default {DEFAULT_SOLVER})",
+    )
+    parser.add_argument(
+        "--backend",
+        default="daqp",
+        help=f"QP backend of the QP solvers, one of {available_backends()} (default daqp)",
+    )
+
+
+def _dt_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--dt", type=float, default=None, help="control period in s (default: the scenario's)"
+    )
+    parser.add_argument(
+        "--max-ticks",
+        type=int,
+        default=MAX_TICKS,
+        help=f"refuse runs of more control ticks than this (default {MAX_TICKS})",
+    )
+
+
+def _output_options(parser: argparse.ArgumentParser, json_help: str) -> None:
+    parser.add_argument("--json", action="store_true", help=json_help)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _video_options(parser: argparse.ArgumentParser) -> None:
@@ -124,7 +169,7 @@ def _size(text: str) -> tuple[int, int]:
 
 def _check_video_options(args: argparse.Namespace) -> None:
     """--size, --fps and the output path, checked before a long simulation."""
-    from .render.video import check_size, check_video_path
+    from .render.video import check_size, check_video_path, check_video_requirements
     from .robot import Robot
 
     width, height = _size(args.size)
@@ -132,6 +177,7 @@ def _check_video_options(args: argparse.Namespace) -> None:
     if not args.fps > 0:
         raise InvalidInputError(f"--fps must be > 0, got {args.fps}")
     check_video_path(Path(args.video))
+    check_video_requirements()  # imageio and an OpenGL backend (exit 3 without)
 
 
 def _split(text: str) -> list[str]:
@@ -139,8 +185,55 @@ def _split(text: str) -> list[str]:
 
 
 def _scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario of ``args`` with its --dt, refused if its run is unbounded or cannot start."""
     scenario = load_scenario(args.scenario)
-    return scenario.with_dt(args.dt) if getattr(args, "dt", None) is not None else scenario
+    if getattr(args, "dt", None) is not None:
+        scenario = scenario.with_dt(args.dt)
+    check_ticks(scenario, getattr(args, "max_ticks", MAX_TICKS))
+    _check_start(scenario)
+    return scenario
+
+
+def _check_start(scenario: Scenario) -> None:
+    """Refuse a start pose the arm cannot take (bad input: exit 2) before any run."""
+    from .controller import initial_configuration
+    from .robot import Robot
+
+    try:
+        initial_configuration(Robot.mir100_ur10(), scenario)
+    except InvalidInputError:
+        raise
+    except MmqpError as exc:  # Robot.inverse_kinematics: out of reach, or not reached
+        raise InvalidInputError(f"{scenario.name}: start pose: {exc}") from exc
+
+
+def _used(solver: str, backend: str | None) -> str:
+    """ "solver" or "solver, backend": what a command ran with."""
+    return solver if solver == "closed_form" or backend is None else f"{solver}, {backend}"
+
+
+def run_record(result: Result, files: Sequence[str] = ()) -> dict[str, object]:
+    """The one output schema of a run (``--json`` and metrics.json).
+
+    ``{"scenario", "solver", "backend", "metrics": {...}, "ok", "failures"}`` (and ``files``
+    when given): counts as integers, non-finite values as null, ``backend`` null for the
+    closed form.
+    """
+    metrics = {
+        key: (int(value) if key in _INTEGER_METRICS and value is not None else value)
+        for key, value in json_safe(result.metrics).items()
+    }
+    record: dict[str, object] = {
+        "scenario": result.scenario,
+        "solver": result.solver,
+        "backend": None if result.solver == "closed_form" else result.backend,
+        "metrics": metrics,
+        "ok": result.ok,
+        "failures": list(result.failures),
+    }
+    if files:
+        record["files"] = list(files)
+    return record
 
 
 def _render(
@@ -188,29 +281,76 @@ def _compare(args: argparse.Namespace) -> int:
         folder = Path(args.out)
         _check_writable(folder)
         (folder / "compare.md").write_text(table.to_markdown())
-        (folder / "compare.csv").write_text(table.to_csv())
+        (folder / "compare.csv").write_text(_compare_csv(table.rows))
         fig = plot_comparison(table.results)
         fig.savefig(folder / "compare.png", dpi=110, bbox_inches="tight")
         written = [str(folder / n) for n in ("compare.md", "compare.csv", "compare.png")]
     if args.json:
-        for row in table.rows:
-            print(
-                json.dumps(
-                    {
-                        "scenario": scenario.name,
-                        **{
-                            k: (v if isinstance(v, str) or np.isfinite(v) else None)
-                            for k, v in row.items()
-                        },
-                    }
-                )
-            )
+        for result, row in zip(table.results, table.rows, strict=True):
+            record = run_record(result)
+            record["comparison"] = {
+                k: _json_cell(row[k]) for k in ("deviation_from_closed_form", "limit_violations")
+            }
+            print(json.dumps(record))
     else:
         print(f"{scenario.name}: {scenario.description}")
-        print(table.to_markdown(), end="")
+        print(_compare_table(table.rows, wide=args.wide), end="")
         for path in written:
             print(f"wrote {path}")
     return EXIT_OK
+
+
+def _json_cell(value: float | str | None) -> float | int | str | None:
+    """A table cell for JSON: non-finite numbers and the "–" of no backend as null."""
+    if value is None or isinstance(value, str):
+        return None if value == "–" else value
+    if isinstance(value, int | np.integer):
+        return int(value)
+    return float(value) if np.isfinite(value) else None
+
+
+def _compare_table(rows: Sequence[dict[str, float | str]], wide: bool) -> str:
+    """The comparison as a Markdown table: :data:`COMPARE_NARROW`'s columns, or all (wide)."""
+    from .compare import COLUMNS, format_value
+
+    keys = list(COLUMNS) if wide else list(COMPARE_NARROW)
+    if wide:
+        head = [f"{k} [{COLUMNS[k]}]" if COLUMNS[k] else k for k in keys]
+    else:
+        head = list(COMPARE_NARROW.values())
+    cells = [[format_value(row[k], 0 if COLUMNS[k] == "µs" else 4) for k in keys] for row in rows]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
+    lines = [
+        "| " + " | ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)) + " |",
+        "|" + "|".join("-" * (w + 2) for w in widths) + "|",
+    ]
+    for row_cells in cells:
+        lines.append(
+            "| " + " | ".join(c.ljust(w) for c, w in zip(row_cells, widths, strict=True)) + " |"
+        )
+    if not wide:
+        lines.append(
+            "ΔL: path lengthening, d_min: closest approach, final: final position error,\n"
+            "dev_cf: largest deviation from the closed form, stops: stop ticks, tick: median "
+            "tick time;\n--wide: every column"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _compare_csv(rows: Sequence[dict[str, float | str]]) -> str:
+    """The comparison as CSV, full precision, empty cells where a value is missing."""
+    import csv
+    import io
+
+    from .compare import COLUMNS
+
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(list(COLUMNS))
+    for row in rows:
+        cells = (_json_cell(row.get(k)) for k in COLUMNS)
+        writer.writerow(["" if v is None else v for v in cells])
+    return out.getvalue()
 
 
 def _format_table(metrics: dict[str, float]) -> str:
@@ -239,9 +379,7 @@ def _check_writable(folder: Path) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
-    if args.dt is not None:
-        scenario = scenario.with_dt(args.dt)
+    scenario = _scenario(args)
     if args.plot and not args.out:
         raise InvalidInputError("--plot needs --out DIR to write the figures into")
     if args.out:
@@ -256,25 +394,17 @@ def _run(args: argparse.Namespace) -> int:
         written.append(_render(args, result, scenario))
     if args.out:
         folder = result.save(args.out)
+        # metrics.json in the one output schema (the --json object without "files")
+        (folder / "metrics.json").write_text(json.dumps(run_record(result), indent=2) + "\n")
         written += [str(folder / "metrics.json"), str(folder / "log.npz")]
         if args.plot:
             from .plots import save_figures
 
             written += [str(p) for p in save_figures(result, folder, scenario)]
     if args.json:
-        print(
-            json.dumps(
-                {
-                    "scenario": result.scenario,
-                    "solver": result.solver,
-                    "backend": result.backend,
-                    **json_safe(result.metrics),
-                    "files": written,
-                }
-            )
-        )
+        print(json.dumps(run_record(result, written) | {"files": written}))
     else:
-        print(f"{result.scenario} ({result.solver}): {scenario.description}")
+        print(f"{result.scenario} ({_used(result.solver, result.backend)}): {scenario.description}")
         print(_format_table(result.metrics))
         for path in written:
             print(f"wrote {path}")
@@ -323,13 +453,38 @@ def _bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _view(args: argparse.Namespace) -> int:
+    from .errors import RenderError
+    from .render import NO_DISPLAY_MESSAGE, has_display, view
+
+    if not has_display():  # before the run
+        raise RenderError(NO_DISPLAY_MESSAGE)
+    scenario = _scenario(args)
+    backend = None if args.solver == "closed_form" else args.backend
+    if args.json:
+        print(json.dumps({"scenario": scenario.name, "solver": args.solver, "backend": backend}))
+    else:
+        print(f"{scenario.name} ({_used(args.solver, args.backend)}): {scenario.description}")
+    view(
+        scenario,
+        solver=args.solver,
+        backend=args.backend,
+        progress=not (args.quiet or args.json),
+    )
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns 0 on success, 1 for a failed run, 2 for bad input."""
+    """Entry point; returns :data:`EXIT_OK`, :data:`EXIT_FAILED` (the run failed),
+    :data:`EXIT_BAD_INPUT` or :data:`EXIT_ENVIRONMENT` (something is missing here)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
     args = build_parser().parse_args(argv)
     try:
         if args.command == "list":
-            for name, description in list_scenarios().items():
+            scenarios = list_scenarios()
+            if args.json:
+                print(json.dumps({"scenarios": scenarios}))
+            for name, description in scenarios.items() if not args.json else ():
                 print(f"{name:<22s} {description}")
             return EXIT_OK
         if args.command == "bench":
@@ -338,20 +493,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _compare(args)
         if args.command == "render":
             path = _render(args)
-            print(json.dumps({"video": path}) if args.json else f"wrote {path}")
+            backend = None if args.solver == "closed_form" else args.backend
+            if args.json:
+                print(json.dumps({"video": path, "solver": args.solver, "backend": backend}))
+            else:
+                print(f"wrote {path} ({_used(args.solver, args.backend)})")
             return EXIT_OK
         if args.command == "view":
-            from .render import view
-
-            view(_scenario(args), solver=args.solver, backend=args.backend)
-            return EXIT_OK
+            return _view(args)
         return _run(args)
     except (UnknownNameError, ScenarioError, InvalidInputError) as exc:
         print(f"mmqp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except RenderError as exc:
-        print(f"mmqp: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+    except MissingDependencyError as exc:  # no display, no renderer, a missing package
+        print(f"mmqp: missing: {exc}", file=sys.stderr)
+        return EXIT_ENVIRONMENT
     except MmqpError as exc:
         print(f"mmqp: run failed: {exc}", file=sys.stderr)
         return EXIT_FAILED

@@ -36,8 +36,15 @@ class SolverError(MmqpError, RuntimeError):
         self.problem = problem
 
 
-class RenderError(MmqpError, RuntimeError):
-    """Offscreen rendering is not available on this machine."""
+class MissingDependencyError(MmqpError, RuntimeError):
+    """The environment lacks something a command needs: a package, a display or a renderer.
+
+    The message names what is missing and how to get it (the CLI's exit code 3).
+    """
+
+
+class RenderError(MissingDependencyError):
+    """Offscreen rendering is not available on this machine (no OpenGL backend, no imageio)."""
 
 
 def unknown_name(kind: str, name: str, available: Iterable[str]) -> UnknownNameError:
@@ -47,14 +54,35 @@ def unknown_name(kind: str, name: str, available: Iterable[str]) -> UnknownNameE
     )
 
 
+def _short(value: object, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters for an error message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _as_float_array(value: npt.ArrayLike, name: str, expected: str) -> np.ndarray:
+    """``value`` as a float64 array, or an InvalidInputError naming ``name`` and ``expected``.
+
+    Strings (also inside lists), ragged nested lists, None and other non-numeric input are
+    refused here: numpy would raise a bare ValueError, or parse numeric strings silently.
+    """
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        return value
+    message = f"{name} must be {expected} of numbers, got {_short(value)}"
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise InvalidInputError(f"{message} (ragged or not numeric)") from exc
+    if array.dtype.kind not in "iuf":  # strings, objects (ragged, None), booleans, complex
+        raise InvalidInputError(message)
+    return array.astype(float, copy=False)
+
+
 def as_vector(value: npt.ArrayLike, size: int | None, name: str) -> np.ndarray:
     """Return ``value`` as a finite float vector of length ``size`` (any length if None)."""
-    if isinstance(value, np.ndarray) and value.dtype == np.float64:
-        array = value
-    else:
-        array = np.asarray(value, dtype=float)
+    expected = f"({size},)" if size is not None else "(n,)"
+    array = _as_float_array(value, name, f"an array of shape {expected}")
     if array.ndim != 1 or (size is not None and array.shape[0] != size):
-        expected = f"({size},)" if size is not None else "(n,)"
         raise InvalidInputError(f"{name} must have shape {expected}, got {array.shape}")
     # A finite sum means every element is finite (NaN and inf propagate); only when the sum
     # is not finite (or overflowed) is the element-wise check needed. Cheap in the hot loop.
@@ -64,15 +92,14 @@ def as_vector(value: npt.ArrayLike, size: int | None, name: str) -> np.ndarray:
 
 
 def as_points(value: npt.ArrayLike, name: str, dim: int = 3) -> np.ndarray:
-    """Return ``value`` as a finite (n, dim) float array; an empty input gives (0, dim)."""
-    if isinstance(value, np.ndarray) and value.dtype == np.float64:
-        array = value
-    else:
-        array = np.asarray(value, dtype=float)
-    if array.size == 0:
-        return np.zeros((0, dim))
-    if array.ndim == 1 and array.shape[0] == dim:
-        array = array[None, :]
+    """Return ``value`` as a finite (n, dim) float array.
+
+    An empty input with no width (``[]``, shape (0,)) or of width ``dim`` gives (0, dim); a
+    single point of shape (dim,) gives (1, dim). Any other shape, e.g. (0, 5), is refused.
+    """
+    array = _as_float_array(value, name, f"an array of shape (n, {dim})")
+    if array.ndim == 1 and array.shape[0] in (0, dim):
+        array = array.reshape(-1, dim)
     if array.ndim != 2 or array.shape[1] != dim:
         raise InvalidInputError(f"{name} must have shape (n, {dim}), got {array.shape}")
     if not math.isfinite(float(array.sum())) and not np.all(np.isfinite(array)):
@@ -80,9 +107,27 @@ def as_points(value: npt.ArrayLike, name: str, dim: int = 3) -> np.ndarray:
     return array
 
 
+def as_finite(value: object, name: str) -> float:
+    """Return ``value`` as a finite float, else raise naming it (strings, None, NaN refused)."""
+    message = f"{name} must be a finite number, got {value!r}"
+    if isinstance(value, str | bytes | bool) or value is None:
+        raise InvalidInputError(message)
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(message) from exc
+    if not math.isfinite(number):
+        raise InvalidInputError(message)
+    return number
+
+
 def check_positive(value: float, name: str, unit: str = "") -> float:
     """Return ``value`` as float if finite and > 0, else raise naming it."""
-    number = float(value)
-    if not np.isfinite(number) or number <= 0.0:
-        raise InvalidInputError(f"{name} must be a finite number > 0{unit}, got {value!r}")
+    message = f"{name} must be a finite number > 0{unit}, got {value!r}"
+    try:
+        number = as_finite(value, name)
+    except InvalidInputError:
+        raise InvalidInputError(message) from None
+    if number <= 0.0:
+        raise InvalidInputError(message)
     return number

@@ -398,7 +398,21 @@ class Robot:
                 return q
             J = self.ee_jacobian(q)[:, 2:]
             q[3:] += J.T @ np.linalg.solve(J @ J.T + 1e-8 * np.eye(6), error)
+        # The message says whether the target is out of the arm's reach: farther from the
+        # first arm joint than the chain of joint anchors and the tool site can stretch.
+        self.update(q)
+        chain = np.vstack([self.data.xanchor[3:], self.data.site_xpos[self._ee_id]])
+        reach = float(np.sum(np.linalg.norm(np.diff(chain, axis=0), axis=1)))
+        far = float(np.linalg.norm(T_target[:3, 3] - chain[0]))
+        where = (
+            f"the target is out of reach: {far:.3f} m from the shoulder, the arm reaches at "
+            f"most {reach:.3f} m; move the base start or the target"
+            if far > reach
+            else f"the target is within reach ({far:.3f} m of at most {reach:.3f} m) but was "
+            "not reached from this seed, or its orientation is not attainable; try another "
+            "q_seed or orientation"
+        )
         raise MmqpError(
-            f"inverse kinematics did not converge to the target within {max_iter} iterations "
-            f"(residual {np.linalg.norm(error):.2e}); try another q_seed"
+            f"inverse kinematics did not converge within {max_iter} iterations (pose error "
+            f"{np.linalg.norm(error):.2e}): {where}"
         )

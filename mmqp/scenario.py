@@ -11,12 +11,20 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError, unknown_name
+from .errors import InvalidInputError, ScenarioError, unknown_name
 from .params import Params
+
+#: Damper speed ξ in [m/s] of the QP mode's obstacle dampers (``ObstacleDamperLimit``'s default).
+DAMPER_SPEED = 0.5
+#: Default largest number of control ticks a run may take (``mmqp run --max-ticks``).
+MAX_TICKS = 10**7
+#: Valid range of every weight (``w_mp``, ``w_a`` and the zone-2 weights): the paper's weights
+#: span 1e-5 … 1e5; far outside, the weighted problem is numerically meaningless.
+WEIGHT_RANGE = (1e-6, 1e6)
 
 _TOP_KEYS = {"description", "duration", "dt", "start", "target", "controller", "zones", "obstacles"}
 _POSE_KEYS = {"position", "zyz_deg"}
-_START_KEYS = _POSE_KEYS | {"base_position", "base_yaw_deg"}
+_START_KEYS = _POSE_KEYS | {"base_position", "base_yaw_deg", "arm_q"}
 _ZONE_KEYS = {"enabled", "zone1_distance", "zone2_distance", "w_mp", "w_a"}
 _OBSTACLE_KEYS = {"start", "end", "waypoints", "times", "name"}
 _CONTROLLER_KEYS = {f.name for f in dataclasses.fields(Params) if not f.name.startswith("zone")} - {
@@ -65,6 +73,8 @@ class Scenario:
         base_start: (3,) base pose [x, y, θ] in [m, rad].
         params: Controller parameters.
         obstacles: The obstacles.
+        arm_q: (n_arm,) start arm joint angles in [rad] (``[start] arm_q``), or None: the arm
+            then starts where the inverse kinematics puts the start pose.
     """
 
     name: str
@@ -76,6 +86,12 @@ class Scenario:
     base_start: np.ndarray
     params: Params
     obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
+    arm_q: np.ndarray | None = None
+
+    @property
+    def ticks(self) -> int:
+        """Number of control ticks of a run: round(T/dt) + 1 (t = 0 … T)."""
+        return round(self.duration / self.dt) + 1
 
     def obstacle_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3) positions [m] and (n, 3) velocities [m/s] of the obstacles at t [s]."""
@@ -89,7 +105,92 @@ class Scenario:
         """The same scenario with another control period in [s]."""
         if not np.isfinite(dt) or dt <= 0 or dt > self.duration:
             raise ScenarioError(f"dt must be in (0, duration = {self.duration}] s, got {dt!r}")
+        check_dt(float(dt), self.params)
         return dataclasses.replace(self, dt=float(dt))
+
+
+def dt_bound(params: Params) -> float:
+    """Largest sound control period in [s]: r_inf/(3·ξ).
+
+    A damper lets a part approach r_min by at most ξ·dt·(d − r_min)/(r − r_min) per tick, so
+    no part crosses r_min while ξ·dt < r − r_min; with r = 4/3·r_min and r_min ≥ r_inf the
+    smallest r − r_min is r_inf/3 (docs/theory.md: 66 ms for the default radii).
+    """
+    return params.r_inf / 3.0 / DAMPER_SPEED
+
+
+def check_dt(dt: float, params: Params) -> float:
+    """``dt`` in [s] if below :func:`dt_bound`, else a ScenarioError naming both."""
+    bound = dt_bound(params)
+    if not dt < bound:
+        raise ScenarioError(
+            f"dt = {dt:g} s is too long: it must be < r_inf/(3·ξ) = {bound * 1e3:.1f} ms "
+            f"(r_inf = {params.r_inf} m, damper speed ξ = {DAMPER_SPEED} m/s) for the dampers "
+            "to keep every part out of r_min"
+        )
+    return dt
+
+
+def check_ticks(scenario: Scenario, max_ticks: int = MAX_TICKS) -> int:
+    """The scenario's tick count if at most ``max_ticks``, else an InvalidInputError.
+
+    A run keeps a log entry per tick, so the tick count bounds its time and memory.
+    """
+    if scenario.ticks > max_ticks:
+        raise InvalidInputError(
+            f"{scenario.name}: duration = {scenario.duration:g} s at dt = {scenario.dt:g} s is "
+            f"{scenario.ticks} ticks, more than the limit of {max_ticks}; use a longer dt, a "
+            "shorter duration, or raise --max-ticks"
+        )
+    return scenario.ticks
+
+
+def check_params(params: Params) -> Params:
+    """Refuse parameter values outside their documented ranges (docs/scenarios.md).
+
+    Params itself checks positivity and the orderings; this adds what the controller needs
+    to be meaningful: weights within :data:`WEIGHT_RANGE` and, for the pointed footprint,
+    α_mp in (atan(D/L), 90°) of the robot's base (Eq. 10), checked here rather than when the
+    first obstacle comes near.
+    """
+    from .geometry.footprint import BaseGeometry
+
+    low, high = WEIGHT_RANGE
+    for name in ("w_mp", "w_a", "zone2_w_mp", "zone2_w_a"):
+        value = getattr(params, name)
+        if not low <= value <= high:
+            raise ScenarioError(f"{name} = {value!r} must lie in [{low:g}, {high:g}]")
+    if params.pointed:
+        base = BaseGeometry()
+        low_deg = float(np.degrees(base.alpha_min))
+        if not low_deg < params.alpha_mp_deg < 90.0:
+            raise ScenarioError(
+                f"alpha_mp_deg = {params.alpha_mp_deg!r} must lie in (atan(D/L) = {low_deg:.2f}, "
+                f"90) deg for the pointed footprint (Eq. 10; D = {base.width} m, L = "
+                f"{base.length} m), or set pointed = false"
+            )
+    return params
+
+
+def check_arm_q(arm_q: np.ndarray) -> np.ndarray:
+    """(n_arm,) start arm angles in [rad] within the paper robot's joint ranges, else an error."""
+    from .robot import Robot
+
+    robot = Robot.mir100_ur10()
+    if arm_q.shape != (robot.n_arm,):
+        raise ScenarioError(
+            f"start.arm_q must be a list of {robot.n_arm} joint angles in rad, got "
+            f"{len(arm_q)} values"
+        )
+    low, high = robot.joint_range[:, 0], robot.joint_range[:, 1]
+    outside = [
+        f"{name} = {value:g} rad not in [{lo:g}, {hi:g}]"
+        for name, value, lo, hi in zip(robot.arm_joints, arm_q, low, high, strict=True)
+        if not lo <= value <= hi
+    ]
+    if outside:
+        raise ScenarioError(f"start.arm_q outside the joint ranges: {'; '.join(outside)}")
+    return arm_q
 
 
 def scenario_dir() -> Path:
@@ -114,114 +215,124 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
     Raises:
         UnknownNameError: for a name that is neither a shipped scenario nor a file.
-        ScenarioError: for a malformed file (the message names the file and the key).
+        ScenarioError: for a missing or unreadable file, or a malformed one (the message
+            names the file once, then the key and what was expected).
     """
     path = Path(name_or_path)
     if not path.is_file():
         candidate = scenario_dir() / f"{name_or_path}.toml"
-        if not candidate.is_file():
+        if candidate.is_file():
+            path = candidate
+        elif path.suffix or len(path.parts) > 1:  # meant as a path, not a shipped name
+            what = "not a file" if path.exists() else "file not found"
+            raise ScenarioError(f"{what}: {path}")
+        else:
             raise unknown_name("scenario", str(name_or_path), list_scenarios())
-        path = candidate
     try:
         with path.open("rb") as fh:
             raw = tomllib.load(fh)
+        return _parse(raw, path.stem)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
-    return _parse(raw, path)
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not UTF-8 text (byte {exc.start}: {exc.object[exc.start : exc.start + 1]!r})"
+            "; TOML files must be UTF-8"
+        ) from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot be read: {exc.strerror}") from None
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
 
 
 # ------------------------------------------------------------------------ parsing
-def _check_keys(table: dict[str, Any], allowed: set[str], where: str, path: Path) -> None:
+def _check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:
     extra = set(table) - allowed
     if extra:
         raise ScenarioError(
-            f"{path}: unknown key(s) {sorted(extra)} in {where}; allowed keys: {sorted(allowed)}"
+            f"unknown key(s) {sorted(extra)} in {where}; allowed keys: {sorted(allowed)}"
         )
 
 
-def _number(value: Any, key: str, path: Path, positive: bool = False) -> float:
+def _number(value: Any, key: str, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-        raise ScenarioError(f"{path}: {key} must be a finite number, got {value!r}")
+        raise ScenarioError(f"{key} must be a finite number, got {value!r}")
     if positive and value <= 0:
-        raise ScenarioError(f"{path}: {key} must be > 0, got {value!r}")
+        raise ScenarioError(f"{key} must be > 0, got {value!r}")
     return float(value)
 
 
-def _vector(value: Any, size: int, key: str, path: Path) -> np.ndarray:
+def _vector(value: Any, size: int, key: str) -> np.ndarray:
     if not isinstance(value, list) or len(value) != size:
-        raise ScenarioError(f"{path}: {key} must be a list of {size} numbers, got {value!r}")
-    return np.array([_number(v, key, path) for v in value])
+        raise ScenarioError(f"{key} must be a list of {size} numbers, got {value!r}")
+    return np.array([_number(v, key) for v in value])
 
 
-def _pose(table: Any, key: str, path: Path, allowed: set[str]) -> np.ndarray:
+def _pose(table: Any, key: str, allowed: set[str]) -> np.ndarray:
     if not isinstance(table, dict) or "position" not in table:
-        raise ScenarioError(f"{path}: [{key}] must be a table with position = [x, y, z] (m)")
-    _check_keys(table, allowed, f"[{key}]", path)
-    position = _vector(table["position"], 3, f"{key}.position", path)
-    zyz = _vector(table.get("zyz_deg", [180.0, 180.0, 0.0]), 3, f"{key}.zyz_deg", path)
+        raise ScenarioError(f"[{key}] must be a table with position = [x, y, z] (m)")
+    _check_keys(table, allowed, f"[{key}]")
+    position = _vector(table["position"], 3, f"{key}.position")
+    zyz = _vector(table.get("zyz_deg", [180.0, 180.0, 0.0]), 3, f"{key}.zyz_deg")
     return np.concatenate([position, np.radians(zyz)])
 
 
-def _obstacle(table: Any, index: int, duration: float, path: Path) -> Obstacle:
+def _obstacle(table: Any, index: int, duration: float) -> Obstacle:
     where = f"obstacles[{index}]"
     if not isinstance(table, dict):
-        raise ScenarioError(f"{path}: {where} must be a table")
-    _check_keys(table, _OBSTACLE_KEYS, where, path)
-    name = str(table.get("name", f"obstacle {index + 1}"))
+        raise ScenarioError(f"{where} must be a table")
+    _check_keys(table, _OBSTACLE_KEYS, where)
+    name = table.get("name", f"obstacle {index + 1}")
+    if not isinstance(name, str):
+        raise ScenarioError(f"{where}.name must be a string, got {name!r}")
     if "waypoints" in table:
         if "start" in table or "end" in table:
-            raise ScenarioError(
-                f"{path}: {where}: give either start/end or waypoints/times, not both"
-            )
+            raise ScenarioError(f"{where}: give either start/end or waypoints/times, not both")
         points = table["waypoints"]
         if not isinstance(points, list) or not points:
-            raise ScenarioError(f"{path}: {where}.waypoints must be a non-empty list of [x, y, z]")
-        waypoints = np.array([_vector(p, 3, f"{where}.waypoints", path) for p in points])
+            raise ScenarioError(f"{where}.waypoints must be a non-empty list of [x, y, z]")
+        waypoints = np.array([_vector(p, 3, f"{where}.waypoints") for p in points])
         if "times" not in table:
-            raise ScenarioError(f"{path}: {where}.times is required with waypoints (s)")
-        times = _vector(table["times"], len(points), f"{where}.times", path)
+            raise ScenarioError(f"{where}.times is required with waypoints (s)")
+        times = _vector(table["times"], len(points), f"{where}.times")
         if np.any(np.diff(times) <= 0):
-            raise ScenarioError(
-                f"{path}: {where}.times must increase strictly, got {times.tolist()}"
-            )
+            raise ScenarioError(f"{where}.times must increase strictly, got {times.tolist()}")
         return Obstacle(waypoints, times, name)
     if "start" not in table:
-        raise ScenarioError(f"{path}: {where} needs start = [x, y, z] (m) or waypoints")
+        raise ScenarioError(f"{where} needs start = [x, y, z] (m) or waypoints")
     if "times" in table:
         raise ScenarioError(
-            f"{path}: {where}.times is only allowed with waypoints; a start/end obstacle moves "
+            f"{where}.times is only allowed with waypoints; a start/end obstacle moves "
             "over the whole duration"
         )
-    start = _vector(table["start"], 3, f"{where}.start", path)
-    end = _vector(table.get("end", table["start"]), 3, f"{where}.end", path)
+    start = _vector(table["start"], 3, f"{where}.start")
+    end = _vector(table.get("end", table["start"]), 3, f"{where}.end")
     return Obstacle(np.array([start, end]), np.array([0.0, duration]), name)
 
 
-def _controller(raw: dict[str, Any], path: Path) -> dict[str, Any]:
+def _controller(raw: dict[str, Any]) -> dict[str, Any]:
     table = raw.get("controller", {})
     if not isinstance(table, dict):
-        raise ScenarioError(f"{path}: [controller] must be a table")
-    _check_keys(table, _CONTROLLER_KEYS, "[controller]", path)
+        raise ScenarioError("[controller] must be a table")
+    _check_keys(table, _CONTROLLER_KEYS, "[controller]")
     values: dict[str, Any] = {}
     for key, value in table.items():
         default = getattr(Params(), key)
         if isinstance(default, bool):
             if not isinstance(value, bool):
-                raise ScenarioError(
-                    f"{path}: controller.{key} must be true or false, got {value!r}"
-                )
+                raise ScenarioError(f"controller.{key} must be true or false, got {value!r}")
             values[key] = value
         elif isinstance(default, str):
             values[key] = str(value)
         else:
-            values[key] = _number(value, f"controller.{key}", path)
+            values[key] = _number(value, f"controller.{key}")
     zones = raw.get("zones", {})
     if not isinstance(zones, dict):
-        raise ScenarioError(f"{path}: [zones] must be a table")
-    _check_keys(zones, _ZONE_KEYS, "[zones]", path)
+        raise ScenarioError("[zones] must be a table")
+    _check_keys(zones, _ZONE_KEYS, "[zones]")
     if "enabled" in zones:
         if not isinstance(zones["enabled"], bool):
-            raise ScenarioError(f"{path}: zones.enabled must be true or false")
+            raise ScenarioError("zones.enabled must be true or false")
         values["zones"] = zones["enabled"]
     for key, name in (
         ("zone1_distance", "zone1_distance"),
@@ -230,35 +341,47 @@ def _controller(raw: dict[str, Any], path: Path) -> dict[str, Any]:
         ("w_a", "zone2_w_a"),
     ):
         if key in zones:
-            values[name] = _number(zones[key], f"zones.{key}", path, positive=True)
+            values[name] = _number(zones[key], f"zones.{key}", positive=True)
     return values
 
 
-def _parse(raw: dict[str, Any], path: Path) -> Scenario:
-    _check_keys(raw, _TOP_KEYS, "the top level", path)
+def _parse(raw: dict[str, Any], name: str) -> Scenario:
+    _check_keys(raw, _TOP_KEYS, "the top level")
     for key in ("duration", "start", "target"):
         if key not in raw:
-            raise ScenarioError(f"{path}: missing required key '{key}'")
-    duration = _number(raw["duration"], "duration", path, positive=True)
-    dt = _number(raw.get("dt", 0.002), "dt", path, positive=True)
+            raise ScenarioError(f"missing required key '{key}'")
+    duration = _number(raw["duration"], "duration", positive=True)
+    dt = _number(raw.get("dt", 0.002), "dt", positive=True)
     if dt > duration:
-        raise ScenarioError(f"{path}: dt = {dt} s must not exceed duration = {duration} s")
-    ee_start = _pose(raw["start"], "start", path, _START_KEYS)
-    ee_target = _pose(raw["target"], "target", path, _POSE_KEYS)
-    base_xy = _vector(raw["start"].get("base_position", [0.0, 0.0]), 2, "start.base_position", path)
-    base_yaw = _number(raw["start"].get("base_yaw_deg", 0.0), "start.base_yaw_deg", path)
+        raise ScenarioError(f"dt = {dt} s must not exceed duration = {duration} s")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError(f"description must be a string, got {description!r}")
+    ee_start = _pose(raw["start"], "start", _START_KEYS)
+    ee_target = _pose(raw["target"], "target", _POSE_KEYS)
+    base_xy = _vector(raw["start"].get("base_position", [0.0, 0.0]), 2, "start.base_position")
+    base_yaw = _number(raw["start"].get("base_yaw_deg", 0.0), "start.base_yaw_deg")
     base_start = np.array([base_xy[0], base_xy[1], np.radians(base_yaw)])
+    arm_q = None
+    if "arm_q" in raw["start"]:
+        value = raw["start"]["arm_q"]
+        if not isinstance(value, list):
+            raise ScenarioError(f"start.arm_q must be a list of joint angles in rad, got {value!r}")
+        arm_q = check_arm_q(np.array([_number(v, "start.arm_q") for v in value]))
     obstacles_raw = raw.get("obstacles", [])
     if not isinstance(obstacles_raw, list):
-        raise ScenarioError(f"{path}: obstacles must be an array of tables [[obstacles]]")
-    obstacles = tuple(_obstacle(o, i, duration, path) for i, o in enumerate(obstacles_raw))
+        raise ScenarioError("obstacles must be an array of tables [[obstacles]]")
+    obstacles = tuple(_obstacle(o, i, duration) for i, o in enumerate(obstacles_raw))
+    values = _controller(raw)
     try:
-        params = Params(**_controller(raw, path))
-    except ValueError as exc:
-        raise ScenarioError(f"{path}: {exc}") from exc
+        params = Params(**values)
+    except InvalidInputError as exc:
+        raise ScenarioError(str(exc)) from None
+    check_params(params)
+    check_dt(dt, params)
     return Scenario(
-        name=path.stem,
-        description=str(raw.get("description", "")),
+        name=name,
+        description=description,
         duration=duration,
         dt=dt,
         ee_start=ee_start,
@@ -266,4 +389,5 @@ def _parse(raw: dict[str, Any], path: Path) -> Scenario:
         base_start=base_start,
         params=params,
         obstacles=obstacles,
+        arm_q=arm_q,
     )

@@ -233,6 +233,20 @@ def ffmpeg_available() -> bool:
     return True
 
 
+def check_video_requirements() -> str:
+    """Check, before a long simulation, that a video can be written here.
+
+    Returns:
+        The OpenGL backend in use (``MUJOCO_GL``).
+
+    Raises:
+        RenderError: if imageio is missing or no OpenGL backend works (the message says how
+            to install or configure it).
+    """
+    _imageio()
+    return select_backend()
+
+
 def check_video_path(path: str | Path) -> Path:
     """``path`` as a Path if it ends in a supported suffix (.mp4, .mov, .mkv, .gif)."""
     path = Path(path)

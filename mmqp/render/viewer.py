@@ -64,6 +64,7 @@ def view(
     solver: str = "closed_form",
     backend: str = "daqp",
     robot: Robot | None = None,
+    progress: bool = True,
 ) -> None:
     """Simulate a scenario, then replay it in MuJoCo's viewer with the overlays.
 
@@ -75,6 +76,7 @@ def view(
         solver: ``"closed_form"``, ``"qp_equivalent"`` or ``"qp"``.
         backend: QP backend name (QP solvers).
         robot: The robot; the paper's MiR100 + UR10 if omitted.
+        progress: Show a progress bar while simulating.
 
     Raises:
         RenderError: without a display, with :data:`NO_DISPLAY_MESSAGE`.
@@ -86,7 +88,7 @@ def view(
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     robot = Robot.mir100_ur10() if robot is None else robot
-    result = simulate(scenario, solver=solver, backend=backend, robot=robot, progress=True)
+    result = simulate(scenario, solver=solver, backend=backend, robot=robot, progress=progress)
     log = result.log
     indices = frame_indices(np.asarray(log["t"], dtype=float), VIEWER_FPS)
     tracking = resolve_camera("auto", log) == "track"
