@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mmqp.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
+from mmqp.cli import EXIT_BAD_INPUT, EXIT_ENVIRONMENT, EXIT_FAILED, EXIT_OK, main
 from mmqp.scenario import list_scenarios
 
 SCENARIOS = (
@@ -51,7 +51,7 @@ position = [0.5, 0.0, 1.1]
 
 
 def test_exit_codes_are_distinct():
-    assert (EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT) == (0, 1, 2)
+    assert (EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_ENVIRONMENT) == (0, 1, 2, 3)
 
 
 def test_list_prints_all_scenarios(capsys):
@@ -81,13 +81,19 @@ def test_run_json_prints_one_object(capsys):
     lines = captured.out.strip().splitlines()
     assert len(lines) == 1
     payload = json.loads(lines[0])
+    assert set(payload) == {"scenario", "solver", "backend", "metrics", "ok", "failures", "files"}
     assert payload["scenario"] == "example1_equal"
     assert payload["solver"] == "closed_form"
+    assert payload["backend"] is None  # the closed form has no QP backend
+    metrics = payload["metrics"]
     for metric in METRICS:
-        assert metric in payload, metric
-        assert np.isfinite(payload[metric]), metric
-    assert payload["ticks"] == 2501
-    assert payload["stop_ticks"] == 0
+        assert metric in metrics, metric
+        assert np.isfinite(metrics[metric]), metric
+    assert metrics["ticks"] == 2501
+    for count in ("ticks", "stop_ticks", "saturated_ticks", "fallback_ticks"):
+        assert type(metrics[count]) is int, count  # "2501", not "2501.0"
+    assert metrics["stop_ticks"] == 0
+    assert payload["ok"] is True and payload["failures"] == []
     assert payload["files"] == []
     assert "%" not in captured.err  # --json implies no progress bar
 
@@ -111,6 +117,7 @@ def test_run_writes_outputs_and_plots(tmp_path, capsys):
     for name in FIGURES:
         assert (out_dir / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     saved = json.loads((out_dir / "metrics.json").read_text())
+    assert set(saved) == {"scenario", "solver", "backend", "metrics", "ok", "failures"}
     assert saved["scenario"] == "example1_equal"
     assert saved["metrics"]["ticks"] == 501
     with np.load(out_dir / "log.npz") as log:
@@ -126,8 +133,10 @@ def test_every_shipped_scenario_runs(name, capsys):
     assert main(["run", name, *FAST, "--json", "--quiet"]) == EXIT_OK
     payload = json.loads(capsys.readouterr().out)
     assert payload["scenario"] == name
-    assert payload["stop_ticks"] == 0
-    margin = payload["min_margin_to_r_min"]  # null (JSON) for a scenario without obstacles
+    assert payload["metrics"]["stop_ticks"] == 0
+    margin = payload["metrics"][
+        "min_margin_to_r_min"
+    ]  # null (JSON) for a scenario without obstacles
     assert margin is None or margin >= 0.0
 
 
@@ -137,7 +146,7 @@ def test_run_toml_path(tmp_path, capsys):
     assert main(["run", str(path), "--json", "--quiet"]) == EXIT_OK
     payload = json.loads(capsys.readouterr().out)
     assert payload["scenario"] == "mine"
-    assert payload["ticks"] == 101
+    assert payload["metrics"]["ticks"] == 101
 
 
 def test_run_with_stops_exits_1(tmp_path, capsys):
@@ -146,7 +155,7 @@ def test_run_with_stops_exits_1(tmp_path, capsys):
     path.write_text(MINIMAL + "[[obstacles]]\nstart = [0.5, 0.0, 1.1]\n")
     assert main(["run", str(path), "--json", "--quiet"]) == EXIT_FAILED
     payload = json.loads(capsys.readouterr().out)
-    assert payload["stop_ticks"] == payload["ticks"]
+    assert payload["metrics"]["stop_ticks"] == payload["metrics"]["ticks"]
 
 
 # ----------------------------------------------------------------------------- error paths
@@ -233,12 +242,22 @@ def test_compare_prints_table_and_writes_files(tmp_path, capsys):
     assert code == EXIT_OK
     out = capsys.readouterr().out
     # closed form once, then each QP solver with each backend
-    assert out.count("| qp_equivalent | daqp |") == 1
-    assert out.count("| qp | quadprog |") == 1
+    table = [line for line in out.splitlines() if line.startswith("|")]
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in table[2:]]
+    assert [row[:2] for row in cells] == [
+        ["closed_form", "–"],
+        ["qp_equivalent", "daqp"],
+        ["qp_equivalent", "quadprog"],
+        ["qp", "daqp"],
+        ["qp", "quadprog"],
+    ]
+    assert max(len(line) for line in out.splitlines() if "wrote" not in line) <= 100
     for name in ("compare.md", "compare.csv", "compare.png"):
         assert (tmp_path / name).stat().st_size > 0
     csv_lines = (tmp_path / "compare.csv").read_text().strip().splitlines()
     assert len(csv_lines) == 1 + 5  # header + closed form + 2 solvers x 2 backends
+    assert "–" not in (tmp_path / "compare.csv").read_text()  # missing cells are empty
+    assert csv_lines[1].startswith("closed_form,,")
     for row in (tmp_path / "compare.md").read_text().strip().splitlines()[2:]:
         median, p99 = row.strip(" |").split(" | ")[-2:]  # whole microseconds
         assert median.isdigit() and p99.isdigit(), row
@@ -251,8 +270,10 @@ def test_compare_json_rows(capsys):
     assert code == EXIT_OK
     rows = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
     assert [r["solver"] for r in rows] == ["closed_form", "qp"]
-    assert rows[0]["deviation_from_closed_form"] == 0.0
-    assert rows[1]["limit_violations"] == 0
+    assert [r["backend"] for r in rows] == [None, "daqp"]
+    assert rows[0]["comparison"]["deviation_from_closed_form"] == 0.0
+    assert rows[1]["comparison"]["limit_violations"] == 0
+    assert all(type(r["metrics"]["ticks"]) is int for r in rows)
 
 
 @pytest.mark.parametrize(
@@ -299,7 +320,7 @@ def test_bench_rejects_a_repeat_below_one(capsys):
 def test_view_without_display_points_to_video(monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    assert main(["view", "example1_equal"]) == EXIT_FAILED
+    assert main(["view", "example1_equal"]) == EXIT_ENVIRONMENT
     err = capsys.readouterr().err
     assert "no display" in err
     assert "--video" in err
@@ -324,7 +345,8 @@ def test_render_and_run_video_write_files(tmp_path, capsys):
         ]
     )
     assert code == EXIT_OK
-    assert json.loads(capsys.readouterr().out)["video"] == str(video)
+    rendered = json.loads(capsys.readouterr().out)
+    assert rendered == {"video": str(video), "solver": "closed_form", "backend": None}
     assert video.stat().st_size > 1000
     gif = tmp_path / "ex1.gif"
     code = main(
@@ -358,3 +380,121 @@ def test_run_video_bad_options_exit_2_before_the_run(tmp_path, extra, message, c
     argv = ["run", "example3_zones", "--video", str(tmp_path / "x.mp4"), "--quiet", *extra]
     assert main(argv) == EXIT_BAD_INPUT
     assert message in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ exit codes and their messages
+def test_missing_path_says_file_not_found(tmp_path, capsys):
+    missing = tmp_path / "nowhere" / "mine.toml"
+    assert main(["run", str(missing), "--quiet"]) == EXIT_BAD_INPUT
+    assert capsys.readouterr().err.strip() == f"mmqp: error: file not found: {missing}"
+
+
+def test_a_bad_file_is_named_once(tmp_path, capsys):
+    path = tmp_path / "typo_key.toml"
+    path.write_text(MINIMAL + "[controller]\nk_epp = 1.0\n")
+    assert main(["run", str(path), "--quiet"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.count("typo_key.toml") == 1
+    assert "unknown key(s) ['k_epp'] in [controller]" in err
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        MINIMAL.encode("utf-16"),
+        b"\x00\x01\xfe\xff binary \x80\x81",
+        "dt = 0.01 # é".encode("latin-1"),
+    ],
+    ids=["utf16", "binary", "latin1"],
+)
+def test_a_file_that_is_not_utf8_exits_2_naming_it(tmp_path, payload, capsys):
+    path = tmp_path / "encoded.toml"
+    path.write_bytes(payload)
+    assert main(["run", str(path), "--quiet"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert f"{path}: not UTF-8 text" in err
+    assert "Traceback" not in err
+
+
+def test_dt_above_the_damper_bound_exits_2(capsys):
+    # default radii: r_inf/(3·ξ) = 0.1/(3·0.5) s = 66.7 ms (docs/theory.md)
+    assert main(["run", "example1_equal", "--dt", "0.07", "--quiet"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "dt = 0.07 s" in err and "66.7 ms" in err
+
+
+def test_too_many_ticks_are_refused_before_the_run(capsys):
+    # 5 s at 1 µs: 5 000 001 ticks, above --max-ticks 10**6; refused without simulating
+    argv = ["run", "example1_equal", "--dt", "1e-6", "--max-ticks", "1000000", "--quiet"]
+    assert main(argv) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "5000001 ticks, more than the limit of 1000000" in err
+    assert main(["run", "example1_equal", "--dt", "0.01", "--max-ticks", "501", "--quiet"]) == 0
+
+
+def test_an_unreachable_start_pose_exits_2(tmp_path, capsys):
+    path = tmp_path / "far.toml"
+    path.write_text(
+        MINIMAL.replace(
+            "[start]\nposition = [0.5, 0.0, 1.1]", "[start]\nposition = [3.0, 0.0, 1.1]"
+        )
+    )
+    assert main(["run", str(path), "--quiet"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "start pose" in err and "out of reach" in err
+
+
+def test_a_missing_imageio_exits_3_before_the_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "imageio", None)  # `import imageio` now fails
+    monkeypatch.setitem(sys.modules, "imageio.v2", None)
+    argv = ["render", "example1_equal", str(tmp_path / "x.mp4"), "--quiet"]
+    assert main(argv) == EXIT_ENVIRONMENT
+    err = capsys.readouterr().err
+    assert "imageio" in err and "pip install" in err
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_a_disabled_renderer_exits_3(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("MUJOCO_GL", "disable")
+    argv = ["run", "example1_equal", "--video", str(tmp_path / "x.mp4"), "--quiet"]
+    assert main(argv) == EXIT_ENVIRONMENT
+    assert "MUJOCO_GL=disable disables rendering" in capsys.readouterr().err
+
+
+def test_list_json(capsys):
+    assert main(["list", "--json", "--quiet"]) == EXIT_OK
+    assert json.loads(capsys.readouterr().out) == {"scenarios": list_scenarios()}
+
+
+@pytest.mark.parametrize("command", ["list", "run", "render", "view", "compare", "bench"])
+def test_every_command_takes_json_and_quiet(command):
+    from mmqp.cli import build_parser
+
+    positional = {"run": ["s"], "render": ["s", "v.mp4"], "view": ["s"], "compare": ["s"]}
+    args = build_parser().parse_args([command, *positional.get(command, []), "--json", "--quiet"])
+    assert args.json and args.quiet
+
+
+def test_run_table_names_solver_and_backend(capsys):
+    assert main(["run", "example1_equal", *FAST, "--solver", "qp", "--quiet"]) == EXIT_OK
+    assert capsys.readouterr().out.startswith("example1_equal (qp, daqp):")
+
+
+def test_render_and_view_default_to_the_run_solver():
+    from mmqp.cli import DEFAULT_SOLVER, build_parser
+
+    parser = build_parser()
+    defaults = {
+        parser.parse_args(argv).solver
+        for argv in (["run", "s"], ["render", "s", "v.mp4"], ["view", "s"])
+    }
+    assert defaults == {DEFAULT_SOLVER}
+
+
+def test_compare_wide_prints_every_column(capsys):
+    from mmqp.compare import COLUMNS
+
+    argv = ["compare", "example1_equal", "--solvers", "closed_form", *FAST, "--quiet"]
+    assert main([*argv, "--wide"]) == EXIT_OK
+    header = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("|"))
+    assert len(header.strip("|").split("|")) == len(COLUMNS)
