@@ -25,8 +25,12 @@ HEADER = """\
 # Command-line reference
 
 Generated from `mmqp.cli.build_parser()` by `docs/make_cli_reference.py` at every Sphinx
-build: do not edit by hand. Exit codes: 0 success, 1 a failed run (a safety stop happened),
-2 bad input (unknown scenario, malformed TOML, unwritable output folder).
+build: do not edit by hand.
+
+Exit codes: 0 success; 1 the run failed (its verdict, with the reasons printed); 2 bad
+input (a file, key, value or option, an unreachable start pose included); 3 the environment
+lacks something (no display, no renderer, a missing package), with one line naming it and
+how to get it.
 """
 
 

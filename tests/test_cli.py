@@ -498,3 +498,18 @@ def test_compare_wide_prints_every_column(capsys):
     assert main([*argv, "--wide"]) == EXIT_OK
     header = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("|"))
     assert len(header.strip("|").split("|")) == len(COLUMNS)
+
+
+def test_readme_and_getting_started_list_the_same_exit_codes():
+    root = Path(__file__).resolve().parent.parent
+
+    def paragraph(path: Path) -> str:
+        text = path.read_text(encoding="utf-8")
+        start = text.index("Exit codes:")
+        end = text.find("\n\n", start)
+        return " ".join(text[start : end if end >= 0 else None].split())
+
+    readme = paragraph(root / "README.md")
+    assert readme == paragraph(root / "docs" / "getting_started.md")
+    for code in (EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_ENVIRONMENT):
+        assert f" {code} " in f" {readme}", code

@@ -215,7 +215,8 @@ def _imageio() -> Any:
         import imageio.v2 as imageio
     except ImportError as exc:
         raise RenderError(
-            "writing videos needs imageio: pip install 'imageio[ffmpeg]' (mmqp[video])"
+            "writing videos needs imageio, which mmqp installs: reinstall mmqp, or pip install "
+            "'imageio[ffmpeg]'"
         ) from exc
     return imageio
 
