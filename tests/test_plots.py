@@ -28,10 +28,19 @@ def _close_figures():
 
 def test_distance_plot_has_the_three_radii(run):
     _, result = run
-    fig = plots.plot_distance(result.log)
-    labels = [line.get_label() for line in fig.axes[0].get_lines()]
-    assert labels == ["min distance d", "r", "r_m", "r_min"]
-    np.testing.assert_allclose(fig.axes[0].get_lines()[0].get_ydata(), result.log["min_distance"])
+    log = result.log
+    fig = plots.plot_distance(log)
+    ax = fig.axes[0]
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert labels[0] == "min distance d"
+    for label, key in zip(labels[1:], ("r", "r_m", "r_min"), strict=True):
+        low, high = float(np.min(log[key])), float(np.max(log[key]))
+        assert label.startswith(f"{key} = {low:.3f}"), label  # the value is in the legend
+        assert f"{high:.3f} m" in label, label
+    np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), log["min_distance"])
+    assert ax.get_ylim()[1] >= float(np.max(log["min_distance"]))  # the whole curve
+    legend = ax.get_legend()
+    assert legend.get_bbox_to_anchor().x0 > ax.get_window_extent().x1 - 1  # right of the data
 
 
 def test_distance_plot_shades_stops(run):
@@ -45,14 +54,32 @@ def test_distance_plot_shades_stops(run):
 
 def test_velocity_plots(run):
     scenario, result = run
-    fig = plots.plot_velocities(result.log, scenario.params)
-    base, arm = fig.axes
+    p = scenario.params
+    fig = plots.plot_velocities(result.log, p)
+    v_ax, w_ax, arm, vd_ax, wd_ax, armd = fig.axes
+    assert wd_ax.get_ylabel() == "ω̇ [rad/s²]"
+    for ax in fig.axes:  # one unit per axis, in its label
+        assert ax.get_ylabel().count("[") == 1, ax.get_ylabel()
+    assert v_ax.get_ylabel() == "v [m/s]" and w_ax.get_ylabel() == "ω [rad/s]"
     assert len([ln for ln in arm.get_lines() if ln.get_label().startswith("q̇")]) == 6
-    assert max(
-        np.abs(np.asarray(ln.get_ydata())).max() for ln in base.get_lines()
-    ) == pytest.approx(scenario.params.omega_max)  # the limit lines are drawn
+    legend = {t.get_text() for ax in fig.axes for t in ax.get_legend().get_texts()}
+    assert f"±v_max = {p.v_max:.3g} m/s" in legend
+    assert "±q̈_max = 10 rad/s²" in legend  # the default joint-acceleration limit
+    u, t = result.log["u"], result.log["t"]
+    np.testing.assert_allclose(vd_ax.get_lines()[0].get_ydata(), np.diff(u[:, 0]) / np.diff(t))
+    np.testing.assert_allclose(armd.get_lines()[2].get_ydata(), np.diff(u[:, 4]) / np.diff(t))
     fig = plots.plot_ee_velocity(result.log)
     assert len(fig.axes[0].get_lines()) == 6
+
+
+def test_command_accelerations_of_a_known_ramp():
+    from mmqp.plots.velocities import command_accelerations
+
+    t = np.arange(5) * 0.1
+    u = np.outer(t, [2.0, -1.0, 0.5])  # constant accelerations 2, -1, 0.5
+    t_mid, acc = command_accelerations({"t": t, "u": u})
+    np.testing.assert_allclose(t_mid, t[:-1] + 0.05)
+    np.testing.assert_allclose(acc, np.tile([2.0, -1.0, 0.5], (4, 1)))
 
 
 def test_gains_and_top_view(run):
