@@ -413,6 +413,6 @@ class Robot:
             "q_seed or orientation"
         )
         raise MmqpError(
-            f"inverse kinematics did not converge within {max_iter} iterations (pose error "
-            f"{np.linalg.norm(error):.2e}): {where}"
+            f"inverse kinematics did not converge to the target within {max_iter} iterations (pose "
+            f"error {np.linalg.norm(error):.2e}): {where}"
         )

@@ -270,9 +270,10 @@ def test_cli_runs_the_qp_solver(capsys):
     assert code == EXIT_OK
     payload = json.loads(out)
     assert payload["solver"] == "qp" and payload["backend"] == "daqp"
-    assert payload["stop_ticks"] == 0
-    assert payload["lateral_residual_max"] <= LATERAL_ATOL
-    assert payload["min_margin_to_r_min"] > 0.0
+    metrics = payload["metrics"]  # the one run schema: {"scenario", ..., "metrics": {...}}
+    assert metrics["stop_ticks"] == 0
+    assert metrics["lateral_residual_max"] <= LATERAL_ATOL
+    assert metrics["min_margin_to_r_min"] > 0.0
 
 
 def test_cli_unknown_backend_exits_2_listing_the_installed(capsys):
