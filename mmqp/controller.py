@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,7 +16,14 @@ from .control.proximity import released
 from .control.situation import Reference, Situation, observe
 from .control.solution import Residuals, Solution, Status
 from .control.solvers import SOLVERS, QPSolver, make_solver
-from .errors import InvalidInputError, as_points, as_vector, check_positive, unknown_name
+from .errors import (
+    InvalidInputError,
+    as_finite,
+    as_points,
+    as_vector,
+    check_positive,
+    unknown_name,
+)
 from .geometry.rotations import pose_to_vector
 from .params import Params
 from .robot import Robot
@@ -26,6 +32,8 @@ from .scenario import Scenario
 #: Relative overshoot of a limit accepted as solver round-off (then clipped to the limit);
 #: iterative backends (proxqp at 1e-9) were seen 3e-8 over. Anything larger stops the robot.
 LIMIT_RTOL = 1e-6
+#: How far a joint may be beyond its range in a ``qp`` tick's q before it is refused [rad].
+JOINT_TOLERANCE = 1e-9
 #: An excess over an acceleration bound this small [m/s, rad/s] is the rounding of u_prev ± a·dt
 #: itself (ulps of u), neither clipped nor reported.
 _ROUNDING = 1e-12
@@ -167,9 +175,7 @@ class Controller:
     ) -> tuple[np.ndarray, Situation, float, np.ndarray]:
         """Validated q, the tick's situation, t and the obstacles (the kinematics computed)."""
         q = self.robot.update(q)  # validated, and the kinematics computed once for the tick
-        t = float(t)
-        if not math.isfinite(t):
-            raise InvalidInputError(f"t must be finite, got {t}")
+        t = as_finite(t, "t")
         obstacles = as_points(obstacles_xyz, "obstacles_xyz")
         if obstacles_velocity is None:
             velocity = self._obstacle_velocity(t, obstacles)
@@ -224,6 +230,18 @@ class Controller:
             )
         self._u_prev = u
 
+    def _check_joints(self, q: np.ndarray) -> None:
+        """The ``qp`` mode keeps every joint in its range; a q outside it is the caller's error."""
+        lower, upper = self.robot.joint_range.T
+        arm = q[3:]
+        outside = np.nonzero((arm < lower - JOINT_TOLERANCE) | (arm > upper + JOINT_TOLERANCE))[0]
+        if outside.size:
+            i = int(outside[0])
+            raise InvalidInputError(
+                f"q[{3 + i}] (arm joint {i + 1}) = {arm[i]:.6g} rad is outside its range "
+                f"[{lower[i]:.6g}, {upper[i]:.6g}] rad; the qp mode starts inside the joint limits"
+            )
+
     def _hold(self, q: np.ndarray) -> Reference:
         """The reference that holds the end-effector pose and the base pose of q."""
         x0 = pose_to_vector(self.robot.ee_pose(q))
@@ -248,6 +266,8 @@ class Controller:
         if self.reference is None:  # hold the end-effector pose of the first tick
             self.reference = self._hold(self.robot.update(q))
         q, sit, t, obstacles = self._observe(q, t, obstacles_xyz, obstacles_velocity)
+        if isinstance(self._solver, QPSolver):
+            self._check_joints(q)
         self._previous = (t, obstacles.copy())
         solution = self._solver.solve(q, sit)
         command = self._guard(solution, sit)
@@ -352,8 +372,12 @@ class Controller:
 
 
 def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
-    """q at t = 0: the base at its start pose, the arm by inverse kinematics for the start pose."""
+    """q at t = 0: the base at its start pose, the arm at ``[start] arm_q`` if the scenario gives
+    it, else by inverse kinematics for the start pose."""
     from .geometry.rotations import vector_to_pose
+
+    if scenario.arm_q is not None:
+        return np.concatenate([scenario.base_start, scenario.arm_q])
 
     seed = robot.home.copy()
     seed[:3] = scenario.base_start

@@ -215,7 +215,8 @@ def _imageio() -> Any:
         import imageio.v2 as imageio
     except ImportError as exc:
         raise RenderError(
-            "writing videos needs imageio: pip install 'imageio[ffmpeg]' (mmqp[video])"
+            "writing videos needs imageio, which mmqp installs: reinstall mmqp, or pip install "
+            "'imageio[ffmpeg]'"
         ) from exc
     return imageio
 
@@ -231,6 +232,20 @@ def ffmpeg_available() -> bool:
     except RuntimeError:
         return False
     return True
+
+
+def check_video_requirements() -> str:
+    """Check, before a long simulation, that a video can be written here.
+
+    Returns:
+        The OpenGL backend in use (``MUJOCO_GL``).
+
+    Raises:
+        RenderError: if imageio is missing or no OpenGL backend works (the message says how
+            to install or configure it).
+    """
+    _imageio()
+    return select_backend()
 
 
 def check_video_path(path: str | Path) -> Path:
