@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import mink
 import numpy as np
@@ -65,6 +65,24 @@ class Command:
     reason: str = ""
     residuals: Residuals = field(default_factory=Residuals)
     info: dict[str, Any] = field(default_factory=dict)
+
+
+class ControllerState(NamedTuple):
+    """What a :class:`Controller` carries from one tick to the next (:attr:`Controller.state`).
+
+    Attributes:
+        u: (nu,) the previous command.
+        acceleration: (nu,) the acceleration that led to it.
+        radii: ``(t, pairs' r_min (n, m), the end effector's r_min (n,))`` of the previous
+            tick, or None.
+        obstacles: ``(t, (n, 3) positions)`` of the previous tick (for the velocity estimate),
+            or None.
+    """
+
+    u: np.ndarray
+    acceleration: np.ndarray
+    radii: tuple[float, np.ndarray, np.ndarray] | None
+    obstacles: tuple[float, np.ndarray] | None
 
 
 def base_goal_pose(robot: Robot, q_start: np.ndarray, ee_target: np.ndarray) -> np.ndarray:
@@ -207,6 +225,19 @@ class Controller:
             self._a_prev,
         )
         return q, sit, t, obstacles
+
+    @property
+    def state(self) -> ControllerState:
+        """What the next tick depends on besides its arguments (copies): replay a tick with
+        :meth:`restore`."""
+        return ControllerState(
+            self._u_prev.copy(), self._a_prev.copy(), self._radii, self._previous
+        )
+
+    def restore(self, state: ControllerState) -> None:
+        """Carry on from a :attr:`state` taken earlier (of this controller or one like it)."""
+        self._u_prev, self._a_prev = state.u.copy(), state.acceleration.copy()
+        self._radii, self._previous = state.radii, state.obstacles
 
     def reset(self, u: npt.ArrayLike | None = None) -> None:
         """Forget the previous tick: the previous command becomes ``u`` (nu,) in

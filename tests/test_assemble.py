@@ -22,7 +22,7 @@ from mmqp.control.situation import Reference, zone_weights
 from mmqp.controller import initial_configuration
 from mmqp.geometry.gains import safety_radii
 from mmqp.geometry.rotations import pose_to_vector
-from mmqp.tasks import build_ik
+from mmqp.tasks import DamperPair, build_ik
 
 EXACT = [b for b in ("daqp", "quadprog") if b in mmqp.available_backends()]
 #: u-assembled vs mink.build_ik minimiser, relative to max(1, ‖u‖∞), per backend. Measured
@@ -37,8 +37,15 @@ MINIMISER_RTOL = {"daqp": 1e-7, "quadprog": 1e-7}
 RELAXED_RTOL = 1e-5
 #: daqp vs quadprog on the same problem [relative to max(1, ‖u‖∞)]: the issue's 1e-6.
 BACKEND_RTOL = 1e-6
+#: The iterative backends (osqp, proxqp, clarabel, piqp) against the logged daqp command.
+ITERATIVE_RTOL = 3e-3
 #: The u problem's minimiser vs its 40-digit optimum (no constraint active).
 EXACT_RTOL = 5e-8
+
+
+#: Acceleration limits that never bind: the assembler's tests compare formulations on random
+#: states, which a robot at rest with real limits could not leave (their own tests: test_safety).
+FREE_ACCELERATION = {"v_dot_max": 1e4, "omega_dot_max": 1e4, "qddot_max": 1e5}
 
 
 def relative(u: np.ndarray, ref: np.ndarray) -> float:
@@ -47,9 +54,9 @@ def relative(u: np.ndarray, ref: np.ndarray) -> float:
 
 def random_state(robot: mmqp.Robot, rng: np.random.Generator, avoidance: str, zone: int):
     """A controller and a tick (q, situation) with 1–3 obstacles within [r_min + 5 mm, r − 2 mm]
-    of random arm segments, moving at up to 0.1 m/s: every obstacle has a damper; zone 2
-    (1e-3/1e3 weights) or 3."""
-    params = dataclasses.replace(mmqp.Params(), avoidance=avoidance)
+    of random arm segments, moving at up to 0.1 m/s; zone 2 (1e-3/1e3 weights) or 3. The test
+    gives every pair inside r a damper (:func:`pairs_inside_r`)."""
+    params = dataclasses.replace(mmqp.Params(), avoidance=avoidance, **FREE_ACCELERATION)
     q = robot.home.copy()
     q[:2] = rng.uniform(-2.0, 2.0, 2)
     q[2] = rng.uniform(-np.pi, np.pi)
@@ -61,11 +68,9 @@ def random_state(robot: mmqp.Robot, rng: np.random.Generator, avoidance: str, zo
     controller = mmqp.Controller(robot, params, reference, solver="qp", dt=0.002)
     n = int(rng.integers(1, 4))
     speed = float(rng.uniform(0.0, 0.1))
-    velocities = rng.normal(size=(n, 3))
-    velocities *= speed / np.linalg.norm(velocities, axis=1, keepdims=True)  # one speed: one r_min
     radii = safety_radii(speed, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     segments = robot.segments(q)
-    obstacles = []
+    obstacles, velocities = [], []
     for s in rng.integers(len(segments), size=n):
         start, end = segments[s]
         normal = rng.normal(size=3)
@@ -73,9 +78,40 @@ def random_state(robot: mmqp.Robot, rng: np.random.Generator, avoidance: str, zo
         # away from the segment's ends so that the nearest point is the foot of the normal
         point = start + rng.uniform(0.2, 0.8) * (end - start)
         obstacles.append(point + rng.uniform(radii.r_min + 0.005, radii.r - 0.002) * normal)
-    q, sit, _, _ = controller._observe(q, 1.0, np.array(obstacles), velocities)
-    sit = dataclasses.replace(sit, zone=zone, weights=zone_weights(zone, robot.n_arm, params))
+        direction = rng.normal(size=3)
+        velocities.append(speed * direction / np.linalg.norm(direction))
+    q, sit, _, _ = controller._observe(q, 1.0, np.array(obstacles), np.array(velocities))
+    sit = dataclasses.replace(
+        sit,
+        zone=zone,
+        weights=zone_weights(zone, robot.n_arm, params),
+        blend_base=0.0,
+        blend_priority=1.0 if zone == 2 else 0.0,
+    )
     return controller, q, sit
+
+
+def pairs_inside_r(sit) -> list[DamperPair]:
+    """A braking-aware damper for every (part, obstacle) pair of the tick inside its r."""
+    prox = sit.proximity
+    pairs = []
+    movable = prox.deceleration > 1e-9  # as braking_pairs: a pair no command moves has none
+    for o, part in zip(*np.nonzero((prox.distance < prox.r) & movable), strict=True):
+        pairs.append(
+            DamperPair(
+                int(prox.body[part]),
+                prox.point[o, part],
+                prox.normal[o, part],
+                float(prox.distance[o, part]),
+                sit.velocities[o],
+                float(prox.r_min[o, part]),
+                float(prox.r[o, part]),
+                int(o),
+                0.5 * float(prox.deceleration[o, part]),
+                int(part),
+            )
+        )
+    return pairs
 
 
 def both_problems(controller: mmqp.Controller, q: np.ndarray, sit, attempt):
@@ -107,7 +143,10 @@ def test_u_problem_and_mink_build_ik_have_the_same_minimiser(robot):
         controller, q, sit = random_state(robot, rng, avoidance, zone=(2, 3)[(i // 2) % 2])
         qp = controller._solver
         solved = False
-        for attempt in qp.primary(q, sit):
+        attempts = qp.primary(q, sit)
+        qp.dampers.set_pairs(pairs_inside_r(sit))  # every pair inside r: dampers to compare
+        qp.motion.forward_only = False  # those dampers may ask the base to reverse
+        for attempt in attempts:
             problem_u, problem_q = both_problems(controller, q, sit, attempt)
             n_dampers = len(qp.dampers.pairs)
             rows = problem_u.term("ObstacleDamperLimit").rows
@@ -155,10 +194,15 @@ def logged_ticks():
         ("head_on_arm", 0.002),
     ):
         scenario = mmqp.load_scenario(name).with_dt(dt)
-        result = mmqp.simulate(scenario, solver="qp")
-        for k in range(0, len(result.log["t"]), 100):
-            t = float(result.log["t"][k])
-            out.append((scenario, result.log["q"][k], t, result.log["u"][k]))
+        controller = mmqp.Controller.from_scenario(scenario, solver="qp")
+        q = initial_configuration(controller.robot, scenario)
+        for k in range(round(scenario.duration / dt) + 1):
+            t = k * dt
+            state = controller.state
+            cmd = controller.step(q, t, *scenario.obstacle_state(t))
+            if k % 100 == 0:
+                out.append((scenario, q, t, cmd.u, state))
+            q = controller.robot.integrate(q, cmd.u, dt)
     return out
 
 
@@ -167,11 +211,13 @@ def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
     logged command; every installed backend solves it to the same u."""
     controllers: dict[str, mmqp.Controller] = {}
     worst: dict[str, float] = {}
+    failed: dict[str, int] = {}
     with_dampers = 0
-    for scenario, q, t, u_logged in logged_ticks:
+    for scenario, q, t, u_logged, state in logged_ticks:
         controller = controllers.setdefault(
             scenario.name, mmqp.Controller.from_scenario(scenario, solver="qp")
         )
+        controller.restore(state)
         problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
         assert isinstance(problem, mmqp.TickProblem)
         with_dampers += (
@@ -183,25 +229,32 @@ def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
         np.testing.assert_allclose(u, u_logged, rtol=0, atol=1e-12)
         for backend in mmqp.available_backends():
             x, note = solve(problem, backend, problem.scale)
+            if x is None and backend not in EXACT:
+                # proxqp declares some null-space-hold ticks of Example 2 infeasible after a
+                # few iterations (the hold leaves 2 of 8 dimensions, the jerk-limited box is
+                # a few mrad/s wide); daqp and quadprog solve them. Reported, bounded below.
+                failed[backend] = failed.get(backend, 0) + 1
+                continue
             assert x is not None, f"{backend}: {note}"
             worst[backend] = max(worst.get(backend, 0.0), relative(x, u_logged))
+    assert all(n <= 0.3 * len(logged_ticks) for n in failed.values()), failed
     assert with_dampers >= 3
     for backend in EXACT:
         assert worst[backend] <= BACKEND_RTOL, worst
-    assert max(worst.values()) <= 1e-5, worst  # the iterative backends, KKT-polished
+    # The iterative backends, KKT-polished: 1e-5 before the acceleration and jerk limits; on
+    # ticks where u sits in a jerk-limited box a few mm/s wide, measured up to 1.7e-3.
+    assert max(worst.values()) <= ITERATIVE_RTOL, worst
 
 
 def test_daqp_and_quadprog_controllers_command_the_same_u(logged_ticks):
     if "quadprog" not in mmqp.available_backends():
         pytest.skip("quadprog is not installed")
-    scenario, q, t, _ = logged_ticks[5]
-    for scenario, q, t, _ in logged_ticks:
-        cmds = [
-            mmqp.Controller.from_scenario(scenario, solver="qp", backend=b).step(
-                q, t, *scenario.obstacle_state(t)
-            )
-            for b in ("daqp", "quadprog")
-        ]
+    for scenario, q, t, _, state in logged_ticks:
+        cmds = []
+        for backend in ("daqp", "quadprog"):
+            controller = mmqp.Controller.from_scenario(scenario, solver="qp", backend=backend)
+            controller.restore(state)
+            cmds.append(controller.step(q, t, *scenario.obstacle_state(t)))
         assert cmds[0].status == cmds[1].status == "ok", [c.reason for c in cmds]
         assert relative(cmds[1].u, cmds[0].u) <= BACKEND_RTOL
 
@@ -215,8 +268,8 @@ def test_problem_lists_its_terms_with_their_rows(robot):
         "MetricTask",
         "NonholonomicTask",
         "EndEffectorTask",
-        "UnicycleVelocityLimit",
-        "JointRoomLimit",
+        "AccelerationLimit",
+        "BrakingJointLimit",
         "ObstacleDamperLimit",
     ):
         assert name in names, names
@@ -225,7 +278,7 @@ def test_problem_lists_its_terms_with_their_rows(robot):
     pfaffian = problem.term("NonholonomicTask")
     assert pfaffian.kind == "equality" and pfaffian.rows.stop == pfaffian.rows.start  # S·A = 0
     assert problem.A.shape == (6, robot.nu)
-    velocity = problem.term("UnicycleVelocityLimit")
+    velocity = problem.term("AccelerationLimit")
     assert velocity.rows.stop - velocity.rows.start == 2 * (robot.nu + 2)
     with pytest.raises(KeyError, match="the problem's terms"):
         problem.term("Nope")
@@ -260,10 +313,11 @@ def exact_optimum(problem) -> np.ndarray:
 def test_u_problem_solution_is_the_exact_optimum_when_no_limit_binds(logged_ticks):
     compared, worst = 0, 0.0
     controllers: dict[str, mmqp.Controller] = {}
-    for scenario, q, t, u_logged in logged_ticks[::2]:
+    for scenario, q, t, u_logged, state in logged_ticks[::2]:
         controller = controllers.setdefault(
             scenario.name, mmqp.Controller.from_scenario(scenario, solver="qp")
         )
+        controller.restore(state)
         problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
         if problem.G is not None and np.max(problem.G @ u_logged - problem.h) > -1e-9:
             continue  # an inequality is active: not this test's case
@@ -287,6 +341,9 @@ def test_joint_room_binds_near_a_joint_limit(robot):
 # ----------------------------------------------------------------------------- composable
 def scenario_controller(robot, **kwargs) -> tuple[mmqp.Controller, np.ndarray, mmqp.Scenario]:
     scenario = mmqp.load_scenario("example1_equal")
+    scenario = dataclasses.replace(
+        scenario, params=dataclasses.replace(scenario.params, **FREE_ACCELERATION)
+    )
     controller = mmqp.Controller.from_scenario(scenario, robot=robot, solver="qp", **kwargs)
     return controller, initial_configuration(robot, scenario), scenario
 

@@ -45,6 +45,9 @@ BRAKING_FLOOR = 0.1
 #: Distance the qp mode's dampers keep beyond each pair's r_min [m]: a tick's motion is
 #: linearised, and a rotating part closes in by its second-order term (µm per tick) too.
 DAMPER_BUFFER = 1e-3
+#: Largest deceleration along a pair's normal [m/s²] below which no command moves its point
+#: along that normal.
+MOVABLE = 1e-9
 
 
 def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[DamperPair]:
@@ -76,6 +79,10 @@ def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[Da
     feed = np.einsum("nmi,ni->nm", prox.normal, sit.velocities)
     bound = allowed - feed  # on −(rows·u)
     reach = -(prox.rows @ sit.u_prev) + prox.deceleration * dt  # the most −(rows·u) can be
+    # A pair no command can move along its normal (an obstacle over the deck: the base cannot
+    # rise) carries no damper: its bound would hold or fail whatever the command. Its margin
+    # is still measured and judged.
+    reach[prox.deceleration <= MOVABLE] = -np.inf
     pairs: list[DamperPair] = []
     for o, part in zip(*np.nonzero(reach >= bound - 1e-9), strict=True):
         point = prox.point[o, part]

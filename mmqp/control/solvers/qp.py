@@ -45,6 +45,8 @@ HOLD_BLEND_COST = 1e3
 ARM_REST_COST = 30.0
 #: Cost of each damper's slack: a slack of 1 mm/s costs as much as 1 m/s of task error.
 SLACK_COST = 1e3
+#: Backend of the relaxed QP when the tick's own backend fails on it.
+RELAXED_BACKEND = "quadprog"
 #: Time over which a command's acceleration may swing from 0 to its limit [s]: a jerk limit
 #: wherever it leaves room (released, and reported, on a tick whose QP it makes infeasible).
 JERK_TIME = 0.02
@@ -357,6 +359,16 @@ class QPSolver:
         relaxed = qpsolvers.Problem(P, c, G, h, A, problem.b)
         scale = np.concatenate([problem.scale, np.full(k, 1.0 / SLACK_COST)])
         x, note = solve(relaxed, self.backend, scale)
+        if x is None and self.backend != RELAXED_BACKEND:
+            # daqp was seen to declare these problems infeasible (slacks of order 1 m/s with
+            # the metric at 1e-8 in the Hessian) where quadprog, dense and exact, solves them.
+            first = note
+            x, second = solve(relaxed, RELAXED_BACKEND, scale)
+            note = (
+                f"{self.backend} failed on the relaxed QP ({first}); {RELAXED_BACKEND} solved it"
+                if x is not None
+                else f"{first}; {RELAXED_BACKEND}: {second}"
+            )
         if x is None:
             reasons.append(f"{Status.DAMPERS_RELAXED} QP: {note}")
             return None

@@ -1,0 +1,251 @@
+"""The qp mode under stress: the base as a 3-D body, each pair's own radii, braking-aware dampers
+that are relaxed but never dropped, acceleration limits, a braking stop and continuity."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from mmqp import Controller, Params, Robot
+from mmqp.control.proximity import proximity
+from mmqp.control.situation import smooth_step, zone_blend
+from mmqp.control.solvers.qp import blended_weights
+from mmqp.control.solution import Status
+from mmqp.errors import InvalidInputError
+from mmqp.geometry.distances import polygon_edges, prism_distances
+from mmqp.tasks import AccelerationLimit
+
+ROBOT = Robot.mir100_ur10()
+SQUARE = polygon_edges(np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]))
+
+
+def test_prism_distances_known_points() -> None:
+    points = np.array(
+        [
+            [2.0, 0.0, 0.5],  # beside: 1 m from the face x = 1
+            [0.9, 0.0, 0.5],  # inside, 0.1 m from that face
+            [0.0, 0.0, 0.95],  # inside, 0.05 m below the top
+            [0.0, 0.0, 2.0],  # above the top by 1 m
+            [2.0, 0.0, 2.0],  # beyond the top edge: √2
+        ]
+    )
+    result = prism_distances(points, SQUARE, 0.0, 0.0, 0.0, 1.0)
+    np.testing.assert_allclose(result.distance, [1.0, -0.1, -0.05, 1.0, np.sqrt(2.0)])
+    np.testing.assert_allclose(result.closest[4], [1.0, 0.0, 1.0])
+    # The normal is the direction the body moves to increase the distance: away from the point.
+    np.testing.assert_allclose(result.normal[0], [-1.0, 0.0, 0.0])
+    np.testing.assert_allclose(result.normal[1], [-1.0, 0.0, 0.0])  # the same across the face
+    np.testing.assert_allclose(result.normal[2], [0.0, 0.0, -1.0])
+
+
+def test_prism_distance_is_continuous_through_the_surface_and_the_pose() -> None:
+    xs = np.linspace(0.5, 1.5, 1001)
+    points = np.column_stack([xs, np.full_like(xs, 0.2), np.full_like(xs, 0.4)])
+    distance = prism_distances(points, SQUARE, 0.0, 0.0, 0.0, 1.0).distance
+    assert np.max(np.abs(np.diff(distance))) <= 1e-3 + 1e-12  # Lipschitz 1 along a 1 mm grid
+    # Rotating and moving the base moves the prism rigidly.
+    theta, x, y = 0.7, 0.3, -0.2
+    c, s = np.cos(theta), np.sin(theta)
+    world = points.copy()
+    world[:, 0], world[:, 1] = c * xs - s * 0.2 + x, s * xs + c * 0.2 + y
+    moved = prism_distances(world, SQUARE, x, y, theta, 1.0).distance
+    np.testing.assert_allclose(moved, distance, atol=1e-12)
+
+
+def test_an_obstacle_coming_down_onto_the_deck_is_seen_at_every_height() -> None:
+    q = ROBOT.home.copy()
+    params = Params()
+    heights = np.linspace(1.8, 0.3, 301)  # over the rear of the deck, away from the arm
+    distances = []
+    for z in heights:
+        obstacle = np.array([[-0.35, 0.15, z]])
+        ROBOT.update(q)
+        prox = proximity(
+            ROBOT, q, ROBOT.map_at(0.0), np.zeros(ROBOT.nu), obstacle, np.zeros((1, 3)), params
+        )
+        distances.append(prox.distance[0, -1])  # the base column
+    distances = np.array(distances)
+    deck = ROBOT.base.height
+    np.testing.assert_allclose(distances[heights >= deck], heights[heights >= deck] - deck)
+    assert np.all(distances[heights < deck] < 0.0)  # inside the body: reported, not ignored
+    assert np.max(np.abs(np.diff(distances))) <= 1.01 * (heights[0] - heights[1])
+
+
+def test_proximity_rows_are_the_point_jacobians_along_the_normals() -> None:
+    rng = np.random.default_rng(3)
+    params = Params()
+    for _ in range(20):
+        q = ROBOT.home.copy()
+        q[:3] = rng.uniform([-1, -1, -np.pi], [1, 1, np.pi])
+        q[3:] += rng.uniform(-0.5, 0.5, ROBOT.n_arm)
+        obstacles = np.column_stack([q[:2] + rng.uniform(-1.5, 1.5, (4, 2)), rng.uniform(0, 2, 4)])
+        u_prev = rng.uniform(-0.3, 0.3, ROBOT.nu)
+        ROBOT.update(q)
+        S = ROBOT.map_at(float(q[2])).copy()
+        prox = proximity(ROBOT, q, S, u_prev, obstacles, np.zeros((4, 3)), params)
+        jac = np.zeros((3, ROBOT.model.nv))
+        for o in range(4):
+            for part, body in enumerate(prox.body.tolist()):
+                mujoco.mj_jac(ROBOT.model, ROBOT.data, jac, None, prox.point[o, part], body)
+                expected = prox.normal[o, part] @ jac @ S
+                np.testing.assert_allclose(prox.rows[o, part], expected, atol=1e-12)
+        # Static obstacles: the closing speed is the robot's own approach.
+        np.testing.assert_allclose(prox.closing, -(prox.rows @ u_prev), atol=1e-12)
+
+
+def test_each_pair_gets_its_own_r_min_from_its_closing_speed() -> None:
+    params = Params()
+    q = ROBOT.home.copy()
+    ROBOT.update(q)
+    tool = ROBOT.ee_pose(q)[:3, 3]
+    obstacles = np.array([tool + [0.4, 0.0, 0.0], tool + [0.0, 0.4, 0.0]])
+    velocities = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # closing in, moving away
+    prox = proximity(
+        ROBOT, q, ROBOT.map_at(0.0), np.zeros(ROBOT.nu), obstacles, velocities, params
+    )
+    tool_part = len(ROBOT.segment_sites) - 1
+    assert prox.r_min[0, tool_part] == pytest.approx(params.r_sup)
+    assert prox.r_min[1, tool_part] == pytest.approx(params.r_inf)
+
+
+def test_acceleration_limit_bounds_and_braking() -> None:
+    limit = AccelerationLimit.from_params(ROBOT, Params())
+    dt = 0.002
+    u_prev = np.array([0.4, -1.0, 1.5, 0.0, -0.2, 0.1, 0.0, 0.0])
+    limit.set_previous(u_prev)
+    lower, upper = limit.bounds(dt, jerk=False)
+    a = Params().u_dot_max(ROBOT.n_arm)
+    np.testing.assert_allclose(upper, np.minimum(u_prev + a * dt, Params().u_max(ROBOT.n_arm)))
+    np.testing.assert_allclose(lower, u_prev - a * dt)
+    brake = limit.brake(dt)
+    assert np.all(np.abs(brake - u_prev) <= a * dt * (1 + 1e-12))
+    assert np.all(np.abs(brake) <= np.abs(u_prev))
+    np.testing.assert_allclose(brake / np.linalg.norm(brake), u_prev / np.linalg.norm(u_prev))
+    limit.forward_only = True
+    limit.set_previous(np.r_[-0.1, np.zeros(7)])
+    lower, upper = limit.bounds(dt, jerk=False)
+    assert lower[0] == pytest.approx(-0.1 + a[0] * dt)  # a reverse motion brakes towards 0
+
+
+def test_zone_blend_is_smooth_and_the_weights_continuous() -> None:
+    params = Params(zones=True, zone2_w_mp=1e-3, zone2_w_a=1e3)
+    ds = np.linspace(0.5, 4.0, 3501)
+    shares = np.array([zone_blend(d, params) for d in ds])
+    assert np.max(np.abs(np.diff(shares, axis=0))) <= 1.5 / (2 * params.zone_blend) * 1e-3 + 1e-9
+    assert zone_blend(params.zone1_distance + params.zone_blend, params) == (1.0, 1.0)
+    assert zone_blend(params.zone2_distance - params.zone_blend, params) == (0.0, 0.0)
+    assert smooth_step(0.5) == 0.5
+    log_w = []
+    for base, priority in shares:
+        sit = type("S", (), {"blend_priority": priority})()
+        log_w.append(np.log(blended_weights(sit, params, ROBOT.n_arm)))  # type: ignore[arg-type]
+    steps = np.abs(np.diff(np.array(log_w), axis=0))
+    assert np.max(steps) <= 0.05  # ln-weight steps per mm: the metric never jumps
+
+
+def _command(q, u_prev, obstacles, velocities=None, params=None, t=0.0):
+    """One qp tick of a fresh controller that starts from ``u_prev``."""
+    controller = Controller(ROBOT, params or Params(), solver="qp")
+    controller.reset(u_prev)
+    velocities = np.zeros_like(obstacles) if velocities is None else velocities
+    return controller.step(q, t, obstacles, velocities)
+
+
+def test_the_command_is_continuous_in_the_obstacles() -> None:
+    """Moving the obstacles by 1 mm changes u by far less than the acceleration box allows,
+    also with two obstacles nearly equidistant from two parts (no nearest-obstacle switch)."""
+    q = ROBOT.home.copy()
+    ROBOT.update(q)
+    tool = ROBOT.ee_pose(q)[:3, 3]
+    elbow = ROBOT.segments(q)[3, 0]
+    u_prev = np.zeros(ROBOT.nu)
+    rng = np.random.default_rng(7)
+    box = Params().u_dot_max(ROBOT.n_arm) * 0.002
+    worst = 0.0
+    for _ in range(12):
+        # One obstacle at the tool, one at the elbow, at nearly equal distances.
+        d = rng.uniform(0.11, 0.14)
+        obstacles = np.array(
+            [tool + d * np.array([1.0, 0.0, 0.0]), elbow + (d + 1e-4) * np.array([0, 1.0, 0])]
+        )
+        velocities = np.array([[-0.3, 0.0, 0.0], [0.0, -0.3, 0.0]])
+        base = _command(q, u_prev, obstacles, velocities).u
+        for shift in np.eye(3)[rng.permutation(3)[:2]] * 1e-3:
+            moved = _command(q, u_prev, obstacles + shift, velocities).u
+            worst = max(worst, float(np.max(np.abs(moved - base) / box)))
+    assert worst <= 0.5  # at most half the acceleration box for a 1 mm move
+
+
+def test_a_pinch_relaxes_the_dampers_and_still_pushes_the_part_away() -> None:
+    """Two obstacles closing in on the tool from both sides: no command keeps both dampers; each
+    is relaxed by its least slack, reported, and the tool is not driven into either."""
+    q = ROBOT.home.copy()
+    ROBOT.update(q)
+    tool = ROBOT.ee_pose(q)[:3, 3]
+    obstacles = np.array([tool + [0.12, 0.0, 0.0], tool - [0.12, 0.0, 0.0]])
+    velocities = np.array([[-0.8, 0.0, 0.0], [0.8, 0.0, 0.0]])
+    cmd = _command(q, np.zeros(ROBOT.nu), obstacles, velocities)
+    assert cmd.status == Status.DAMPERS_RELAXED
+    assert cmd.info["damper_slack"] > 0.0
+    assert "dampers relaxed" in cmd.reason
+    assert np.all(np.isfinite(cmd.u))
+
+
+def test_every_qp_failure_brakes_within_the_acceleration_limits() -> None:
+    """A user equality no command can meet: every QP fails, and the stop brakes from u_prev."""
+    import mink
+
+    class Impossible(mink.Task):
+        def __init__(self) -> None:
+            super().__init__(cost=np.zeros(1), gain=1.0)
+            self.k = 1
+
+        def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+            return np.array([-50.0])  # 50/dt m/s of the base's x
+
+        def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+            row = np.zeros((1, configuration.model.nv))
+            row[0, 0] = 1.0
+            return row
+
+    controller = Controller(ROBOT, Params(), solver="qp", constraints=[Impossible()])
+    u_prev = np.r_[0.3, 0.5, 0.2 * np.ones(ROBOT.n_arm)]
+    controller.reset(u_prev)
+    cmd = controller.step(ROBOT.home, 0.0, np.zeros((0, 3)))
+    assert cmd.status == Status.FALLBACK_STOP
+    a = Params().u_dot_max(ROBOT.n_arm)
+    assert np.all(np.abs(cmd.u - u_prev) <= a * controller.dt * (1 + 1e-12))
+    assert np.all(np.abs(cmd.u) < np.abs(u_prev))  # slowing down, never an instant zero
+
+
+def test_qp_commands_stay_within_the_acceleration_limits_in_a_run() -> None:
+    from mmqp import load_scenario, simulate
+
+    scenario = dataclasses.replace(load_scenario("head_on_arm"), duration=1.5)
+    result = simulate(scenario, solver="qp")
+    u = result.log["u"]
+    limit = scenario.params.u_dot_max(ROBOT.n_arm) * scenario.dt
+    steps = np.abs(np.diff(np.vstack([np.zeros(ROBOT.nu), u]), axis=0))
+    assert np.max(steps / limit) <= 1.0 + 1e-9
+
+
+def test_reset_checks_the_command() -> None:
+    controller = Controller(ROBOT, Params(), solver="qp")
+    with pytest.raises(InvalidInputError, match="u"):
+        controller.reset(np.ones(3))
+    with pytest.raises(InvalidInputError, match="velocity limits"):
+        controller.reset(np.r_[1.0, np.zeros(ROBOT.nu - 1)])
+    controller.reset(np.r_[0.2, np.zeros(ROBOT.nu - 1)])
+    cmd = controller.step(ROBOT.home, 0.0, np.zeros((0, 3)))
+    assert abs(cmd.v - 0.2) <= Params().v_dot_max * controller.dt + 1e-12
+
+
+def test_a_joint_outside_its_range_is_refused_in_the_qp_mode() -> None:
+    controller = Controller(ROBOT, Params(), solver="qp")
+    q = ROBOT.home.copy()
+    q[3 + 2] = ROBOT.joint_range[2, 1] + 0.1
+    with pytest.raises(InvalidInputError, match="outside its range"):
+        controller.step(q, 0.0, np.zeros((0, 3)))
