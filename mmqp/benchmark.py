@@ -67,12 +67,13 @@ class Timing:
     yardstick_us: np.ndarray
 
     def summary(self) -> dict[str, Any]:
-        """Ticks; median, p99 and max of the ticks; the yardstick's median; their ratio."""
+        """Ticks; median, p99, p99.9 and max of the ticks; the yardstick's median; their ratio."""
         median, yardstick = float(np.median(self.tick_us)), float(np.median(self.yardstick_us))
         return {
             "ticks": int(self.tick_us.size),
             "tick_us_median": median,
             "tick_us_p99": float(np.percentile(self.tick_us, 99)),
+            "tick_us_p999": float(np.percentile(self.tick_us, 99.9)),
             "tick_us_max": float(np.max(self.tick_us)),
             "yardstick_us_median": yardstick,
             "ratio": median / yardstick,

@@ -269,6 +269,8 @@ def _run(args: argparse.Namespace) -> int:
                     "solver": result.solver,
                     "backend": result.backend,
                     **json_safe(result.metrics),
+                    "ok": result.ok,
+                    "failures": list(result.failures),
                     "files": written,
                 }
             )
@@ -278,7 +280,9 @@ def _run(args: argparse.Namespace) -> int:
         print(_format_table(result.metrics))
         for path in written:
             print(f"wrote {path}")
-    return EXIT_FAILED if result.metrics["stop_ticks"] > 0 else EXIT_OK
+    for reason in result.failures:
+        print(f"mmqp: {result.scenario} ({result.solver}) failed: {reason}", file=sys.stderr)
+    return EXIT_OK if result.ok else EXIT_FAILED
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -299,7 +303,7 @@ def _bench(args: argparse.Namespace) -> int:
         )
         print(
             f"  {'solver':<14s} {'backend':<9s} {'ticks':>6s} {'median':>9s} {'p99':>9s} "
-            f"{'max':>9s} {'solve_ik':>9s} {'ratio':>6s}"
+            f"{'p99.9':>9s} {'max':>9s} {'solve_ik':>9s} {'ratio':>6s}"
         )
     for solver in solvers:
         for backend in backends if solver != "closed_form" else backends[:1]:
@@ -312,7 +316,8 @@ def _bench(args: argparse.Namespace) -> int:
                 shown = backend if solver != "closed_form" else "–"
                 print(
                     f"  {solver:<14s} {shown:<9s} {row['ticks']:>6d} {row['tick_us_median']:>7.0f}µs "
-                    f"{row['tick_us_p99']:>7.0f}µs {row['tick_us_max']:>7.0f}µs "
+                    f"{row['tick_us_p99']:>7.0f}µs {row['tick_us_p999']:>7.0f}µs "
+                    f"{row['tick_us_max']:>7.0f}µs "
                     f"{row['yardstick_us_median']:>7.0f}µs {row['ratio']:>6.2f}"
                 )
     if not args.json:

@@ -37,7 +37,18 @@ COLUMNS = {
     "limit_violations": "",
     **{
         key: METRIC_UNITS[key]
-        for key in ("stop_ticks", "fallback_ticks", "tick_us_median", "tick_us_p99")
+        for key in (
+            "stop_ticks",
+            "fallback_ticks",
+            "acc_v_max",
+            "acc_omega_max",
+            "acc_qdot_max",
+            "jerk_rms",
+            "chatter_ticks",
+            "heading_range",
+            "tick_us_median",
+            "tick_us_p99",
+        )
     },
 }
 

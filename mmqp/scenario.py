@@ -16,6 +16,7 @@ from .params import Params
 
 _TOP_KEYS = {"description", "duration", "dt", "start", "target", "controller", "zones", "obstacles"}
 _POSE_KEYS = {"position", "zyz_deg"}
+_TARGET_KEYS = _POSE_KEYS | {"tolerance"}
 _START_KEYS = _POSE_KEYS | {"base_position", "base_yaw_deg"}
 _ZONE_KEYS = {"enabled", "zone1_distance", "zone2_distance", "w_mp", "w_a"}
 _OBSTACLE_KEYS = {"start", "end", "waypoints", "times", "name"}
@@ -65,6 +66,8 @@ class Scenario:
         base_start: (3,) base pose [x, y, θ] in [m, rad].
         params: Controller parameters.
         obstacles: The obstacles.
+        goal_tolerance: Final end-effector position error in [m] under which the target
+            counts as reached (``[target] tolerance``; default 1 cm).
     """
 
     name: str
@@ -76,6 +79,7 @@ class Scenario:
     base_start: np.ndarray
     params: Params
     obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
+    goal_tolerance: float = 0.01
 
     def obstacle_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3) positions [m] and (n, 3) velocities [m/s] of the obstacles at t [s]."""
@@ -244,7 +248,8 @@ def _parse(raw: dict[str, Any], path: Path) -> Scenario:
     if dt > duration:
         raise ScenarioError(f"{path}: dt = {dt} s must not exceed duration = {duration} s")
     ee_start = _pose(raw["start"], "start", path, _START_KEYS)
-    ee_target = _pose(raw["target"], "target", path, _POSE_KEYS)
+    ee_target = _pose(raw["target"], "target", path, _TARGET_KEYS)
+    tolerance = _number(raw["target"].get("tolerance", 0.01), "target.tolerance", path, True)
     base_xy = _vector(raw["start"].get("base_position", [0.0, 0.0]), 2, "start.base_position", path)
     base_yaw = _number(raw["start"].get("base_yaw_deg", 0.0), "start.base_yaw_deg", path)
     base_start = np.array([base_xy[0], base_xy[1], np.radians(base_yaw)])
@@ -266,4 +271,5 @@ def _parse(raw: dict[str, Any], path: Path) -> Scenario:
         base_start=base_start,
         params=params,
         obstacles=obstacles,
+        goal_tolerance=tolerance,
     )

@@ -15,8 +15,10 @@ from .control.solution import Status
 from .controller import Controller, initial_configuration
 from .errors import InvalidInputError
 from .geometry.rotations import pose_to_vector
+from .motion import motion_metrics
 from .robot import Robot
 from .scenario import Scenario, load_scenario
+from .verdict import verdict
 
 ZONE_NAMES = {1: "base only", 2: "base priority", 3: "equal weights"}
 
@@ -32,6 +34,7 @@ METRIC_UNITS = {
     "path_deviation_max": "m",
     "min_distance": "m",
     "min_margin_to_r_min": "m",
+    "damper_slack_max": "m/s",
     "final_position_error": "m",
     "stop_ticks": "",
     "saturated_ticks": "",
@@ -41,6 +44,12 @@ METRIC_UNITS = {
     "tick_us_median": "µs",
     "tick_us_p99": "µs",
     "zone_sequence": "",
+    "acc_v_max": "m/s²",
+    "acc_omega_max": "rad/s²",
+    "acc_qdot_max": "rad/s²",
+    "jerk_rms": "1/s",
+    "chatter_ticks": "",
+    "heading_range": "deg",
 }
 
 
@@ -75,6 +84,8 @@ class Result:
                 "solver": self.solver,
                 "backend": self.backend,
                 "metrics": json_safe(self.metrics),
+                "ok": self.ok,
+                "failures": list(self.failures),
             }
             (folder / "metrics.json").write_text(json.dumps(payload, indent=2) + "\n")
             np.savez_compressed(folder / "log.npz", **self.log)  # type: ignore[arg-type]
@@ -140,6 +151,9 @@ def simulate(
             "ee_velocity",
             "tick_us",
             "lateral_residual",
+            "margin",
+            "obstacle_r_min",
+            "damper_slack",
         )
     }
     for k in tqdm(
@@ -170,10 +184,18 @@ def simulate(
         log["p_r"].append(sit.p_r)
         log["ee_velocity"].append(sit.jac_ee @ cmd.u)
         log["lateral_residual"].append(cmd.residuals.lateral)
+        log["margin"].append(sit.obstacle_margin)
+        log["obstacle_r_min"].append(sit.obstacle_r_min)
+        log["damper_slack"].append(cmd.info.get("damper_slack", 0.0))
         if k < n:
             q = robot.integrate(q, cmd.u, scenario.dt)
     arrays = {key: np.asarray(value) for key, value in log.items()}
-    return Result(scenario.name, solver, backend, compute_metrics(scenario, arrays), arrays)
+    n_obstacles = len(scenario.obstacles)
+    for key in ("margin", "obstacle_r_min"):  # (ticks, n_obstacles), also without obstacles
+        arrays[key] = arrays[key].reshape(len(arrays["t"]), n_obstacles)
+    metrics = compute_metrics(scenario, arrays)
+    failures = verdict(scenario, arrays, metrics, robot)
+    return Result(scenario.name, solver, backend, metrics, arrays, failures)
 
 
 def segment_deviation(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -189,7 +211,13 @@ def segment_deviation(points: np.ndarray, start: np.ndarray, end: np.ndarray) ->
 
 
 def compute_metrics(scenario: Scenario, log: dict[str, np.ndarray]) -> dict[str, float]:
-    """The paper's table metrics (Tables 4–6, 8, 10) and run statistics, SI units."""
+    """The paper's table metrics (Tables 4–6, 8, 10), run statistics and the motion-quality
+    metrics (:func:`mmqp.motion.motion_metrics`), SI units.
+
+    ``min_margin_to_r_min`` is the least, over ticks and obstacles, of an obstacle's distance
+    minus its own r_min (``log["margin"]``; inf without obstacles); ``damper_slack_max`` the
+    largest damper relaxation of any tick in [m/s] (0 for the closed form).
+    """
     position = log["ee_pose"][:, :3]
     u = log["u"]
     planned = float(np.linalg.norm(scenario.ee_target[:3] - scenario.ee_start[:3]))
@@ -198,7 +226,7 @@ def compute_metrics(scenario: Scenario, log: dict[str, np.ndarray]) -> dict[str,
     order = [int(z) for i, z in enumerate(zones) if i == 0 or z != zones[i - 1]]
     has_obstacles = log["obstacles"].ndim == 3 and log["obstacles"].shape[1] > 0
     d_min = float(np.min(log["min_distance"])) if has_obstacles else float("inf")
-    margin = float(np.min(log["min_distance"] - log["r_min"])) if has_obstacles else float("inf")
+    margin = float(np.min(log["margin"])) if log["margin"].size else float("inf")
     line = segment_deviation(position, scenario.ee_start[:3], scenario.ee_target[:3])
     return {
         "L_planned": planned,
@@ -211,6 +239,7 @@ def compute_metrics(scenario: Scenario, log: dict[str, np.ndarray]) -> dict[str,
         "path_deviation_max": float(np.max(line)),
         "min_distance": d_min,
         "min_margin_to_r_min": margin,
+        "damper_slack_max": float(np.max(log["damper_slack"])),
         "final_position_error": float(np.linalg.norm(position[-1] - scenario.ee_target[:3])),
         "stop_ticks": int(np.sum(log["status"] == STATUS_CODES["stop"])),
         "saturated_ticks": int(np.sum(log["status"] == STATUS_CODES["saturated"])),
@@ -220,4 +249,5 @@ def compute_metrics(scenario: Scenario, log: dict[str, np.ndarray]) -> dict[str,
         "tick_us_median": float(np.median(log["tick_us"])),
         "tick_us_p99": float(np.percentile(log["tick_us"], 99)),
         "zone_sequence": float("".join(str(z) for z in order)) if order else 0.0,
+        **motion_metrics(u, log["base_pose"][:, 2], scenario.dt, scenario.params),
     }

@@ -50,6 +50,7 @@ def test_summary_is_median_p99_max_and_the_ratio_of_medians():
     assert summary["ticks"] == 100
     assert summary["tick_us_median"] == 50.5
     assert summary["tick_us_p99"] == pytest.approx(99.01)
+    assert summary["tick_us_p999"] == pytest.approx(99.901)
     assert summary["tick_us_max"] == 100.0
     assert summary["yardstick_us_median"] == 20.0
     assert summary["ratio"] == pytest.approx(50.5 / 20.0)

@@ -123,12 +123,21 @@ def test_run_writes_outputs_and_plots(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", sorted(list_scenarios()))
 def test_every_shipped_scenario_runs(name, capsys):
-    assert main(["run", name, *FAST, "--json", "--quiet"]) == EXIT_OK
-    payload = json.loads(capsys.readouterr().out)
+    """Every shipped scenario runs; its exit code and stderr are its verdict; the paper's
+    scenarios succeed (some others, e.g. a target an obstacle parks on, fail honestly)."""
+    code = main(["run", name, *FAST, "--json", "--quiet"])
+    captured = capsys.readouterr()
+    payload = json.loads(captured.out)
     assert payload["scenario"] == name
-    assert payload["stop_ticks"] == 0
-    margin = payload["min_margin_to_r_min"]  # null (JSON) for a scenario without obstacles
-    assert margin is None or margin >= 0.0
+    assert payload["ok"] == (payload["failures"] == [])
+    assert code == (EXIT_OK if payload["ok"] else EXIT_FAILED)
+    for reason in payload["failures"]:
+        assert reason in captured.err
+    if name in SCENARIOS:
+        assert payload["ok"], payload["failures"]
+        assert payload["stop_ticks"] == 0
+        margin = payload["min_margin_to_r_min"]  # null (JSON) without obstacles
+        assert margin is None or margin >= 0.0
 
 
 def test_run_toml_path(tmp_path, capsys):
@@ -278,7 +287,8 @@ def test_bench_reports_median_and_p99(capsys, repeat):
     rows = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
     assert [r["solver"] for r in rows] == ["closed_form", "qp"]
     for row in rows:
-        assert 0 < row["tick_us_median"] <= row["tick_us_p99"] <= row["tick_us_max"]
+        assert 0 < row["tick_us_median"] <= row["tick_us_p99"] <= row["tick_us_p999"]
+        assert row["tick_us_p999"] <= row["tick_us_max"]
         assert row["ticks"] == 501 * repeat  # the runs' ticks are pooled
         assert row["yardstick_us_median"] > 0
         assert row["ratio"] == pytest.approx(row["tick_us_median"] / row["yardstick_us_median"])
