@@ -123,9 +123,11 @@ def main() -> None:
     from mmqp.scenes import generate_suite
 
     scenes = generate_suite(args.count, args.seed)
+    # Scene i of every family before scene i + 1 of any: a stopped run covers every family.
+    by_index = sorted(scenes, key=lambda s: int(s.scenario.name.rsplit("-", 1)[1]))
     jobs = [
         (s.scenario, s.family, solver, s.avoidable, s.target_blocked)
-        for s in scenes
+        for s in by_index
         for solver in args.solvers
     ]
     out = Path(args.out)
