@@ -90,18 +90,23 @@ def table(records: list[dict]) -> str:
     return head + "\n".join(lines) + "\n"
 
 
-def write_page(records: list[dict], command: str, seconds: float) -> None:
-    """Replace the table block of docs/stress.md."""
-    commit = subprocess.run(
+def head_commit() -> str:
+    """The repository's short HEAD commit ("?" outside a git checkout)."""
+    done = subprocess.run(
         ["git", "rev-parse", "--short", "HEAD"],
         capture_output=True,
         text=True,
         check=False,
         cwd=PAGE.parent,
-    ).stdout.strip()
+    )
+    return done.stdout.strip() or "?"
+
+
+def write_page(records: list[dict], command: str, seconds: float, commit: str) -> None:
+    """Replace the table block of docs/stress.md (commit: the code that ran)."""
     per_run = np.median([r["seconds"] for r in records])
     block = (
-        f"{BEGIN}\nMeasured {datetime.date.today().isoformat()} at commit `{commit or '?'}` "
+        f"{BEGIN}\nMeasured {datetime.date.today().isoformat()} at commit `{commit}` "
         f"with `{command}`: {len({r['scene'] for r in records})} scenes, "
         f"{len(records)} runs, {seconds / 60:.0f} min on 2 worker processes, median "
         f"{per_run:.1f} s per run.\n\n{table(records)}{END}"
@@ -119,9 +124,21 @@ def main() -> None:
     parser.add_argument("--out", default="stress-out", help="folder for runs.jsonl")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--no-page", action="store_true", help="do not rewrite docs/stress.md")
+    parser.add_argument(
+        "--from-runs",
+        default=None,
+        help="write the page from an existing runs.jsonl (e.g. of a stopped run) instead",
+    )
     args = parser.parse_args()
+    if args.from_runs:
+        records = [json.loads(line) for line in Path(args.from_runs).read_text().splitlines()]
+        print(table(records))
+        command = f"python docs/make_stress.py --from-runs {args.from_runs}"
+        write_page(records, command, float("nan"), head_commit())
+        return
     from mmqp.scenes import generate_suite
 
+    commit = head_commit()  # before the runs: the code they ran
     scenes = generate_suite(args.count, args.seed)
     # Scene i of every family before scene i + 1 of any: a stopped run covers every family.
     by_index = sorted(scenes, key=lambda s: int(s.scenario.name.rsplit("-", 1)[1]))
@@ -155,7 +172,7 @@ def main() -> None:
             f"python docs/make_stress.py --count {args.count} --seed {args.seed} "
             f"--solvers {' '.join(args.solvers)} --out {args.out}"
         )
-        write_page(records, command, time.perf_counter() - start)
+        write_page(records, command, time.perf_counter() - start, commit)
 
 
 if __name__ == "__main__":

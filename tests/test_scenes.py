@@ -1,0 +1,95 @@
+"""The seeded stress-scene generator (mmqp.scenes): determinism, valid scenes, labels, a few runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mmqp
+from mmqp.errors import InvalidInputError, UnknownNameError
+from mmqp.scenes import FAMILIES, _Nominal, generate, generate_suite, to_toml
+
+
+@pytest.fixture(scope="module")
+def suite(robot):
+    return generate_suite(2, seed=3, robot=robot)
+
+
+def _waypoints(scene):
+    return [o.waypoints for o in scene.scenario.obstacles]
+
+
+def test_the_same_seed_gives_the_same_scenes_and_another_seed_others(robot, suite):
+    again = generate("pinch", 2, seed=3, robot=robot)
+    pinches = [s for s in suite if s.family == "pinch"]
+    for a, b in zip(again, pinches, strict=True):
+        assert a.scenario.name == b.scenario.name
+        assert all(np.array_equal(x, y) for x, y in zip(_waypoints(a), _waypoints(b), strict=True))
+        assert np.array_equal(a.scenario.ee_target, b.scenario.ee_target)
+        assert (a.avoidable, a.target_blocked, a.why) == (b.avoidable, b.target_blocked, b.why)
+    other = generate("pinch", 1, seed=4, robot=robot)[0]
+    assert not np.array_equal(other.scenario.ee_target, pinches[0].scenario.ee_target)
+
+
+def test_every_family_gives_valid_scenes(suite):
+    assert [s.family for s in suite] == [f for f in FAMILIES for _ in range(2)]
+    for scene in suite:
+        s = scene.scenario
+        assert s.name == f"{scene.family}-{int(s.name[-4:]):04d}"
+        assert 4.0 <= s.duration <= 6.0 and s.dt == 0.002
+        assert 1 <= len(s.obstacles) <= 6, s.name
+        length = np.linalg.norm(s.ee_target[:2] - s.ee_start[:2])
+        assert 1.0 <= length <= 1.9, s.name
+        for t in np.linspace(0.0, s.duration, 9):
+            positions, velocities = s.obstacle_state(t)
+            assert np.all((positions[:, 2] >= 0.05) & (positions[:, 2] <= 1.8)), s.name
+            assert np.all(np.linalg.norm(velocities, axis=1) <= 1.0 + 1e-9), s.name
+
+
+def test_labels_follow_the_families(suite):
+    for scene in suite:
+        if scene.family == "start_inside":
+            assert not scene.avoidable and "inside r_min" in scene.why
+        if scene.family == "target_blocked":
+            assert scene.target_blocked
+            assert scene.avoidable  # a static obstacle at the target: stop short of it
+        assert scene.why.count(";") == len(scene.scenario.obstacles) - 1
+
+
+def test_escape_speed_of_the_base_centre_is_zero_sideways_and_v_max_ahead(robot, suite):
+    nominal = _Nominal(robot, suite[0].scenario)
+    centre = nominal.q(0.0)[:3].copy()
+    v_max = suite[0].scenario.params.v_max
+    ahead = nominal.escape_speed(0.0, robot.base_body_id, centre, np.array([1.0, 0.0, 0.0]))
+    side = nominal.escape_speed(0.0, robot.base_body_id, centre, np.array([0.0, 1.0, 0.0]))
+    assert ahead == pytest.approx(v_max, abs=1e-12)
+    assert side == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_scene_round_trips_through_toml(tmp_path, suite):
+    scene = suite[18]  # pinch-0000
+    path = tmp_path / f"{scene.scenario.name}.toml"
+    path.write_text(to_toml(scene))
+    loaded = mmqp.load_scenario(path)
+    assert loaded.name == scene.scenario.name and loaded.duration == scene.scenario.duration
+    np.testing.assert_allclose(loaded.ee_target, scene.scenario.ee_target, atol=1e-4)
+    for t in (0.0, 1.3, scene.scenario.duration):
+        np.testing.assert_allclose(
+            loaded.obstacle_state(t)[0], scene.scenario.obstacle_state(t)[0], atol=1e-4
+        )
+
+
+@pytest.mark.parametrize("index", [0, 9, 19])  # crossing_tool, down_onto_deck, two_equidistant
+def test_a_few_scenes_run_a_short_qp_simulation(robot, suite, index):
+    scene = suite[index]
+    result = mmqp.simulate(scene.scenario.with_dt(0.01), solver="qp", robot=robot)
+    assert np.all(np.isfinite(result.log["u"]))
+    assert result.log["margin"].shape[1] == len(scene.scenario.obstacles)
+    assert result.ok == (result.failures == ())
+
+
+def test_bad_arguments_are_named(robot):
+    with pytest.raises(UnknownNameError, match="crossing_tool"):
+        generate("sideswipe", 1, 0, robot)
+    with pytest.raises(InvalidInputError, match="count must be an integer >= 0, got -1"):
+        generate("pinch", -1, 0, robot)
