@@ -261,78 +261,96 @@ _AHEAD = np.array([1.0, 0.0, 0.0])
 _DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def _family_obstacles(b: _Builder) -> None:
-    f, rng = b.family, b.rng
-    if f.startswith("crossing_"):
-        part = {
-            "crossing_tool": "cp_tool",
-            "crossing_forearm": "forearm",
-            "crossing_elbow": "cp_elbow",
-        }[f]
-        b.aim(
-            part,
-            b.side() * _LEFT + rng.uniform(-0.3, 0.3) * _AHEAD,
-            b.speed(0.1),
-            rng.uniform(-0.05, 0.05),
-        )
-    elif f == "head_on":
-        b.aim(str(rng.choice(["cp_tool", "forearm", "cp_wrist1"])), -_AHEAD, b.speed(0.1))
-    elif f == "overtaking":
-        b.aim(str(rng.choice(["cp_tool", "forearm", "cp_elbow"])), _AHEAD, b.speed(0.6, 1.0))
-    elif f == "down_onto_deck":
-        t_meet = b.meet_time(0.5)
-        p = b.nominal.q(t_meet)[:3].copy()
-        p[0] += rng.uniform(-0.3, 0.3)
-        p[1] += rng.uniform(-0.2, 0.2)
-        p[2] = b.robot.base.height + rng.uniform(0.02, 0.1)
-        speed = b.speed(0.1, 0.6)
-        end = p.copy()
-        start = p - speed * _DOWN * t_meet
-        times = np.array([0.0, t_meet, b.base.duration])
-        b.add(Obstacle(np.array([start, end, end]), times), "base_center", t_meet, p)
-    elif f in ("base_front", "base_side"):
-        speed = b.speed(0.0)
-        t_meet = b.meet_time(speed)
-        q = b.nominal.q(t_meet)
-        geo = b.robot.base
-        if f == "base_front":
-            p = q[:3] + np.array([geo.length / 2 + 0.35, rng.uniform(-0.2, 0.2), 0.0])
-            direction = -_AHEAD
-        else:
-            sign = b.side()
-            p = q[:3] + np.array([rng.uniform(-0.3, 0.3), sign * geo.width / 2, 0.0])
-            direction = -sign * _LEFT
-        p[2] = rng.uniform(0.05, geo.height)
-        b.add(_moving(p, speed * direction, t_meet, b.base.duration), "base_center", t_meet, p)
-    elif f == "two_equidistant":
-        part = str(rng.choice(["cp_tool", "forearm"]))
-        slow, fast = b.speed(0.1, 0.5), b.speed(0.5, 1.0)
-        t_meet = b.meet_time(slow)
-        p = b.part(part, t_meet)
-        gap = rng.uniform(0.15, 0.3)  # both this far from the part at t_meet [m]
-        for angle, speed in ((rng.uniform(0.3, 1.2), slow), (-rng.uniform(0.3, 1.2), fast)):
-            u = np.array([np.cos(angle), np.sin(angle), rng.uniform(-0.2, 0.2)])
-            start = p + (gap + rng.uniform(-0.01, 0.01)) * _unit(u)
-            b.add(_moving(start, -speed * _unit(u), t_meet, b.base.duration), part, t_meet, p)
-    elif f == "pinch":
-        part = str(rng.choice(["cp_tool", "forearm", "cp_elbow"]))
-        speed = b.speed(0.2, 0.8)
-        axis = _unit(np.array([rng.uniform(-0.3, 0.3), 1.0, rng.uniform(-0.2, 0.2)]))
-        t_meet = b.meet_time(speed)
-        p = b.part(part, t_meet)
-        for sign in (1.0, -1.0):
-            start = p + sign * 0.12 * axis
-            b.add(_moving(start, -sign * speed * axis, t_meet, b.base.duration), part, t_meet, p)
-    elif f == "start_inside":
-        part = str(rng.choice(["cp_tool", "cp_wrist1", "cp_elbow", "forearm"]))
-        p = b.part(part, 0.0) + _unit(rng.normal(size=3)) * rng.uniform(0.0, 0.08)
-        speed = b.speed(0.0, 0.3)
-        b.add(_moving(p, speed * _unit(rng.normal(size=3)), 0.0, b.base.duration), part, 0.0, p)
-    elif f == "target_blocked":
-        p = b.base.ee_target[:3] + _unit(rng.normal(size=3)) * rng.uniform(0.0, 0.05)
-        b.add(Obstacle(p[None, :], np.array([0.0])), "cp_tool", b.base.duration, p)
-    else:  # pragma: no cover - FAMILIES is checked before
-        raise AssertionError(f)
+def _crossing(b: _Builder) -> None:
+    part = {"crossing_tool": "cp_tool", "crossing_forearm": "forearm", "crossing_elbow": "cp_elbow"}
+    direction = b.side() * _LEFT + b.rng.uniform(-0.3, 0.3) * _AHEAD
+    b.aim(part[b.family], direction, b.speed(0.1), b.rng.uniform(-0.05, 0.05))
+
+
+def _head_on(b: _Builder) -> None:
+    b.aim(str(b.rng.choice(["cp_tool", "forearm", "cp_wrist1"])), -_AHEAD, b.speed(0.1))
+
+
+def _overtaking(b: _Builder) -> None:
+    b.aim(str(b.rng.choice(["cp_tool", "forearm", "cp_elbow"])), _AHEAD, b.speed(0.6, 1.0))
+
+
+def _down_onto_deck(b: _Builder) -> None:
+    rng, t_meet = b.rng, b.meet_time(0.5)
+    p = b.nominal.q(t_meet)[:3].copy()
+    p[0] += rng.uniform(-0.3, 0.3)
+    p[1] += rng.uniform(-0.2, 0.2)
+    p[2] = b.robot.base.height + rng.uniform(0.02, 0.1)
+    start = p - b.speed(0.1, 0.6) * _DOWN * t_meet
+    times = np.array([0.0, t_meet, b.base.duration])
+    b.add(Obstacle(np.array([start, p, p]), times), "base_center", t_meet, p)
+
+
+def _base(b: _Builder) -> None:
+    rng, speed = b.rng, b.speed(0.0)
+    t_meet = b.meet_time(speed)
+    q, geo = b.nominal.q(t_meet), b.robot.base
+    if b.family == "base_front":
+        p = q[:3] + np.array([geo.length / 2 + 0.35, rng.uniform(-0.2, 0.2), 0.0])
+        direction = -_AHEAD
+    else:
+        sign = b.side()
+        p = q[:3] + np.array([rng.uniform(-0.3, 0.3), sign * geo.width / 2, 0.0])
+        direction = -sign * _LEFT
+    p[2] = rng.uniform(0.05, geo.height)
+    b.add(_moving(p, speed * direction, t_meet, b.base.duration), "base_center", t_meet, p)
+
+
+def _two_equidistant(b: _Builder) -> None:
+    rng, part = b.rng, str(b.rng.choice(["cp_tool", "forearm"]))
+    slow, fast = b.speed(0.1, 0.5), b.speed(0.5, 1.0)
+    t_meet = b.meet_time(slow)
+    p = b.part(part, t_meet)
+    gap = rng.uniform(0.15, 0.3)  # both this far from the part at t_meet [m]
+    for angle, speed in ((rng.uniform(0.3, 1.2), slow), (-rng.uniform(0.3, 1.2), fast)):
+        u = np.array([np.cos(angle), np.sin(angle), rng.uniform(-0.2, 0.2)])
+        start = p + (gap + rng.uniform(-0.01, 0.01)) * _unit(u)
+        b.add(_moving(start, -speed * _unit(u), t_meet, b.base.duration), part, t_meet, p)
+
+
+def _pinch(b: _Builder) -> None:
+    rng, part = b.rng, str(b.rng.choice(["cp_tool", "forearm", "cp_elbow"]))
+    speed = b.speed(0.2, 0.8)
+    axis = _unit(np.array([rng.uniform(-0.3, 0.3), 1.0, rng.uniform(-0.2, 0.2)]))
+    t_meet = b.meet_time(speed)
+    p = b.part(part, t_meet)
+    for sign in (1.0, -1.0):
+        start = p + sign * 0.12 * axis
+        b.add(_moving(start, -sign * speed * axis, t_meet, b.base.duration), part, t_meet, p)
+
+
+def _start_inside(b: _Builder) -> None:
+    rng, part = b.rng, str(b.rng.choice(["cp_tool", "cp_wrist1", "cp_elbow", "forearm"]))
+    p = b.part(part, 0.0) + _unit(rng.normal(size=3)) * rng.uniform(0.0, 0.08)
+    speed = b.speed(0.0, 0.3)
+    b.add(_moving(p, speed * _unit(rng.normal(size=3)), 0.0, b.base.duration), part, 0.0, p)
+
+
+def _target_blocked(b: _Builder) -> None:
+    p = b.base.ee_target[:3] + _unit(b.rng.normal(size=3)) * b.rng.uniform(0.0, 0.05)
+    b.add(Obstacle(p[None, :], np.array([0.0])), "cp_tool", b.base.duration, p)
+
+
+#: Each family's obstacles, added to a builder (the clutter comes after).
+_FAMILY_OBSTACLES = {
+    "crossing_tool": _crossing,
+    "crossing_forearm": _crossing,
+    "crossing_elbow": _crossing,
+    "head_on": _head_on,
+    "overtaking": _overtaking,
+    "down_onto_deck": _down_onto_deck,
+    "base_front": _base,
+    "base_side": _base,
+    "two_equidistant": _two_equidistant,
+    "pinch": _pinch,
+    "start_inside": _start_inside,
+    "target_blocked": _target_blocked,
+}
 
 
 def generate(family: str, count: int, seed: int, robot: Robot | None = None) -> list[Scene]:
@@ -357,7 +375,7 @@ def generate(family: str, count: int, seed: int, robot: Robot | None = None) -> 
     for i in range(count):
         rng = np.random.default_rng([seed, FAMILIES.index(family), i])
         builder = _Builder(robot, family, i, rng)
-        _family_obstacles(builder)
+        _FAMILY_OBSTACLES[family](builder)
         main = len(builder.obstacles)
         builder.clutter(int(rng.integers(0, min(3, 6 - main) + 1)))
         scenes.append(builder.scene())
