@@ -112,8 +112,9 @@ def run() -> Callable[[str, float | None], Result]:
 
 
 # ----------------------------------------------------------------------------- all five
-def test_shipped_scenarios_are_the_five_examples_and_two_of_ours():
-    assert sorted(list_scenarios()) == sorted([*SCENARIOS, "saturation_line", "head_on_arm"])
+def test_shipped_scenarios_are_the_five_examples_and_four_of_ours():
+    ours = ["saturation_line", "head_on_arm", "stress_pinch", "stress_crossing"]
+    assert sorted(list_scenarios()) == sorted([*SCENARIOS, *ours])
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
