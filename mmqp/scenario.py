@@ -24,6 +24,7 @@ WEIGHT_RANGE = (1e-6, 1e6)
 
 _TOP_KEYS = {"description", "duration", "dt", "start", "target", "controller", "zones", "obstacles"}
 _POSE_KEYS = {"position", "zyz_deg"}
+_TARGET_KEYS = _POSE_KEYS | {"tolerance"}
 _START_KEYS = _POSE_KEYS | {"base_position", "base_yaw_deg", "arm_q"}
 _ZONE_KEYS = {"enabled", "zone1_distance", "zone2_distance", "w_mp", "w_a", "blend"}
 _OBSTACLE_KEYS = {"start", "end", "waypoints", "times", "name"}
@@ -75,6 +76,8 @@ class Scenario:
         obstacles: The obstacles.
         arm_q: (n_arm,) start arm joint angles in [rad] (``[start] arm_q``), or None: the arm
             then starts where the inverse kinematics puts the start pose.
+        goal_tolerance: Final end-effector position error in [m] under which the target
+            counts as reached (``[target] tolerance``; default 1 cm).
     """
 
     name: str
@@ -86,6 +89,7 @@ class Scenario:
     base_start: np.ndarray
     params: Params
     obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
+    goal_tolerance: float = 0.01
     arm_q: np.ndarray | None = None
 
     @property
@@ -359,7 +363,8 @@ def _parse(raw: dict[str, Any], name: str) -> Scenario:
     if not isinstance(description, str):
         raise ScenarioError(f"description must be a string, got {description!r}")
     ee_start = _pose(raw["start"], "start", _START_KEYS)
-    ee_target = _pose(raw["target"], "target", _POSE_KEYS)
+    ee_target = _pose(raw["target"], "target", _TARGET_KEYS)
+    tolerance = _number(raw["target"].get("tolerance", 0.01), "target.tolerance", positive=True)
     base_xy = _vector(raw["start"].get("base_position", [0.0, 0.0]), 2, "start.base_position")
     base_yaw = _number(raw["start"].get("base_yaw_deg", 0.0), "start.base_yaw_deg")
     base_start = np.array([base_xy[0], base_xy[1], np.radians(base_yaw)])
@@ -391,4 +396,5 @@ def _parse(raw: dict[str, Any], name: str) -> Scenario:
         params=params,
         obstacles=obstacles,
         arm_q=arm_q,
+        goal_tolerance=tolerance,
     )

@@ -12,8 +12,8 @@ import pytest
 from mmqp import Controller, Params, Robot
 from mmqp.control.proximity import proximity
 from mmqp.control.situation import smooth_step, zone_blend
-from mmqp.control.solvers.qp import blended_weights
 from mmqp.control.solution import Status
+from mmqp.control.solvers.qp import blended_weights
 from mmqp.errors import InvalidInputError
 from mmqp.geometry.distances import polygon_edges, prism_distances
 from mmqp.tasks import AccelerationLimit
@@ -101,11 +101,9 @@ def test_each_pair_gets_its_own_r_min_from_its_closing_speed() -> None:
     q = ROBOT.home.copy()
     ROBOT.update(q)
     tool = ROBOT.ee_pose(q)[:3, 3]
-    obstacles = np.array([tool + [0.4, 0.0, 0.0], tool + [0.0, 0.4, 0.0]])
+    obstacles = np.array([tool + np.array([0.4, 0.0, 0.0]), tool + np.array([0.0, 0.4, 0.0])])
     velocities = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # closing in, moving away
-    prox = proximity(
-        ROBOT, q, ROBOT.map_at(0.0), np.zeros(ROBOT.nu), obstacles, velocities, params
-    )
+    prox = proximity(ROBOT, q, ROBOT.map_at(0.0), np.zeros(ROBOT.nu), obstacles, velocities, params)
     tool_part = len(ROBOT.segment_sites) - 1
     assert prox.r_min[0, tool_part] == pytest.approx(params.r_sup)
     assert prox.r_min[1, tool_part] == pytest.approx(params.r_inf)
@@ -185,7 +183,7 @@ def test_a_pinch_relaxes_the_dampers_and_still_pushes_the_part_away() -> None:
     q = ROBOT.home.copy()
     ROBOT.update(q)
     tool = ROBOT.ee_pose(q)[:3, 3]
-    obstacles = np.array([tool + [0.12, 0.0, 0.0], tool - [0.12, 0.0, 0.0]])
+    obstacles = np.array([tool + np.array([0.12, 0.0, 0.0]), tool - np.array([0.12, 0.0, 0.0])])
     velocities = np.array([[-0.8, 0.0, 0.0], [0.8, 0.0, 0.0]])
     cmd = _command(q, np.zeros(ROBOT.nu), obstacles, velocities)
     assert cmd.status == Status.DAMPERS_RELAXED
