@@ -22,7 +22,17 @@ MAX_TICKS = 10**7
 #: span 1e-5 … 1e5; far outside, the weighted problem is numerically meaningless.
 WEIGHT_RANGE = (1e-6, 1e6)
 
-_TOP_KEYS = {"description", "duration", "dt", "start", "target", "controller", "zones", "obstacles"}
+_TOP_KEYS = {
+    "description",
+    "duration",
+    "settle",
+    "dt",
+    "start",
+    "target",
+    "controller",
+    "zones",
+    "obstacles",
+}
 _POSE_KEYS = {"position", "zyz_deg"}
 _TARGET_KEYS = _POSE_KEYS | {"tolerance"}
 _START_KEYS = _POSE_KEYS | {"base_position", "base_yaw_deg", "arm_q"}
@@ -78,6 +88,8 @@ class Scenario:
             then starts where the inverse kinematics puts the start pose.
         goal_tolerance: Final end-effector position error in [m] under which the target
             counts as reached (``[target] tolerance``; default 1 cm).
+        settle: Time the run goes on after the reference has ended, holding the target, in [s]
+            (``settle``; default 0: the run ends with the reference, as the paper's).
     """
 
     name: str
@@ -89,13 +101,14 @@ class Scenario:
     base_start: np.ndarray
     params: Params
     obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
+    settle: float = 0.0
     goal_tolerance: float = 0.01
     arm_q: np.ndarray | None = None
 
     @property
     def ticks(self) -> int:
-        """Number of control ticks of a run: round(T/dt) + 1 (t = 0 … T)."""
-        return round(self.duration / self.dt) + 1
+        """Number of control ticks of a run: round((T + settle)/dt) + 1 (t = 0 … T + settle)."""
+        return round((self.duration + self.settle) / self.dt) + 1
 
     def obstacle_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3) positions [m] and (n, 3) velocities [m/s] of the obstacles at t [s]."""
@@ -374,6 +387,9 @@ def _parse(raw: dict[str, Any], name: str) -> Scenario:
         if not isinstance(value, list):
             raise ScenarioError(f"start.arm_q must be a list of joint angles in rad, got {value!r}")
         arm_q = check_arm_q(np.array([_number(v, "start.arm_q") for v in value]))
+    settle = _number(raw.get("settle", 0.0), "settle")
+    if settle < 0.0:
+        raise ScenarioError(f"settle = {settle} s must be >= 0")
     obstacles_raw = raw.get("obstacles", [])
     if not isinstance(obstacles_raw, list):
         raise ScenarioError("obstacles must be an array of tables [[obstacles]]")
@@ -395,6 +411,7 @@ def _parse(raw: dict[str, Any], name: str) -> Scenario:
         base_start=base_start,
         params=params,
         obstacles=obstacles,
+        settle=settle,
         arm_q=arm_q,
         goal_tolerance=tolerance,
     )

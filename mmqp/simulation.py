@@ -127,7 +127,7 @@ def simulate(
     controller = Controller.from_scenario(scenario, robot, solver=solver, backend=backend)
     robot = controller.robot
     q = initial_configuration(robot, scenario)
-    n = round(scenario.duration / scenario.dt)
+    n = scenario.ticks - 1  # t = 0 … T + settle
     log: dict[str, list[Any]] = {
         k: []
         for k in (
