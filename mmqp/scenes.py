@@ -51,7 +51,7 @@ BRAKING = 1.0
 _DT = 0.002  # control period [s]
 #: Time every scene's run goes on after its reference has ended, holding the target [s]: an
 #: obstacle met late in the transfer leaves the tool time to come back (as a real task would).
-SETTLE = 3.0
+SETTLE = 2.0
 _PART_LABELS = {
     "cp_tool": "tool",
     "cp_elbow": "elbow",

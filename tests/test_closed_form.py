@@ -564,7 +564,7 @@ def test_step_rejects_nan_q(controller, q_home):
 
 
 def test_step_rejects_nan_time(controller, q_home):
-    with pytest.raises(mmqp.InvalidInputError, match=r"t must be finite"):
+    with pytest.raises(mmqp.InvalidInputError, match=r"t must be a finite number"):
         controller.step(q_home, float("nan"), [])
 
 

@@ -33,7 +33,7 @@ PAPER_SCENARIOS = (
 RUN_DT = {name: 0.002 for name in (*PAPER_SCENARIOS, "head_on_arm")} | {"example3_zones": 0.01}
 LATERAL_ATOL = 1e-9  # non-holonomic residual [m/s]
 LIMIT_RTOL = 1e-9  # relative slack on every bound (the controller clips round-off)
-FALLBACKS = ("hold_relaxed", "fallback_min_motion", "fallback_retreat", "fallback_stop")
+FALLBACKS = ("hold_relaxed", "dampers_relaxed", "fallback_stop")
 
 
 # ----------------------------------------------------------------------------- closed-loop runs
@@ -103,12 +103,19 @@ def test_qp_runs_meet_every_bound_and_r_min(robot, qp_runs, name):
     lateral = -np.sin(log["q"][:-1, 2] + 0.5 * np.diff(log["q"][:, 2])) * np.diff(log["q"][:, 0])
     lateral += np.cos(log["q"][:-1, 2] + 0.5 * np.diff(log["q"][:, 2])) * np.diff(log["q"][:, 1])
     assert np.max(np.abs(lateral)) / dt <= LATERAL_ATOL
-    margin = log["min_distance"] - log["r_min"]
-    assert np.all(margin >= 0.0), f"{name}: d < r_min at ticks {np.flatnonzero(margin < 0)[:5]}"
+    # Every obstacle against its own r_min, on the 3-D body.
+    margin = log["margin"]
+    assert np.all(margin >= 0.0), f"{name}: inside r_min at ticks {np.flatnonzero(margin < 0)[:5]}"
     assert result.metrics["stop_ticks"] == 0
+    # Within the acceleration limits of the previous command (from rest), to 1e-9.
+    steps = np.abs(np.diff(np.vstack([np.zeros(robot.nu), log["u"]]), axis=0))
+    assert np.max(steps / (params.u_dot_max(robot.n_arm) * dt)) <= 1.0 + 1e-9
     codes = {v: k for k, v in STATUS_CODES.items()}
-    statuses = sorted({codes[int(s)] for s in log["status"]})
-    assert statuses == ["ok"], f"{name}: statuses {statuses}"
+    statuses = {codes[int(s)] for s in log["status"]}
+    # Example 2 relaxes its base damper on a few ticks where the crossing obstacle's normal
+    # speed grows faster than the base can turn away (measured: 6 ticks, 1.5e-4 m/s).
+    assert statuses <= {"ok", "dampers_relaxed"}, f"{name}: statuses {statuses}"
+    assert result.metrics["damper_slack_max"] <= 1e-3
     assert np.all(np.abs(log["lateral_residual"]) <= LATERAL_ATOL)
 
 
@@ -162,56 +169,73 @@ def failing_first(monkeypatch, module, k: float) -> dict[str, int]:
     return calls
 
 
+#: (scenario, forced failures, status): the qp chain is the primary QP, the same without its
+#: jerk limit, the relaxed hold (null_space), the dampers relaxed (by the tick's backend, then
+#: quadprog), a braking stop.
 FORCED = [
-    ("example2_nullspace", 1, "hold_relaxed"),
-    ("example2_nullspace", 2, "fallback_min_motion"),
-    ("example2_nullspace", 3, "fallback_retreat"),
-    ("example2_nullspace", np.inf, "fallback_stop"),
-    ("example1_equal", 1, "fallback_min_motion"),
-    ("example1_equal", 2, "fallback_retreat"),
-    ("example1_equal", np.inf, "fallback_stop"),
+    ("example2_nullspace", 1, "ok", 2),
+    ("example2_nullspace", 2, "hold_relaxed", 3),
+    ("example2_nullspace", 3, "dampers_relaxed", 4),
+    ("example2_nullspace", 4, "dampers_relaxed", 5),
+    ("example2_nullspace", np.inf, "fallback_stop", 5),
+    ("example1_equal", 1, "ok", 2),
+    ("example1_equal", 2, "dampers_relaxed", 3),
+    ("example1_equal", 3, "dampers_relaxed", 4),
+    ("example1_equal", np.inf, "fallback_stop", 4),
 ]
 
 
-@pytest.mark.parametrize(("name", "k", "expected"), FORCED)
-def test_every_fallback_of_the_qp_mode_is_taken_and_reported(monkeypatch, name, k, expected):
+def approaching(controller, q):
+    """A static obstacle 1.1 mm beyond the forearm's r_min (0.1 mm beyond its damper's stop
+    distance): a damper that binds on a robot at rest."""
+    obstacles, normal = arm_obstacle(controller.robot, q, 0.1011)
+    return obstacles, np.zeros((1, 3)), normal
+
+
+@pytest.mark.parametrize(("name", "k", "expected", "n_calls"), FORCED)
+def test_every_fallback_of_the_qp_mode_is_taken_and_reported(
+    monkeypatch, name, k, expected, n_calls
+):
     controller, q = controller_at(name)
-    obstacles, normal = arm_obstacle(controller.robot, q, 0.11)  # r_min = 0.1 < d < r = 0.133
-    baseline = controller.step(q, 0.5, obstacles, np.zeros((1, 3)))
+    obstacles, velocity, normal = approaching(controller, q)
+    baseline = controller.step(q, 0.5, obstacles, velocity)
     assert baseline.status == "ok", baseline.reason
     assert baseline.info["n_dampers"] > 0
-    sit = baseline.info["situation"]
-    assert sit.radii.r_min < sit.distance < sit.radii.r and sit.a_v > 0.0
     calls = failing_first(monkeypatch, mmqp.control.solvers.qp, k)
-    cmd = controller.step(q, 0.5, obstacles, np.zeros((1, 3)))
+    cmd = controller.step(q, 0.5, obstacles, velocity)
     assert cmd.status == expected, (cmd.status, cmd.reason)
     assert "forced" in cmd.reason, cmd.reason
-    assert calls["n"] == (min(k + 1, 4 if name == "example2_nullspace" else 3))
+    assert calls["n"] == n_calls
     check_command(controller.robot, controller.params, cmd)
-    if expected == "fallback_stop":
-        np.testing.assert_array_equal(cmd.u, np.zeros(controller.robot.nu))
-    if expected == "fallback_retreat":  # the forearm point moves away from the obstacle
+    if k == 1:
+        assert "jerk limit released" in cmd.reason
+    if expected == "dampers_relaxed":  # the forearm point does not move towards the obstacle
+        assert "dampers relaxed" in cmd.reason
         start, end = controller.robot.segments(q)[4]
-        point = 0.5 * (start + end)
-        jac = controller.robot.point_jacobian(q, "forearm_link", point)
-        assert normal @ jac @ cmd.u > 0.0
+        jac = controller.robot.point_jacobian(q, "forearm_link", 0.5 * (start + end))
+        assert normal @ jac @ cmd.u >= normal @ jac @ baseline.u - 1e-9
+    if expected == "fallback_stop":  # braking from the previous command at the limits
+        a = controller.params.u_dot_max(controller.robot.n_arm)
+        assert np.all(np.abs(cmd.u - baseline.u) <= a * controller.dt * (1 + 1e-12))
+        assert np.all(np.abs(cmd.u) <= np.abs(baseline.u))
 
 
 @pytest.mark.parametrize(
-    ("also_qp", "expected"), [(False, "fallback_min_motion"), (True, "fallback_stop")]
+    ("also_qp", "expected"), [(False, "dampers_relaxed"), (True, "fallback_stop")]
 )
 def test_qp_equivalent_failure_uses_the_fallback_chain(monkeypatch, also_qp, expected):
     controller, q = controller_at("example1_equal", solver="qp_equivalent")
-    obstacles, _ = arm_obstacle(controller.robot, q, 0.11)
-    assert controller.step(q, 0.5, obstacles, np.zeros((1, 3))).status == "ok"
+    obstacles, velocity, _ = approaching(controller, q)
+    assert controller.step(q, 0.5, obstacles, velocity).status in ("ok", "stop")
+    controller.reset()  # from rest again: the paper's law jumped to its limits on that tick
     failing_first(monkeypatch, mmqp.control.qp_equivalent, np.inf)
     if also_qp:
         failing_first(monkeypatch, mmqp.control.solvers.qp, np.inf)
-    cmd = controller.step(q, 0.5, obstacles, np.zeros((1, 3)))
+    cmd = controller.step(q, 0.5, obstacles, velocity)
     assert cmd.status == expected, (cmd.status, cmd.reason)
     assert "qp_equivalent" in cmd.reason and "forced" in cmd.reason
     check_command(controller.robot, controller.params, cmd)
-    if expected == "fallback_stop":
+    if expected == "fallback_stop":  # qp_equivalent has no acceleration limits: a zero command
         np.testing.assert_array_equal(cmd.u, np.zeros(controller.robot.nu))
 
 
@@ -308,10 +332,18 @@ def test_guard_stops_a_non_finite_command_without_raising(robot):
 def test_guard_reports_the_round_off_it_clips(robot):
     """A command a hair above a limit (solver round-off) is clipped to it, and the reason says so."""
     controller = mmqp.Controller(robot, solver="qp")
-    sit = controller._observe(robot.home.copy(), 0.0, np.zeros((0, 3)), None)[1]
     u = np.zeros(robot.nu)
+    u[3] = controller.params.qdot_max
+    controller.reset(u)  # at the limit already: the acceleration limits allow the hair above
+    sit = controller._observe(robot.home.copy(), 0.0, np.zeros((0, 3)), None)[1]
+    u = u.copy()
     u[3] = controller.params.qdot_max * (1.0 + 1e-8)
     cmd = controller._guard(Solution(u, Status.OK), sit)
     assert cmd.status is Status.OK
     assert cmd.u[3] == controller.params.qdot_max
     assert "guard: clipped round-off" in cmd.reason
+    # A jump the acceleration limits forbid is not round-off: the guard brakes instead.
+    controller.reset()
+    cmd = controller._guard(Solution(u, Status.OK), sit)
+    assert cmd.status is Status.FALLBACK_STOP
+    np.testing.assert_array_equal(cmd.u, np.zeros(robot.nu))

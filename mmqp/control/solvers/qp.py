@@ -298,7 +298,7 @@ class QPSolver:
 
     def solve_fallbacks(self, q: np.ndarray, sit: Situation, reason: str) -> Solution:
         """Only the fallback chain, for another solver whose QP failed with ``reason``: the
-        dampers relaxed, then a braking stop."""
+        dampers relaxed, then a stop (zero: that solver has no acceleration limits)."""
         self._set_common(sit)
         attempt = Attempt(
             Status.DAMPERS_RELAXED,
@@ -306,7 +306,7 @@ class QPSolver:
             (self.nonholonomic, *self.user_constraints),
             (self.motion, self.joints, self.dampers, *self.user_limits),
         )
-        return self._first(q, [], [reason], self.assemble(q, attempt))
+        return self._first(q, [], [reason], self.assemble(q, attempt), braking=False)
 
     def _first(
         self,
@@ -314,9 +314,10 @@ class QPSolver:
         attempts: list[Attempt],
         reasons: list[str],
         last: TickProblem | None = None,
+        braking: bool = True,
     ) -> Solution:
         """The first attempt that solves, else the last one with its dampers relaxed, else a
-        braking stop."""
+        braking stop (or, without ``braking``, for a mode without acceleration limits, zero)."""
         n_dampers = len(self.dampers.pairs)
         for attempt in attempts:
             last = self.assemble(q, attempt)
@@ -335,8 +336,11 @@ class QPSolver:
             solution = self._relaxed(last, reasons)
             if solution is not None:
                 return solution
-        reasons.append("braking at the acceleration limits")
-        u = self.motion.brake(self.dt)
+        if braking:
+            reasons.append("braking at the acceleration limits")
+            u = self.motion.brake(self.dt)
+        else:
+            u = np.zeros(self.robot.nu)
         return Solution(u, Status.FALLBACK_STOP, "; ".join(reasons), Residuals(), n_dampers)
 
     def _relaxed(self, problem: TickProblem, reasons: list[str]) -> Solution | None:
