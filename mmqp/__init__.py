@@ -9,7 +9,7 @@ time, for real-time loops) and :func:`available_backends` (the installed QP back
 from .control.assemble import TickProblem
 from .control.backends import available_backends
 from .control.solution import Residuals, Status
-from .controller import SOLVERS, Command, Controller
+from .controller import SOLVERS, Command, Controller, ControllerState
 from .errors import (
     InvalidInputError,
     MmqpError,
@@ -31,6 +31,7 @@ __all__ = [
     "BaseGeometry",
     "Command",
     "Controller",
+    "ControllerState",
     "InvalidInputError",
     "MmqpError",
     "Obstacle",

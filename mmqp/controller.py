@@ -28,6 +28,7 @@ from .geometry.rotations import pose_to_vector
 from .params import Params
 from .robot import Robot
 from .scenario import Scenario
+from .tasks.acceleration_limit import brake
 
 #: Relative overshoot of a limit accepted as solver round-off (then clipped to the limit);
 #: iterative backends (proxqp at 1e-9) were seen 3e-8 over. Anything larger stops the robot.
@@ -139,6 +140,7 @@ class Controller:
         )
         self._u_max = self.params.u_max(robot.n_arm)
         self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
+        self._u_step = self.params.u_dot_max(robot.n_arm) * self.dt  # the largest Δu a tick
         self._wheel_limit_tol = self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
         self._limits = list(zip(self._u_max.tolist(), self._u_max_tol.tolist(), strict=True))
 
@@ -346,7 +348,8 @@ class Controller:
             note = f"guard: clipped round-off of {excess:.1e} above a velocity limit"
             reason = f"{reason}; {note}" if reason else note
         if isinstance(self._solver, QPSolver):  # the acceleration limits, the same way
-            lower, upper = self._solver.motion.bounds(self.dt, jerk=False)
+            lower = np.maximum(-self._u_max, self._u_prev - self._u_step)
+            upper = np.minimum(self._u_max, self._u_prev + self._u_step)
             slack = (upper - lower) * LIMIT_RTOL + 1e-12
             over = float(np.max(np.maximum(u - upper, lower - u)))
             if over > float(np.min(slack)):
@@ -381,7 +384,7 @@ class Controller:
         zero (the other modes have no acceleration limits)."""
         note = f"{solution.status} command {solution.u} is not finite or exceeds the limits"
         if isinstance(self._solver, QPSolver):
-            u = self._solver.motion.brake(self.dt)
+            u = brake(self._u_prev, self._u_step / self.dt, self.dt)
             note += "; braking at the acceleration limits"
         else:
             u = np.zeros(self.robot.nu)

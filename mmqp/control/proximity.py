@@ -40,7 +40,7 @@ class Proximity(NamedTuple):
         closing: (n, m) how fast P approaches the obstacle under the previous command in
             [m/s] (the obstacle's motion included; negative when they separate).
         deceleration: (n, m) the largest deceleration of P along the normal the acceleration
-            limits allow, Σ_i |rows_i|·u̇_max,i, in [m/s²].
+            limits allow, Σ_i abs(row_i)·u̇_max,i, in [m/s²].
     """
 
     distance: np.ndarray

@@ -8,7 +8,7 @@ import mink
 import numpy as np
 import numpy.typing as npt
 
-from .velocity_limit import UnicycleVelocityLimit
+from .velocity_limit import UnicycleVelocityLimit, limit_arguments
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -29,9 +29,10 @@ class AccelerationLimit(UnicycleVelocityLimit):
     v is also 0, or as close to it as the previous command allows. Rows: 2·(nu + 2), as the
     parent's.
 
+    The other arguments are those of :class:`UnicycleVelocityLimit`.
+
     Args:
         u_dot_max: (nu,) ``[v̇_max, ω̇_max, q̈_max …]`` in [m/s², rad/s², rad/s² …].
-        Other arguments as :class:`UnicycleVelocityLimit`.
     """
 
     def __init__(
@@ -66,16 +67,7 @@ class AccelerationLimit(UnicycleVelocityLimit):
     @classmethod
     def from_params(cls, robot: Robot, params: Params) -> AccelerationLimit:
         """The velocity and acceleration limits of ``params`` on ``robot``."""
-        return cls(
-            robot.n_arm,
-            params.v_max,
-            params.omega_max,
-            params.qdot_max,
-            robot.base.wheel_radius,
-            robot.base.wheel_separation,
-            params.wheel_speed_max,
-            params.u_dot_max(robot.n_arm),
-        )
+        return cls(*limit_arguments(robot, params), params.u_dot_max(robot.n_arm))
 
     def set_previous(
         self, u_prev: npt.ArrayLike, acceleration: npt.ArrayLike | None = None
@@ -89,14 +81,8 @@ class AccelerationLimit(UnicycleVelocityLimit):
         )
 
     def brake(self, dt: float) -> np.ndarray:
-        """(nu,) the braking command from the previous one: every component scaled down by the
-        same factor, the most the acceleration limits allow in one period dt [s] (a controlled,
-        category-2 stop that keeps the direction of motion)."""
-        moving = np.abs(self.previous) > 0.0
-        if not moving.any():
-            return np.zeros_like(self.previous)
-        ratio = float(np.min(self.u_dot_max[moving] * dt / np.abs(self.previous[moving])))
-        return self.previous * max(0.0, 1.0 - ratio)
+        """(nu,) the braking command from the previous one (:func:`brake`)."""
+        return brake(self.previous, self.u_dot_max, dt)
 
     def bounds(self, dt: float, jerk: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """(nu,) lower and upper bounds of u in [m/s, rad/s …] for the period dt [s].
@@ -130,3 +116,14 @@ class AccelerationLimit(UnicycleVelocityLimit):
         wheel = np.full(2, self.wheel_speed_max)
         h = dt * np.concatenate([upper, wheel, -lower, wheel])
         return mink.Constraint(G=self._G, h=h)
+
+
+def brake(u_prev: np.ndarray, u_dot_max: np.ndarray, dt: float) -> np.ndarray:
+    """(nu,) the braking command from ``u_prev``: every component scaled down by the same
+    factor, the most the acceleration limits ``u_dot_max`` allow in one period dt [s] (a
+    controlled, category-2 stop that keeps the direction of motion)."""
+    moving = np.abs(u_prev) > 0.0
+    if not moving.any():
+        return np.zeros_like(u_prev)
+    ratio = float(np.min(u_dot_max[moving] * dt / np.abs(u_prev[moving])))
+    return u_prev * max(0.0, 1.0 - ratio)

@@ -68,15 +68,7 @@ class UnicycleVelocityLimit(mink.Limit):
     @classmethod
     def from_params(cls, robot: Robot, params: Params) -> UnicycleVelocityLimit:
         """The limits of ``params`` on ``robot``'s base and arm."""
-        return cls(
-            robot.n_arm,
-            params.v_max,
-            params.omega_max,
-            params.qdot_max,
-            robot.base.wheel_radius,
-            robot.base.wheel_separation,
-            params.wheel_speed_max,
-        )
+        return cls(*limit_arguments(robot, params))
 
     def set_offset(self, u_offset: npt.ArrayLike) -> None:
         """Velocity u₀ already commanded, subtracted from the budget."""
@@ -117,3 +109,18 @@ class UnicycleVelocityLimit(mink.Limit):
             h.setflags(write=False)
             self._h = (dt, key, h)
         return mink.Constraint(G=self._G, h=self._h[2])
+
+
+def limit_arguments(
+    robot: Robot, params: Params
+) -> tuple[int, float, float, float, float, float, float]:
+    """:class:`UnicycleVelocityLimit`'s arguments for ``params`` on ``robot``."""
+    return (
+        robot.n_arm,
+        params.v_max,
+        params.omega_max,
+        params.qdot_max,
+        robot.base.wheel_radius,
+        robot.base.wheel_separation,
+        params.wheel_speed_max,
+    )
