@@ -137,7 +137,7 @@ def test_zone_blend_is_smooth_and_the_weights_continuous() -> None:
     assert zone_blend(params.zone2_distance - params.zone_blend, params) == (0.0, 0.0)
     assert smooth_step(0.5) == 0.5
     log_w = []
-    for base, priority in shares:
+    for _, priority in shares:
         sit = type("S", (), {"blend_priority": priority})()
         log_w.append(np.log(blended_weights(sit, params, ROBOT.n_arm)))  # type: ignore[arg-type]
     steps = np.abs(np.diff(np.array(log_w), axis=0))
