@@ -116,9 +116,12 @@ def test_own_robot_example_runs(tmp_path: Path) -> None:
     for solver in ("closed_form", "qp"):
         metrics = _metrics(proc.stdout, solver)
         assert metrics["stop_ticks"] == 0, solver
-        assert metrics["min_margin_to_r_min"] > 0.0, solver  # min_distance ≥ r_min throughout
         assert metrics["final_position_error"] < 0.05, solver  # [m]
         assert metrics["zone_sequence"] == 123, solver
+    # The qp mode keeps out of every obstacle's r_min; the paper's law comes 2 mm inside the
+    # crossing obstacle's (its verdict says so, and the page shows it).
+    assert _metrics(proc.stdout, "qp")["min_margin_to_r_min"] > 0.0
+    assert "failed: entered r_min" in proc.stdout
 
 
 def test_extra_terms_example_runs(tmp_path: Path) -> None:

@@ -308,16 +308,16 @@ def test_generated_scenes_are_rows_with_their_family(tmp_path: Path) -> None:
         duration = 0.2
         dt = 0.01
         [[generate]]
-        family = "crossing"
+        family = "crossing_tool"
         count = 2
         seed = 1
         """,
     )
     table = mmqp.sweep(spec, tmp_path / "out", workers=2)
     rows = table.to_pylist()
-    scenes = generate("crossing", 2, 1)
-    assert [r["scene"] for r in rows] == ["crossing_s1_0000", "crossing_s1_0001"]
-    assert [r["family"] for r in rows] == ["crossing", "crossing"]
+    scenes = generate("crossing_tool", 2, 1)
+    assert [r["scene"] for r in rows] == ["crossing_tool_s1_0000", "crossing_tool_s1_0001"]
+    assert [r["family"] for r in rows] == ["crossing_tool", "crossing_tool"]
     assert [r["avoidable"] for r in rows] == [bool(s.avoidable) for s in scenes]
     assert [r["target_blocked"] for r in rows] == [bool(s.target_blocked) for s in scenes]
     assert "### By family and solver" in (tmp_path / "out" / "summary.md").read_text()

@@ -106,7 +106,7 @@ def test_fallback_stop_ticks_are_counted():
     scenario = _scenario()
     log = _log(scenario, _reaching(scenario))
     log["status"][10:130] = Status.FALLBACK_STOP.code
-    log["status"][200:210] = Status.FALLBACK_RETREAT.code  # a fallback, not a stop
+    log["status"][200:210] = Status.DAMPERS_RELAXED.code  # a fallback, not a stop
     assert verdict(scenario, log, _metrics(log)) == ("fallback_stop for 120 ticks",)
 
 

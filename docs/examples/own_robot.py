@@ -117,9 +117,12 @@ def main() -> int:
         print(f"\n{scenario.name} ({solver}):")
         for key in METRICS:
             print(f"  {key:<22s} {metrics[key]:.4g}")
-        failed |= metrics["stop_ticks"] > 0 or metrics["min_margin_to_r_min"] < 0.0
+        for reason in result.failures:  # the run's verdict
+            print(f"  failed: {reason}")
+        if solver == "qp":  # the constrained controller must keep out of r_min and not stop
+            failed |= metrics["stop_ticks"] > 0 or metrics["min_margin_to_r_min"] < 0.0
     if failed:
-        print("a run stopped or came closer than r_min", file=sys.stderr)
+        print("the qp run stopped or came closer than r_min", file=sys.stderr)
     return 1 if failed else 0
 
 
