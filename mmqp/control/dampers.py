@@ -1,42 +1,11 @@
-"""Which (robot part, obstacle) pairs get a velocity damper: the paper's inside r, the qp mode's braking-aware set."""
+"""Which (robot part, obstacle) pairs get a velocity damper in the qp mode: the braking-aware set."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
-from .situation import Situation, unit
-
-
-def damper_pairs(robot: Robot, sit: Situation) -> list[DamperPair]:
-    """Every arm segment and footprint edge closer than the influence distance r to an obstacle.
-
-    Each pair carries the tick's radii (``sit.radii``) and its obstacle's velocity (fed
-    forward). Footprint pairs use the footprint at the obstacle's height (the obstacles the
-    footprint sees, :func:`~mmqp.control.situation.footprint_sees`) with a horizontal normal;
-    an obstacle inside the footprint is at distance 0 and pushed out through the nearest edge.
-    """
-    distances, r_min, r = sit.distances, sit.radii.r_min, sit.radii.r
-    if distances is None or distances.nearest_distance >= r:
-        return []  # no pair inside r (every raw distance is at least the nearest one)
-    n_seg = distances.n_segments
-    pairs = []
-    for o, part in zip(*np.nonzero(distances.distance < r), strict=True):
-        point = distances.closest[o, part]
-        normal = unit(point - sit.obstacles[o])
-        distance = float(distances.distance[o, part])
-        if part < n_seg:
-            body_id = int(robot.segment_body_ids[part])
-        else:
-            body_id = robot.base_body_id
-            if distances.inside[o]:  # inside the footprint (distance 0): out through this edge
-                normal, distance = -normal, 0.0
-        pairs.append(
-            DamperPair(body_id, point, normal, distance, sit.velocities[o], r_min, r, int(o))
-        )
-    return pairs
-
+from .situation import Situation
 
 #: Least deceleration a braking damper plans with [m/s²]. Where a point can barely move along
 #: the normal (the base's side beside its centre), the robot can neither approach nor escape
@@ -84,10 +53,13 @@ def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[Da
     # is still measured and judged.
     reach[prox.deceleration <= MOVABLE] = -np.inf
     pairs: list[DamperPair] = []
+    seen: list[tuple[int, list[float]]] = []  # each pair's obstacle and point, as plain floats
     for o, part in zip(*np.nonzero(reach >= bound - 1e-9), strict=True):
         point = prox.point[o, part]
-        if any(p.obstacle == o and np.allclose(p.point, point, atol=1e-9) for p in pairs):
+        xyz = point.tolist()
+        if any(k == o and _close(other, xyz) for k, other in seen):
             continue
+        seen.append((int(o), xyz))
         pairs.append(
             DamperPair(
                 int(prox.body[part]),
@@ -103,3 +75,8 @@ def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[Da
             )
         )
     return pairs
+
+
+def _close(a: list[float], b: list[float]) -> bool:
+    """``np.allclose(a, b, atol=1e-9)`` for two 3-vectors of plain floats (no arrays in the tick)."""
+    return all(abs(x - y) <= 1e-9 + 1e-5 * abs(y) for x, y in zip(a, b, strict=True))

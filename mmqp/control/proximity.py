@@ -68,7 +68,11 @@ def released(r_min: np.ndarray, elapsed: float, params: Params) -> np.ndarray:
 def pair_radii(speed: np.ndarray, params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """r_min, r_m, r in [m] for relative speeds in [m/s] (:func:`~mmqp.geometry.gains.safety_radii`, vectorised)."""
     ratio = np.clip((speed - params.v_inf) / (params.v_sup - params.v_inf), 0.0, 1.0)
-    r_min = params.r_inf + ratio * (params.r_sup - params.r_inf)
+    return radii_of(params.r_inf + ratio * (params.r_sup - params.r_inf))
+
+
+def radii_of(r_min: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """r_min, r_m = (r_min + r)/2 and r = 4/3·r_min in [m], as :func:`~mmqp.geometry.gains.safety_radii`."""
     r = r_min * (4.0 / 3.0)
     return r_min, 0.5 * (r_min + r), r
 
@@ -126,10 +130,8 @@ def proximity(
     )
     if r_min_floor is not None and r_min_floor.shape == r_min.shape:
         np.maximum(r_min, r_min_floor, out=r_min)
-    r = r_min * (4.0 / 3.0)
-    return Proximity(
-        distance, point, normal, body, rows, r_min, 0.5 * (r_min + r), r, closing, deceleration
-    )
+    _, r_m, r = radii_of(r_min)
+    return Proximity(distance, point, normal, body, rows, r_min, r_m, r, closing, deceleration)
 
 
 @kernel(

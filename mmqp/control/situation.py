@@ -20,7 +20,7 @@ from ..geometry.rotations import orientation_error_rows
 from ..geometry.trajectories import BaseReference, EEReference, base_reference, ee_reference
 from ..params import Params
 from ..robot import Robot
-from .proximity import Proximity, pair_radii, proximity
+from .proximity import Proximity, pair_radii, proximity, radii_of
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
 _UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
@@ -325,7 +325,7 @@ def observe(
         r_min_ee = pair_radii(closing, params)[0]
         if r_min_floor is not None and r_min_floor[1].shape == r_min_ee.shape:
             np.maximum(r_min_ee, r_min_floor[1], out=r_min_ee)
-        ee_radii = np.stack([r_min_ee, r_min_ee * (7.0 / 6.0), r_min_ee * (4.0 / 3.0)], 1)
+        ee_radii = np.stack(radii_of(r_min_ee), 1)
     else:
         per_obstacle, r_mins, pairs = np.zeros(0), np.zeros(0), None
         ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
