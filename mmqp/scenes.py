@@ -50,8 +50,11 @@ FAR = 1.5
 BRAKING = 1.0
 _DT = 0.002  # control period [s]
 #: Time every scene's run goes on after its reference has ended, holding the target [s]: an
-#: obstacle met late in the transfer leaves the tool time to come back (as a real task would).
-SETTLE = 2.0
+#: obstacle met late in the transfer (up to T − 0.5 s) leaves the tool time to come back, as a
+#: real task would. The tool's error decays as exp(−k_ep·t) once the obstacle has passed
+#: (k_ep = 1/s by default): a detour of 0.3 m needs ln(30)/k_ep = 3.4 s to come within the 1 cm
+#: tolerance, and the obstacle ~1 s to clear, hence five time constants.
+SETTLE = 5.0
 _PART_LABELS = {
     "cp_tool": "tool",
     "cp_elbow": "elbow",

@@ -37,8 +37,9 @@ MINIMISER_RTOL = {"daqp": 1e-7, "quadprog": 1e-7}
 RELAXED_RTOL = 1e-5
 #: daqp vs quadprog on the same problem [relative to max(1, ‖u‖∞)]: the issue's 1e-6.
 BACKEND_RTOL = 1e-6
-#: The iterative backends (osqp, proxqp, clarabel, piqp) against the logged daqp command.
-ITERATIVE_RTOL = 3e-3
+#: The iterative backends (osqp, proxqp, clarabel, piqp) against the logged daqp command, at
+#: their own tolerances (proxqp measured 3.8e-3 once the jerk limit plans the velocity bounds).
+ITERATIVE_RTOL = 5e-3
 #: The u problem's minimiser vs its 40-digit optimum (no constraint active).
 EXACT_RTOL = 5e-8
 
@@ -145,7 +146,7 @@ def test_u_problem_and_mink_build_ik_have_the_same_minimiser(robot):
         solved = False
         attempts = qp.primary(q, sit)
         qp.dampers.set_pairs(pairs_inside_r(sit))  # every pair inside r: dampers to compare
-        qp.motion.forward_only = False  # those dampers may ask the base to reverse
+        qp.motion.reverse_max = np.inf  # those dampers may ask the base to reverse
         for attempt in attempts:
             problem_u, problem_q = both_problems(controller, q, sit, attempt)
             n_dampers = len(qp.dampers.pairs)
@@ -242,7 +243,7 @@ def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
     for backend in EXACT:
         assert worst[backend] <= BACKEND_RTOL, worst
     # The iterative backends, KKT-polished: 1e-5 before the acceleration and jerk limits; on
-    # ticks where u sits in a jerk-limited box a few mm/s wide, measured up to 1.7e-3.
+    # ticks where u sits in a jerk-limited box a few mm/s wide, measured up to 3.8e-3.
     assert max(worst.values()) <= ITERATIVE_RTOL, worst
 
 

@@ -17,6 +17,7 @@ from mmqp.control.solvers.qp import blended_weights
 from mmqp.errors import InvalidInputError
 from mmqp.geometry.distances import polygon_edges, prism_distances
 from mmqp.tasks import AccelerationLimit
+from mmqp.tasks.acceleration_limit import REVERSE_EASE
 
 ROBOT = Robot.mir100_ur10()
 SQUARE = polygon_edges(np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]))
@@ -122,10 +123,10 @@ def test_acceleration_limit_bounds_and_braking() -> None:
     assert np.all(np.abs(brake - u_prev) <= a * dt * (1 + 1e-12))
     assert np.all(np.abs(brake) <= np.abs(u_prev))
     np.testing.assert_allclose(brake / np.linalg.norm(brake), u_prev / np.linalg.norm(u_prev))
-    limit.forward_only = True
+    limit.reverse_max = 0.0
     limit.set_previous(np.r_[-0.1, np.zeros(7)])
     lower, upper = limit.bounds(dt, jerk=False)
-    assert lower[0] == pytest.approx(-0.1 + a[0] * dt)  # a reverse motion brakes towards 0
+    assert lower[0] == pytest.approx(-0.1 + REVERSE_EASE * a[0] * dt)  # brakes towards 0
 
 
 def test_zone_blend_is_smooth_and_the_weights_continuous() -> None:
@@ -247,3 +248,114 @@ def test_a_joint_outside_its_range_is_refused_in_the_qp_mode() -> None:
     q[3 + 2] = ROBOT.joint_range[2, 1] + 0.1
     with pytest.raises(InvalidInputError, match="outside its range"):
         controller.step(q, 0.0, np.zeros((0, 3)))
+
+
+def _allowance(obstacle, velocity) -> float:
+    """The reverse allowance [m/s] of one qp tick at the home pose, from rest."""
+    controller = Controller(ROBOT, Params(), solver="qp")
+    controller.step(ROBOT.home, 0.0, np.array([obstacle]), np.array([velocity]))
+    return float(controller._solver.motion.reverse_max)
+
+
+def test_the_base_may_reverse_only_as_far_as_an_obstacle_needs_and_continuously() -> None:
+    """Head-on at the base's front at 0.8 m/s: the allowance grows from 0 far away to nearly
+    v_max near, in small steps; a static obstacle at the same places asks for no reverse (braking
+    suffices) until it is inside r_min."""
+    params = Params()
+    # Towards the base's pointed front, 0.3 m high, off its bisector (on it, the closest
+    # point's normal jumps from the apex to a face: geometry, not the allowance).
+    xs = np.arange(1.6, 0.5, -0.005)
+    moving = np.array([_allowance([x, 0.15, 0.3], [-0.8, 0.0, 0.0]) for x in xs])
+    # At most v_max times how much a reverse opens the distance (the pointed front's faces
+    # are oblique: a cosine below 1).
+    assert moving[0] == 0.0 and moving[-1] >= 0.7 * params.v_max
+    assert np.max(np.abs(np.diff(moving))) <= 0.2 * params.v_max  # per 5 mm: no switch
+    static = [_allowance([x, 0.15, 0.3], [0.0, 0.0, 0.0]) for x in xs[::20]]
+    ROBOT.update(ROBOT.home)
+    outside = [
+        proximity(
+            ROBOT,
+            ROBOT.home,
+            ROBOT.map_at(0.0),
+            np.zeros(ROBOT.nu),
+            np.array([[x, 0.0, 0.3]]),
+            np.zeros((1, 3)),
+            params,
+        ).margin[0, -1]
+        > 0.0
+        for x in xs[::20]
+    ]
+    assert all(a == 0.0 for a, out in zip(static, outside, strict=True) if out)
+
+
+@pytest.mark.parametrize("start, bound", [(0.3, "upper"), (-0.05, "reverse")])
+def test_a_velocity_reaches_its_bound_without_a_jump_of_its_acceleration(start, bound) -> None:
+    """A task that always asks for more: v follows its bound tick by tick; its acceleration
+    changes by at most the jerk limit's step at every tick, the velocity bound included."""
+    limit = AccelerationLimit.from_params(ROBOT, Params())
+    limit.jerk_time, dt = 0.02, 0.002
+    a_max = limit.u_dot_max[0]
+    sign = 1.0 if bound == "upper" else -1.0
+    if bound == "reverse":
+        limit.reverse_max = 0.2
+    u, a = np.zeros(ROBOT.nu), np.zeros(ROBOT.nu)
+    u[0], a[0] = start, sign * a_max
+    accelerations = [a[0]]
+    for _ in range(2000):
+        limit.set_previous(u, a)
+        lower, upper = limit.bounds(dt)
+        nxt = u.copy()
+        nxt[0] = upper[0] if bound == "upper" else lower[0]
+        a, u = (nxt - u) / dt, nxt
+        accelerations.append(a[0])
+    target = limit.u_max[0] if bound == "upper" else -0.2
+    assert u[0] == pytest.approx(target, abs=1e-9)
+    assert np.max(np.abs(np.diff(accelerations))) <= a_max * dt / limit.jerk_time * (1 + 1e-9)
+
+
+def test_an_obstacle_coming_down_over_the_front_of_the_deck_gets_an_exit_damper() -> None:
+    """Over the deck's front part, descending: one exit pair along the heading (the base must
+    reverse out), its gap the way out through the front, its time the time to come down to
+    r_min; the base reverses, and in a run the obstacle never gets inside r_min."""
+    from mmqp.control.dampers import EXIT_HORIZON, exit_pairs
+
+    params = Params()
+    controller = Controller(ROBOT, params, solver="qp")
+    q = ROBOT.home.copy()
+    obstacle, velocity = np.array([[0.3, -0.1, 1.2]]), np.array([[0.0, 0.0, -0.4]])
+    _, sit, _, _ = controller._observe(q, 0.0, obstacle, velocity)
+    pairs = exit_pairs(sit, q, ROBOT, params, 0.5, 0.002)
+    assert len(pairs) == 1
+    pair = pairs[0]
+    np.testing.assert_allclose(pair.normal, [-1.0, 0.0, 0.0])  # reverse out
+    front = 0.445 + (0.68833889 - 0.445) * (1 - 0.1 / 0.29)  # the pointed front at y = −0.1
+    assert pair.distance == pytest.approx(0.3 - front, abs=1e-6)
+    h = 1.2 - ROBOT.base.height
+    tau = (h - pair.r_min) / 0.4
+    assert 1.0 / pair.exit_time == pytest.approx(1.0 / tau - 1.0 / EXIT_HORIZON)
+    # Rising, or beside the outline: none.
+    _, rising, _, _ = controller._observe(q, 0.0, obstacle, -velocity)
+    assert exit_pairs(rising, q, ROBOT, params, 0.5, 0.002) == []
+    _, beside, _, _ = controller._observe(q, 0.0, obstacle + np.array([0.0, -0.5, 0.0]), velocity)
+    assert exit_pairs(beside, q, ROBOT, params, 0.5, 0.002) == []
+    # In closed loop the base backs out from under it before it is down.
+    u = np.zeros(ROBOT.nu)
+    for k in range(900):  # 1.8 s: the obstacle comes down to 0.05 m above the deck and stays
+        t = k * 0.002
+        z = max(1.2 - 0.4 * t, ROBOT.base.height + 0.05)
+        vz = -0.4 if z > ROBOT.base.height + 0.05 else 0.0
+        cmd = controller.step(q, t, np.array([[0.3, -0.1, z]]), np.array([[0.0, 0.0, vz]]))
+        u = cmd.u
+        q = ROBOT.integrate(q, u, 0.002)
+        ROBOT.update(q)
+        prox = proximity(
+            ROBOT,
+            q,
+            ROBOT.map_at(float(q[2])),
+            u,
+            np.array([[0.3, -0.1, z]]),
+            np.zeros((1, 3)),
+            params,
+        )
+        assert prox.distance[0, -1] >= params.r_inf - 1e-3, (t, prox.distance[0, -1])
+    assert q[0] < -0.1  # it backed out

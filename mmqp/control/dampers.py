@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ..params import Params
+from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
-from .situation import Situation
+from .proximity import Proximity
+from .situation import Situation, smooth_step
 
 #: Least deceleration a braking damper plans with [m/s²]. Where a point can barely move along
 #: the normal (the base's side beside its centre), the robot can neither approach nor escape
@@ -17,6 +22,16 @@ DAMPER_BUFFER = 1e-3
 #: Largest deceleration along a pair's normal [m/s²] below which no command moves its point
 #: along that normal.
 MOVABLE = 1e-9
+#: Lag of the end effector behind its reference [m] from which the base may reverse with no
+#: obstacle asking for it, and the further lag over which that allowance grows to v_max: a
+#: base turned away from its target after an escape drives back to it instead of spinning.
+REVERSE_LAG = (0.2, 0.3)
+#: Time to come down beyond which an obstacle over the deck gets no exit damper [s] (a slow
+#: descent may stop). The exit rate 1/τ − 1/EXIT_HORIZON vanishes there and still closes the
+#: gap by the time the obstacle is down.
+EXIT_HORIZON = 5.0
+#: Least width of the need over which a pair's reverse allowance grows from 0 to 1 [m/s].
+REVERSE_WIDTH = 0.05
 
 
 def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[DamperPair]:
@@ -39,14 +54,7 @@ def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[Da
     prox = sit.proximity
     if prox is None:
         return []
-    r_min = prox.r_min + DAMPER_BUFFER
-    gap = prox.distance - r_min
-    decel = np.maximum(share * prox.deceleration, BRAKING_FLOOR)
-    linear = xi * gap / (prox.r - prox.r_min)  # the band r − r_min of the pair
-    braking = np.sqrt(2.0 * decel * np.maximum(gap, 0.0))
-    allowed = np.where(gap > 0.0, np.minimum(linear, braking), linear)  # allowed_approach
-    feed = np.einsum("nmi,ni->nm", prox.normal, sit.velocities)
-    bound = allowed - feed  # on −(rows·u)
+    r_min, decel, bound = damper_bounds(prox, sit.velocities, xi, share)
     reach = -(prox.rows @ sit.u_prev) + prox.deceleration * dt  # the most −(rows·u) can be
     # A pair no command can move along its normal (an obstacle over the deck: the base cannot
     # rise) carries no damper: its bound would hold or fail whatever the command. Its margin
@@ -75,6 +83,147 @@ def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[Da
             )
         )
     return pairs
+
+
+def damper_bounds(
+    prox: Proximity, velocities: np.ndarray, xi: float, share: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(n, m) each pair's r_min (with :data:`DAMPER_BUFFER`), planned deceleration [m/s²] and
+    damper bound on −(rows·u) [m/s]: the approach the braking-aware damper allows, less the
+    obstacle's own approach (a negative bound asks the point to move away that fast)."""
+    r_min = prox.r_min + DAMPER_BUFFER
+    gap = prox.distance - r_min
+    decel = np.maximum(share * prox.deceleration, BRAKING_FLOOR)
+    linear = xi * gap / (prox.r - prox.r_min)  # the band r − r_min of the pair
+    braking = np.sqrt(2.0 * decel * np.maximum(gap, 0.0))
+    allowed = np.where(gap > 0.0, np.minimum(linear, braking), linear)  # allowed_approach
+    feed = np.einsum("nmi,ni->nm", prox.normal, velocities)
+    return r_min, decel, allowed - feed
+
+
+def exit_pairs(
+    sit: Situation, q: np.ndarray, robot: Robot, params: Params, xi: float, dt: float
+) -> list[DamperPair]:
+    """The exit dampers: the base drives out from under every obstacle coming down onto its deck.
+
+    An obstacle above the deck, descending at c = −v_z, reaches r_min above it in
+    τ = (h − r_min)/c (h its height above the deck). No command changes h (the base cannot
+    rise), so the pair that protects the deck is horizontal: the obstacle's signed distance s
+    to the outline *along the heading* (negative over the deck: minus the way out through the
+    nearer end, front or rear), and a damper ṡ ≥ (r_min − s)/τ that gets the outline r_min past
+    it before it is down (:attr:`DamperPair.exit_time`; the rate 1/τ less 1/:data:`EXIT_HORIZON`,
+    so that the damper fades in continuously as the obstacle comes within that horizon). Its point P is where the line through
+    the obstacle along the heading leaves the outline, its normal ∓ the heading (the base
+    reverses from under an obstacle over its front part). Only along the heading: the base
+    cannot slide sideways. An obstacle beside the outline (not on that line), rising, at rest,
+    or farther than r beyond an end gets none. τ is at least (r − r_min)/ξ, the time
+    constant of the plain damper (ξ [m/s] the damper speed), and dt [s].
+    """
+    prox = sit.proximity
+    if prox is None:
+        return []
+    x, y, theta = q[:3].tolist()
+    c, s = math.cos(theta), math.sin(theta)
+    deck = robot.base.height
+    edges = robot.outline_edges(params.pointed, params.alpha_mp)
+    pairs = []
+    for o, ((ox, oy, oz), vz) in enumerate(
+        zip(sit.obstacles.tolist(), sit.velocities[:, 2].tolist(), strict=True)
+    ):
+        h = oz - deck
+        if h <= 0.0 or vz >= 0.0:
+            continue
+        dx, dy = ox - x, oy - y
+        xl, yl = c * dx + s * dy, -s * dx + c * dy
+        span = _x_span(edges, yl)
+        if span is None:
+            continue
+        front, rear = xl - span[1], span[0] - xl  # signed: positive beyond that end
+        r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
+        r = float(prox.r[o, -1]) + DAMPER_BUFFER
+        distance, end, sign = (front, span[1], -1.0) if front >= rear else (rear, span[0], 1.0)
+        if distance >= r:
+            continue
+        point = np.array([x + c * end - s * yl, y + s * end + c * yl, deck])
+        normal = np.array([sign * c, sign * s, 0.0])
+        tau = max(max(h - r_min, 0.0) / -vz, (r - r_min) / xi, dt)
+        if tau >= EXIT_HORIZON:
+            continue
+        tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)  # 1/τ − 1/horizon: 0 at the horizon
+        pairs.append(
+            DamperPair(
+                robot.base_body_id,
+                point,
+                normal,
+                distance,
+                sit.velocities[o],
+                r_min,
+                r,
+                o,
+                math.inf,
+                int(prox.distance.shape[1] - 1),
+                tau,
+            )
+        )
+    return pairs
+
+
+def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
+    """Where the line y = yl (base frame) enters and leaves the convex outline, or None."""
+    xs = []
+    for (ax, ay), (bx, by) in edges.tolist():
+        if (ay - yl) * (by - yl) <= 0.0 and ay != by:
+            xs.append(ax + (yl - ay) * (bx - ax) / (by - ay))
+    if len(xs) < 2 or max(xs) - min(xs) <= 0.0:
+        return None
+    return min(xs), max(xs)
+
+
+def reverse_allowance(
+    sit: Situation,
+    xi: float,
+    share: float,
+    u_max: np.ndarray,
+    exits: list[DamperPair] | None = None,
+    base_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> float:
+    """How fast the base may reverse this tick [m/s]: a continuous function of the situation.
+
+    The base drives forward only unless an obstacle or the tool's lag needs it to reverse, and
+    the allowance is never switched on or off. Each (part, obstacle) pair's damper asks its
+    point to move away at −bound (:func:`damper_bounds`); what the robot offers there without
+    reversing is e = Σ_{i>0} abs(row_i)·u_max,i + max(row_v, 0)·v_max. The allowance is v_max
+    times the largest, over the pairs, of how much a reverse helps (−row_v, up to 1) times a
+    smooth step of the need, from 0 at −bound = e/2 to 1 at −bound = e (over at least
+    :data:`REVERSE_WIDTH`); and v_max once the end effector lags its reference by more than
+    :data:`REVERSE_LAG`. The exit pairs (:func:`exit_pairs`; ``base_pose`` (x, y, θ) of the base) count
+    the same way. It does not depend on the previous command (no feedback within a tick).
+    """
+    lag = float(np.sqrt(sit.error[:3] @ sit.error[:3]))
+    start, width = REVERSE_LAG
+    allowance = smooth_step((lag - start) / width)
+    prox = sit.proximity
+    if prox is not None and prox.distance.size:
+        _, _, bound = damper_bounds(prox, sit.velocities, xi, share)
+        rows = prox.rows
+        offer = np.abs(rows[..., 1:]) @ u_max[1:] + np.maximum(rows[..., 0], 0.0) * u_max[0]
+        half = np.maximum(0.5 * offer, REVERSE_WIDTH)
+        x = np.clip((-bound - 0.5 * offer) / half, 0.0, 1.0)
+        helps = np.clip(-rows[..., 0], 0.0, 1.0)
+        allowance = max(allowance, float(np.max(x * x * (3.0 - 2.0 * x) * helps)))
+    x, y, theta = base_pose
+    c, s = math.cos(theta), math.sin(theta)
+    for pair in exits or ():
+        (nx, ny, _), (px, py, _) = pair.normal.tolist(), pair.point.tolist()
+        row_v = nx * c + ny * s  # ±1: the normal is ∓ the heading
+        if row_v >= 0.0:
+            continue
+        row_w = -nx * (py - y) + ny * (px - x)  # n̂·(ẑ × (P − x_b))
+        need = float(pair.normal @ pair.obstacle_velocity) - pair.allowed_approach(xi)
+        offer = abs(row_w) * float(u_max[1])
+        width = max(0.5 * offer, REVERSE_WIDTH)
+        allowance = max(allowance, smooth_step((need - 0.5 * offer) / width) * -row_v)
+    return float(u_max[0]) * allowance
 
 
 def _close(a: list[float], b: list[float]) -> bool:

@@ -14,6 +14,10 @@ if TYPE_CHECKING:
     from ..params import Params
     from ..robot import Robot
 
+#: Share of v's deceleration limit at which a reverse motion faster than the allowed one
+#: brakes towards it (the allowance may fall at any rate; the command follows at this one).
+REVERSE_EASE = 0.25
+
 
 class AccelerationLimit(UnicycleVelocityLimit):
     r"""The velocity limits tightened to what the acceleration limits allow from the previous command.
@@ -25,9 +29,10 @@ class AccelerationLimit(UnicycleVelocityLimit):
 
     and the wheel speeds as in :class:`UnicycleVelocityLimit` (the wheels' accelerations
     follow from those of v and ω, Eq. 3). Feasible whenever the previous command was within
-    the velocity limits (it is itself a solution). With :attr:`forward_only` the lower bound of
-    v is also 0, or as close to it as the previous command allows. Rows: 2·(nu + 2), as the
-    parent's.
+    the velocity limits (it is itself a solution). The lower bound of v is also
+    −:attr:`reverse_max`; a reverse motion faster than that brakes towards it at
+    :data:`REVERSE_EASE` of v's deceleration limit (the bound is allowed to move, the command
+    follows it gently). Rows: 2·(nu + 2), as the parent's.
 
     The other arguments are those of :class:`UnicycleVelocityLimit`.
 
@@ -56,8 +61,9 @@ class AccelerationLimit(UnicycleVelocityLimit):
             )
         self.previous = np.zeros(n_arm + 2)
         self.previous_acceleration = np.zeros(n_arm + 2)
-        #: Whether v may not become negative (a reverse motion already under way brakes to 0).
-        self.forward_only = False
+        #: The most the base may reverse, −v ≤ reverse_max [m/s] (inf: as fast as v_max; 0:
+        #: forward only). A reverse motion already faster brakes towards it gently.
+        self.reverse_max = np.inf
         #: Time over which an acceleration may go from 0 to its limit [s] (a jerk limit of
         #: u̇_max/jerk_time), applied where it leaves room (0: off).
         self.jerk_time = 0.0
@@ -87,25 +93,34 @@ class AccelerationLimit(UnicycleVelocityLimit):
     def bounds(self, dt: float, jerk: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """(nu,) lower and upper bounds of u in [m/s, rad/s …] for the period dt [s].
 
-        With ``jerk`` and a :attr:`jerk_time`, each component's acceleration also stays within
-        u̇_max·dt/jerk_time of the previous one, where that leaves a non-empty interval (near a
-        velocity bound or the forward-only bound it does not: there the plain box holds).
+        With ``jerk`` and a :attr:`jerk_time`, each component's acceleration a also stays within
+        j·dt of the previous one (the jerk limit j = u̇_max/jerk_time), and no larger than lets
+        it ramp down to 0 before the velocity bound U: a·dt + a²/(2j) ≤ U − u_prev (the same
+        towards the lower and the reverse bound), so a velocity reaches its bound without a
+        jump of its acceleration. Where the two leave an empty interval (the bound moved
+        faster than that), the plain box holds.
         """
         step = self.u_dot_max * dt
-        upper = np.minimum(self.u_max, self.previous + step)
-        lower = np.maximum(-self.u_max, self.previous - step)
-        if self.forward_only:
-            lower[0] = min(max(lower[0], 0.0), upper[0])
-        upper = np.maximum(upper, lower)
-        if jerk and self.jerk_time > 0.0:
-            centre = self.previous + self.previous_acceleration * dt
-            reach = step * (dt / self.jerk_time)
-            tight_lower = np.maximum(lower, centre - reach)
-            tight_upper = np.minimum(upper, centre + reach)
-            room = tight_lower <= tight_upper
-            lower = np.where(room, tight_lower, lower)
-            upper = np.where(room, tight_upper, upper)
-        return lower, upper
+        top, bottom = self.u_max, -self.u_max
+        if self.reverse_max < self.u_max[0]:
+            bottom = bottom.copy()
+            bottom[0] = -max(self.reverse_max, -self.previous[0] - REVERSE_EASE * step[0])
+        upper = np.minimum(top, self.previous + step)
+        lower = np.maximum(bottom, self.previous - step)
+        lower = np.minimum(lower, upper)
+        if not (jerk and self.jerk_time > 0.0):
+            return lower, upper
+        j = self.u_dot_max / self.jerk_time
+        centre = self.previous + self.previous_acceleration * dt
+        reach = j * dt * dt
+        up_room = np.maximum(top - self.previous, 0.0)
+        down_room = np.maximum(self.previous - bottom, 0.0)
+        a_up = j * (np.sqrt(dt * dt + 2.0 * up_room / j) - dt)  # ramps down to 0 at U
+        a_down = j * (np.sqrt(dt * dt + 2.0 * down_room / j) - dt)
+        tight_upper = np.minimum(np.minimum(upper, centre + reach), self.previous + a_up * dt)
+        tight_lower = np.maximum(np.maximum(lower, centre - reach), self.previous - a_down * dt)
+        room = tight_lower <= tight_upper
+        return np.where(room, tight_lower, lower), np.where(room, tight_upper, upper)
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float

@@ -26,6 +26,10 @@ class DamperPair:
         deceleration: Deceleration a of P along the normal the damper plans with in [m/s²]
             (inf: the plain velocity damper, no braking curve).
         part: Index of the robot part (its column in the tick's proximity pairs).
+        exit_time: For an *exit* pair (the base driving out from under an obstacle that comes
+            down onto its deck, :func:`~mmqp.control.dampers.exit_pairs`), the time [s] until
+            the obstacle is r_min above the deck; the damper then asks P to cover its gap in
+            that time, ḋ ≥ (r_min − d)/exit_time. inf for every other pair.
     """
 
     body_id: int
@@ -38,13 +42,17 @@ class DamperPair:
     obstacle: int = 0
     deceleration: float = math.inf
     part: int = 0
+    exit_time: float = math.inf
 
     def allowed_approach(self, xi: float) -> float:
         """How fast P may approach the obstacle in [m/s]: the velocity damper's
         ξ·(d − r_min)/(r − r_min) (negative inside r_min: P must move away), and with a finite
         deceleration a, outside r_min, at most √(2·a·(d − r_min)), the speed it can still
-        brake from at a before r_min."""
+        brake from at a before r_min. An exit pair may approach at gap/exit_time (negative
+        inside r_min: P must cover the gap before the obstacle is down)."""
         gap = self.distance - self.r_min
+        if self.exit_time < math.inf:
+            return gap / self.exit_time
         linear = xi * gap / (self.r - self.r_min)
         if gap <= 0.0 or self.deceleration == math.inf:
             return linear

@@ -27,7 +27,7 @@ from ...tasks import (
 from ..assemble import TickProblem, assemble
 from ..backends import solve
 from ..closed_form import zone1_velocity
-from ..dampers import braking_pairs
+from ..dampers import braking_pairs, exit_pairs, reverse_allowance
 from ..situation import Situation, zone_weights
 from ..solution import Residuals, Solution, Status
 
@@ -48,7 +48,9 @@ SLACK_COST = 1e3
 #: Backend of the relaxed QP when the tick's own backend fails on it.
 RELAXED_BACKEND = "quadprog"
 #: Time over which a command's acceleration may swing from 0 to its limit [s]: a jerk limit
-#: wherever it leaves room (released, and reported, on a tick whose QP it makes infeasible).
+#: wherever it leaves room. On a tick whose QP it makes infeasible it is widened to one tick
+#: (an acceleration may swing by its limit, never from one side's limit to the other's), then
+#: released; each is reported.
 JERK_TIME = 0.02
 #: Cost of the change of the command from the previous tick, in the metric W like the metric
 #: itself and ten times its scale: a calm tie-break well below the tasks that keeps the
@@ -142,7 +144,9 @@ class QPSolver:
       limits around the previous command (:class:`~mmqp.tasks.AccelerationLimit`), the joint
       positions with room to brake (:class:`~mmqp.tasks.BrakingJointLimit`), and a
       braking-aware damper for every (part, obstacle) pair that can bind
-      (:func:`~mmqp.control.dampers.braking_pairs`);
+      (:func:`~mmqp.control.dampers.braking_pairs`), and an exit damper that drives the base
+      out from under an obstacle coming down onto its deck
+      (:func:`~mmqp.control.dampers.exit_pairs`);
     - the user's extra tasks, constraints and limits, in every tick.
 
     They are assembled in u by :func:`~mmqp.control.assemble.assemble` for every backend. If
@@ -211,24 +215,25 @@ class QPSolver:
             self._scale = weights**PRECONDITIONER
             self._weights = weights
 
-    def _set_common(self, sit: Situation) -> None:
+    def _set_common(self, q: np.ndarray, sit: Situation) -> None:
         """The terms every attempt shares: the metric, the previous command, the dampers."""
         self._set_metric(blended_weights(sit, self.params, self.robot.n_arm))
         self.motion.set_previous(sit.u_prev, sit.a_prev)
         self.motion.jerk_on = True
         self.smooth.set_velocity(sit.u_prev)
         pairs = braking_pairs(sit, self.dampers.xi, self.params.braking_share, self.dt)
-        self.dampers.set_pairs(pairs)
-        # The base reverses only when a damper gains from it (v's rate in its row < 0).
-        prox = sit.proximity
-        self.motion.forward_only = not any(
-            prox is not None and prox.rows[p.obstacle, p.part, 0] < -1e-9 for p in pairs
+        exits = exit_pairs(sit, q, self.robot, self.params, self.dampers.xi, self.dt)
+        self.dampers.set_pairs(pairs + exits)
+        # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
+        x, y, theta = q[:3].tolist()
+        self.motion.reverse_max = reverse_allowance(
+            sit, self.dampers.xi, self.params.braking_share, self.motion.u_max, exits, (x, y, theta)
         )
 
     def primary(self, q: np.ndarray, sit: Situation) -> list[Attempt]:
         """The tick's QP (with null_space, also the relaxed hold), its terms set for ``sit``."""
         p = self.params
-        self._set_common(sit)
+        self._set_common(q, sit)
         limits = (self.motion, self.joints, self.dampers, *self.user_limits)
         share = sit.blend_base
         lag = float(sit.error[:3] @ sit.error[:3])  # the end effector's lag behind its reference
@@ -299,7 +304,7 @@ class QPSolver:
     def solve_fallbacks(self, q: np.ndarray, sit: Situation, reason: str) -> Solution:
         """Only the fallback chain, for another solver whose QP failed with ``reason``: the
         dampers relaxed, then a stop (zero: that solver has no acceleration limits)."""
-        self._set_common(sit)
+        self._set_common(q, sit)
         attempt = Attempt(
             Status.DAMPERS_RELAXED,
             (self.metric,),
@@ -323,6 +328,13 @@ class QPSolver:
             last = self.assemble(q, attempt)
             u, note = solve(last, self.backend, last.scale)
             if u is None and self.motion.jerk_on:
+                # A jerk window of one tick: the acceleration may swing by its limit, no more.
+                reasons.append(f"{attempt.status} QP: {note}; the jerk limit widened to one tick")
+                self.motion.jerk_time = self.dt
+                last = self.assemble(q, attempt)
+                u, note = solve(last, self.backend, last.scale)
+                self.motion.jerk_time = JERK_TIME
+            if u is None and self.motion.jerk_on:
                 reasons.append(f"{attempt.status} QP: {note}; the jerk limit released")
                 self.motion.jerk_on = False
                 last = self.assemble(q, attempt)
@@ -332,6 +344,12 @@ class QPSolver:
                 residuals = self.residuals(last, u)
                 return Solution(u, attempt.status, "; ".join(reasons), residuals, n_dampers)
             reasons.append(f"{attempt.status} QP: {note}")
+        if attempts and n_dampers:
+            # The dampers relaxed within a one-tick jerk window (feasible: the slacks absorb
+            # the dampers, and the window is never empty).
+            self.motion.jerk_on, self.motion.jerk_time = True, self.dt
+            last = self.assemble(q, attempts[-1])
+            self.motion.jerk_time = JERK_TIME
         if last is not None and n_dampers:
             solution = self._relaxed(last, reasons)
             if solution is not None:
