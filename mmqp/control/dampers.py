@@ -110,12 +110,12 @@ def exit_pairs(
     τ = (h − r_min)/c (h its height above the deck). No command changes h (the base cannot
     rise), so the pair that protects the deck is horizontal: the obstacle's signed distance s
     to the outline *along the heading* (negative over the deck: minus the way out through the
-    nearer end, front or rear), and a damper ṡ ≥ (r_min − s)/τ that gets the outline r_min past
-    it before it is down (:attr:`DamperPair.exit_time`; the rate 1/τ less 1/:data:`EXIT_HORIZON`,
-    so that the damper fades in continuously as the obstacle comes within that horizon). Its point P is where the line through
-    the obstacle along the heading leaves the outline, its normal ∓ the heading (the base
-    reverses from under an obstacle over its front part). Only along the heading: the base
-    cannot slide sideways. An obstacle beside the outline (not on that line), rising, at rest,
+    nearer end, front or rear), and a damper ṡ ≥ (r_min − s)/τ that gets the outline r_min
+    past it before it is down (:attr:`DamperPair.exit_time`; the rate is 1/τ less
+    1/:data:`EXIT_HORIZON`, so that the damper fades in as the obstacle comes within that
+    horizon). Its point P is where the line through the obstacle along the heading leaves the
+    outline, its normal ∓ the heading (the base reverses from under an obstacle over its front
+    part). Only along the heading: the base cannot slide sideways. An obstacle beside the outline (not on that line), rising, at rest,
     or farther than r beyond an end gets none. τ is at least (r − r_min)/ξ, the time
     constant of the plain damper (ξ [m/s] the damper speed), and dt [s].
     """
@@ -196,8 +196,8 @@ def reverse_allowance(
     times the largest, over the pairs, of how much a reverse helps (−row_v, up to 1) times a
     smooth step of the need, from 0 at −bound = e/2 to 1 at −bound = e (over at least
     :data:`REVERSE_WIDTH`); and v_max once the end effector lags its reference by more than
-    :data:`REVERSE_LAG`. The exit pairs (:func:`exit_pairs`; ``base_pose`` (x, y, θ) of the base) count
-    the same way. It does not depend on the previous command (no feedback within a tick).
+    :data:`REVERSE_LAG`. The exit pairs (:func:`exit_pairs`; ``base_pose`` is the base's
+    (x, y, θ)) count the same way. It does not depend on the previous command (no feedback within a tick).
     """
     lag = float(np.sqrt(sit.error[:3] @ sit.error[:3]))
     start, width = REVERSE_LAG
