@@ -34,7 +34,11 @@ EXIT_HORIZON = 5.0
 REVERSE_WIDTH = 0.05
 
 
-def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[DamperPair]:
+def braking_pairs(
+    sit: Situation,
+    bounds: tuple[np.ndarray, np.ndarray, np.ndarray],
+    dt: float,
+) -> list[DamperPair]:
     """The qp mode's dampers: every (part, obstacle) pair whose braking-aware bound can bind.
 
     Each pair carries its own radii (its obstacle's speed relative to the threatened point,
@@ -47,14 +51,13 @@ def braking_pairs(sit: Situation, xi: float, share: float, dt: float) -> list[Da
 
     Args:
         sit: The tick's situation (with :attr:`~Situation.proximity`).
-        xi: Damper speed ξ in [m/s].
-        share: Share of the deceleration the braking curve uses, in (0, 1].
+        bounds: :func:`damper_bounds` of its proximity (computed once per tick).
         dt: Control period in [s].
     """
     prox = sit.proximity
     if prox is None:
         return []
-    r_min, decel, bound = damper_bounds(prox, sit.velocities, xi, share)
+    r_min, decel, bound = bounds
     reach = -(prox.rows @ sit.u_prev) + prox.deceleration * dt  # the most −(rows·u) can be
     # A pair no command can move along its normal (an obstacle over the deck: the base cannot
     # rise) carries no damper: its bound would hold or fail whatever the command. Its margin
@@ -181,8 +184,8 @@ def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
 
 def reverse_allowance(
     sit: Situation,
+    bound: np.ndarray | None,
     xi: float,
-    share: float,
     u_max: np.ndarray,
     exits: list[DamperPair] | None = None,
     base_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -191,7 +194,8 @@ def reverse_allowance(
 
     The base drives forward only unless an obstacle or the tool's lag needs it to reverse, and
     the allowance is never switched on or off. Each (part, obstacle) pair's damper asks its
-    point to move away at −bound (:func:`damper_bounds`); what the robot offers there without
+    point to move away at −bound (``bound``, from :func:`damper_bounds`; None without
+    obstacles); what the robot offers there without
     reversing is e = Σ_{i>0} abs(row_i)·u_max,i + max(row_v, 0)·v_max. The allowance is v_max
     times the largest, over the pairs, of how much a reverse helps (−row_v, up to 1) times a
     smooth step of the need, from 0 at −bound = e/2 to 1 at −bound = e (over at least
@@ -203,8 +207,7 @@ def reverse_allowance(
     start, width = REVERSE_LAG
     allowance = smooth_step((lag - start) / width)
     prox = sit.proximity
-    if prox is not None and prox.distance.size:
-        _, _, bound = damper_bounds(prox, sit.velocities, xi, share)
+    if prox is not None and bound is not None and prox.distance.size:
         rows = prox.rows
         offer = np.abs(rows[..., 1:]) @ u_max[1:] + np.maximum(rows[..., 0], 0.0) * u_max[0]
         half = np.maximum(0.5 * offer, REVERSE_WIDTH)

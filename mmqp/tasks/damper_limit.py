@@ -27,9 +27,10 @@ class DamperPair:
             (inf: the plain velocity damper, no braking curve).
         part: Index of the robot part (its column in the tick's proximity pairs).
         exit_time: For an *exit* pair (the base driving out from under an obstacle that comes
-            down onto its deck, :func:`~mmqp.control.dampers.exit_pairs`), the time [s] until
-            the obstacle is r_min above the deck; the damper then asks P to cover its gap in
-            that time, ḋ ≥ (r_min − d)/exit_time. inf for every other pair.
+            down onto its deck, :func:`~mmqp.control.dampers.exit_pairs`), the time [s] in
+            which P must cover its gap, ḋ ≥ (r_min − d)/exit_time: the time until the obstacle
+            is r_min above the deck, faded out towards the exit horizon. inf for every other
+            pair.
     """
 
     body_id: int

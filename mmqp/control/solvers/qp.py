@@ -27,7 +27,7 @@ from ...tasks import (
 from ..assemble import TickProblem, assemble
 from ..backends import solve
 from ..closed_form import zone1_velocity
-from ..dampers import braking_pairs, exit_pairs, reverse_allowance
+from ..dampers import braking_pairs, damper_bounds, exit_pairs, reverse_allowance
 from ..situation import Situation, zone_weights
 from ..solution import Residuals, Solution, Status
 
@@ -221,13 +221,19 @@ class QPSolver:
         self.motion.set_previous(sit.u_prev, sit.a_prev)
         self.motion.jerk_on = True
         self.smooth.set_velocity(sit.u_prev)
-        pairs = braking_pairs(sit, self.dampers.xi, self.params.braking_share, self.dt)
-        exits = exit_pairs(sit, q, self.robot, self.params, self.dampers.xi, self.dt)
+        xi, prox = self.dampers.xi, sit.proximity
+        bounds = (
+            None
+            if prox is None
+            else damper_bounds(prox, sit.velocities, xi, self.params.braking_share)
+        )
+        pairs = [] if bounds is None else braking_pairs(sit, bounds, self.dt)
+        exits = exit_pairs(sit, q, self.robot, self.params, xi, self.dt)
         self.dampers.set_pairs(pairs + exits)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
         self.motion.reverse_max = reverse_allowance(
-            sit, self.dampers.xi, self.params.braking_share, self.motion.u_max, exits, (x, y, theta)
+            sit, None if bounds is None else bounds[2], xi, self.motion.u_max, exits, (x, y, theta)
         )
 
     def primary(self, q: np.ndarray, sit: Situation) -> list[Attempt]:
