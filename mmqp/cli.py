@@ -22,7 +22,7 @@ from .errors import (
     UnknownNameError,
 )
 from .scenario import MAX_TICKS, Scenario, check_ticks, list_scenarios, load_scenario
-from .simulation import METRIC_UNITS, Result, json_safe, simulate
+from .simulation import METRIC_UNITS, Result, simulate
 
 #: Exit codes: success; the run failed (its verdict); bad input (a file, key, value or option,
 #: an unreachable start pose included); the environment lacks something (no display, no
@@ -42,8 +42,6 @@ COMPARE_NARROW = {
     "stop_ticks": "stops",
     "tick_us_median": "tick [µs]",
 }
-#: Metrics that count ticks (integers in the JSON output).
-_INTEGER_METRICS = {"ticks", "stop_ticks", "saturated_ticks", "fallback_ticks", "zone_sequence"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -214,27 +212,8 @@ def _used(solver: str, backend: str | None) -> str:
 
 
 def run_record(result: Result, files: Sequence[str] = ()) -> dict[str, object]:
-    """The one output schema of a run (``--json`` and metrics.json).
-
-    ``{"scenario", "solver", "backend", "metrics": {...}, "ok", "failures"}`` (and ``files``
-    when given): counts as integers, non-finite values as null, ``backend`` null for the
-    closed form.
-    """
-    metrics = {
-        key: (int(value) if key in _INTEGER_METRICS and value is not None else value)
-        for key, value in json_safe(result.metrics).items()
-    }
-    record: dict[str, object] = {
-        "scenario": result.scenario,
-        "solver": result.solver,
-        "backend": None if result.solver == "closed_form" else result.backend,
-        "metrics": metrics,
-        "ok": result.ok,
-        "failures": list(result.failures),
-    }
-    if files:
-        record["files"] = list(files)
-    return record
+    """The one output schema of a run: :meth:`Result.record`."""
+    return result.record(files)
 
 
 def _render(
@@ -354,6 +333,13 @@ def _compare_csv(rows: Sequence[dict[str, float | str]]) -> str:
     return out.getvalue()
 
 
+#: Printed under a run's metrics: its tick times are not speed figures.
+TIMING_NOTE = (
+    "  (tick_us_*: wall time of this run's ticks; on a shared machine p99 includes "
+    "preemption — speed figures come from `mmqp bench`)"
+)
+
+
 def _format_table(metrics: dict[str, float]) -> str:
     lines = []
     for key, value in metrics.items():
@@ -365,6 +351,8 @@ def _format_table(metrics: dict[str, float]) -> str:
                 f"{value:.0f}" if float(value).is_integer() and abs(value) > 1 else f"{value:.4g}"
             )
         lines.append(f"  {key:<22s} {text:>12s} {unit}")
+    if "tick_us_median" in metrics:
+        lines.append(TIMING_NOTE)
     return "\n".join(lines)
 
 

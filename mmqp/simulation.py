@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -74,24 +75,81 @@ class Result:
         """Whether the run succeeded (no failure)."""
         return not self.failures
 
+    def record(self, files: Sequence[str] = ()) -> dict[str, object]:
+        """The one output schema of a run (``mmqp run --json``, metrics.json, sweeps).
+
+        ``{"scenario", "solver", "backend", "metrics": {...}, "ok", "failures"}`` (and
+        ``files`` when given): counts as integers, non-finite values as null, ``backend`` null
+        for the closed form.
+        """
+        metrics = {
+            key: (int(value) if METRIC_UNITS.get(key) == "" and value is not None else value)
+            for key, value in json_safe(self.metrics).items()
+        }
+        record: dict[str, object] = {
+            "scenario": self.scenario,
+            "solver": self.solver,
+            "backend": None if self.solver == "closed_form" else self.backend,
+            "metrics": metrics,
+            "ok": self.ok,
+            "failures": list(self.failures),
+        }
+        if files:
+            record["files"] = list(files)
+        return record
+
     def save(self, folder: str | Path) -> Path:
-        """Write ``metrics.json`` and ``log.npz`` into ``folder`` (created); returns it."""
+        """Write ``metrics.json`` (:meth:`record`) and ``log.npz`` into ``folder`` (created).
+
+        Returns:
+            The folder.
+        """
         folder = Path(folder)
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            payload = {
-                "scenario": self.scenario,
-                "solver": self.solver,
-                "backend": self.backend,
-                "metrics": json_safe(self.metrics),
-                "ok": self.ok,
-                "failures": list(self.failures),
-            }
-            (folder / "metrics.json").write_text(json.dumps(payload, indent=2) + "\n")
+            (folder / "metrics.json").write_text(json.dumps(self.record(), indent=2) + "\n")
             np.savez_compressed(folder / "log.npz", **self.log)  # type: ignore[arg-type]
         except OSError as exc:
             raise InvalidInputError(f"cannot write results to '{folder}': {exc}") from exc
         return folder
+
+
+#: Default memory limit of a run's log in [bytes]: ~4 million ticks with 3 obstacles
+#: (512 bytes a tick; Example 3, 15 001 ticks, takes 7.7 MB).
+MAX_LOG_BYTES = 2 * 1024**3
+
+
+class RunLog:
+    """Per-tick log arrays, allocated for every tick of the run at the first record.
+
+    The memory a run takes is thus known, and refused when too large, before it runs; the
+    loop then writes in place (no list growth, no copy at the end).
+    """
+
+    def __init__(self, ticks: int, max_bytes: int = MAX_LOG_BYTES, name: str = "run") -> None:
+        self.ticks, self.max_bytes, self.name = ticks, max_bytes, name
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def record(self, k: int, **values: Any) -> None:
+        """Write tick ``k``'s values (scalars or arrays of fixed shape) into the log."""
+        if not self.arrays:
+            self._allocate(values)
+        for key, value in values.items():
+            self.arrays[key][k] = value
+
+    def _allocate(self, first: dict[str, Any]) -> None:
+        samples = {key: np.asarray(value) for key, value in first.items()}
+        size = self.ticks * sum(sample.nbytes for sample in samples.values())
+        if size > self.max_bytes:
+            raise InvalidInputError(
+                f"{self.name}: the log of {self.ticks} ticks would take {size / 1e6:.1f} MB, "
+                f"more than the limit of {self.max_bytes / 1e6:.1f} MB; use a longer dt or a "
+                "shorter duration, or raise max_log_bytes"
+            )
+        self.arrays = {
+            key: np.empty((self.ticks, *sample.shape), dtype=sample.dtype)
+            for key, sample in samples.items()
+        }
 
 
 #: Integer codes of :attr:`Command.status` in ``log["status"]``.
@@ -109,6 +167,7 @@ def simulate(
     backend: str = "daqp",
     robot: Robot | None = None,
     progress: bool = False,
+    max_log_bytes: int = MAX_LOG_BYTES,
 ) -> Result:
     """Run a scenario closed-loop and return its metrics and log.
 
@@ -121,6 +180,11 @@ def simulate(
         backend: QP backend name (QP solvers).
         robot: The robot; the paper's MiR100 + UR10 if omitted.
         progress: Show a progress bar.
+        max_log_bytes: Refuse, after the first tick, a run whose log (preallocated for every
+            tick) would take more than this many bytes of memory.
+
+    Raises:
+        InvalidInputError: for a log larger than ``max_log_bytes``.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -128,34 +192,7 @@ def simulate(
     robot = controller.robot
     q = initial_configuration(robot, scenario)
     n = scenario.ticks - 1  # t = 0 … T + settle
-    log: dict[str, list[Any]] = {
-        k: []
-        for k in (
-            "t",
-            "q",
-            "u",
-            "ee_pose",
-            "base_pose",
-            "min_distance",
-            "ee_distance",
-            "r_min",
-            "r",
-            "r_m",
-            "a_v",
-            "a_h",
-            "a_e",
-            "zone",
-            "status",
-            "obstacles",
-            "p_r",
-            "ee_velocity",
-            "tick_us",
-            "lateral_residual",
-            "margin",
-            "obstacle_r_min",
-            "damper_slack",
-        )
-    }
+    log = RunLog(n + 1, max_log_bytes, scenario.name)
     for k in tqdm(
         range(n + 1), disable=not progress, desc=scenario.name, unit="tick", mininterval=0.5
     ):
@@ -163,33 +200,37 @@ def simulate(
         obstacles, velocities = scenario.obstacle_state(t)
         start = time.perf_counter()
         cmd = controller.step(q, t, obstacles, velocities)
-        log["tick_us"].append((time.perf_counter() - start) * 1e6)
+        tick_us = (time.perf_counter() - start) * 1e6
         sit = cmd.info["situation"]
-        log["t"].append(t)
-        log["q"].append(q)
-        log["u"].append(cmd.u)
-        log["ee_pose"].append(pose_to_vector(sit.T_ee))
-        log["base_pose"].append(q[:3])
-        log["min_distance"].append(sit.distance)
-        log["ee_distance"].append(sit.distance_ee)
-        log["r_min"].append(sit.radii.r_min)
-        log["r"].append(sit.radii.r)
-        log["r_m"].append(sit.radii.r_m)
-        log["a_v"].append(sit.a_v)
-        log["a_h"].append(sit.a_h)
-        log["a_e"].append(sit.a_e)
-        log["zone"].append(sit.zone)
-        log["status"].append(cmd.status.code)
-        log["obstacles"].append(obstacles)
-        log["p_r"].append(sit.p_r)
-        log["ee_velocity"].append(sit.jac_ee @ cmd.u)
-        log["lateral_residual"].append(cmd.residuals.lateral)
-        log["margin"].append(sit.obstacle_margin)
-        log["obstacle_r_min"].append(sit.obstacle_r_min)
-        log["damper_slack"].append(cmd.info.get("damper_slack", 0.0))
+        log.record(
+            k,
+            t=t,
+            q=q,
+            u=cmd.u,
+            ee_pose=pose_to_vector(sit.T_ee),
+            base_pose=q[:3],
+            min_distance=sit.distance,
+            ee_distance=sit.distance_ee,
+            r_min=sit.radii.r_min,
+            r=sit.radii.r,
+            r_m=sit.radii.r_m,
+            a_v=sit.a_v,
+            a_h=sit.a_h,
+            a_e=sit.a_e,
+            zone=sit.zone,
+            status=cmd.status.code,
+            obstacles=obstacles,
+            p_r=sit.p_r,
+            ee_velocity=sit.jac_ee @ cmd.u,
+            tick_us=tick_us,
+            lateral_residual=cmd.residuals.lateral,
+            margin=sit.obstacle_margin,
+            obstacle_r_min=sit.obstacle_r_min,
+            damper_slack=cmd.info.get("damper_slack", 0.0),
+        )
         if k < n:
             q = robot.integrate(q, cmd.u, scenario.dt)
-    arrays = {key: np.asarray(value) for key, value in log.items()}
+    arrays = log.arrays
     n_obstacles = len(scenario.obstacles)
     for key in ("margin", "obstacle_r_min"):  # (ticks, n_obstacles), also without obstacles
         arrays[key] = arrays[key].reshape(len(arrays["t"]), n_obstacles)

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import mmqp
 from mmqp.cli import EXIT_BAD_INPUT, EXIT_ENVIRONMENT, EXIT_FAILED, EXIT_OK, main
 from mmqp.scenario import list_scenarios
 
@@ -104,6 +105,7 @@ def test_run_table_output(capsys):
     assert out.startswith("example1_equal (closed_form):")
     for metric in METRICS:
         assert metric in out
+    assert "p99 includes preemption" in out and "`mmqp bench`" in out  # not speed figures
 
 
 def test_run_writes_outputs_and_plots(tmp_path, capsys):
@@ -126,6 +128,22 @@ def test_run_writes_outputs_and_plots(tmp_path, capsys):
     out = capsys.readouterr().out
     for name in ("metrics.json", "log.npz", *FIGURES):
         assert f"wrote {out_dir / name}" in out
+
+
+def test_result_save_writes_the_json_record(tmp_path, capsys):
+    """The API's Result.save and `mmqp run --json` write one schema, value for value."""
+    assert main(["run", "example1_equal", *FAST, "--json", "--quiet"]) == EXIT_OK
+    printed = json.loads(capsys.readouterr().out)
+    result = mmqp.simulate(mmqp.load_scenario("example1_equal").with_dt(0.01))
+    saved = json.loads((result.save(tmp_path) / "metrics.json").read_text())
+    assert saved["backend"] is None  # the closed form's, as in --json
+    assert type(saved["metrics"]["chatter_ticks"]) is int
+    timing = {"tick_us_median", "tick_us_p99"}  # wall clock: differs run to run
+    for record in (printed, saved):
+        record.pop("files", None)
+        for key in timing:
+            record["metrics"].pop(key)
+    assert saved == printed
 
 
 @pytest.mark.parametrize("name", sorted(list_scenarios()))
@@ -438,6 +456,15 @@ def test_too_many_ticks_are_refused_before_the_run(capsys):
     err = capsys.readouterr().err
     assert "5000001 ticks, more than the limit of 1000000" in err
     assert main(["run", "example1_equal", "--dt", "0.01", "--max-ticks", "501", "--quiet"]) == 0
+
+
+def test_a_log_over_the_memory_limit_is_refused_after_one_tick():
+    """The log is allocated for every tick at the first one: its size is known and bounded."""
+    scenario = mmqp.load_scenario("example1_equal").with_dt(0.01)  # 501 ticks, ~0.2 MB
+    with pytest.raises(mmqp.InvalidInputError, match=r"log of 501 ticks would take 0\.\d MB"):
+        mmqp.simulate(scenario, max_log_bytes=10_000)
+    log = mmqp.simulate(scenario, max_log_bytes=10**6).log
+    assert log["u"].shape == (501, 8) and np.isfinite(log["u"]).all()
 
 
 def test_an_unreachable_start_pose_exits_2(tmp_path, capsys):

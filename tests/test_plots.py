@@ -9,6 +9,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from matplotlib.patches import Circle
 
 import mmqp
 from mmqp import plots
@@ -90,13 +91,39 @@ def test_gains_and_top_view(run):
     ax = fig.axes[0]
     assert len(ax.patches) > 2  # footprints, obstacle and zone circles
     assert "end effector" in [ln.get_label() for ln in ax.get_lines()]
+    legend = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert {
+        "zone boundaries d_t = 3, 1.5 m",
+        "obstacle tracks",
+        "base footprint every 2 s",
+    } <= legend
+    obstacles = result.log["obstacles"]
+    moving = [j for j in range(obstacles.shape[1]) if np.ptp(obstacles[:, j], axis=0).max() > 1e-6]
+    assert moving  # Example 1's obstacle approaches the tool
+    arrows = [a for a in ax.texts if getattr(a, "arrow_patch", None) is not None]
+    assert len(arrows) == len(moving)  # one direction arrow per moving obstacle
+    for arrow, j in zip(arrows, moving, strict=True):
+        np.testing.assert_allclose(arrow.xy, obstacles[-1, j, :2])  # pointing at where it ends
+    discs = [p for p in ax.patches if isinstance(p, Circle) and p.get_fill()]
+    radii = np.max(result.log["obstacle_r_min"], axis=0)
+    np.testing.assert_allclose(sorted(d.get_radius() for d in discs), sorted(radii))
 
 
-def test_comparison_overlay(run):
+def test_comparison_keeps_every_run_visible(run):
     _, result = run
-    fig = plots.plot_comparison([result, result])
+    fig = plots.plot_comparison([result, result, result])  # three identical runs
     assert len(fig.axes) == 4
-    assert all(len(ax.get_lines()) == 2 for ax in fig.axes)
+    n_obstacles = result.log["obstacles"].shape[1]
+    path = fig.axes[0]
+    tracks = [ln for ln in path.get_lines() if ln.get_color() == "tab:red"]
+    assert len(tracks) == 2 * n_obstacles  # each obstacle's track and its end
+    for ax in fig.axes:
+        runs = [ln for ln in ax.get_lines() if ln.get_color() != "tab:red"]
+        assert len(runs) == 3
+        assert len({ln.get_color() for ln in runs}) == 3
+        widths, orders = [ln.get_linewidth() for ln in runs], [ln.get_zorder() for ln in runs]
+        assert widths == sorted(widths, reverse=True) and len(set(widths)) == 3  # widest lowest
+        assert orders == sorted(orders) and len(set(orders)) == 3
 
 
 def test_save_figures_writes_pngs(run, tmp_path):

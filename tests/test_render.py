@@ -21,6 +21,7 @@ import pytest
 from PIL import Image
 
 import mmqp
+from mmqp.control.solution import Status
 from mmqp.errors import InvalidInputError, RenderError, UnknownNameError
 from mmqp.render import (
     NO_DISPLAY_MESSAGE,
@@ -36,6 +37,7 @@ from mmqp.render import (
 )
 from mmqp.render import backend as render_backend
 from mmqp.render import video as render_video_module
+from mmqp.render.caption import caption, draw_caption
 from mmqp.render.video import frame_indices, resolve_camera
 from mmqp.render.viewer import KEY_BACKSPACE, KEY_RIGHT, KEY_SPACE, Playback
 
@@ -113,8 +115,46 @@ def test_same_configuration_renders_the_same_frame(gl, robot, ex1):
         still, log={k: np.concatenate([v, v]) for k, v in still.log.items()}
     )
     still.log["t"][1] = 0.1
-    a, b = render_frames(still, scenario, robot, 10, W, H, "fixed", progress=False)
+    a, b = render_frames(
+        still, scenario, robot, 10, W, H, "fixed", progress=False, overlay_text=False
+    )
     np.testing.assert_array_equal(a, b)
+
+
+def test_caption_gives_time_solver_zone_margin_and_status(ex3):
+    result, _ = ex3
+    log = dict(result.log)
+    k = int(np.argmin(np.min(log["margin"], axis=1)))  # the closest tick of the run
+    text = caption(log, k, result.solver, result.backend)
+    margin_mm = 1e3 * float(np.min(log["margin"][k]))
+    assert f"t = {log['t'][k]:6.2f} s" in text
+    assert f"zone {int(log['zone'][k])}: " in text
+    assert f"margin {margin_mm:+.0f} mm" in text
+    assert text.endswith(Status.OK.value) and "closed_form" in text  # no backend shown
+    log["status"] = np.full_like(log["status"], Status.FALLBACK_STOP.code)
+    qp_text = caption(log, k, "qp", "daqp")
+    assert qp_text.endswith("fallback_stop") and "qp (daqp)" in qp_text
+    del log["zone"], log["status"]  # an old log without them: the rest is still written
+    assert "zone" not in caption(log, k, "qp", "daqp")
+
+
+def test_caption_band_is_drawn_at_the_top_only():
+    grey = np.full((120, 160, 3), 128, dtype=np.uint8)
+    frame = draw_caption(grey, "t = 1.00 s   qp (daqp)")
+    assert frame.shape == grey.shape and frame.dtype == np.uint8
+    band, rest = frame[:8], frame[40:]
+    assert band.mean() < 100 and (frame[:12] > 200).all(axis=2).any()  # dark band, white text
+    np.testing.assert_array_equal(rest, grey[40:])
+
+
+def test_frames_carry_the_caption(gl, robot, ex1):
+    result, scenario = ex1
+    plain, text = (
+        next(render_frames(result, scenario, robot, 5, W, H, "fixed", False, overlay_text=o))
+        for o in (False, True)
+    )
+    expected = draw_caption(plain, caption(result.log, 0, "closed_form", "daqp"))
+    np.testing.assert_array_equal(text, expected)
 
 
 def test_auto_camera_tracks_only_long_base_travel(ex1, ex3):

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import mmqp
+from mmqp import scenes
 from mmqp.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
 from mmqp.errors import InvalidInputError, UnknownNameError
 from mmqp.simulation import METRIC_UNITS
@@ -346,8 +347,20 @@ def test_ray_engine_gives_the_pool_metrics_bit_for_bit_and_records_lost_runs(tmp
     by_key = {task.key: outcome for task, outcome in outcomes}
     assert not ray.is_initialized()
     assert by_key["die"]["error"].startswith("worker died") and not by_key["die"]["ok"]
-    assert by_key["hang"]["error"].startswith("time limit 10 s exceeded")
+    assert by_key["hang"]["error"] == "time limit 10 s exceeded: run stopped"  # by its worker
+    assert 10.0 <= by_key["hang"]["wall_s"] < 15.0  # counted from the run's start there
     remote = results.table(None, [results.row(t, by_key[t.key]) for t in tasks], local.schema)
     assert remote.num_rows == local.num_rows == 2
     timing = list(TIMING_COLUMNS)
     assert remote.drop_columns(timing).equals(local.drop_columns(timing))
+
+
+def test_the_shipped_stress_spec_is_the_stress_suite() -> None:
+    """docs/examples/stress_suite.toml: every family of mmqp.scenes, 42 scenes each (seed 0),
+    the three solvers — the suite of docs/stress.md, scene for scene."""
+    spec = load_spec(Path(__file__).parents[1] / "docs" / "examples" / "stress_suite.toml")
+    tasks = expand(spec)
+    assert len(tasks) == len(scenes.FAMILIES) * 42 * 3
+    assert {t.solver for t in tasks} == {"closed_form", "qp_equivalent", "qp"}
+    names = [t.scenario.name for t in tasks if t.solver == "qp"]
+    assert names == [s.scenario.name for s in scenes.generate_suite(42, 0)]

@@ -9,6 +9,9 @@ from matplotlib.figure import Figure
 
 from ..geometry.footprint import BaseGeometry
 
+#: Length in [m] of the arrow showing where a moving obstacle went last.
+ARROW_M = 0.3
+
 
 def plot_top_view(
     log: dict[str, np.ndarray],
@@ -18,7 +21,12 @@ def plot_top_view(
     zone_radii: tuple[float, ...] = (),
     base: BaseGeometry | None = None,
 ) -> Figure:
-    """Top view: planned and actual paths, obstacles, footprints every ``every_s`` s (Figs. 17–18)."""
+    """Top view: planned and actual paths, footprints every ``every_s`` s (Figs. 17–18).
+
+    Each obstacle is drawn with its track, its start, an arrow along its last motion and,
+    where it ends, a disc of the largest r_min it had; the zone boundaries are circles
+    around the target.
+    """
     base = base or BaseGeometry()
     if ax is None:
         fig, ax = plt.subplots(figsize=(10, 5))
@@ -43,19 +51,71 @@ def plot_top_view(
     for k in range(0, len(pose), step):
         c, s = np.cos(pose[k, 2]), np.sin(pose[k, 2])
         world = outline @ np.array([[c, s], [-s, c]]) + pose[k, :2]
-        ax.fill(world[:, 0], world[:, 1], fill=False, ec="tab:green", alpha=0.4)
-    obstacles = log["obstacles"]
-    for j in range(obstacles.shape[1] if obstacles.ndim == 3 else 0):
-        track = obstacles[:, j, :2]
-        ax.plot(track[:, 0], track[:, 1], color="tab:red", lw=1, alpha=0.6)
-        ax.add_patch(
-            plt.Circle(tuple(track[-1]), float(np.max(log["r_min"])), color="tab:red", alpha=0.3)
+        ax.fill(
+            world[:, 0],
+            world[:, 1],
+            fill=False,
+            ec="tab:green",
+            alpha=0.4,
+            label=f"base footprint every {every_s:g} s" if k == 0 else None,
         )
+    _plot_obstacles(ax, log)
     if target_xy is not None:
         ax.plot(*target_xy[:2], "k*", ms=12, label="target")
-        for radius in zone_radii:
-            ax.add_patch(plt.Circle(tuple(target_xy[:2]), radius, fill=False, ls=":", color="gray"))
+        for i, radius in enumerate(zone_radii):
+            ax.add_patch(
+                plt.Circle(
+                    tuple(target_xy[:2]),
+                    radius,
+                    fill=False,
+                    ls=":",
+                    color="gray",
+                    label="zone boundaries d_t = " + ", ".join(f"{r:g}" for r in zone_radii) + " m"
+                    if i == 0
+                    else None,
+                )
+            )
     ax.set(xlabel="x [m]", ylabel="y [m]", title="Top view", aspect="equal")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0)
     ax.grid(alpha=0.3)
     return fig
+
+
+def _plot_obstacles(ax: Axes, log: dict[str, np.ndarray]) -> None:
+    """Each obstacle's track, an arrow along its last motion, and its r_min disc at the end."""
+    obstacles = log["obstacles"]
+    if obstacles.ndim != 3:
+        return
+    r_min = log.get("obstacle_r_min")
+    for j in range(obstacles.shape[1]):
+        track = obstacles[:, j, :2]
+        first = j == 0
+        ax.plot(
+            track[:, 0],
+            track[:, 1],
+            color="tab:red",
+            lw=1,
+            alpha=0.6,
+            label="obstacle tracks" if first else None,
+        )
+        ax.plot(*track[0], "o", color="tab:red", ms=3, label="obstacle start" if first else None)
+        away = np.linalg.norm(track - track[-1], axis=1)
+        if away.max() > 1e-6:  # moved: an arrow over its last ARROW_M of travel
+            tail = track[np.flatnonzero(away >= min(ARROW_M, away.max()))[-1]]
+            ax.annotate(
+                "",
+                xy=tuple(track[-1]),
+                xytext=tuple(tail),
+                arrowprops={"arrowstyle": "-|>", "color": "tab:red", "lw": 1.2},
+            )
+        radius = float(np.max(r_min[:, j])) if r_min is not None and r_min.size else 0.0
+        ax.add_patch(
+            plt.Circle(
+                tuple(track[-1]),
+                radius,
+                color="tab:red",
+                alpha=0.3,
+                label="obstacle's r_min at the end (largest)" if first else None,
+            )
+        )
+        ax.annotate(str(j), tuple(track[-1]), textcoords="offset points", xytext=(4, 4), fontsize=7)

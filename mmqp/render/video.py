@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from copy import deepcopy
 from pathlib import Path
 from typing import Any
@@ -18,6 +18,7 @@ from ..robot import Robot
 from ..scenario import Scenario
 from ..simulation import Result
 from .backend import create_renderer, select_backend
+from .caption import caption, draw_caption
 from .overlays import add_run_overlays
 
 CAMERAS = ("auto", "fixed", "track")
@@ -25,7 +26,7 @@ VIDEO_SUFFIXES = (".mp4", ".mov", ".mkv", ".gif")
 #: Base travel in [m] above which ``camera="auto"`` tracks the base (Example 3 moves 4.5 m).
 TRACK_TRAVEL = 1.5
 #: Log keys the renderer reads.
-LOG_KEYS = ("t", "q", "obstacles", "r_min", "r", "p_r", "a_v")
+LOG_KEYS = ("t", "q", "obstacles", "r_min", "r", "p_r", "a_v")  # the caption's keys are optional
 _AZIMUTH, _ELEVATION = 135.0, -25.0  # [deg]: from ahead-right of the start heading, looking down
 _TRACK_DISTANCE = 4.2  # [m]
 
@@ -145,6 +146,7 @@ def render_frames(
     height: int = 480,
     camera: str = "auto",
     progress: bool = True,
+    overlay_text: bool = True,
 ) -> Iterator[np.ndarray]:
     """RGB frames of a run, one per 1/fps of simulated time, with the overlays.
 
@@ -161,6 +163,8 @@ def render_frames(
         camera: ``"fixed"`` (frames the whole motion), ``"track"`` (follows the base) or
             ``"auto"`` (tracks when the base travels more than 1.5 m).
         progress: Show a progress bar over the frames.
+        overlay_text: Write t, the zone, the solver, the minimum margin to r_min and the
+            tick's status on a band at the top of each frame.
 
     Yields:
         (height, width, 3) ``uint8`` RGB images.
@@ -178,7 +182,8 @@ def render_frames(
     mode = resolve_camera(camera, log)
     indices = frame_indices(np.asarray(log["t"], dtype=float), fps)
     select_backend()
-    return _frames(robot, scenario, log, indices, mode, (width, height), progress)
+    text = (lambda k: caption(log, k, result.solver, result.backend)) if overlay_text else None
+    return _frames(robot, scenario, log, indices, mode, (width, height), progress, text)
 
 
 def _frames(
@@ -189,6 +194,7 @@ def _frames(
     mode: str,
     size: tuple[int, int],
     progress: bool,
+    text: Callable[[int], str] | None,
 ) -> Iterator[np.ndarray]:
     model = render_model(robot.model)
     renderer = create_renderer(model, *size)
@@ -205,7 +211,8 @@ def _frames(
                 track_camera(view, q)
             renderer.update_scene(data, camera=view, scene_option=option)
             add_run_overlays(renderer.scene, robot, scenario, log, int(k))
-            yield renderer.render()
+            image = renderer.render()
+            yield image if text is None else draw_caption(image, text(int(k)))
     finally:
         renderer.close()
 
@@ -318,6 +325,7 @@ def render_video(
     camera: str = "auto",
     progress: bool = True,
     robot: Robot | None = None,
+    overlay_text: bool = True,
 ) -> Path:
     """Render a run and write it to ``path``; arguments as :func:`render_frames`.
 
@@ -325,5 +333,7 @@ def render_video(
         The written file (a .gif if mp4 was asked for without imageio-ffmpeg).
     """
     check_video_path(path)
-    frames = render_frames(result, scenario, robot, fps, width, height, camera, progress)
+    frames = render_frames(
+        result, scenario, robot, fps, width, height, camera, progress, overlay_text
+    )
     return write_video(frames, path, fps)

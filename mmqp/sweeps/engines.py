@@ -58,6 +58,11 @@ def failed(error: str, wall_s: float) -> Outcome:
     }
 
 
+def time_limit_message(time_limit_s: float) -> str:
+    """The error of a run stopped at its time limit."""
+    return f"time limit {time_limit_s:g} s exceeded: run stopped"
+
+
 def run(
     tasks: Sequence[RunTask],
     engine: str = "local",
@@ -192,6 +197,6 @@ def _collect(worker: _Worker, time_limit_s: float) -> tuple[Outcome, bool] | Non
     elif worker.process.is_alive():
         if elapsed < time_limit_s:
             return None
-        return failed(f"time limit {time_limit_s:g} s exceeded: run stopped", elapsed), True
+        return failed(time_limit_message(time_limit_s), elapsed), True
     worker.process.join(timeout=1.0)
     return failed(f"worker died (exit code {worker.process.exitcode})", elapsed), True

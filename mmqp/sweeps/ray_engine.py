@@ -5,13 +5,18 @@ from __future__ import annotations
 import logging
 import os
 import re
+import signal
 import time
 from collections.abc import Iterator, Sequence
 from typing import Any
 
 from ..errors import MmqpError
-from .engines import Outcome, RunFunction, failed
+from .engines import Outcome, RunFunction, failed, time_limit_message
 from .spec import RunTask
+
+#: Time in [s] the driver waits beyond a run's limit, counted from its submission, before it
+#: cancels the task: a cold worker's start (importing mmqp, Ray's own start) on a busy node.
+STARTUP_GRACE_S = 60.0
 
 
 def _ray() -> Any:
@@ -37,9 +42,11 @@ def run_ray(
     (default: the CPU count); an instance that was already initialised (a notebook's) is
     used as it is. Only what this call initialised is shut down. Each worker first imports
     mmqp (a warm-up task per slot). At most ``workers`` (default: the cluster's CPUs) tasks
-    are in flight, so that a task starts when it is submitted and its time limit is counted
-    from then; a task over it is cancelled (its worker killed), a task whose worker died or
-    that raised is reported: each becomes a failed outcome.
+    are in flight. The time limit is counted by the worker from the moment the run starts
+    there (its own ``SIGALRM``), so that a cold worker replacing a lost one does not eat into
+    it; the driver cancels a task (killing its worker) that has not answered
+    :data:`STARTUP_GRACE_S` after that. A task over its limit, whose worker died or that
+    raised is reported: each becomes a failed outcome.
     """
     ray = _ray()
     started = not ray.is_initialized()
@@ -50,7 +57,7 @@ def run_ray(
         ray.init(address=address, **options)
     try:
         slots = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-        remote = ray.remote(num_cpus=1, max_retries=0)(function)
+        remote = ray.remote(num_cpus=1, max_retries=0)(_limited(function, time_limit_s))
         # Each worker imports mmqp (and loads its compiled kernels) once, before the first
         # run's time limit starts counting.
         ray.get([ray.remote(num_cpus=1)(_ready).remote() for _ in range(min(slots, len(tasks)))])
@@ -58,6 +65,40 @@ def run_ray(
     finally:
         if started:
             ray.shutdown()
+
+
+class _TimeLimitExceeded(BaseException):
+    """Raised in a worker by its own alarm (a BaseException: the run function's
+    ``except Exception`` does not swallow it)."""
+
+
+def _limited(function: RunFunction, time_limit_s: float) -> RunFunction:
+    """``function`` stopped by a ``SIGALRM`` ``time_limit_s`` after it starts on the worker.
+
+    Where no alarm can be set (not the worker's main thread, no SIGALRM on the platform) the
+    run goes on and the driver's backstop stops it.
+    """
+
+    def run(task: RunTask) -> Outcome:
+        start = time.perf_counter()
+
+        def alarm(signum: int, frame: Any) -> None:
+            raise _TimeLimitExceeded
+
+        try:
+            previous = signal.signal(signal.SIGALRM, alarm)
+        except (AttributeError, ValueError):
+            return function(task)
+        try:
+            signal.setitimer(signal.ITIMER_REAL, time_limit_s)
+            return function(task)
+        except _TimeLimitExceeded:
+            return failed(time_limit_message(time_limit_s), time.perf_counter() - start)
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, previous)
+
+    return run
 
 
 def _ready() -> bool:
@@ -77,7 +118,8 @@ def _drive(
             while pending and len(flight) < slots:
                 task = pending.pop()
                 flight[remote.remote(task)] = (task, time.perf_counter())
-            deadline = min(start + time_limit_s for _, start in flight.values())
+            backstop = time_limit_s + STARTUP_GRACE_S
+            deadline = min(start + backstop for _, start in flight.values())
             timeout = max(0.0, deadline - time.perf_counter())
             done, _ = ray.wait(list(flight), num_returns=1, timeout=timeout)
             for ref in done:
@@ -85,10 +127,10 @@ def _drive(
                 yield task, _result(ray, ref, time.perf_counter() - start)
             now = time.perf_counter()
             for ref, (task, start) in list(flight.items()):
-                if now - start >= time_limit_s:
+                if now - start >= backstop:
                     ray.cancel(ref, force=True)
                     del flight[ref]
-                    message = f"time limit {time_limit_s:g} s exceeded: run stopped"
+                    message = f"{time_limit_message(time_limit_s)} (the worker did not answer)"
                     yield task, failed(message, now - start)
     finally:
         for ref in flight:
