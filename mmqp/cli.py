@@ -154,7 +154,8 @@ def _video_options(parser: argparse.ArgumentParser) -> None:
         "--camera",
         default="auto",
         choices=("auto", "fixed", "track"),
-        help="fixed view, or a camera tracking the base (auto: track long runs)",
+        help="a fixed view framing the whole run, or a camera tracking the base (auto: "
+        "track only beyond 6 m of base travel)",
     )
 
 

@@ -159,10 +159,25 @@ def test_frames_carry_the_caption(gl, robot, ex1):
 
 def test_auto_camera_tracks_only_long_base_travel(ex1, ex3):
     assert resolve_camera("auto", ex1[0].log) == "fixed"
-    assert resolve_camera("auto", ex3[0].log) == "track"
+    assert resolve_camera("auto", ex3[0].log) == "fixed"  # the whole 4.5 m transfer framed
+    long = {"q": ex3[0].log["q"] * np.r_[2.0, 2.0, np.ones(7)]}  # the same run over 9 m
+    assert resolve_camera("auto", long) == "track"
     assert resolve_camera("track", ex1[0].log) == "track"
     with pytest.raises(UnknownNameError, match=r"camera 'side'.*\['auto', 'fixed', 'track'\]"):
         resolve_camera("side", ex1[0].log)
+
+
+def test_fixed_camera_frames_the_whole_transfer(gl, robot, ex3):
+    """Every obstacle is in the first and the last frame of Example 3 (the base at both ends
+    of its 4.5 m), and the base's bounding box reaches within 15 % of a frame edge."""
+    result, scenario = ex3
+    frames = list(render_frames(result, scenario, robot, 1 / 30, W, H, "fixed", False, False))
+    for frame in (frames[0], frames[-1]):
+        red = (frame[..., 0] > 150) & (frame[..., 1] < 80) & (frame[..., 2] < 80)
+        assert red[:, : W // 2].any() and red[:, W // 2 :].any()  # obstacles left and right
+    moved = np.abs(frames[0].astype(int) - frames[-1].astype(int)).max(axis=2) > 40
+    columns = np.flatnonzero(moved.any(axis=0))
+    assert columns.min() < 0.3 * W and columns.max() > 0.7 * W  # the base crossed the frame
 
 
 def test_frame_indices_sample_the_log_at_the_frame_rate():

@@ -23,8 +23,9 @@ from .overlays import add_run_overlays
 
 CAMERAS = ("auto", "fixed", "track")
 VIDEO_SUFFIXES = (".mp4", ".mov", ".mkv", ".gif")
-#: Base travel in [m] above which ``camera="auto"`` tracks the base (Example 3 moves 4.5 m).
-TRACK_TRAVEL = 1.5
+#: Base travel in [m] above which ``camera="auto"`` tracks the base instead of framing the
+#: whole transfer (Example 3's 4.5 m still fits: the robot is ~1/6 of a 480 px frame's height).
+TRACK_TRAVEL = 6.0
 #: Log keys the renderer reads.
 LOG_KEYS = ("t", "q", "obstacles", "r_min", "r", "p_r", "a_v")  # the caption's keys are optional
 _AZIMUTH, _ELEVATION = 135.0, -25.0  # [deg]: from ahead-right of the start heading, looking down
@@ -78,9 +79,14 @@ def resolve_camera(camera: str, log: dict[str, np.ndarray]) -> str:
 
 
 def fixed_camera(
-    model: mujoco.MjModel, robot: Robot, log: dict[str, np.ndarray]
+    model: mujoco.MjModel, robot: Robot, log: dict[str, np.ndarray], aspect: float = 4 / 3
 ) -> mujoco.MjvCamera:
-    """A free camera framing the base, the tool and the obstacles over the whole run."""
+    """A free camera framing the base, the tool and the obstacles over the whole run.
+
+    The camera looks at the centre of their bounding box from the fixed azimuth and
+    elevation, just far enough that all eight corners of the box fall inside the frame of
+    width/height ``aspect`` (with a 5 % margin).
+    """
     q = np.asarray(log["q"])
     half = 0.5 * np.hypot(robot.base.length, robot.base.width)
     points = [
@@ -92,11 +98,31 @@ def fixed_camera(
         points.append(np.asarray(log["ee_pose"])[:, :3])
     cloud = np.vstack(points)
     low, high = cloud.min(axis=0), cloud.max(axis=0)
-    radius = 0.5 * float(np.linalg.norm(high - low))
+    centre = 0.5 * (low + high)
+    corners = (
+        np.array(
+            [
+                [x, y, z]
+                for x in (low[0], high[0])
+                for y in (low[1], high[1])
+                for z in (low[2], high[2])
+            ]
+        )
+        - centre
+    )
+    az, el = np.radians(_AZIMUTH), np.radians(_ELEVATION)
+    forward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    up = np.array([-np.sin(el) * np.cos(az), -np.sin(el) * np.sin(az), np.cos(el)])
+    right = np.cross(forward, up)
+    tan_v = np.tan(np.radians(0.5 * model.vis.global_.fovy))
+    depth = corners @ forward  # a corner at distance + depth in front of the camera
+    need = (
+        np.maximum(np.abs(corners @ right) / (tan_v * aspect), np.abs(corners @ up) / tan_v) - depth
+    )
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-    camera.lookat[:] = 0.5 * (low + high)
-    camera.distance = 1.05 * radius / np.sin(np.radians(0.5 * model.vis.global_.fovy))
+    camera.lookat[:] = centre
+    camera.distance = 1.05 * float(np.max(need))
     camera.azimuth, camera.elevation = _AZIMUTH, _ELEVATION
     return camera
 
@@ -201,7 +227,7 @@ def _frames(
     data = mujoco.MjData(model)
     option = mujoco.MjvOption()
     option.sitegroup[:] = 0
-    view = fixed_camera(model, robot, log)
+    view = fixed_camera(model, robot, log, size[0] / size[1])
     try:
         for k in tqdm(indices, disable=not progress, desc="render", unit="frame"):
             q = log["q"][k]
