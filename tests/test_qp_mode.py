@@ -170,19 +170,21 @@ def failing_first(monkeypatch, module, k: float) -> dict[str, int]:
 
 
 FORCED = [
-    # (scenario, first k solves forced to fail, status, solves): the jerk-limited QP, the
-    # jerk widened to one tick, released; hold_relaxed (null_space); dampers_relaxed (daqp,
-    # then quadprog); a braking stop.
+    # (scenario, first k solves forced to fail, status, solves): the QP with the reverse
+    # allowance and the jerk limit, the reverse allowance opened, the jerk widened to one
+    # tick, released; hold_relaxed (null_space); dampers_relaxed (daqp, then quadprog); a
+    # braking stop.
     ("example2_nullspace", 1, "ok", 2),
     ("example2_nullspace", 2, "ok", 3),
-    ("example2_nullspace", 3, "hold_relaxed", 4),
-    ("example2_nullspace", 4, "dampers_relaxed", 5),
+    ("example2_nullspace", 3, "ok", 4),
+    ("example2_nullspace", 4, "hold_relaxed", 5),
     ("example2_nullspace", 5, "dampers_relaxed", 6),
-    ("example2_nullspace", np.inf, "fallback_stop", 6),
+    ("example2_nullspace", 6, "dampers_relaxed", 7),
+    ("example2_nullspace", np.inf, "fallback_stop", 7),
     ("example1_equal", 1, "ok", 2),
-    ("example1_equal", 3, "dampers_relaxed", 4),
     ("example1_equal", 4, "dampers_relaxed", 5),
-    ("example1_equal", np.inf, "fallback_stop", 5),
+    ("example1_equal", 5, "dampers_relaxed", 6),
+    ("example1_equal", np.inf, "fallback_stop", 6),
 ]
 
 
@@ -208,9 +210,11 @@ def test_every_fallback_of_the_qp_mode_is_taken_and_reported(
     assert "forced" in cmd.reason, cmd.reason
     assert calls["n"] == n_calls
     check_command(controller.robot, controller.params, cmd)
-    if k == 1:
+    if k >= 1:
+        assert "the reverse allowance opened" in cmd.reason
+    if k >= 2:
         assert "jerk limit widened to one tick" in cmd.reason
-    if k == 2:
+    if k >= 3:
         assert "jerk limit released" in cmd.reason
     if expected == "dampers_relaxed":  # the forearm point does not move towards the obstacle
         assert "dampers relaxed" in cmd.reason

@@ -9,7 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mmqp import Controller, Params, Robot
+import mmqp
+from mmqp import Controller, Params, Robot, scenes
 from mmqp.control.proximity import proximity
 from mmqp.control.situation import smooth_step, zone_blend
 from mmqp.control.solution import Status
@@ -254,7 +255,7 @@ def _allowance(obstacle, velocity) -> float:
     """The reverse allowance [m/s] of one qp tick at the home pose, from rest."""
     controller = Controller(ROBOT, Params(), solver="qp")
     controller.step(ROBOT.home, 0.0, np.array([obstacle]), np.array([velocity]))
-    return float(controller._solver.motion.reverse_max)
+    return float(controller._solver.allowance)
 
 
 def test_the_base_may_reverse_only_as_far_as_an_obstacle_needs_and_continuously() -> None:
@@ -286,6 +287,24 @@ def test_the_base_may_reverse_only_as_far_as_an_obstacle_needs_and_continuously(
         for x in xs[::20]
     ]
     assert all(a == 0.0 for a, out in zip(static, outside, strict=True) if out)
+
+
+def test_the_reverse_allowance_never_costs_a_damper_its_hold(monkeypatch) -> None:
+    """An obstacle head-on at the base's front at 0.55 m/s while the base drives towards it
+    (the stress suite's base_front-0000, to the reference's end): the run keeps the margin of
+    a controller free to reverse at v_max throughout (the allowance is a comfort bound; a
+    tick it makes infeasible opens it, and says so). It entered r_min by 72 mm before."""
+    from mmqp.control.solvers import qp as qp_solver
+
+    scene = scenes.generate("base_front", 1, 0, ROBOT)[0]
+    scenario = dataclasses.replace(scene.scenario, settle=0.0)
+    limited = mmqp.simulate(scenario, solver="qp", robot=ROBOT)
+    monkeypatch.setattr(qp_solver, "reverse_allowance", lambda *args: Params().v_max)
+    free = mmqp.simulate(scenario, solver="qp", robot=ROBOT)
+    margin = limited.metrics["min_margin_to_r_min"]
+    assert margin >= free.metrics["min_margin_to_r_min"] - 1e-4
+    assert margin > -2e-3  # within 2 mm of r_min: the base reverses and turns away in time
+    assert np.min(limited.log["u"][:, 0]) < -0.3  # it does reverse
 
 
 @pytest.mark.parametrize("start, bound", [(0.3, "upper"), (-0.05, "reverse")])

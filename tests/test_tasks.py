@@ -256,6 +256,21 @@ def test_costs_are_validated(robot, bad):
         task.set_cost(bad)
 
 
+@pytest.mark.parametrize("entry", [-1e-12, np.nan, np.inf, -np.inf])
+def test_cost_vectors_of_the_right_shape_are_validated(entry):
+    """The fast path for a float64 vector of the task's rows checks every entry too."""
+    task = VelocityTargetTask(N_ARM)
+    for i in (0, task.rows - 1):
+        cost = np.ones(task.rows)
+        cost[i] = entry
+        with pytest.raises(mink.exceptions.TaskDefinitionError, match="finite and >= 0"):
+            task.set_cost(cost)
+    good = np.linspace(0.0, 2.0, task.rows)
+    task.set_cost(good)
+    good[0] = 5.0  # the task keeps its own copy
+    assert task.cost[0] == 0.0
+
+
 @pytest.mark.parametrize("bad", [np.zeros(5), np.full(6, np.nan), [[0.0] * 6] * 2])
 def test_targets_are_validated(robot, bad):
     task = EndEffectorTask(robot.model, robot.ee_site, "pose")

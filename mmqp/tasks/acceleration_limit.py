@@ -98,29 +98,44 @@ class AccelerationLimit(UnicycleVelocityLimit):
         it ramp down to 0 before the velocity bound U: a·dt + a²/(2j) ≤ U − u_prev (the same
         towards the lower and the reverse bound), so a velocity reaches its bound without a
         jump of its acceleration. Where the two leave an empty interval (the bound moved
-        faster than that), the plain box holds.
+        faster than that), the jerk limit alone holds, and where that is empty too, the plain
+        box. A reverse faster than :attr:`reverse_max` eases towards it at
+        :data:`REVERSE_EASE` of v's deceleration limit, its acceleration ramping there at the
+        jerk limit.
         """
         step = self.u_dot_max * dt
+        jerky = jerk and self.jerk_time > 0.0
         top, bottom = self.u_max, -self.u_max
         if self.reverse_max < self.u_max[0]:
             bottom = bottom.copy()
-            bottom[0] = -max(self.reverse_max, -self.previous[0] - REVERSE_EASE * step[0])
+            ease = -self.previous[0] - REVERSE_EASE * step[0]
+            if jerky:  # the easing never asks v's acceleration to change faster than the jerk
+                rise = self.previous_acceleration[0] + self.u_dot_max[0] / self.jerk_time * dt
+                ease = max(ease, -(self.previous[0] + rise * dt))
+            bottom[0] = -max(self.reverse_max, ease)
         upper = np.minimum(top, self.previous + step)
         lower = np.maximum(bottom, self.previous - step)
         lower = np.minimum(lower, upper)
-        if not (jerk and self.jerk_time > 0.0):
+        if not jerky:
             return lower, upper
         j = self.u_dot_max / self.jerk_time
         centre = self.previous + self.previous_acceleration * dt
         reach = j * dt * dt
+        jerk_upper = np.minimum(upper, centre + reach)
+        jerk_lower = np.maximum(lower, centre - reach)
         up_room = np.maximum(top - self.previous, 0.0)
         down_room = np.maximum(self.previous - bottom, 0.0)
         a_up = j * (np.sqrt(dt * dt + 2.0 * up_room / j) - dt)  # ramps down to 0 at U
         a_down = j * (np.sqrt(dt * dt + 2.0 * down_room / j) - dt)
-        tight_upper = np.minimum(np.minimum(upper, centre + reach), self.previous + a_up * dt)
-        tight_lower = np.maximum(np.maximum(lower, centre - reach), self.previous - a_down * dt)
-        room = tight_lower <= tight_upper
-        return np.where(room, tight_lower, lower), np.where(room, tight_upper, upper)
+        tight_upper = np.minimum(jerk_upper, self.previous + a_up * dt)
+        tight_lower = np.maximum(jerk_lower, self.previous - a_down * dt)
+        # The ramp-down to a bound gives way first (a velocity already too fast to land on its
+        # bound smoothly), then the jerk limit (a bound moving faster than it), then the box.
+        room, jerk_room = tight_lower <= tight_upper, jerk_lower <= jerk_upper
+        return (
+            np.where(room, tight_lower, np.where(jerk_room, jerk_lower, lower)),
+            np.where(room, tight_upper, np.where(jerk_room, jerk_upper, upper)),
+        )
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float

@@ -15,6 +15,11 @@ def check_cost(cost: npt.ArrayLike, rows: int, name: str) -> np.ndarray:
     """``cost`` broadcast to (rows,), finite and ≥ 0, else mink's ``TaskDefinitionError``."""
     if isinstance(cost, float | int) and 0.0 <= cost < math.inf:  # the common, cheap case
         return np.full(rows, float(cost))
+    if type(cost) is np.ndarray and cost.shape == (rows,) and cost.dtype == np.float64:
+        # A vector of the right shape (the other common case): finite and ≥ 0 iff its least
+        # entry is ≥ 0 and its sum finite (NaN fails both comparisons).
+        if rows == 0 or (float(cost.min()) >= 0.0 and math.isfinite(float(cost.sum()))):
+            return cost.copy()
     try:
         array = np.array(np.broadcast_to(np.asarray(cost, dtype=float), (rows,)))
     except (TypeError, ValueError) as exc:

@@ -204,6 +204,8 @@ class QPSolver:
         self._weights: np.ndarray | None = None
         self._yaw_cost = ROTATION_COST
         self._scale = np.ones(robot.nu)
+        #: The last tick's reverse allowance v_rev in [m/s], before any fallback opened it.
+        self.allowance = float(self.motion.u_max[0])
 
     # ----------------------------------------------------------------- the terms
     def _set_metric(self, weights: np.ndarray) -> None:
@@ -232,9 +234,10 @@ class QPSolver:
         self.dampers.set_pairs(pairs + exits)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
-        self.motion.reverse_max = reverse_allowance(
+        self.allowance = reverse_allowance(
             sit, None if bounds is None else bounds[2], xi, self.motion.u_max, exits, (x, y, theta)
         )
+        self.motion.reverse_max = self.allowance
 
     def primary(self, q: np.ndarray, sit: Situation) -> list[Attempt]:
         """The tick's QP (with null_space, also the relaxed hold), its terms set for ``sit``."""
@@ -333,6 +336,12 @@ class QPSolver:
         for attempt in attempts:
             last = self.assemble(q, attempt)
             u, note = solve(last, self.backend, last.scale)
+            if u is None and self.motion.reverse_max < self.motion.u_max[0]:
+                # The reverse allowance is a comfort bound: it never costs a damper its hold.
+                reasons.append(f"{attempt.status} QP: {note}; the reverse allowance opened")
+                self.motion.reverse_max = float(self.motion.u_max[0])
+                last = self.assemble(q, attempt)
+                u, note = solve(last, self.backend, last.scale)
             if u is None and self.motion.jerk_on:
                 # A jerk window of one tick: the acceleration may swing by its limit, no more.
                 reasons.append(f"{attempt.status} QP: {note}; the jerk limit widened to one tick")
