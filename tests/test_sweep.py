@@ -249,6 +249,14 @@ def test_summary_figure_draws_the_success_rates() -> None:
         heights = sorted(p.get_height() for p in fig.axes[0].patches)
         assert heights == [50.0, 100.0]
         assert fig.axes[1].get_xlabel() == "min margin to r_min [m]"
+        # one colour per solver in both panels (the histogram once drew them in another order)
+        bars = {c.get_label(): c.patches[0].get_facecolor()[:3] for c in fig.axes[0].containers}
+        hists = {
+            c.patches[0].get_label(): c.patches[0].get_facecolor()[:3]
+            for c in fig.axes[1].containers
+        }
+        assert set(bars) == set(hists) == {"qp/daqp", "closed_form/daqp"}
+        assert bars == hists and len(set(bars.values())) == 2
     finally:
         plt.close(fig)
 

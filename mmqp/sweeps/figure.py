@@ -12,6 +12,7 @@ from .summary import SweepSummary
 def plot_summary(summary: SweepSummary) -> Figure:
     """Two panels: success rate [%] per family (files as one) and solver/backend; the
     histogram of each solver's minimum margin to r_min [m] (< 0: the robot entered r_min).
+    Each solver/backend has one colour in both panels.
 
     Args:
         summary: From :func:`mmqp.sweeps.summarize` (only drawn, nothing computed).
@@ -22,6 +23,9 @@ def plot_summary(summary: SweepSummary) -> Figure:
     ]
     families = list(dict.fromkeys(str(g.value) if g.by else "all" for g in by_family))
     methods = list(dict.fromkeys(g.method for g in by_family))
+    # One colour per solver/backend in both panels.
+    methods += [m for m in summary.margins if m not in methods]
+    colour = {m: f"C{i}" for i, m in enumerate(methods)}
     width = 0.8 / max(1, len(methods))
     x = np.arange(len(families))
     for i, method in enumerate(methods):
@@ -29,14 +33,16 @@ def plot_summary(summary: SweepSummary) -> Figure:
             str(g.value) if g.by else "all": g.success_rate for g in by_family if g.method == method
         }
         heights = [100 * rate.get(f, np.nan) for f in families]
-        bars.bar(x + (i - (len(methods) - 1) / 2) * width, heights, width, label=method)
-    bars.set_xticks(x, families, rotation=30 if len(families) > 4 else 0)
+        offset = (i - (len(methods) - 1) / 2) * width
+        bars.bar(x + offset, heights, width, label=method, color=colour[method])
+    tilted = len(families) > 4
+    bars.set_xticks(x, families, rotation=40 if tilted else 0, ha="right" if tilted else "center")
     bars.set(ylabel="success [%]", ylim=(0, 105), title="Success by family and solver")
     every = np.concatenate([m for m in summary.margins.values()] or [np.zeros(0)])
     if every.size:
         edges = np.histogram_bin_edges(every, bins=min(40, max(5, every.size // 3)))
         for method, margins in summary.margins.items():
-            hist.hist(margins, bins=edges, alpha=0.5, label=method)
+            hist.hist(margins, bins=edges, alpha=0.5, label=method, color=colour[method])
     hist.axvline(0.0, color="red", lw=1, label="r_min")
     hist.set(xlabel="min margin to r_min [m]", ylabel="runs", title="Minimum margin")
     for ax in (bars, hist):
