@@ -1,19 +1,21 @@
 """Regenerate docs/results.md: the paper's tables beside every solver and backend (`mmqp compare`).
 
-Run: ``python docs/make_results.py`` (a few minutes: 5 scenarios × (closed form at 2 and 1 ms
-+ qp_equivalent and qp for each installed backend among daqp, quadprog, osqp, proxqp,
-clarabel)).
+Run: ``python docs/make_results.py`` (about 45 min here: the 5 paper scenarios × (closed form
+at 2 and 1 ms + qp_equivalent and qp for each installed backend among daqp, quadprog, osqp,
+proxqp, clarabel), then every other shipped scenario with every solver and backend).
 """
 
 from __future__ import annotations
 
+import datetime
+import subprocess
 import time
 import warnings
 from pathlib import Path
 
 from mmqp import SOLVERS, available_backends
 from mmqp.compare import compare, format_value
-from mmqp.scenario import load_scenario
+from mmqp.scenario import list_scenarios, load_scenario
 from mmqp.simulation import METRIC_UNITS, simulate
 
 #: The paper's Tables 4, 5, 6, 8 and 10 (absent where the paper gives no value).
@@ -54,7 +56,8 @@ PAPER = {
     },
 }
 #: Scenarios of mmqp's own, shown with the comparison table only.
-EXTRA = ["saturation_line", "head_on_arm"]
+#: Every other shipped scenario (ours, beyond the paper).
+EXTRA = [name for name in sorted(list_scenarios()) if name not in PAPER]
 METRICS = [key for key in METRIC_UNITS if key != "zone_sequence"]
 UNITS = METRIC_UNITS
 BACKENDS = [
@@ -102,6 +105,17 @@ def _scenario_section(name: str, paper: dict) -> list[str]:
     return [*lines, f"All runs of this scenario took {elapsed:.0f} s.", ""]
 
 
+def _commit() -> str:
+    """The short commit of the working tree, with ``+`` if it has uncommitted changes."""
+    here = Path(__file__).resolve().parent
+    try:
+        run = lambda *a: subprocess.run(a, cwd=here, capture_output=True, text=True).stdout  # noqa: E731
+        dirty = run("git", "status", "--porcelain", "--untracked-files=no").strip()
+        return run("git", "rev-parse", "--short", "HEAD").strip() + ("+" if dirty else "")
+    except OSError:
+        return "?"
+
+
 def main() -> None:
     warnings.filterwarnings("ignore")  # qpsolvers' sparse-conversion notes for clarabel
     lines = [
@@ -114,6 +128,8 @@ def main() -> None:
         "controller. Tick times are wall time of `Controller.step` on one core of the machine "
         "that generated the page (2 cores shared with other work), for orientation only: "
         "speed claims come from `mmqp bench`.",
+        "",
+        f"Generated on {datetime.date.today().isoformat()} at commit `{_commit()}`.",
         "",
     ]
     for name, paper in PAPER.items():
