@@ -119,6 +119,10 @@ class Result:
 MAX_LOG_BYTES = 2 * 1024**3
 
 
+#: Log keys holding integer codes (zone, status); every other entry is stored as float.
+INTEGER_LOG_KEYS = frozenset({"zone", "status"})
+
+
 class RunLog:
     """Per-tick log arrays, allocated for every tick of the run at the first record.
 
@@ -146,8 +150,13 @@ class RunLog:
                 f"more than the limit of {self.max_bytes / 1e6:.1f} MB; use a longer dt or a "
                 "shorter duration, or raise max_log_bytes"
             )
+        # Integers only where they are codes: a value that is an int at the first tick (a gain
+        # of 0, say) must not truncate the floats that follow.
         self.arrays = {
-            key: np.empty((self.ticks, *sample.shape), dtype=sample.dtype)
+            key: np.empty(
+                (self.ticks, *sample.shape),
+                dtype=np.int64 if key in INTEGER_LOG_KEYS else np.result_type(sample, np.float64),
+            )
             for key, sample in samples.items()
         }
 

@@ -465,6 +465,13 @@ def test_a_log_over_the_memory_limit_is_refused_after_one_tick():
         mmqp.simulate(scenario, max_log_bytes=10_000)
     log = mmqp.simulate(scenario, max_log_bytes=10**6).log
     assert log["u"].shape == (501, 8) and np.isfinite(log["u"]).all()
+    from mmqp.simulation import RunLog
+
+    small = RunLog(3)
+    for k, value in enumerate((0, 0.5, 1.25)):  # an int first must not truncate what follows
+        small.record(k, a_v=value, zone=k + 1)
+    np.testing.assert_array_equal(small.arrays["a_v"], [0.0, 0.5, 1.25])
+    assert small.arrays["zone"].dtype == np.int64
 
 
 def test_an_unreachable_start_pose_exits_2(tmp_path, capsys):

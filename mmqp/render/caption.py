@@ -16,9 +16,9 @@ TEXT_RGB, BOX_RGB = (255, 255, 255), (0, 0, 0)
 def caption(log: dict[str, np.ndarray], k: int, solver: str, backend: str | None) -> str:
     """The overlay text of tick ``k`` of a run's log.
 
-    ``t``, the zone (when zones are on), the solver and backend, the minimum over the
-    obstacles of distance minus that obstacle's r_min in [mm], and the tick's status. Keys
-    missing from an old log are left out.
+    ``t`` in [s], the solver (and its backend), the zone, the minimum over the obstacles of
+    distance minus that obstacle's r_min in [mm], and the tick's status. Keys missing from an
+    old log are left out.
     """
     used = solver if backend is None or solver == "closed_form" else f"{solver} ({backend})"
     parts = [f"t = {float(log['t'][k]):6.2f} s", used]
