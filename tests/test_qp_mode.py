@@ -354,3 +354,22 @@ def test_guard_reports_the_round_off_it_clips(robot):
     cmd = controller._guard(Solution(u, Status.OK), sit)
     assert cmd.status is Status.FALLBACK_STOP
     np.testing.assert_array_equal(cmd.u, np.zeros(robot.nu))
+
+
+def test_an_iterative_backends_no_solution_is_checked_by_an_exact_one(monkeypatch):
+    """clarabel (or osqp, proxqp) reporting no solution on a QP that quadprog solves: the tick
+    takes quadprog's solution, says so, and does not relax its dampers."""
+    reference, q = controller_at("example1_equal", backend="quadprog")
+    obstacles, velocity, _ = approaching(reference, q)
+    expected = reference.step(q, 0.5, obstacles, velocity)
+    real = mmqp.control.solvers.qp.solve
+
+    def solve(problem, backend, scale=None):
+        return (None, "forced") if backend == "clarabel" else real(problem, backend, scale)
+
+    monkeypatch.setattr(mmqp.control.solvers.qp, "solve", solve)
+    controller, _ = controller_at("example1_equal", backend="clarabel")
+    cmd = controller.step(q, 0.5, obstacles, velocity)
+    assert cmd.status == "ok" and cmd.info["n_dampers"] > 0
+    assert "clarabel: forced; quadprog solved it" in cmd.reason
+    np.testing.assert_allclose(cmd.u, expected.u, atol=1e-9)

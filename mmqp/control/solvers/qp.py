@@ -45,8 +45,11 @@ HOLD_BLEND_COST = 1e3
 ARM_REST_COST = 30.0
 #: Cost of each damper's slack: a slack of 1 mm/s costs as much as 1 m/s of task error.
 SLACK_COST = 1e3
-#: Backend of the relaxed QP when the tick's own backend fails on it.
+#: Backend of the relaxed QP when the tick's own backend fails on it, and the exact backend
+#: that checks an iterative backend's "no solution" before the tick falls back further.
 RELAXED_BACKEND = "quadprog"
+#: Active-set backends, exact at these sizes: their "no solution" is taken as it is.
+EXACT_BACKENDS = ("daqp", "quadprog")
 #: Time over which a command's acceleration may swing from 0 to its limit [s]: a jerk limit
 #: wherever it leaves room. On a tick whose QP it makes infeasible it is widened to one tick
 #: (an acceleration may swing by its limit, never from one side's limit to the other's), then
@@ -335,25 +338,25 @@ class QPSolver:
         n_dampers = len(self.dampers.pairs)
         for attempt in attempts:
             last = self.assemble(q, attempt)
-            u, note = solve(last, self.backend, last.scale)
+            u, note = self._solve(last)
             if u is None and self.motion.reverse_max < self.motion.u_max[0]:
                 # The reverse allowance is a comfort bound: it never costs a damper its hold.
                 reasons.append(f"{attempt.status} QP: {note}; the reverse allowance opened")
                 self.motion.reverse_max = float(self.motion.u_max[0])
                 last = self.assemble(q, attempt)
-                u, note = solve(last, self.backend, last.scale)
+                u, note = self._solve(last)
             if u is None and self.motion.jerk_on:
                 # A jerk window of one tick: the acceleration may swing by its limit, no more.
                 reasons.append(f"{attempt.status} QP: {note}; the jerk limit widened to one tick")
                 self.motion.jerk_time = self.dt
                 last = self.assemble(q, attempt)
-                u, note = solve(last, self.backend, last.scale)
+                u, note = self._solve(last)
                 self.motion.jerk_time = JERK_TIME
             if u is None and self.motion.jerk_on:
                 reasons.append(f"{attempt.status} QP: {note}; the jerk limit released")
                 self.motion.jerk_on = False
                 last = self.assemble(q, attempt)
-                u, note = solve(last, self.backend, last.scale)
+                u, note = self._solve(last)
             if u is not None:
                 reasons += [note] if note else []
                 residuals = self.residuals(last, u)
@@ -375,6 +378,21 @@ class QPSolver:
         else:
             u = np.zeros(self.robot.nu)
         return Solution(u, Status.FALLBACK_STOP, "; ".join(reasons), Residuals(), n_dampers)
+
+    def _solve(self, problem: TickProblem) -> tuple[np.ndarray | None, str]:
+        """The tick's backend on ``problem``; if an iterative one (osqp, proxqp, clarabel)
+        finds no solution — it may stop at its iteration limit or tolerances on a feasible
+        QP — the exact :data:`RELAXED_BACKEND` checks it before the tick falls back.
+        Reported in the note."""
+        u, note = solve(problem, self.backend, problem.scale)
+        if u is None and self.backend not in EXACT_BACKENDS:
+            u, check = solve(problem, RELAXED_BACKEND, problem.scale)
+            note = (
+                f"{self.backend}: {note}; {RELAXED_BACKEND} solved it"
+                if u is not None
+                else f"{note}; {RELAXED_BACKEND}: {check}"
+            )
+        return u, note
 
     def _relaxed(self, problem: TickProblem, reasons: list[str]) -> Solution | None:
         """The problem with one slack s_i ≥ 0 per damper row (G_i u − s_i ≤ h_i), each costing
