@@ -212,11 +212,6 @@ def _used(solver: str, backend: str | None) -> str:
     return solver if solver == "closed_form" or backend is None else f"{solver}, {backend}"
 
 
-def run_record(result: Result, files: Sequence[str] = ()) -> dict[str, object]:
-    """The one output schema of a run: :meth:`Result.record`."""
-    return result.record(files)
-
-
 def _render(
     args: argparse.Namespace, result: Result | None = None, scenario: Scenario | None = None
 ) -> str:
@@ -268,7 +263,7 @@ def _compare(args: argparse.Namespace) -> int:
         written = [str(folder / n) for n in ("compare.md", "compare.csv", "compare.png")]
     if args.json:
         for result, row in zip(table.results, table.rows, strict=True):
-            record = run_record(result)
+            record = result.record()
             record["comparison"] = {
                 k: _json_cell(row[k]) for k in ("deviation_from_closed_form", "limit_violations")
             }
@@ -385,14 +380,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.out:
         folder = result.save(args.out)
         # metrics.json in the one output schema (the --json object without "files")
-        (folder / "metrics.json").write_text(json.dumps(run_record(result), indent=2) + "\n")
+        (folder / "metrics.json").write_text(json.dumps(result.record(), indent=2) + "\n")
         written += [str(folder / "metrics.json"), str(folder / "log.npz")]
         if args.plot:
             from .plots import save_figures
 
             written += [str(p) for p in save_figures(result, folder, scenario)]
     if args.json:
-        print(json.dumps(run_record(result, written) | {"files": written}))
+        print(json.dumps(result.record(written) | {"files": written}))
     else:
         print(f"{result.scenario} ({_used(result.solver, result.backend)}): {scenario.description}")
         print(_format_table(result.metrics))

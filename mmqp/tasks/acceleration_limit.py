@@ -105,20 +105,20 @@ class AccelerationLimit(UnicycleVelocityLimit):
         """
         step = self.u_dot_max * dt
         jerky = jerk and self.jerk_time > 0.0
+        j = self.u_dot_max / self.jerk_time if jerky else None  # the jerk limit [unit/s³]
         top, bottom = self.u_max, -self.u_max
         if self.reverse_max < self.u_max[0]:
             bottom = bottom.copy()
             ease = -self.previous[0] - REVERSE_EASE * step[0]
-            if jerky:  # the easing never asks v's acceleration to change faster than the jerk
-                rise = self.previous_acceleration[0] + self.u_dot_max[0] / self.jerk_time * dt
+            if j is not None:  # the easing never asks v's acceleration to change faster than j
+                rise = self.previous_acceleration[0] + j[0] * dt
                 ease = max(ease, -(self.previous[0] + rise * dt))
             bottom[0] = -max(self.reverse_max, ease)
         upper = np.minimum(top, self.previous + step)
         lower = np.maximum(bottom, self.previous - step)
         lower = np.minimum(lower, upper)
-        if not jerky:
+        if j is None:
             return lower, upper
-        j = self.u_dot_max / self.jerk_time
         centre = self.previous + self.previous_acceleration * dt
         reach = j * dt * dt
         jerk_upper = np.minimum(upper, centre + reach)

@@ -382,17 +382,23 @@ class QPSolver:
     def _solve(self, problem: TickProblem) -> tuple[np.ndarray | None, str]:
         """The tick's backend on ``problem``; if an iterative one (osqp, proxqp, clarabel)
         finds no solution — it may stop at its iteration limit or tolerances on a feasible
-        QP — the exact :data:`RELAXED_BACKEND` checks it before the tick falls back.
-        Reported in the note."""
-        u, note = solve(problem, self.backend, problem.scale)
-        if u is None and self.backend not in EXACT_BACKENDS:
-            u, check = solve(problem, RELAXED_BACKEND, problem.scale)
+        QP — the exact :data:`RELAXED_BACKEND` checks it before the tick falls back."""
+        return self._checked(problem, problem.scale, self.backend not in EXACT_BACKENDS)
+
+    def _checked(
+        self, problem: qpsolvers.Problem, scale: np.ndarray | None, check: bool
+    ) -> tuple[np.ndarray | None, str]:
+        """The tick's backend on ``problem``; with ``check``, a "no solution" is checked by
+        :data:`RELAXED_BACKEND` (reported in the note)."""
+        x, note = solve(problem, self.backend, scale)
+        if x is None and check and self.backend != RELAXED_BACKEND:
+            x, second = solve(problem, RELAXED_BACKEND, scale)
             note = (
                 f"{self.backend}: {note}; {RELAXED_BACKEND} solved it"
-                if u is not None
-                else f"{note}; {RELAXED_BACKEND}: {check}"
+                if x is not None
+                else f"{note}; {RELAXED_BACKEND}: {second}"
             )
-        return u, note
+        return x, note
 
     def _relaxed(self, problem: TickProblem, reasons: list[str]) -> Solution | None:
         """The problem with one slack s_i ≥ 0 per damper row (G_i u − s_i ≤ h_i), each costing
@@ -413,17 +419,9 @@ class QPSolver:
         A = None if problem.A is None else np.hstack([problem.A, np.zeros((problem.A.shape[0], k))])
         relaxed = qpsolvers.Problem(P, c, G, h, A, problem.b)
         scale = np.concatenate([problem.scale, np.full(k, 1.0 / SLACK_COST)])
-        x, note = solve(relaxed, self.backend, scale)
-        if x is None and self.backend != RELAXED_BACKEND:
-            # daqp was seen to declare these problems infeasible (slacks of order 1 m/s with
-            # the metric at 1e-8 in the Hessian) where quadprog, dense and exact, solves them.
-            first = note
-            x, second = solve(relaxed, RELAXED_BACKEND, scale)
-            note = (
-                f"{self.backend} failed on the relaxed QP ({first}); {RELAXED_BACKEND} solved it"
-                if x is not None
-                else f"{first}; {RELAXED_BACKEND}: {second}"
-            )
+        # Checked for every backend: daqp was seen to declare these problems infeasible (slacks
+        # of order 1 m/s with the metric at 1e-8 in the Hessian) where quadprog solves them.
+        x, note = self._checked(relaxed, scale, check=True)
         if x is None:
             reasons.append(f"{Status.DAMPERS_RELAXED} QP: {note}")
             return None
