@@ -114,14 +114,31 @@ class Params:
         return float(np.radians(self.alpha_mp_deg))
 
     def u_max(self, n_arm: int) -> np.ndarray:
-        """(n_arm + 2,) limits of ``|u|``: ``[v_max, ω_max, q̇_max …]`` in [m/s, rad/s, rad/s …]."""
-        return np.concatenate([[self.v_max, self.omega_max], np.full(n_arm, self.qdot_max)])
+        """(n_arm + 2,) limits of ``|u|``: ``[v_max, ω_max, q̇_max …]`` in [m/s, rad/s, rad/s …]
+        (read-only: computed once per n_arm, read every tick)."""
+        return self._per_arm("u_max", n_arm, (self.v_max, self.omega_max, self.qdot_max))
 
     def u_dot_max(self, n_arm: int) -> np.ndarray:
-        """(n_arm + 2,) acceleration limits ``[v̇_max, ω̇_max, q̈_max …]`` in [m/s², rad/s², rad/s² …]."""
-        return np.concatenate(
-            [[self.v_dot_max, self.omega_dot_max], np.full(n_arm, self.qddot_max)]
+        """(n_arm + 2,) acceleration limits ``[v̇_max, ω̇_max, q̈_max …]`` in [m/s², rad/s², rad/s² …]
+        (read-only, as :meth:`u_max`)."""
+        return self._per_arm(
+            "u_dot_max", n_arm, (self.v_dot_max, self.omega_dot_max, self.qddot_max)
         )
+
+    def _per_arm(self, name: str, n_arm: int, values: tuple[float, float, float]) -> np.ndarray:
+        """``[values[0], values[1], values[2] × n_arm]``, cached by (name, n_arm)."""
+        key = (name, n_arm)
+        cached = self._arrays.get(key)
+        if cached is None:
+            cached = np.concatenate([values[:2], np.full(n_arm, values[2])])
+            cached.setflags(write=False)
+            self._arrays[key] = cached
+        return cached
+
+    @functools.cached_property
+    def _arrays(self) -> dict[tuple[str, int], np.ndarray]:
+        """The arrays of :meth:`u_max` and :meth:`u_dot_max` computed so far."""
+        return {}
 
     @functools.cached_property
     def gains(self) -> np.ndarray:

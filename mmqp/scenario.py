@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import functools
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -57,17 +59,33 @@ class Obstacle:
     times: np.ndarray
     name: str = ""
 
+    @functools.cached_property
+    def _table(self) -> tuple[list[float], list[list[float]]]:
+        """The times and waypoints as plain floats (a tick reads a handful of them)."""
+        return self.times.tolist(), self.waypoints.tolist()
+
+    def state(self, t: float) -> tuple[list[float], list[float]]:
+        """Position [m] and velocity [m/s] at time t [s], as plain floats: the position held
+        at the ends, the velocity zero outside the waypoint times."""
+        times, points = self._table
+        k = bisect.bisect_right(times, t) - 1
+        if k < 0 or k >= len(times) - 1:
+            return list(points[0 if k < 0 else -1]), [0.0, 0.0, 0.0]
+        a, b = points[k], points[k + 1]
+        span = times[k + 1] - times[k]
+        f = (t - times[k]) / span
+        return (
+            [a[i] + f * (b[i] - a[i]) for i in range(3)],
+            [(b[i] - a[i]) / span for i in range(3)],
+        )
+
     def position(self, t: float) -> np.ndarray:
         """(3,) position in [m] at time t [s] (held at the ends)."""
-        return np.array([np.interp(t, self.times, self.waypoints[:, i]) for i in range(3)])
+        return np.array(self.state(t)[0])
 
     def velocity(self, t: float) -> np.ndarray:
         """(3,) velocity in [m/s] at time t [s] (zero outside the waypoint times)."""
-        if len(self.times) < 2 or t < self.times[0] or t >= self.times[-1]:
-            return np.zeros(3)
-        k = int(np.searchsorted(self.times, t, side="right")) - 1
-        dt = self.times[k + 1] - self.times[k]
-        return (self.waypoints[k + 1] - self.waypoints[k]) / dt
+        return np.array(self.state(t)[1])
 
 
 @dataclass(frozen=True)
@@ -114,9 +132,8 @@ class Scenario:
         """(n, 3) positions [m] and (n, 3) velocities [m/s] of the obstacles at t [s]."""
         if not self.obstacles:
             return np.zeros((0, 3)), np.zeros((0, 3))
-        pos = np.array([o.position(t) for o in self.obstacles])
-        vel = np.array([o.velocity(t) for o in self.obstacles])
-        return pos, vel
+        states = [o.state(t) for o in self.obstacles]
+        return np.array([p for p, _ in states]), np.array([v for _, v in states])
 
     def with_dt(self, dt: float) -> Scenario:
         """The same scenario with another control period in [s]."""

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numba
 import numpy as np
 
+from .._jit import array_in, kernel
 from ..params import Params
 from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
@@ -34,11 +37,7 @@ EXIT_HORIZON = 5.0
 REVERSE_WIDTH = 0.05
 
 
-def braking_pairs(
-    sit: Situation,
-    bounds: tuple[np.ndarray, np.ndarray, np.ndarray],
-    dt: float,
-) -> list[DamperPair]:
+def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
     """The qp mode's dampers: every (part, obstacle) pair whose braking-aware bound can bind.
 
     Each pair carries its own radii (its obstacle's speed relative to the threatened point,
@@ -46,26 +45,21 @@ def braking_pairs(
     and plans with ``share`` of the largest
     deceleration of its point along the normal. A pair is left out only when no command
     within the acceleration limits of the previous one can reach its bound, so leaving it out
-    changes nothing (the dampers switch on and off without a jump). The same point reached
-    through two parts (a joint shared by two segments) gets one damper.
+    changes nothing (the dampers switch on and off without a jump). A pair no command can move
+    along its normal (an obstacle over the deck: the base cannot rise) carries no damper: its
+    bound would hold or fail whatever the command; its margin is still measured and judged.
+    The same point reached through two parts (a joint shared by two segments) gets one damper.
 
     Args:
         sit: The tick's situation (with :attr:`~Situation.proximity`).
         bounds: :func:`damper_bounds` of its proximity (computed once per tick).
-        dt: Control period in [s].
     """
     prox = sit.proximity
     if prox is None:
         return []
-    r_min, decel, bound = bounds
-    reach = -(prox.rows @ sit.u_prev) + prox.deceleration * dt  # the most −(rows·u) can be
-    # A pair no command can move along its normal (an obstacle over the deck: the base cannot
-    # rise) carries no damper: its bound would hold or fail whatever the command. Its margin
-    # is still measured and judged.
-    reach[prox.deceleration <= MOVABLE] = -np.inf
     pairs: list[DamperPair] = []
     seen: list[tuple[int, list[float]]] = []  # each pair's obstacle and point, as plain floats
-    for o, part in zip(*np.nonzero(reach >= bound - 1e-9), strict=True):
+    for o, part in zip(*np.nonzero(bounds.binds), strict=True):
         point = prox.point[o, part]
         xyz = point.tolist()
         if any(k == o and _close(other, xyz) for k, other in seen):
@@ -78,30 +72,67 @@ def braking_pairs(
                 prox.normal[o, part],
                 float(prox.distance[o, part]),
                 sit.velocities[o],
-                float(r_min[o, part]),
+                float(bounds.r_min[o, part]),
                 float(prox.r[o, part] + DAMPER_BUFFER),
                 int(o),
-                float(decel[o, part]),
+                float(bounds.deceleration[o, part]),
                 int(part),
             )
         )
     return pairs
 
 
+class DamperBounds(NamedTuple):
+    """Each (obstacle, part) pair's braking-aware damper, (n, m) arrays (:func:`damper_bounds`).
+
+    Attributes:
+        r_min: r_min with :data:`DAMPER_BUFFER` in [m].
+        deceleration: The deceleration the damper plans with in [m/s²].
+        bound: The bound on −(rows·u) in [m/s]: the approach the damper allows less the
+            obstacle's own (negative: the point must move away that fast).
+        binds: Whether a command within the acceleration limits of the previous one can
+            reach the bound (the pairs that get a damper; never a pair no command moves).
+        reverse: Over the pairs, the largest share in [0, 1] of v_max at which their need
+            asks the base to reverse (:func:`reverse_allowance`).
+    """
+
+    r_min: np.ndarray
+    deceleration: np.ndarray
+    bound: np.ndarray
+    binds: np.ndarray
+    reverse: float
+
+
 def damper_bounds(
-    prox: Proximity, velocities: np.ndarray, xi: float, share: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(n, m) each pair's r_min (with :data:`DAMPER_BUFFER`), planned deceleration [m/s²] and
-    damper bound on −(rows·u) [m/s]: the approach the braking-aware damper allows, less the
-    obstacle's own approach (a negative bound asks the point to move away that fast)."""
-    r_min = prox.r_min + DAMPER_BUFFER
-    gap = prox.distance - r_min
-    decel = np.maximum(share * prox.deceleration, BRAKING_FLOOR)
-    linear = xi * gap / (prox.r - prox.r_min)  # the band r − r_min of the pair
-    braking = np.sqrt(2.0 * decel * np.maximum(gap, 0.0))
-    allowed = np.where(gap > 0.0, np.minimum(linear, braking), linear)  # allowed_approach
-    feed = np.einsum("nmi,ni->nm", prox.normal, velocities)
-    return r_min, decel, allowed - feed
+    prox: Proximity,
+    velocities: np.ndarray,
+    xi: float,
+    share: float,
+    u_prev: np.ndarray,
+    u_max: np.ndarray,
+    dt: float,
+) -> DamperBounds:
+    """Every pair's braking-aware damper: the band ξ·gap/(r − r_min) of the pair, outside
+    r_min also the braking curve √(2·a·gap) with a = ``share`` of the deceleration of its point
+    along the normal (at least :data:`BRAKING_FLOOR`), less the obstacle's approach; whether
+    it can bind from ``u_prev`` within one period dt [s]; and the reverse need
+    (:func:`reverse_allowance`, ``u_max`` (nu,) the velocity limits). ξ in [m/s]."""
+    return DamperBounds(
+        *_damper_bounds(
+            prox.distance,
+            prox.r_min,
+            prox.r,
+            prox.normal,
+            prox.rows,
+            prox.deceleration,
+            velocities,
+            u_prev,
+            u_max,
+            xi,
+            share,
+            dt,
+        )
+    )
 
 
 def exit_pairs(
@@ -184,7 +215,7 @@ def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
 
 def reverse_allowance(
     sit: Situation,
-    bound: np.ndarray | None,
+    bounds: DamperBounds | None,
     xi: float,
     u_max: np.ndarray,
     exits: list[DamperPair] | None = None,
@@ -194,26 +225,22 @@ def reverse_allowance(
 
     The base drives forward only unless an obstacle or the tool's lag needs it to reverse, and
     the allowance is never switched on or off. Each (part, obstacle) pair's damper asks its
-    point to move away at −bound (``bound``, from :func:`damper_bounds`; None without
+    point to move away at −bound (``bounds``, from :func:`damper_bounds`; None without
     obstacles); what the robot offers there without
     reversing is e = Σ_{i>0} abs(row_i)·u_max,i + max(row_v, 0)·v_max. The allowance is v_max
     times the largest, over the pairs, of how much a reverse helps (−row_v, up to 1) times a
     smooth step of the need, from 0 at −bound = e/2 to 1 at −bound = e (over at least
-    :data:`REVERSE_WIDTH`); and v_max once the end effector lags its reference by more than
+    :data:`REVERSE_WIDTH`; :attr:`DamperBounds.reverse`); and v_max once the end effector
+    lags its reference by more than
     :data:`REVERSE_LAG`. The exit pairs (:func:`exit_pairs`; ``base_pose`` is the base's
     (x, y, θ)) count the same way. It does not depend on the previous command (no feedback within a tick).
     """
-    lag = float(np.sqrt(sit.error[:3] @ sit.error[:3]))
+    ex, ey, ez = sit.error[:3].tolist()
+    lag = math.sqrt(ex * ex + ey * ey + ez * ez)
     start, width = REVERSE_LAG
     allowance = smooth_step((lag - start) / width)
-    prox = sit.proximity
-    if prox is not None and bound is not None and prox.distance.size:
-        rows = prox.rows
-        offer = np.abs(rows[..., 1:]) @ u_max[1:] + np.maximum(rows[..., 0], 0.0) * u_max[0]
-        half = np.maximum(0.5 * offer, REVERSE_WIDTH)
-        x = np.clip((-bound - 0.5 * offer) / half, 0.0, 1.0)
-        helps = np.clip(-rows[..., 0], 0.0, 1.0)
-        allowance = max(allowance, float(np.max(x * x * (3.0 - 2.0 * x) * helps)))
+    if bounds is not None:
+        allowance = max(allowance, bounds.reverse)
     x, y, theta = base_pose
     c, s = math.cos(theta), math.sin(theta)
     for pair in exits or ():
@@ -232,3 +259,72 @@ def reverse_allowance(
 def _close(a: list[float], b: list[float]) -> bool:
     """``np.allclose(a, b, atol=1e-9)`` for two 3-vectors of plain floats (no arrays in the tick)."""
     return all(abs(x - y) <= 1e-9 + 1e-5 * abs(y) for x, y in zip(a, b, strict=True))
+
+
+@kernel(
+    numba.types.Tuple(
+        (
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.boolean[:, :],
+            numba.float64,
+        )
+    )(
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(3),
+        array_in(3),
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+    ),
+)
+def _damper_bounds(
+    distance: np.ndarray,
+    pair_r_min: np.ndarray,
+    pair_r: np.ndarray,
+    normal: np.ndarray,
+    rows: np.ndarray,
+    deceleration: np.ndarray,
+    velocities: np.ndarray,
+    u_prev: np.ndarray,
+    u_max: np.ndarray,
+    xi: float,
+    share: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:  # pragma: no cover
+    """The fields of :class:`DamperBounds`."""
+    n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
+    r_min, decel, bound = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
+    binds = np.zeros((n, m), np.bool_)
+    reverse = 0.0
+    for o in range(n):
+        for j in range(m):
+            r_min[o, j] = pair_r_min[o, j] + DAMPER_BUFFER
+            gap = distance[o, j] - r_min[o, j]
+            decel[o, j] = max(share * deceleration[o, j], BRAKING_FLOOR)
+            allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])  # the band r − r_min
+            if gap > 0.0:
+                allowed = min(allowed, math.sqrt(2.0 * decel[o, j] * gap))
+            feed = 0.0
+            for i in range(3):
+                feed += normal[o, j, i] * velocities[o, i]
+            bound[o, j] = allowed - feed
+            rate, offer = 0.0, max(rows[o, j, 0], 0.0) * u_max[0]
+            for k in range(nu):
+                rate += rows[o, j, k] * u_prev[k]
+                if k > 0:
+                    offer += abs(rows[o, j, k]) * u_max[k]
+            reach = -rate + deceleration[o, j] * dt  # the most −(rows·u) can be
+            binds[o, j] = deceleration[o, j] > MOVABLE and reach >= bound[o, j] - 1e-9
+            half = max(0.5 * offer, REVERSE_WIDTH)
+            x = min(max((-bound[o, j] - 0.5 * offer) / half, 0.0), 1.0)
+            helps = min(max(-rows[o, j, 0], 0.0), 1.0)
+            reverse = max(reverse, x * x * (3.0 - 2.0 * x) * helps)
+    return r_min, decel, bound, binds, reverse

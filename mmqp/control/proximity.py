@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from ..geometry.distances import distances_to_parts, prism_distances
+from ..geometry.distances import _part_distances, _prism_distances
 from ..params import Params
 from ..robot import Robot
 
@@ -65,18 +65,6 @@ def released(r_min: np.ndarray, elapsed: float, params: Params) -> np.ndarray:
     return r_min - (params.r_sup - params.r_inf) * max(elapsed, 0.0) / R_MIN_RELEASE
 
 
-def pair_radii(speed: np.ndarray, params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """r_min, r_m, r in [m] for relative speeds in [m/s] (:func:`~mmqp.geometry.gains.safety_radii`, vectorised)."""
-    ratio = np.clip((speed - params.v_inf) / (params.v_sup - params.v_inf), 0.0, 1.0)
-    return radii_of(params.r_inf + ratio * (params.r_sup - params.r_inf))
-
-
-def radii_of(r_min: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """r_min, r_m = (r_min + r)/2 and r = 4/3·r_min in [m], as :func:`~mmqp.geometry.gains.safety_radii`."""
-    r = r_min * (4.0 / 3.0)
-    return r_min, 0.5 * (r_min + r), r
-
-
 def proximity(
     robot: Robot,
     q: np.ndarray,
@@ -100,38 +88,66 @@ def proximity(
         r_min_floor: (n, m) least r_min of each pair in [m]: the previous tick's, less what
             :data:`R_MIN_RELEASE` lets it fall since (none if omitted).
     """
-    data = robot.data
     x, y, theta = q[:3].tolist()
-    sites = robot.site_positions_view(q)
-    empty = robot.outline_edges(params.pointed, params.alpha_mp)[:0]
-    seg = distances_to_parts(
-        obstacles, sites, robot.segment_sites, empty, x, y, theta, np.zeros(len(obstacles), bool)
+    floor = _NO_FLOOR if r_min_floor is None else r_min_floor
+    return Proximity(
+        *_proximity(
+            obstacles,
+            velocities,
+            robot.site_positions_view(q),
+            robot.segment_sites,
+            robot.outline_edges(params.pointed, params.alpha_mp),
+            x,
+            y,
+            theta,
+            robot.base.height,
+            robot.data.xpos,
+            robot.part_body_ids,
+            robot.body_jacobians(),
+            S,
+            u_prev,
+            params.u_dot_max(robot.n_arm),
+            params.r_inf,
+            params.r_sup,
+            params.v_inf,
+            params.v_sup,
+            floor,
+        )
     )
-    outline = robot.outline_edges(params.pointed, params.alpha_mp)
-    base = prism_distances(obstacles, outline, x, y, theta, robot.base.height)
-    distance = np.concatenate([seg.distance, base.distance[:, None]], axis=1)
-    point = np.concatenate([seg.closest, base.closest[:, None]], axis=1)
-    body = robot.part_body_ids
-    jac = robot.body_jacobians()  # (m, 2, 3, nv) at each part's body origin
-    rows, normal, r_min, closing, deceleration = _pair_rows(
-        point,
-        obstacles,
-        base.normal,
-        data.xpos[body],
-        jac,
-        S,
+
+
+_NO_FLOOR = np.zeros((0, 0))
+_NO_FLOOR.setflags(write=False)
+_NO_EE_FLOOR = np.zeros(0)
+_NO_EE_FLOOR.setflags(write=False)
+
+
+def ee_pairs(
+    p_ee: np.ndarray,
+    jac_ee: np.ndarray,
+    u_prev: np.ndarray,
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    params: Params,
+    r_min_floor: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every obstacle against the end effector: (n,) distances [m], (n, 3) unit normals from
+    the obstacle to the end effector (+z where they coincide) and (n, 3) radii r_min, r_m, r
+    [m], r_min from the speed at which the obstacle closes in on the end effector under
+    ``u_prev`` (``jac_ee`` (6, nu) its Jacobian in u), no lower than ``r_min_floor`` (n,)."""
+    floor = _NO_EE_FLOOR if r_min_floor is None else r_min_floor
+    return _ee_pairs(
+        p_ee,
+        jac_ee,
         u_prev,
+        obstacles,
         velocities,
-        params.u_dot_max(robot.n_arm),
         params.r_inf,
         params.r_sup,
         params.v_inf,
         params.v_sup,
+        floor,
     )
-    if r_min_floor is not None and r_min_floor.shape == r_min.shape:
-        np.maximum(r_min, r_min_floor, out=r_min)
-    _, r_m, r = radii_of(r_min)
-    return Proximity(distance, point, normal, body, rows, r_min, r_m, r, closing, deceleration)
 
 
 @kernel(
@@ -234,3 +250,162 @@ def _pair_rows(
             closing[o, j] = feed - rate
             decel[o, j] = dec
     return rows, normal, r_min, closing, decel
+
+
+@kernel(
+    numba.types.Tuple(
+        (
+            numba.float64[:, :],
+            numba.float64[:, :, :],
+            numba.float64[:, :, :],
+            numba.int64[:],
+            numba.float64[:, :, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+        )
+    )(
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(2, numba.int64),
+        array_in(3),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(2),
+        array_in(1, numba.int64),
+        array_in(4),
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(2),
+    ),
+)
+def _proximity(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    height: float,
+    xpos: np.ndarray,
+    body: np.ndarray,
+    jac: np.ndarray,
+    S: np.ndarray,
+    u_prev: np.ndarray,
+    u_dot_max: np.ndarray,
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+    floor: np.ndarray,
+) -> tuple[np.ndarray, ...]:  # pragma: no cover (compiled)
+    """The fields of :class:`Proximity` in one call: the segments' and the base's distances,
+    each pair's rows (:func:`_pair_rows`) and its radii, r_min no lower than ``floor`` where
+    ``floor`` has the pairs' shape."""
+    n = obstacles.shape[0]
+    seg = _part_distances(
+        obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_)
+    )
+    base_distance, base_closest, base_normal = _prism_distances(
+        obstacles, outline, x, y, theta, height
+    )
+    n_seg = segment_sites.shape[0]
+    m = n_seg + 1
+    distance = np.empty((n, m))
+    point = np.empty((n, m, 3))
+    for o in range(n):
+        for j in range(n_seg):
+            distance[o, j] = seg[0][o, j]
+            point[o, j] = seg[1][o, j]
+        distance[o, n_seg] = base_distance[o]
+        point[o, n_seg] = base_closest[o]
+    origin = np.empty((m, 3))
+    for j in range(m):
+        origin[j] = xpos[body[j]]
+    rows, normal, r_min, closing, decel = _pair_rows(
+        point,
+        obstacles,
+        base_normal,
+        origin,
+        jac,
+        S,
+        u_prev,
+        velocities,
+        u_dot_max,
+        r_inf,
+        r_sup,
+        v_inf,
+        v_sup,
+    )
+    if floor.shape[0] == n and floor.shape[1] == m:
+        for o in range(n):
+            for j in range(m):
+                r_min[o, j] = max(r_min[o, j], floor[o, j])
+    r = r_min * (4.0 / 3.0)
+    r_m = 0.5 * (r_min + r)
+    return distance, point, normal, body.copy(), rows, r_min, r_m, r, closing, decel
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:], numba.float64[:, :], numba.float64[:, :]))(
+        array_in(1),
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(1),
+    ),
+)
+def _ee_pairs(
+    p_ee: np.ndarray,
+    jac_ee: np.ndarray,
+    u_prev: np.ndarray,
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+    floor: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    """:func:`ee_pairs`."""
+    n, nu = obstacles.shape[0], u_prev.shape[0]
+    velocity = np.zeros(3)  # the end effector's under u_prev
+    for i in range(3):
+        for k in range(nu):
+            velocity[i] += jac_ee[i, k] * u_prev[k]
+    distance, normal, radii = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+    for o in range(n):
+        gx, gy, gz = p_ee[0] - obstacles[o, 0], p_ee[1] - obstacles[o, 1], p_ee[2] - obstacles[o, 2]
+        d = np.sqrt(gx * gx + gy * gy + gz * gz)
+        distance[o] = d
+        if d > 1e-12:
+            normal[o, 0], normal[o, 1], normal[o, 2] = gx / d, gy / d, gz / d
+        else:
+            normal[o, 0], normal[o, 1], normal[o, 2] = 0.0, 0.0, 1.0
+        closing = 0.0
+        for i in range(3):
+            closing += normal[o, i] * (velocities[o, i] - velocity[i])
+        ratio = min(max((max(closing, 0.0) - v_inf) / (v_sup - v_inf), 0.0), 1.0)
+        r_min = r_inf + ratio * (r_sup - r_inf)
+        if floor.shape[0] == n:
+            r_min = max(r_min, floor[o])
+        r = r_min * (4.0 / 3.0)
+        radii[o, 0], radii[o, 1], radii[o, 2] = r_min, 0.5 * (r_min + r), r
+    return distance, normal, radii

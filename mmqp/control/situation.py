@@ -20,7 +20,7 @@ from ..geometry.rotations import orientation_error_rows
 from ..geometry.trajectories import BaseReference, EEReference, base_reference, ee_reference
 from ..params import Params
 from ..robot import Robot
-from .proximity import Proximity, pair_radii, proximity, radii_of
+from .proximity import Proximity, ee_pairs, proximity
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
 _UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
@@ -316,16 +316,15 @@ def observe(
         worst = np.argmin(margin, axis=1)
         rows = np.arange(len(obstacles))
         per_obstacle, r_mins = pairs.distance[rows, worst], pairs.r_min[rows, worst]
-        offsets = p_ee[None, :] - obstacles
-        ee_distance = np.sqrt((offsets * offsets).sum(axis=1))
-        ee_normal = offsets / np.maximum(ee_distance, 1e-12)[:, None]
-        ee_normal[ee_distance <= 1e-12] = _UP
-        relative = velocities - jac_ee[:3] @ u_prev
-        closing = np.maximum(np.einsum("ni,ni->n", ee_normal, relative), 0.0)
-        r_min_ee = pair_radii(closing, params)[0]
-        if r_min_floor is not None and r_min_floor[1].shape == r_min_ee.shape:
-            np.maximum(r_min_ee, r_min_floor[1], out=r_min_ee)
-        ee_radii = np.stack(radii_of(r_min_ee), 1)
+        ee_distance, ee_normal, ee_radii = ee_pairs(
+            p_ee,
+            jac_ee,
+            u_prev,
+            obstacles,
+            velocities,
+            params,
+            None if r_min_floor is None else r_min_floor[1],
+        )
     else:
         per_obstacle, r_mins, pairs = np.zeros(0), np.zeros(0), None
         ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))

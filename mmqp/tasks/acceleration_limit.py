@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import mink
+import numba
 import numpy as np
 import numpy.typing as npt
 
+from .._jit import array_in, kernel
 from .velocity_limit import UnicycleVelocityLimit, limit_arguments
 
 if TYPE_CHECKING:
@@ -103,38 +106,15 @@ class AccelerationLimit(UnicycleVelocityLimit):
         :data:`REVERSE_EASE` of v's deceleration limit, its acceleration ramping there at the
         jerk limit.
         """
-        step = self.u_dot_max * dt
-        jerky = jerk and self.jerk_time > 0.0
-        j = self.u_dot_max / self.jerk_time if jerky else None  # the jerk limit [unit/s³]
-        top, bottom = self.u_max, -self.u_max
-        if self.reverse_max < self.u_max[0]:
-            bottom = bottom.copy()
-            ease = -self.previous[0] - REVERSE_EASE * step[0]
-            if j is not None:  # the easing never asks v's acceleration to change faster than j
-                rise = self.previous_acceleration[0] + j[0] * dt
-                ease = max(ease, -(self.previous[0] + rise * dt))
-            bottom[0] = -max(self.reverse_max, ease)
-        upper = np.minimum(top, self.previous + step)
-        lower = np.maximum(bottom, self.previous - step)
-        lower = np.minimum(lower, upper)
-        if j is None:
-            return lower, upper
-        centre = self.previous + self.previous_acceleration * dt
-        reach = j * dt * dt
-        jerk_upper = np.minimum(upper, centre + reach)
-        jerk_lower = np.maximum(lower, centre - reach)
-        up_room = np.maximum(top - self.previous, 0.0)
-        down_room = np.maximum(self.previous - bottom, 0.0)
-        a_up = j * (np.sqrt(dt * dt + 2.0 * up_room / j) - dt)  # ramps down to 0 at U
-        a_down = j * (np.sqrt(dt * dt + 2.0 * down_room / j) - dt)
-        tight_upper = np.minimum(jerk_upper, self.previous + a_up * dt)
-        tight_lower = np.maximum(jerk_lower, self.previous - a_down * dt)
-        # The ramp-down to a bound gives way first (a velocity already too fast to land on its
-        # bound smoothly), then the jerk limit (a bound moving faster than it), then the box.
-        room, jerk_room = tight_lower <= tight_upper, jerk_lower <= jerk_upper
-        return (
-            np.where(room, tight_lower, np.where(jerk_room, jerk_lower, lower)),
-            np.where(room, tight_upper, np.where(jerk_room, jerk_upper, upper)),
+        jerk_time = self.jerk_time if jerk and self.jerk_time > 0.0 else 0.0
+        return _bounds(
+            self.previous,
+            self.previous_acceleration,
+            self.u_dot_max,
+            self.u_max,
+            float(self.reverse_max),
+            float(jerk_time),
+            float(dt),
         )
 
     def compute_qp_inequalities(
@@ -157,3 +137,57 @@ def brake(u_prev: np.ndarray, u_dot_max: np.ndarray, dt: float) -> np.ndarray:
         return np.zeros_like(u_prev)
     ratio = float(np.min(u_dot_max[moving] * dt / np.abs(u_prev[moving])))
     return u_prev * max(0.0, 1.0 - ratio)
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:], numba.float64[:]))(
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+    )
+)
+def _bounds(
+    previous: np.ndarray,
+    acceleration: np.ndarray,
+    u_dot_max: np.ndarray,
+    u_max: np.ndarray,
+    reverse_max: float,
+    jerk_time: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """:meth:`AccelerationLimit.bounds` per component (``jerk_time`` 0: no jerk limit)."""
+    nu = previous.size
+    lower, upper = np.empty(nu), np.empty(nu)
+    for i in range(nu):
+        u, step = previous[i], u_dot_max[i] * dt
+        top, bottom = u_max[i], -u_max[i]
+        if i == 0 and reverse_max < u_max[0]:
+            ease = -u - REVERSE_EASE * step
+            if jerk_time > 0.0:  # the easing never asks v's acceleration to change faster than j
+                rise = acceleration[0] + u_dot_max[0] / jerk_time * dt
+                ease = max(ease, -(u + rise * dt))
+            bottom = -max(reverse_max, ease)
+        up = min(top, u + step)
+        lo = min(max(bottom, u - step), up)
+        if jerk_time <= 0.0:
+            lower[i], upper[i] = lo, up
+            continue
+        j = u_dot_max[i] / jerk_time  # the jerk limit [unit/s³]
+        centre, reach = u + acceleration[i] * dt, j * dt * dt
+        jerk_up, jerk_lo = min(up, centre + reach), max(lo, centre - reach)
+        a_up = j * (math.sqrt(dt * dt + 2.0 * max(top - u, 0.0) / j) - dt)  # ramps down to 0 at U
+        a_down = j * (math.sqrt(dt * dt + 2.0 * max(u - bottom, 0.0) / j) - dt)
+        tight_up, tight_lo = min(jerk_up, u + a_up * dt), max(jerk_lo, u - a_down * dt)
+        # The ramp-down to a bound gives way first (a velocity already too fast to land on its
+        # bound smoothly), then the jerk limit (a bound moving faster than it), then the box.
+        if tight_lo <= tight_up:
+            lower[i], upper[i] = tight_lo, tight_up
+        elif jerk_lo <= jerk_up:
+            lower[i], upper[i] = jerk_lo, jerk_up
+        else:
+            lower[i], upper[i] = lo, up
+    return lower, upper

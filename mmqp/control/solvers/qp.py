@@ -230,16 +230,22 @@ class QPSolver:
         bounds = (
             None
             if prox is None
-            else damper_bounds(prox, sit.velocities, xi, self.params.braking_share)
+            else damper_bounds(
+                prox,
+                sit.velocities,
+                xi,
+                self.params.braking_share,
+                sit.u_prev,
+                self.motion.u_max,
+                self.dt,
+            )
         )
-        pairs = [] if bounds is None else braking_pairs(sit, bounds, self.dt)
+        pairs = [] if bounds is None else braking_pairs(sit, bounds)
         exits = exit_pairs(sit, q, self.robot, self.params, xi, self.dt)
         self.dampers.set_pairs(pairs + exits)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
-        self.allowance = reverse_allowance(
-            sit, None if bounds is None else bounds[2], xi, self.motion.u_max, exits, (x, y, theta)
-        )
+        self.allowance = reverse_allowance(sit, bounds, xi, self.motion.u_max, exits, (x, y, theta))
         self.motion.reverse_max = self.allowance
 
     def primary(self, q: np.ndarray, sit: Situation) -> list[Attempt]:
