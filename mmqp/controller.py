@@ -7,9 +7,11 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import mink
+import numba
 import numpy as np
 import numpy.typing as npt
 
+from ._jit import array_in, kernel
 from .control.assemble import TickProblem
 from .control.backends import check_backend
 from .control.proximity import released
@@ -142,7 +144,6 @@ class Controller:
         self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
         self._u_step = self.params.u_dot_max(robot.n_arm) * self.dt  # the largest Δu a tick
         self._wheel_limit_tol = self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
-        self._limits = list(zip(self._u_max.tolist(), self._u_max_tol.tolist(), strict=True))
 
     @classmethod
     def from_scenario(
@@ -336,28 +337,21 @@ class Controller:
 
     def _guard(self, solution: Solution, sit: Situation) -> Command:
         """Never NaN, never above the limits: round-off is clipped and reported, anything else stops."""
-        u, status, reason = solution.u, solution.status, solution.reason
-        values = u.tolist()  # a handful of plain floats: cheaper than numpy's reductions
-        excess = 0.0
-        for x, (limit, limit_tol) in zip(values, self._limits, strict=True):
-            if not abs(x) <= limit_tol:  # also NaN
-                return self._stop(solution, sit)
-            excess = max(excess, abs(x) - limit)
+        u, status, reason = np.asarray(solution.u, float), solution.status, solution.reason
+        accelerations = isinstance(self._solver, QPSolver)  # only the qp mode has them
+        ok, clipped, excess, over = _check_limits(
+            u, self._u_prev, self._u_max, self._u_max_tol, self._u_step, accelerations
+        )
+        if not ok:
+            return self._stop(solution, sit)
         if excess > 0.0:  # round-off above a limit
-            u = np.minimum(np.maximum(u, -self._u_max), self._u_max)
             note = f"guard: clipped round-off of {excess:.1e} above a velocity limit"
             reason = f"{reason}; {note}" if reason else note
-        if isinstance(self._solver, QPSolver):  # the acceleration limits, the same way
-            lower = np.maximum(-self._u_max, self._u_prev - self._u_step)
-            upper = np.minimum(self._u_max, self._u_prev + self._u_step)
-            slack = (upper - lower) * LIMIT_RTOL + 1e-12
-            over = float(np.max(np.maximum(u - upper, lower - u)))
-            if over > float(np.min(slack)):
-                return self._stop(solution, sit)
-            if over > _ROUNDING:
-                u = np.minimum(np.maximum(u, lower), upper)
-                note = f"guard: clipped round-off of {over:.1e} above an acceleration limit"
-                reason = f"{reason}; {note}" if reason else note
+        if over > _ROUNDING:
+            note = f"guard: clipped round-off of {over:.1e} above an acceleration limit"
+            reason = f"{reason}; {note}" if reason else note
+        if excess > 0.0 or over > _ROUNDING:
+            u = clipped
         wheels = self.robot.wheel_speeds(float(u[0]), float(u[1]))
         left, right = wheels.tolist()
         checked = self.solver != "closed_form"  # the paper's law has no wheel limit
@@ -416,3 +410,47 @@ def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
     seed = robot.home.copy()
     seed[:3] = scenario.base_start
     return robot.inverse_kinematics(vector_to_pose(scenario.ee_start), seed)
+
+
+@kernel(
+    numba.types.Tuple((numba.boolean, numba.float64[:], numba.float64, numba.float64))(
+        array_in(1), array_in(1), array_in(1), array_in(1), array_in(1), numba.boolean
+    )
+)
+def _check_limits(
+    u: np.ndarray,
+    u_prev: np.ndarray,
+    u_max: np.ndarray,
+    u_max_tol: np.ndarray,
+    u_step: np.ndarray,
+    accelerations: bool,
+) -> tuple[bool, np.ndarray, float, float]:  # pragma: no cover (compiled)
+    """The guard's check of a command u (nu,): whether it may be sent (finite, within the
+    velocity limits ``u_max`` to the tolerance ``u_max_tol`` and, with ``accelerations``,
+    within one tick's change ``u_step`` of ``u_prev`` to :data:`LIMIT_RTOL` of that window);
+    u with the round-off clipped; the round-off above a velocity limit and above an
+    acceleration limit (≤ 0: none)."""
+    nu = u.shape[0]
+    out = np.empty(nu)
+    excess = 0.0
+    for i in range(nu):
+        if not abs(u[i]) <= u_max_tol[i]:  # also NaN
+            return False, out, 0.0, 0.0
+        excess = max(excess, abs(u[i]) - u_max[i])
+        out[i] = min(max(u[i], -u_max[i]), u_max[i])
+    if not accelerations:
+        return True, out, excess, 0.0
+    over, slack = -np.inf, np.inf
+    for i in range(nu):
+        lower = max(-u_max[i], u_prev[i] - u_step[i])
+        upper = min(u_max[i], u_prev[i] + u_step[i])
+        slack = min(slack, (upper - lower) * LIMIT_RTOL + 1e-12)
+        over = max(over, out[i] - upper, lower - out[i])
+    if over > slack:
+        return False, out, excess, over
+    if over > _ROUNDING:
+        for i in range(nu):
+            lower = max(-u_max[i], u_prev[i] - u_step[i])
+            upper = min(u_max[i], u_prev[i] + u_step[i])
+            out[i] = min(max(out[i], lower), upper)
+    return True, out, excess, over

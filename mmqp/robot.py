@@ -130,7 +130,17 @@ class Robot:
         #: Body of each part the proximity pass measures: the segments', then the base's.
         self.part_body_ids = np.append(self.segment_body_ids, self.base_body_id)
         self.part_body_ids.setflags(write=False)
-        self._body_jac = np.zeros((len(self.part_body_ids), 2, 3, model.nv))
+        #: (n_parts, nv) whether each dof moves each part's body (its chain to the world),
+        #: and each part's root body: :meth:`kinematic_tree` (read-only).
+        self.part_dofs = np.zeros((len(self.part_body_ids), model.nv), dtype=bool)
+        for k, body in enumerate(self.part_body_ids.tolist()):
+            while body > 0:
+                start = int(model.body_dofadr[body])
+                self.part_dofs[k, start : start + int(model.body_dofnum[body])] = True
+                body = int(model.body_parentid[body])
+        self.part_dofs.setflags(write=False)
+        self.part_roots = np.array(model.body_rootid[self.part_body_ids], dtype=np.int64)
+        self.part_roots.setflags(write=False)
         self.joint_range = np.array(model.jnt_range[3:], dtype=float)
         limited = np.array(model.jnt_limited[3:], dtype=bool)
         self.joint_range[~limited] = (-np.inf, np.inf)
@@ -301,14 +311,6 @@ class Robot:
         self._update(q)
         mujoco.mj_jac(self.model, self.data, self._jacp, None, p_world, body_id)
         return np.dot(self._jacp, self.map_at(float(q[2])))
-
-    def body_jacobians(self) -> np.ndarray:
-        """(n_parts, 2, 3, nv) translational and rotational Jacobians of each part's body at
-        its origin, at the configuration the data holds (one buffer, rewritten every call)."""
-        jac = self._body_jac
-        for k, body in enumerate(self.part_body_ids.tolist()):
-            mujoco.mj_jacBody(self.model, self.data, jac[k, 0], jac[k, 1], body)
-        return jac
 
     def map_at(self, theta: float) -> np.ndarray:
         """S(θ) of Eq. (2) (:meth:`base_map`), one buffer updated when θ changes (read-only)."""

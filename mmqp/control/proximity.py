@@ -101,9 +101,10 @@ def proximity(
             y,
             theta,
             robot.base.height,
-            robot.data.xpos,
             robot.part_body_ids,
-            robot.body_jacobians(),
+            robot.data.cdof,
+            robot.data.subtree_com[robot.part_roots],
+            robot.part_dofs,
             S,
             u_prev,
             params.u_dot_max(robot.n_arm),
@@ -164,7 +165,8 @@ def ee_pairs(
         array_in(2),
         array_in(2),
         array_in(2),
-        array_in(4),
+        array_in(2),
+        array_in(2, numba.boolean),
         array_in(2),
         array_in(1),
         array_in(2),
@@ -179,8 +181,9 @@ def _pair_rows(
     point: np.ndarray,
     obstacles: np.ndarray,
     base_normal: np.ndarray,
-    origin: np.ndarray,
-    jac: np.ndarray,
+    cdof: np.ndarray,
+    root_com: np.ndarray,
+    dofs: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
     velocities: np.ndarray,
@@ -193,28 +196,20 @@ def _pair_rows(
     """Per pair: the rows n̂ᵀJ_P S, the normal, r_min, the closing speed and the deceleration.
 
     The last part is the base (its normal given); the others' normals point from the obstacle
-    to P (+z where they coincide). J_P = J_b − [P − x_b]× J_r from each part's body Jacobian
-    ``jac[j] = (J_b, J_r)`` at its origin x_b.
+    to P (+z where they coincide). J_P as MuJoCo's ``mj_jac`` builds it: column d of a dof
+    that moves part j (``dofs[j, d]``) is ``cdof_lin,d + cdof_rot,d × (P − c_j)``, c_j the
+    centre of mass of the part's kinematic tree (``root_com[j]``), from MuJoCo's ``cdof``.
     """
     n, m = point.shape[0], point.shape[1]
     nv, nu = S.shape[0], S.shape[1]
-    JS = np.zeros((m, 2, 3, nu))
-    for j in range(m):
-        for a in range(2):
-            for i in range(3):
-                for k in range(nu):
-                    acc = 0.0
-                    for d in range(nv):
-                        acc += jac[j, a, i, d] * S[d, k]
-                    JS[j, a, i, k] = acc
     rows = np.empty((n, m, nu))
     normal = np.empty((n, m, 3))
     r_min = np.empty((n, m))
     closing = np.empty((n, m))
     decel = np.empty((n, m))
-    lever = np.empty(3)
     nrm = np.empty(3)
     cr = np.empty(3)
+    per_dof = np.empty(nv)
     for o in range(n):
         for j in range(m):
             if j == m - 1:
@@ -229,17 +224,27 @@ def _pair_rows(
                     nrm[0], nrm[1], nrm[2] = gx / g, gy / g, gz / g
                 else:
                     nrm[0], nrm[1], nrm[2] = 0.0, 0.0, 1.0
+            lx = point[o, j, 0] - root_com[j, 0]
+            ly = point[o, j, 1] - root_com[j, 1]
+            lz = point[o, j, 2] - root_com[j, 2]
             for i in range(3):
                 normal[o, j, i] = nrm[i]
-                lever[i] = point[o, j, i] - origin[j, i]
-            cr[0] = lever[1] * nrm[2] - lever[2] * nrm[1]  # (P − x_b) × n̂
-            cr[1] = lever[2] * nrm[0] - lever[0] * nrm[2]
-            cr[2] = lever[0] * nrm[1] - lever[1] * nrm[0]
+            cr[0] = ly * nrm[2] - lz * nrm[1]  # (P − c_j) × n̂
+            cr[1] = lz * nrm[0] - lx * nrm[2]
+            cr[2] = lx * nrm[1] - ly * nrm[0]
+            for d in range(nv):  # n̂ᵀJ_P, per dof
+                if dofs[j, d]:
+                    per_dof[d] = (
+                        nrm[0] * cdof[d, 3] + nrm[1] * cdof[d, 4] + nrm[2] * cdof[d, 5]
+                        + cr[0] * cdof[d, 0] + cr[1] * cdof[d, 1] + cr[2] * cdof[d, 2]
+                    )  # fmt: skip
+                else:
+                    per_dof[d] = 0.0
             rate, dec = 0.0, 0.0
             for k in range(nu):
                 row = 0.0
-                for i in range(3):
-                    row += nrm[i] * JS[j, 0, i, k] + cr[i] * JS[j, 1, i, k]
+                for d in range(nv):
+                    row += per_dof[d] * S[d, k]
                 rows[o, j, k] = row
                 rate += row * u_prev[k]
                 dec += abs(row) * u_dot_max[k]
@@ -276,9 +281,10 @@ def _pair_rows(
         numba.float64,
         numba.float64,
         numba.float64,
-        array_in(2),
         array_in(1, numba.int64),
-        array_in(4),
+        array_in(2),
+        array_in(2),
+        array_in(2, numba.boolean),
         array_in(2),
         array_in(1),
         array_in(1),
@@ -299,9 +305,10 @@ def _proximity(
     y: float,
     theta: float,
     height: float,
-    xpos: np.ndarray,
     body: np.ndarray,
-    jac: np.ndarray,
+    cdof: np.ndarray,
+    root_com: np.ndarray,
+    dofs: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
     u_dot_max: np.ndarray,
@@ -331,15 +338,13 @@ def _proximity(
             point[o, j] = seg[1][o, j]
         distance[o, n_seg] = base_distance[o]
         point[o, n_seg] = base_closest[o]
-    origin = np.empty((m, 3))
-    for j in range(m):
-        origin[j] = xpos[body[j]]
     rows, normal, r_min, closing, decel = _pair_rows(
         point,
         obstacles,
         base_normal,
-        origin,
-        jac,
+        cdof,
+        root_com,
+        dofs,
         S,
         u_prev,
         velocities,

@@ -92,8 +92,10 @@ def blended_weights(sit: Situation, params: Params, n_arm: int) -> np.ndarray:
         return zone_weights(3, n_arm, params)
     if share == 1.0:
         return zone_weights(2, n_arm, params)
-    w3, w2 = zone_weights(3, n_arm, params), zone_weights(2, n_arm, params)
-    return np.exp((1.0 - share) * np.log(w3) + share * np.log(w2))
+    (w_mp3, w_a3), (w_mp2, w_a2) = (params.w_mp, params.w_a), (params.zone2_w_mp, params.zone2_w_a)
+    w_mp = math.exp((1.0 - share) * math.log(w_mp3) + share * math.log(w_mp2))
+    w_a = math.exp((1.0 - share) * math.log(w_a3) + share * math.log(w_a2))
+    return np.array([w_mp, w_mp] + [w_a] * n_arm)
 
 
 def ee_repulsion(sit: Situation, v_rep: float) -> np.ndarray:
