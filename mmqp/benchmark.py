@@ -9,7 +9,7 @@ from typing import Any
 import mink
 import numpy as np
 
-from .controller import Controller
+from .controller import Controller, Stages
 from .robot import Robot
 from .scenario import Scenario
 from .simulation import simulate
@@ -65,10 +65,17 @@ class Timing:
 
     tick_us: np.ndarray
     yardstick_us: np.ndarray
+    stages_us: np.ndarray | None = None
 
     def summary(self) -> dict[str, Any]:
-        """Ticks; median, p99, p99.9 and max of the ticks; the yardstick's median; their ratio."""
+        """Ticks; median, p99, p99.9 and max of the ticks; the yardstick's median; their ratio;
+        the median of each stage of a tick (:class:`~mmqp.controller.Stages`) and its ratio."""
         median, yardstick = float(np.median(self.tick_us)), float(np.median(self.yardstick_us))
+        stages = {}
+        if self.stages_us is not None:
+            for name, column in zip(Stages._fields, self.stages_us.T, strict=True):
+                stages[f"{name}_us_median"] = float(np.median(column))
+                stages[f"{name}_ratio"] = float(np.median(column)) / yardstick
         return {
             "ticks": int(self.tick_us.size),
             "tick_us_median": median,
@@ -77,6 +84,7 @@ class Timing:
             "tick_us_max": float(np.max(self.tick_us)),
             "yardstick_us_median": yardstick,
             "ratio": median / yardstick,
+            **stages,
         }
 
 
@@ -97,7 +105,7 @@ def time_ticks(scenario: Scenario, solver: str, backend: str, repeat: int = 3) -
     """
     log = simulate(scenario, solver=solver, backend=backend).log
     states = [(q, t, *scenario.obstacle_state(t)) for q, t in zip(log["q"], log["t"], strict=True)]
-    ticks, yardsticks = [], []
+    ticks, yardsticks, stages = [], [], []
     for _ in range(repeat):
         controller = Controller.from_scenario(scenario, solver=solver, backend=backend)
         yardstick = Yardstick(controller.robot, backend, scenario.dt)
@@ -105,5 +113,6 @@ def time_ticks(scenario: Scenario, solver: str, backend: str, repeat: int = 3) -
             start = time.perf_counter()
             controller.step(q, t, obstacles, velocities)
             ticks.append((time.perf_counter() - start) * 1e6)
+            stages.append(controller.stages)
             yardsticks.append(yardstick.tick())
-    return Timing(np.array(ticks), np.array(yardsticks))
+    return Timing(np.array(ticks), np.array(yardsticks), np.array(stages) * 1e6)

@@ -8,12 +8,8 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from .benchmark import BUDGET_RATIO, time_ticks
-from .control.backends import available_backends
-from .controller import SOLVERS
 from .errors import (
     InvalidInputError,
     MissingDependencyError,
@@ -22,7 +18,15 @@ from .errors import (
     UnknownNameError,
 )
 from .scenario import MAX_TICKS, Scenario, check_ticks, list_scenarios, load_scenario
-from .simulation import METRIC_UNITS, Result, simulate
+
+if TYPE_CHECKING:
+    from .simulation import Result
+
+# The controller's modules (MuJoCo, mink, qpsolvers, the compiled kernels) are imported by
+# the commands that need them: ``--help`` and ``list`` start at once.
+
+#: The solvers the command line offers (``mmqp.SOLVERS``; a test keeps the two the same).
+SOLVERS = ("closed_form", "qp_equivalent", "qp")
 
 #: Exit codes: success; the run failed (its verdict); bad input (a file, key, value or option,
 #: an unreachable start pose included); the environment lacks something (no display, no
@@ -92,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
         "mink.solve_ik",
         description="Time Controller.step over a closed-loop run of the scenario; each tick is "
         "followed by one bare mink.solve_ik (one frame task, two limits), the yardstick of the "
-        f"tick budget (100 µs where that solve takes 80: a ratio of {BUDGET_RATIO:.2f}).",
+        "tick budget (100 µs where that solve takes 80: a ratio of 1.25).",
     )
     bench.add_argument(
         "scenario",
@@ -126,7 +130,8 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--backend",
         default="daqp",
-        help=f"QP backend of the QP solvers, one of {available_backends()} (default daqp)",
+        help="QP backend of the QP solvers: a qpsolvers name (daqp, quadprog, osqp, proxqp, "
+        "clarabel …; an unknown or missing one is named with those installed; default daqp)",
     )
 
 
@@ -216,6 +221,7 @@ def _render(
     args: argparse.Namespace, result: Result | None = None, scenario: Scenario | None = None
 ) -> str:
     from .render import render_video
+    from .simulation import simulate
 
     scenario = scenario or _scenario(args)
     if result is None:
@@ -278,6 +284,8 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _json_cell(value: float | str | None) -> float | int | str | None:
     """A table cell for JSON: non-finite numbers and the "–" of no backend as null."""
+    import numpy as np
+
     if value is None or isinstance(value, str):
         return None if value == "–" else value
     if isinstance(value, int | np.integer):
@@ -337,6 +345,10 @@ TIMING_NOTE = (
 
 
 def _format_table(metrics: dict[str, float]) -> str:
+    import numpy as np
+
+    from .simulation import METRIC_UNITS
+
     lines = []
     for key, value in metrics.items():
         unit = METRIC_UNITS.get(key, "")
@@ -364,6 +376,8 @@ def _check_writable(folder: Path) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .simulation import simulate
+
     scenario = _scenario(args)
     if args.plot and not args.out:
         raise InvalidInputError("--plot needs --out DIR to write the figures into")
@@ -399,6 +413,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    from .benchmark import BUDGET_RATIO, time_ticks
+
     scenario = _scenario(args)
     solvers, backends = _split(args.solvers), _split(args.backends)
     for solver in solvers:
@@ -432,6 +448,15 @@ def _bench(args: argparse.Namespace) -> int:
                     f"{row['tick_us_p99']:>7.0f}µs {row['tick_us_p999']:>7.0f}µs "
                     f"{row['tick_us_max']:>7.0f}µs "
                     f"{row['yardstick_us_median']:>7.0f}µs {row['ratio']:>6.2f}"
+                )
+                print(
+                    "  "
+                    + " " * 25
+                    + "stages (median µs, ratio): "
+                    + ", ".join(
+                        f"{name} {row[name + '_us_median']:.0f} ({row[name + '_ratio']:.2f})"
+                        for name in ("observe", "terms", "backend", "guard")
+                    )
                 )
     if not args.json:
         print(

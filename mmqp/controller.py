@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -68,6 +69,24 @@ class Command:
     reason: str = ""
     residuals: Residuals = field(default_factory=Residuals)
     info: dict[str, Any] = field(default_factory=dict)
+
+
+class Stages(NamedTuple):
+    """Wall time of each stage of the last tick in [s] (:attr:`Controller.stages`).
+
+    Attributes:
+        observe: The state validated, the kinematics, the :class:`Situation` (references,
+            zones, every pair's distances, rows and radii).
+        terms: The solver's own work besides its QP solves: the QP's terms set and assembled
+            (and the fallbacks built), or the closed form's law.
+        backend: The QP solves in the backend (0 for the closed form).
+        guard: The limit checks of the command.
+    """
+
+    observe: float = 0.0
+    terms: float = 0.0
+    backend: float = 0.0
+    guard: float = 0.0
 
 
 class ControllerState(NamedTuple):
@@ -137,6 +156,8 @@ class Controller:
         self._u_prev = np.zeros(robot.nu)
         self._a_prev = np.zeros(robot.nu)
         self._radii: tuple[float, np.ndarray, np.ndarray] | None = None  # t, pairs', ee's r_min
+        #: Where the last tick's time went (:class:`Stages`, zero before the first tick).
+        self.stages = Stages()
         self._solver = make_solver(
             solver, robot, self.params, self.backend, self.dt, tasks, constraints, limits
         )
@@ -299,12 +320,21 @@ class Controller:
         """
         if self.reference is None:  # hold the end-effector pose of the first tick
             self.reference = self._hold(self.robot.update(q))
+        start = time.perf_counter()
         q, sit, t, obstacles = self._observe(q, t, obstacles_xyz, obstacles_velocity)
         if isinstance(self._solver, QPSolver):
             self._check_joints(q)
         self._previous = (t, obstacles.copy())
+        observed = time.perf_counter()
         solution = self._solver.solve(q, sit)
+        solved = time.perf_counter()
         command = self._guard(solution, sit)
+        self.stages = Stages(
+            observed - start,
+            solved - observed - solution.backend_s,
+            solution.backend_s,
+            time.perf_counter() - solved,
+        )
         self._a_prev = (command.u - self._u_prev) / self.dt
         self._u_prev = command.u
         if sit.proximity is not None:

@@ -35,6 +35,24 @@ def test_time_ticks_pools_the_replays(scenario):
     assert np.all(timing.tick_us > 0) and np.all(timing.yardstick_us > 0)
 
 
+def test_the_stages_of_a_tick_add_up_to_the_tick(scenario):
+    """Every stage is timed, none twice: observe + terms + backend + guard is the tick's wall
+    time less the bookkeeping between them (a few µs), and the qp mode spends time in daqp."""
+    timing = time_ticks(scenario, "qp", "daqp", repeat=1)
+    stages = timing.stages_us
+    assert stages is not None and stages.shape == (timing.tick_us.size, 4)
+    assert np.all(stages >= 0.0)
+    assert np.all(stages[:, 2] > 0.0)  # every qp tick solves at least one QP
+    total = stages.sum(axis=1)
+    assert np.all(total <= timing.tick_us)
+    assert np.median(timing.tick_us - total) < 0.2 * np.median(timing.tick_us)
+    summary = timing.summary()
+    for name in ("observe", "terms", "backend", "guard"):
+        assert summary[f"{name}_ratio"] == pytest.approx(
+            summary[f"{name}_us_median"] / summary["yardstick_us_median"]
+        )
+
+
 def test_yardstick_solves_a_moving_target(robot):
     yardstick = Yardstick(robot)
     start = yardstick.configuration.q.copy()

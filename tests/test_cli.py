@@ -76,6 +76,51 @@ def test_installed_entry_point_lists_scenarios():
         assert name in done.stdout
 
 
+def test_the_command_line_offers_the_library_s_solvers():
+    from mmqp.cli import SOLVERS
+
+    assert mmqp.cli.SOLVERS == mmqp.SOLVERS == SOLVERS
+
+
+HEAVY = ("mujoco", "mink", "qpsolvers", "numba", "matplotlib")
+
+
+def test_help_and_list_import_nothing_heavy():
+    """``mmqp --help`` and ``mmqp list`` need neither MuJoCo nor the QP stack nor the kernels."""
+    code = (
+        "import sys, contextlib, io\n"
+        "from mmqp.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    main(['list'])\n"
+        "    try:\n"
+        "        main(['--help'])\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+        f"print([m for m in {HEAVY!r} if m in sys.modules])\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
+
+
+def test_import_mmqp_is_lazy_and_complete():
+    code = (
+        "import sys, mmqp\n"
+        f"print([m for m in {HEAVY!r} if m in sys.modules])\n"
+        "missing = [n for n in mmqp.__all__ if not hasattr(mmqp, n)]\n"
+        "print(missing, 'mujoco' in sys.modules)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    first, second = done.stdout.strip().splitlines()
+    assert first == "[]"  # nothing heavy on import
+    assert second == "[] True"  # every public name resolves, and loads what it needs
+
+
 def test_run_json_prints_one_object(capsys):
     assert main(["run", "example1_equal", "--json", "--quiet"]) == EXIT_OK  # default dt = 2 ms
     captured = capsys.readouterr()

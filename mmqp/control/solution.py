@@ -69,6 +69,8 @@ class Solution:
         n_dampers: Dampers in the tick's QP (qp mode).
         damper_slack: Largest relaxation of a damper bound in [m/s] (qp mode; 0 when every
             damper holds as written).
+        backend_s: Wall time of the tick's QP solves in the backend in [s] (qp mode; 0 for
+            the others, whose solves count as the solver's own work).
     """
 
     u: np.ndarray
@@ -77,3 +79,4 @@ class Solution:
     residuals: Residuals = field(default_factory=Residuals)
     n_dampers: int = 0
     damper_slack: float = 0.0
+    backend_s: float = 0.0

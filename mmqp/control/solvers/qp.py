@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -211,6 +212,7 @@ class QPSolver:
         self._scale = np.ones(robot.nu)
         #: The last tick's reverse allowance v_rev in [m/s], before any fallback opened it.
         self.allowance = float(self.motion.u_max[0])
+        self._backend_s = 0.0  # the tick's time in the backend's solves so far [s]
 
     # ----------------------------------------------------------------- the terms
     def _set_metric(self, weights: np.ndarray) -> None:
@@ -319,11 +321,15 @@ class QPSolver:
 
     def solve(self, q: np.ndarray, sit: Situation) -> Solution:
         """The tick's command: the primary QP, else the fallbacks in order, else a braking stop."""
-        return self._first(q, self.primary(q, sit), [])
+        self._backend_s = 0.0
+        solution = self._first(q, self.primary(q, sit), [])
+        solution.backend_s = self._backend_s
+        return solution
 
     def solve_fallbacks(self, q: np.ndarray, sit: Situation, reason: str) -> Solution:
         """Only the fallback chain, for another solver whose QP failed with ``reason``: the
         dampers relaxed, then a stop (zero: that solver has no acceleration limits)."""
+        self._backend_s = 0.0
         self._set_common(q, sit)
         attempt = Attempt(
             Status.DAMPERS_RELAXED,
@@ -398,6 +404,7 @@ class QPSolver:
     ) -> tuple[np.ndarray | None, str]:
         """The tick's backend on ``problem``; with ``check``, a "no solution" is checked by
         :data:`RELAXED_BACKEND` (reported in the note)."""
+        start = time.perf_counter()
         x, note = solve(problem, self.backend, scale)
         if x is None and check and self.backend != RELAXED_BACKEND:
             x, second = solve(problem, RELAXED_BACKEND, scale)
@@ -406,6 +413,7 @@ class QPSolver:
                 if x is not None
                 else f"{note}; {RELAXED_BACKEND}: {second}"
             )
+        self._backend_s += time.perf_counter() - start
         return x, note
 
     def _relaxed(self, problem: TickProblem, reasons: list[str]) -> Solution | None:
