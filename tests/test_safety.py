@@ -98,6 +98,60 @@ def test_proximity_rows_are_the_point_jacobians_along_the_normals() -> None:
         np.testing.assert_allclose(prox.closing, -(prox.rows @ u_prev), atol=1e-12)
 
 
+def test_the_compiled_pair_summaries_are_their_definitions() -> None:
+    """The kernels' per-obstacle worst pair, end-effector radii and damper bounds equal their
+    definitions written out in numpy, on random states with moving obstacles."""
+    from mmqp.control.dampers import BRAKING_FLOOR, DAMPER_BUFFER, MOVABLE, damper_bounds
+    from mmqp.control.proximity import ee_pairs
+    from mmqp.geometry.gains import safety_radii
+
+    rng = np.random.default_rng(11)
+    params = Params()
+    u_max = params.u_max(ROBOT.n_arm)
+    for _ in range(30):
+        q = ROBOT.home.copy()
+        q[:3] = rng.uniform([-1, -1, -np.pi], [1, 1, np.pi])
+        q[3:] += rng.uniform(-0.5, 0.5, ROBOT.n_arm)
+        n = int(rng.integers(1, 6))
+        obstacles = np.column_stack([q[:2] + rng.uniform(-1.2, 1.2, (n, 2)), rng.uniform(0, 2, n)])
+        velocities = rng.uniform(-1.0, 1.0, (n, 3))
+        u_prev = rng.uniform(-0.4, 0.4, ROBOT.nu)
+        ROBOT.update(q)
+        prox = proximity(ROBOT, q, ROBOT.map_at(float(q[2])), u_prev, obstacles, velocities, params)
+        worst = np.argmin(prox.margin, axis=1)
+        np.testing.assert_array_equal(prox.worst_distance, prox.distance[np.arange(n), worst])
+        np.testing.assert_array_equal(prox.worst_r_min, prox.r_min[np.arange(n), worst])
+        # The end effector: distance, normal, and r_min from its closing speed.
+        p_ee, jac_ee = ROBOT.ee_pose(q)[:3, 3], ROBOT.ee_jacobian(q)
+        distance, normal, radii = ee_pairs(p_ee, jac_ee, u_prev, obstacles, velocities, params)
+        offsets = p_ee - obstacles
+        np.testing.assert_allclose(distance, np.linalg.norm(offsets, axis=1), atol=1e-15)
+        np.testing.assert_allclose(normal, offsets / distance[:, None], atol=1e-15)
+        closing = np.einsum("ni,ni->n", normal, velocities - jac_ee[:3] @ u_prev)
+        for o in range(n):
+            expected = safety_radii(max(closing[o], 0.0), *(params.r_inf, params.r_sup),
+                                    params.v_inf, params.v_sup)  # fmt: skip
+            np.testing.assert_allclose(radii[o], expected, atol=1e-15)
+        # The braking-aware dampers.
+        dt, xi, share = 0.002, 0.5, params.braking_share
+        bounds = damper_bounds(prox, velocities, xi, share, u_prev, u_max, dt)
+        r_min = prox.r_min + DAMPER_BUFFER
+        gap = prox.distance - r_min
+        decel = np.maximum(share * prox.deceleration, BRAKING_FLOOR)
+        linear = xi * gap / (prox.r - prox.r_min)
+        allowed = np.where(
+            gap > 0, np.minimum(linear, np.sqrt(2 * decel * np.maximum(gap, 0))), linear
+        )
+        bound = allowed - np.einsum("nmi,ni->nm", prox.normal, velocities)
+        reach = -(prox.rows @ u_prev) + prox.deceleration * dt
+        np.testing.assert_allclose(bounds.r_min, r_min, atol=1e-15)
+        np.testing.assert_allclose(bounds.deceleration, decel, atol=1e-15)
+        np.testing.assert_allclose(bounds.bound, bound, atol=1e-12)
+        decided = np.abs(reach - (bound - 1e-9)) > 1e-12  # away from the threshold
+        binds = (prox.deceleration > MOVABLE) & (reach >= bound - 1e-9)
+        np.testing.assert_array_equal(bounds.binds[decided], binds[decided])
+
+
 def test_each_pair_gets_its_own_r_min_from_its_closing_speed() -> None:
     params = Params()
     q = ROBOT.home.copy()

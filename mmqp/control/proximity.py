@@ -41,6 +41,9 @@ class Proximity(NamedTuple):
             [m/s] (the obstacle's motion included; negative when they separate).
         deceleration: (n, m) the largest deceleration of P along the normal the acceleration
             limits allow, Σ_i abs(row_i)·u̇_max,i, in [m/s²].
+        worst_distance: (n,) each obstacle's distance to the part where its margin
+            (distance − r_min) is least, in [m].
+        worst_r_min: (n,) that pair's r_min in [m].
     """
 
     distance: np.ndarray
@@ -53,6 +56,8 @@ class Proximity(NamedTuple):
     r: np.ndarray
     closing: np.ndarray
     deceleration: np.ndarray
+    worst_distance: np.ndarray
+    worst_r_min: np.ndarray
 
     @property
     def margin(self) -> np.ndarray:
@@ -270,6 +275,8 @@ def _pair_rows(
             numba.float64[:, :],
             numba.float64[:, :],
             numba.float64[:, :],
+            numba.float64[:],
+            numba.float64[:],
         )
     )(
         array_in(2),
@@ -360,7 +367,27 @@ def _proximity(
                 r_min[o, j] = max(r_min[o, j], floor[o, j])
     r = r_min * (4.0 / 3.0)
     r_m = 0.5 * (r_min + r)
-    return distance, point, normal, body.copy(), rows, r_min, r_m, r, closing, decel
+    worst_distance, worst_r_min = np.empty(n), np.empty(n)
+    for o in range(n):
+        k = 0
+        for j in range(1, m):  # the first of the least margins, as np.argmin
+            if distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
+                k = j
+        worst_distance[o], worst_r_min[o] = distance[o, k], r_min[o, k]
+    return (
+        distance,
+        point,
+        normal,
+        body.copy(),
+        rows,
+        r_min,
+        r_m,
+        r,
+        closing,
+        decel,
+        worst_distance,
+        worst_r_min,
+    )
 
 
 @kernel(

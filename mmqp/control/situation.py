@@ -312,10 +312,7 @@ def observe(
             params,
             None if r_min_floor is None else r_min_floor[0],
         )
-        margin = pairs.margin
-        worst = np.argmin(margin, axis=1)
-        rows = np.arange(len(obstacles))
-        per_obstacle, r_mins = pairs.distance[rows, worst], pairs.r_min[rows, worst]
+        per_obstacle, r_mins = pairs.worst_distance, pairs.worst_r_min
         ee_distance, ee_normal, ee_radii = ee_pairs(
             p_ee,
             jac_ee,
