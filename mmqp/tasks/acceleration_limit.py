@@ -122,9 +122,17 @@ class AccelerationLimit(UnicycleVelocityLimit):
     ) -> mink.Constraint:
         """G·Δq ≤ h: the tightened upper bounds, the wheels, then the lower bounds."""
         self._update(float(configuration.data.qpos[2]))
-        lower, upper = self.bounds(dt, self.jerk_on)
-        wheel = np.full(2, self.wheel_speed_max)
-        h = dt * np.concatenate([upper, wheel, -lower, wheel])
+        jerk_time = self.jerk_time if self.jerk_on and self.jerk_time > 0.0 else 0.0
+        h = _inequalities(
+            self.previous,
+            self.previous_acceleration,
+            self.u_dot_max,
+            self.u_max,
+            float(self.reverse_max),
+            float(jerk_time),
+            float(dt),
+            self.wheel_speed_max,
+        )
         return mink.Constraint(G=self._G, h=h)
 
 
@@ -191,3 +199,38 @@ def _bounds(
         else:
             lower[i], upper[i] = lo, up
     return lower, upper
+
+
+@kernel(
+    numba.float64[:](
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+    )
+)
+def _inequalities(
+    previous: np.ndarray,
+    acceleration: np.ndarray,
+    u_dot_max: np.ndarray,
+    u_max: np.ndarray,
+    reverse_max: float,
+    jerk_time: float,
+    dt: float,
+    wheel_speed_max: float,
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """h of :meth:`AccelerationLimit.compute_qp_inequalities`: dt·[upper, wheels, −lower, wheels]."""
+    lower, upper = _bounds(previous, acceleration, u_dot_max, u_max, reverse_max, jerk_time, dt)
+    nu = previous.size
+    h = np.empty(2 * (nu + 2))
+    for i in range(nu):
+        h[i] = dt * upper[i]
+        h[nu + 2 + i] = -dt * lower[i]
+    for i in range(2):
+        h[nu + i] = dt * wheel_speed_max
+        h[2 * nu + 2 + i] = dt * wheel_speed_max
+    return h

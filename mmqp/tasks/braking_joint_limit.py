@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import mink
 import mujoco
+import numba
 import numpy as np
 import numpy.typing as npt
 
+from .._jit import array_in, kernel
 from .joint_room_limit import JointRoomLimit
 
 
@@ -43,6 +47,19 @@ class BrakingJointLimit(JointRoomLimit):
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
         """The room, each bound also capped at dt·√(2·a·room)."""
+        if self.projection_matrix is not None and not self._spent:
+            q = configuration.data.qpos[self._rows]
+            h = _capped_room(
+                q,
+                self._g_upper,
+                self._g_lower,
+                self.upper[self.indices],
+                self.lower[self.indices],
+                self.gain,
+                self.deceleration,
+                float(dt),
+            )
+            return mink.Constraint(G=self._G, h=h)
         constraint = super().compute_qp_inequalities(configuration, dt)
         if constraint.h is None:
             return constraint
@@ -51,3 +68,39 @@ class BrakingJointLimit(JointRoomLimit):
         decel = np.concatenate([self.deceleration, self.deceleration])
         brake = dt * np.sqrt(2.0 * decel * np.maximum(room, 0.0))
         return mink.Constraint(G=constraint.G, h=np.minimum(constraint.h, brake))
+
+
+@kernel(
+    numba.float64[:](
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        array_in(1),
+        numba.float64,
+    )
+)
+def _capped_room(
+    q: np.ndarray,
+    g_upper: np.ndarray,
+    g_lower: np.ndarray,
+    upper: np.ndarray,
+    lower: np.ndarray,
+    gain: float,
+    deceleration: np.ndarray,
+    dt: float,
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """h without an offset: [g·q_max − g·q; g·q − g·q_min] (``g_upper`` = g·q_max …), each
+    capped at dt·√(2·a·room) with room = q_max − q or q − q_min."""
+    k = q.size
+    h = np.empty(2 * k)
+    for i in range(k):
+        up = g_upper[i] - gain * q[i]
+        down = gain * q[i] - g_lower[i]
+        room_up = max(upper[i] - q[i], 0.0)
+        room_down = max(q[i] - lower[i], 0.0)
+        h[i] = min(up, dt * math.sqrt(2.0 * deceleration[i] * room_up))
+        h[k + i] = min(down, dt * math.sqrt(2.0 * deceleration[i] * room_down))
+    return h
