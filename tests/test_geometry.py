@@ -626,3 +626,18 @@ def test_weighted_pinv_damping_follows_sigma_min_of_the_jacobian():
     np.testing.assert_allclose(
         weighted_dls_pinv(J_good, heavy, eps, lam_max), undamped, rtol=1e-9, atol=1e-12
     )
+
+
+def test_a_kernel_not_yet_in_the_cache_is_told_apart(tmp_path, monkeypatch):
+    """The compile notice's check: a compiled mmqp kernel is in numba's cache, a function of a
+    module numba has never compiled is not."""
+    import importlib
+
+    from mmqp._jit import is_cached
+    from mmqp.geometry import distances
+
+    assert is_cached(distances._prism_distances.py_func)
+    (tmp_path / "fresh_module.py").write_text("def twice(x):\n    return 2.0 * x\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    fresh = importlib.import_module("fresh_module")
+    assert not is_cached(fresh.twice)
