@@ -16,6 +16,8 @@ from .control.proximity import released
 from .control.situation import Reference, Situation, observe
 from .control.solution import Residuals, Solution, Status
 from .control.solvers import SOLVERS, QPSolver, make_solver
+from .environment.scene import Scene
+from .environment.surroundings import Surroundings, check_cloud, check_radius, rekey
 from .errors import (
     InvalidInputError,
     as_finite,
@@ -78,12 +80,15 @@ class ControllerState(NamedTuple):
             tick, or None.
         obstacles: ``(t, (n, 3) positions)`` of the previous tick (for the velocity estimate),
             or None.
+        keys: (n + k,) the identity of each row of ``radii`` (the given obstacles, then the
+            surroundings' points), or None.
     """
 
     u: np.ndarray
     acceleration: np.ndarray
     radii: tuple[float, np.ndarray, np.ndarray] | None
     obstacles: tuple[float, np.ndarray] | None
+    keys: np.ndarray | None = None
 
 
 def base_goal_pose(robot: Robot, q_start: np.ndarray, ee_target: np.ndarray) -> np.ndarray:
@@ -106,6 +111,10 @@ class Controller:
         tasks: Extra mink tasks (costs) for every ``qp`` tick, e.g. ``mink.PostureTask``.
         constraints: Extra mink tasks held as equalities in every ``qp`` tick.
         limits: Extra mink limits for every ``qp`` tick, e.g. ``mink.CollisionAvoidanceLimit``.
+        scene: Static scene geometry (:class:`~mmqp.environment.Scene`, an MJCF file's geoms)
+            the robot avoids besides the obstacles given to :meth:`step`.
+        voxel: Edge in [m] of the cubes a :meth:`step`'s point cloud is downsampled to (none
+            if omitted).
 
     Raises:
         InvalidInputError: extra tasks, constraints or limits for a mode other than ``qp``.
@@ -122,6 +131,8 @@ class Controller:
         tasks: Sequence[mink.Task] = (),
         constraints: Sequence[mink.Task] = (),
         limits: Sequence[mink.Limit] = (),
+        scene: Scene | None = None,
+        voxel: float | None = None,
     ) -> None:
         if solver not in SOLVERS:
             raise unknown_name("solver", solver, SOLVERS)
@@ -135,6 +146,8 @@ class Controller:
         self._u_prev = np.zeros(robot.nu)
         self._a_prev = np.zeros(robot.nu)
         self._radii: tuple[float, np.ndarray, np.ndarray] | None = None  # t, pairs', ee's r_min
+        self._keys: np.ndarray | None = None  # the identity of each row of _radii
+        self.surroundings = Surroundings(robot, self.params, scene, voxel)
         self._solver = make_solver(
             solver, robot, self.params, self.backend, self.dt, tasks, constraints, limits
         )
@@ -175,6 +188,8 @@ class Controller:
             tasks,
             constraints,
             limits,
+            None if scenario.environment is None else Scene(scenario.environment),
+            scenario.voxel,
         )
 
     def _obstacle_velocity(self, t: float, obstacles: np.ndarray) -> np.ndarray:
@@ -192,8 +207,12 @@ class Controller:
         t: float,
         obstacles_xyz: npt.ArrayLike,
         obstacles_velocity: npt.ArrayLike | None,
-    ) -> tuple[np.ndarray, Situation, float, np.ndarray]:
-        """Validated q, the tick's situation, t and the obstacles (the kinematics computed)."""
+        points: npt.ArrayLike | None = None,
+        obstacles_radius: npt.ArrayLike | None = None,
+        points_velocity: npt.ArrayLike | None = None,
+    ) -> tuple[np.ndarray, Situation, float, np.ndarray, np.ndarray]:
+        """Validated q, the tick's situation, t, the given obstacles and the keys of the
+        tick's obstacle rows (the kinematics computed)."""
         q = self.robot.update(q)  # validated, and the kinematics computed once for the tick
         t = as_finite(t, "t")
         obstacles = as_points(obstacles_xyz, "obstacles_xyz")
@@ -206,6 +225,11 @@ class Controller:
                     f"obstacles_velocity must have the shape of obstacles_xyz {obstacles.shape}, "
                     f"got {velocity.shape}"
                 )
+        radius = (
+            None if obstacles_radius is None else check_radius(obstacles_radius, len(obstacles))
+        )
+        cloud, cloud_v = (None, None) if points is None else check_cloud(points, points_velocity)
+        tick = self.surroundings.reduce(q, obstacles, velocity, radius, cloud, cloud_v)
         reference = self.reference or self._hold(q)
         floor = None
         if self._radii is not None:
@@ -214,32 +238,34 @@ class Controller:
                 released(pairs, t - t_prev, self.params),
                 released(ee, t - t_prev, self.params),
             )
+            floor = rekey(floor, self._keys, tick.keys)
         sit = observe(
             self.robot,
             self.params,
             reference,
             q,
             t,
-            obstacles,
-            velocity,
+            tick.xyz,
+            tick.velocity,
             self._u_prev,
             floor,
             self._a_prev,
+            tick.radius,
         )
-        return q, sit, t, obstacles
+        return q, sit, t, obstacles, tick.keys
 
     @property
     def state(self) -> ControllerState:
         """What the next tick depends on besides its arguments (copies): replay a tick with
         :meth:`restore`."""
         return ControllerState(
-            self._u_prev.copy(), self._a_prev.copy(), self._radii, self._previous
+            self._u_prev.copy(), self._a_prev.copy(), self._radii, self._previous, self._keys
         )
 
     def restore(self, state: ControllerState) -> None:
         """Carry on from a :attr:`state` taken earlier (of this controller or one like it)."""
         self._u_prev, self._a_prev = state.u.copy(), state.acceleration.copy()
-        self._radii, self._previous = state.radii, state.obstacles
+        self._radii, self._previous, self._keys = state.radii, state.obstacles, state.keys
 
     def reset(self, u: npt.ArrayLike | None = None) -> None:
         """Forget the previous tick: the previous command becomes ``u`` (nu,) in
@@ -251,7 +277,7 @@ class Controller:
         Raises:
             InvalidInputError: ``u`` of the wrong size, not finite, or above the velocity limits.
         """
-        self._previous = self._radii = None
+        self._previous = self._radii = self._keys = None
         self._a_prev = np.zeros(self.robot.nu)
         if u is None:
             self._u_prev = np.zeros(self.robot.nu)
@@ -286,6 +312,9 @@ class Controller:
         t: float,
         obstacles_xyz: npt.ArrayLike,
         obstacles_velocity: npt.ArrayLike | None = None,
+        points: npt.ArrayLike | None = None,
+        obstacles_radius: npt.ArrayLike | None = None,
+        points_velocity: npt.ArrayLike | None = None,
     ) -> Command:
         """One control tick.
 
@@ -295,10 +324,21 @@ class Controller:
             obstacles_xyz: (n, 3) obstacle centres in [m] (n may be 0).
             obstacles_velocity: (n, 3) obstacle velocities in [m/s]; estimated by finite
                 differences of successive calls if omitted.
+            points: (p, 3) a point cloud in [m] (e.g. a depth camera's, in the world frame):
+                each robot part's nearest point within the influence distance joins the
+                tick's obstacles (:class:`~mmqp.environment.Surroundings`).
+            obstacles_radius: (n,) radius of each obstacle in [m] (a sphere: distances to its
+                surface), or one radius for all; points (0) if omitted.
+            points_velocity: (3,) the cloud's velocity in [m/s]; at rest if omitted.
+
+        Raises:
+            InvalidInputError: inputs of the wrong shape, not finite, or negative radii.
         """
         if self.reference is None:  # hold the end-effector pose of the first tick
             self.reference = self._hold(self.robot.update(q))
-        q, sit, t, obstacles = self._observe(q, t, obstacles_xyz, obstacles_velocity)
+        q, sit, t, obstacles, keys = self._observe(
+            q, t, obstacles_xyz, obstacles_velocity, points, obstacles_radius, points_velocity
+        )
         if isinstance(self._solver, QPSolver):
             self._check_joints(q)
         self._previous = (t, obstacles.copy())
@@ -308,6 +348,7 @@ class Controller:
         self._u_prev = command.u
         if sit.proximity is not None:
             self._radii = (t, sit.proximity.r_min, sit.ee_radii[:, 0])
+            self._keys = keys
         return command
 
     def build_problem(
@@ -316,6 +357,9 @@ class Controller:
         t: float,
         obstacles_xyz: npt.ArrayLike,
         obstacles_velocity: npt.ArrayLike | None = None,
+        points: npt.ArrayLike | None = None,
+        obstacles_radius: npt.ArrayLike | None = None,
+        points_velocity: npt.ArrayLike | None = None,
     ) -> TickProblem:
         """The ``qp`` tick's primary QP in u, without solving it (nor changing the controller).
 
@@ -331,7 +375,9 @@ class Controller:
                 f"build_problem needs solver='qp' (one QP a tick); this controller's is "
                 f"{self.solver!r}"
             )
-        q, sit, _, _ = self._observe(q, t, obstacles_xyz, obstacles_velocity)
+        q, sit, *_ = self._observe(
+            q, t, obstacles_xyz, obstacles_velocity, points, obstacles_radius, points_velocity
+        )
         return self._solver.build(q, sit)
 
     def _guard(self, solution: Solution, sit: Situation) -> Command:

@@ -107,6 +107,8 @@ class Robot:
             raise unknown_name("site", ee_site, sites)
         self.ee_site = ee_site
         self._ee_id = sites.index(ee_site)
+        #: Site id of the end effector in the model.
+        self.ee_site_id = self._ee_id
         for seg in segments:
             for site in (seg.start_site, seg.end_site):
                 if site not in sites:

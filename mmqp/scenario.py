@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .environment.clouds import CLOUD_SHAPES, CloudSource
 from .errors import InvalidInputError, ScenarioError, unknown_name
 from .params import Params
 
@@ -32,12 +33,16 @@ _TOP_KEYS = {
     "controller",
     "zones",
     "obstacles",
+    "environment",
+    "clouds",
 }
 _POSE_KEYS = {"position", "zyz_deg"}
 _TARGET_KEYS = _POSE_KEYS | {"tolerance"}
 _START_KEYS = _POSE_KEYS | {"base_position", "base_yaw_deg", "arm_q"}
 _ZONE_KEYS = {"enabled", "zone1_distance", "zone2_distance", "w_mp", "w_a", "blend"}
-_OBSTACLE_KEYS = {"start", "end", "waypoints", "times", "name"}
+_OBSTACLE_KEYS = {"start", "end", "waypoints", "times", "name", "radius"}
+_ENVIRONMENT_KEYS = {"mjcf", "voxel"}
+_CLOUD_KEYS = {"start", "end", "waypoints", "times", "name", "shape", "points"}
 _CONTROLLER_KEYS = {f.name for f in dataclasses.fields(Params) if not f.name.startswith("zone")} - {
     "zones"
 }
@@ -51,11 +56,13 @@ class Obstacle:
         waypoints: (k, 3) positions in [m].
         times: (k,) increasing times in [s] at which the waypoints are reached.
         name: Label for logs and plots.
+        radius: The sphere's radius in [m] (0: a point); distances are to its surface.
     """
 
     waypoints: np.ndarray
     times: np.ndarray
     name: str = ""
+    radius: float = 0.0
 
     def position(self, t: float) -> np.ndarray:
         """(3,) position in [m] at time t [s] (held at the ends)."""
@@ -90,6 +97,11 @@ class Scenario:
             counts as reached (``[target] tolerance``; default 1 cm).
         settle: Time the run goes on after the reference has ended, holding the target, in [s]
             (``settle``; default 0: the run ends with the reference, as the paper's).
+        environment: The scene MJCF file (``[environment] mjcf``, relative to the TOML file),
+            or None.
+        voxel: Edge of the cubes the point clouds are downsampled to in [m]
+            (``[environment] voxel``), or None.
+        clouds: Point-cloud sources given to the controller every tick (``[[clouds]]``).
     """
 
     name: str
@@ -104,6 +116,29 @@ class Scenario:
     settle: float = 0.0
     goal_tolerance: float = 0.01
     arm_q: np.ndarray | None = None
+    environment: Path | None = None
+    voxel: float | None = None
+    clouds: tuple[CloudSource, ...] = field(default_factory=tuple)
+
+    @property
+    def obstacle_radius(self) -> np.ndarray | None:
+        """(n,) the obstacles' radii in [m], or None if all are points."""
+        radius = np.array([o.radius for o in self.obstacles])
+        return radius if np.any(radius > 0.0) else None
+
+    @property
+    def has_surroundings(self) -> bool:
+        """Whether a scene or a point cloud joins the obstacles."""
+        return self.environment is not None or bool(self.clouds)
+
+    def cloud_state(self, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(p, 3) every cloud's points [m] and (p, 3) their velocities [m/s] at t [s], or
+        (None, None) without clouds."""
+        if not self.clouds:
+            return None, None
+        points = np.vstack([c.points(t) for c in self.clouds])
+        velocity = np.vstack([np.tile(c.velocity(t), (c.n_points, 1)) for c in self.clouds])
+        return points, velocity
 
     @property
     def ticks(self) -> int:
@@ -248,7 +283,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     try:
         with path.open("rb") as fh:
             raw = tomllib.load(fh)
-        return _parse(raw, path.stem)
+        return _parse(raw, path.stem, path.resolve().parent)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
@@ -302,6 +337,15 @@ def _obstacle(table: Any, index: int, duration: float) -> Obstacle:
     name = table.get("name", f"obstacle {index + 1}")
     if not isinstance(name, str):
         raise ScenarioError(f"{where}.name must be a string, got {name!r}")
+    radius = _number(table.get("radius", 0.0), f"{where}.radius")
+    if radius < 0.0:
+        raise ScenarioError(f"{where}.radius = {radius} m must be >= 0 (0: a point)")
+    waypoints, times = _timing(table, where, duration)
+    return Obstacle(waypoints, times, name, radius)
+
+
+def _timing(table: dict[str, Any], where: str, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """The waypoints (k, 3) [m] and times (k,) [s] of a start/end or waypoints/times table."""
     if "waypoints" in table:
         if "start" in table or "end" in table:
             raise ScenarioError(f"{where}: give either start/end or waypoints/times, not both")
@@ -314,7 +358,7 @@ def _obstacle(table: Any, index: int, duration: float) -> Obstacle:
         times = _vector(table["times"], len(points), f"{where}.times")
         if np.any(np.diff(times) <= 0):
             raise ScenarioError(f"{where}.times must increase strictly, got {times.tolist()}")
-        return Obstacle(waypoints, times, name)
+        return waypoints, times
     if "start" not in table:
         raise ScenarioError(f"{where} needs start = [x, y, z] (m) or waypoints")
     if "times" in table:
@@ -324,7 +368,43 @@ def _obstacle(table: Any, index: int, duration: float) -> Obstacle:
         )
     start = _vector(table["start"], 3, f"{where}.start")
     end = _vector(table.get("end", table["start"]), 3, f"{where}.end")
-    return Obstacle(np.array([start, end]), np.array([0.0, duration]), name)
+    return np.array([start, end]), np.array([0.0, duration])
+
+
+def _cloud(table: Any, index: int, duration: float) -> CloudSource:
+    where = f"clouds[{index}]"
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where} must be a table")
+    _check_keys(table, _CLOUD_KEYS, where)
+    name = table.get("name", f"cloud {index + 1}")
+    shape = table.get("shape", "person")
+    if shape not in CLOUD_SHAPES:
+        raise ScenarioError(f"{where}.shape must be one of {list(CLOUD_SHAPES)}, got {shape!r}")
+    n_points = table.get("points", 2000)
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 1:
+        raise ScenarioError(f"{where}.points must be a whole number >= 1, got {n_points!r}")
+    waypoints, times = _timing(table, where, duration)
+    return CloudSource(waypoints, times, shape, n_points, str(name))
+
+
+def _environment(raw: dict[str, Any], folder: Path | None) -> tuple[Path | None, float | None]:
+    """``[environment]``: the scene file (relative to the scenario's folder) and the voxel."""
+    table = raw.get("environment", {})
+    if not isinstance(table, dict):
+        raise ScenarioError("[environment] must be a table")
+    _check_keys(table, _ENVIRONMENT_KEYS, "[environment]")
+    voxel = None
+    if "voxel" in table:
+        voxel = _number(table["voxel"], "environment.voxel", positive=True)
+    if "mjcf" not in table:
+        return None, voxel
+    mjcf = table["mjcf"]
+    if not isinstance(mjcf, str) or not mjcf:
+        raise ScenarioError(f"environment.mjcf must be a file name, got {mjcf!r}")
+    path = Path(mjcf) if folder is None else folder / mjcf
+    if not path.is_file():
+        raise ScenarioError(f"environment.mjcf: scene file not found: {path}")
+    return path, voxel
 
 
 def _controller(raw: dict[str, Any]) -> dict[str, Any]:
@@ -363,7 +443,7 @@ def _controller(raw: dict[str, Any]) -> dict[str, Any]:
     return values
 
 
-def _parse(raw: dict[str, Any], name: str) -> Scenario:
+def _parse(raw: dict[str, Any], name: str, folder: Path | None = None) -> Scenario:
     _check_keys(raw, _TOP_KEYS, "the top level")
     for key in ("duration", "start", "target"):
         if key not in raw:
@@ -394,6 +474,11 @@ def _parse(raw: dict[str, Any], name: str) -> Scenario:
     if not isinstance(obstacles_raw, list):
         raise ScenarioError("obstacles must be an array of tables [[obstacles]]")
     obstacles = tuple(_obstacle(o, i, duration) for i, o in enumerate(obstacles_raw))
+    clouds_raw = raw.get("clouds", [])
+    if not isinstance(clouds_raw, list):
+        raise ScenarioError("clouds must be an array of tables [[clouds]]")
+    clouds = tuple(_cloud(c, i, duration) for i, c in enumerate(clouds_raw))
+    environment, voxel = _environment(raw, folder)
     values = _controller(raw)
     try:
         params = Params(**values)
@@ -414,4 +499,7 @@ def _parse(raw: dict[str, Any], name: str) -> Scenario:
         settle=settle,
         arm_q=arm_q,
         goal_tolerance=tolerance,
+        environment=environment,
+        voxel=voxel,
+        clouds=clouds,
     )

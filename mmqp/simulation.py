@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from .control.situation import Situation
 from .control.solution import Status
 from .controller import Controller, initial_configuration
 from .errors import InvalidInputError
@@ -202,15 +203,18 @@ def simulate(
     q = initial_configuration(robot, scenario)
     n = scenario.ticks - 1  # t = 0 … T + settle
     log = RunLog(n + 1, max_log_bytes, scenario.name)
+    radius, n_given = scenario.obstacle_radius, len(scenario.obstacles)
     for k in tqdm(
         range(n + 1), disable=not progress, desc=scenario.name, unit="tick", mininterval=0.5
     ):
         t = k * scenario.dt
         obstacles, velocities = scenario.obstacle_state(t)
+        points, points_velocity = scenario.cloud_state(t)
         start = time.perf_counter()
-        cmd = controller.step(q, t, obstacles, velocities)
+        cmd = controller.step(q, t, obstacles, velocities, points, radius, points_velocity)
         tick_us = (time.perf_counter() - start) * 1e6
         sit = cmd.info["situation"]
+        margins, r_mins = surroundings_columns(sit, n_given, scenario.has_surroundings)
         log.record(
             k,
             t=t,
@@ -233,19 +237,34 @@ def simulate(
             ee_velocity=sit.jac_ee @ cmd.u,
             tick_us=tick_us,
             lateral_residual=cmd.residuals.lateral,
-            margin=sit.obstacle_margin,
-            obstacle_r_min=sit.obstacle_r_min,
+            margin=margins,
+            obstacle_r_min=r_mins,
             damper_slack=cmd.info.get("damper_slack", 0.0),
         )
         if k < n:
             q = robot.integrate(q, cmd.u, scenario.dt)
     arrays = log.arrays
-    n_obstacles = len(scenario.obstacles)
+    n_obstacles = len(scenario.obstacles) + scenario.has_surroundings
     for key in ("margin", "obstacle_r_min"):  # (ticks, n_obstacles), also without obstacles
         arrays[key] = arrays[key].reshape(len(arrays["t"]), n_obstacles)
     metrics = compute_metrics(scenario, arrays)
     failures = verdict(scenario, arrays, metrics, robot)
     return Result(scenario.name, solver, backend, metrics, arrays, failures)
+
+
+def surroundings_columns(
+    sit: Situation, n_given: int, surroundings: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """The tick's margins and r_min [m]: the given obstacles', then (with a scene or a cloud)
+    one column for all the surroundings' points, where their margin is least (inf and 0 when
+    none is near). The log's columns stay fixed while the surroundings' points come and go."""
+    margin, r_min = sit.obstacle_margin, sit.obstacle_r_min
+    if not surroundings:
+        return margin, r_min
+    rest = margin[n_given:]
+    k = int(np.argmin(rest)) if rest.size else -1
+    extra = (float(rest[k]), float(r_min[n_given + k])) if rest.size else (np.inf, 0.0)
+    return np.append(margin[:n_given], extra[0]), np.append(r_min[:n_given], extra[1])
 
 
 def segment_deviation(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -275,6 +294,7 @@ def compute_metrics(scenario: Scenario, log: dict[str, np.ndarray]) -> dict[str,
     zones = log["zone"]
     order = [int(z) for i, z in enumerate(zones) if i == 0 or z != zones[i - 1]]
     has_obstacles = log["obstacles"].ndim == 3 and log["obstacles"].shape[1] > 0
+    has_obstacles = has_obstacles or scenario.has_surroundings
     d_min = float(np.min(log["min_distance"])) if has_obstacles else float("inf")
     margin = float(np.min(log["margin"])) if log["margin"].size else float("inf")
     line = segment_deviation(position, scenario.ee_start[:3], scenario.ee_target[:3])

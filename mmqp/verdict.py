@@ -32,6 +32,8 @@ STALL_PROGRESS = 0.01
 def obstacle_label(scenario: Scenario, index: int) -> str:
     """``obstacle 2``, or ``obstacle 2 ("person")`` if the scenario names it (not the
     parser's default name ``obstacle 3`` for index 2)."""
+    if index == len(scenario.obstacles) and scenario.has_surroundings:
+        return "the surroundings (scene or point cloud)"
     name = scenario.obstacles[index].name if index < len(scenario.obstacles) else ""
     if not name or name == f"obstacle {index + 1}":
         return f"obstacle {index}"

@@ -130,10 +130,11 @@ def exit_pairs(
     deck = robot.base.height
     edges = robot.outline_edges(params.pointed, params.alpha_mp)
     pairs = []
+    radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
     for o, ((ox, oy, oz), vz) in enumerate(
         zip(sit.obstacles.tolist(), sit.velocities[:, 2].tolist(), strict=True)
     ):
-        h = oz - deck
+        h = oz - deck - float(radius[o])  # a sphere's underside
         if h <= 0.0 or vz >= 0.0:
             continue
         dx, dy = ox - x, oy - y
@@ -142,6 +143,7 @@ def exit_pairs(
         if span is None:
             continue
         front, rear = xl - span[1], span[0] - xl  # signed: positive beyond that end
+        front, rear = front - float(radius[o]), rear - float(radius[o])
         r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
         r = float(prox.r[o, -1]) + DAMPER_BUFFER
         distance, end, sign = (front, span[1], -1.0) if front >= rear else (rear, span[0], 1.0)

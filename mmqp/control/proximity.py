@@ -86,6 +86,7 @@ def proximity(
     velocities: np.ndarray,
     params: Params,
     r_min_floor: np.ndarray | None = None,
+    radius: np.ndarray | None = None,
 ) -> Proximity:
     """All (part, obstacle) pairs at q (the robot's kinematics already computed at q).
 
@@ -99,6 +100,8 @@ def proximity(
         params: Radii (r_inf … v_sup), acceleration limits and the outline.
         r_min_floor: (n, m) least r_min of each pair in [m]: the previous tick's, less what
             :data:`R_MIN_RELEASE` lets it fall since (none if omitted).
+        radius: (n,) each obstacle's radius in [m] (a sphere: distances to its surface);
+            points if omitted.
     """
     data = robot.data
     x, y, theta = q[:3].tolist()
@@ -110,6 +113,8 @@ def proximity(
     outline = robot.outline_edges(params.pointed, params.alpha_mp)
     base = prism_distances(obstacles, outline, x, y, theta, robot.base.height)
     distance = np.concatenate([seg.distance, base.distance[:, None]], axis=1)
+    if radius is not None:
+        distance -= radius[:, None]
     point = np.concatenate([seg.closest, base.closest[:, None]], axis=1)
     body = robot.part_body_ids
     jac = robot.body_jacobians()  # (m, 2, 3, nv) at each part's body origin

@@ -17,6 +17,7 @@ from ..geometry.gains import (
     safety_radii,
 )
 from ..geometry.rotations import orientation_error_rows
+from ..geometry.spheres import with_radius
 from ..geometry.trajectories import BaseReference, EEReference, base_reference, ee_reference
 from ..params import Params
 from ..robot import Robot
@@ -103,6 +104,8 @@ class Situation:
         ee_normal: (n, 3) unit vectors from each obstacle to the end effector.
         ee_radii: (n, 3) each obstacle's r_min, r_m, r for the end effector in [m] (from the
             speed at which it closes in on the end effector under the previous command).
+        obstacle_radius: (n,) each obstacle's radius in [m] (every distance above is to its
+            surface), or None: points.
     """
 
     zone: int
@@ -139,6 +142,7 @@ class Situation:
     ee_distance: np.ndarray
     ee_normal: np.ndarray
     ee_radii: np.ndarray
+    obstacle_radius: np.ndarray | None = None
 
     @property
     def obstacle_margin(self) -> np.ndarray:
@@ -262,6 +266,7 @@ def observe(
     u_prev: np.ndarray | None = None,
     r_min_floor: tuple[np.ndarray, np.ndarray] | None = None,
     a_prev: np.ndarray | None = None,
+    radius: np.ndarray | None = None,
 ) -> Situation:
     """Build the tick's :class:`Situation` from the state, the time and the obstacles.
 
@@ -278,6 +283,8 @@ def observe(
             end effector (n,) in [m] (:func:`~mmqp.control.proximity.released` of the last
             tick's); none if omitted.
         a_prev: (nu,) the acceleration that led to u_prev (zero if omitted).
+        radius: (n,) the obstacles' radii in [m] (spheres: distances to their surfaces);
+            points if omitted.
     """
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
     T_ee = robot.ee_pose(q)
@@ -295,6 +302,8 @@ def observe(
     distances = None
     if len(obstacles):
         distances = obstacle_distances(robot, q, obstacles, zone, params)
+        if radius is not None:
+            distances = with_radius(distances, radius)
         d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
             robot, q, obstacles, zone, params, distances
         )
@@ -311,6 +320,7 @@ def observe(
             velocities,
             params,
             None if r_min_floor is None else r_min_floor[0],
+            radius,
         )
         margin = pairs.margin
         worst = np.argmin(margin, axis=1)
@@ -320,6 +330,10 @@ def observe(
         ee_distance = np.sqrt((offsets * offsets).sum(axis=1))
         ee_normal = offsets / np.maximum(ee_distance, 1e-12)[:, None]
         ee_normal[ee_distance <= 1e-12] = _UP
+        if radius is not None:
+            ee_distance = ee_distance - radius
+            k = int(np.argmin(ee_distance))
+            d_ee, d_hat_ee = float(ee_distance[k]), ee_normal[k].copy()
         relative = velocities - jac_ee[:3] @ u_prev
         closing = np.maximum(np.einsum("ni,ni->n", ee_normal, relative), 0.0)
         r_min_ee = pair_radii(closing, params)[0]
@@ -371,4 +385,5 @@ def observe(
         ee_distance=ee_distance,
         ee_normal=ee_normal,
         ee_radii=ee_radii,
+        obstacle_radius=radius,
     )

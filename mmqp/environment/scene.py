@@ -1,0 +1,107 @@
+"""A scene MJCF file: its static geoms (boxes, cylinders, capsules, spheres, planes, meshes) as obstacles."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ..errors import InvalidInputError
+
+_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
+#: Geom types a scene may hold (height fields and SDFs are refused).
+SCENE_TYPES = {
+    int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+    int(mujoco.mjtGeom.mjGEOM_BOX): "box",
+    int(mujoco.mjtGeom.mjGEOM_MESH): "mesh",
+}
+
+
+def load_spec(path: Path) -> mujoco.MjSpec:
+    """The MjSpec of a scene file, or an InvalidInputError naming the file."""
+    if not path.is_file():
+        raise InvalidInputError(f"scene MJCF file '{path}' does not exist")
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:
+        raise InvalidInputError(f"MuJoCo could not load the scene '{path}': {exc}") from exc
+
+
+class Scene:
+    """The static obstacles of a scene MJCF file, posed at its default configuration.
+
+    Every geom of the file is an obstacle except the floor (a plane facing up at z ≤ 0, which
+    the base stands on) and visual-only geoms (``contype = conaffinity = 0``).
+
+    Args:
+        path: The MJCF file (its meshes and textures relative to it, as MuJoCo resolves them).
+
+    Raises:
+        InvalidInputError: a missing or unloadable file, a body that can move (a joint or a
+            mocap body: scenes are static), or a geom type other than :data:`SCENE_TYPES`.
+
+    Attributes:
+        path: The file.
+        model: Its compiled model (for rendering it; read-only by convention).
+        geom_ids: (G,) int ids in ``model`` of the obstacle geoms.
+        names: Their names (``geom <id>`` for unnamed ones).
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        spec = load_spec(self.path)
+        try:
+            model = spec.compile()
+        except ValueError as exc:
+            raise InvalidInputError(
+                f"MuJoCo could not compile the scene '{self.path}': {exc}"
+            ) from exc
+        self.model = model
+        for body in range(1, model.nbody):
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or f"body {body}"
+            if model.body_jntnum[body] or model.body_mocapid[body] >= 0:
+                raise InvalidInputError(
+                    f"scene '{self.path}': body '{name}' can move (a joint or mocap); scene "
+                    "bodies must be static (moving obstacles are [[obstacles]] or point clouds)"
+                )
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        keep = []
+        for g in range(model.ngeom):
+            kind = int(model.geom_type[g])
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
+            if kind not in SCENE_TYPES:
+                raise InvalidInputError(
+                    f"scene '{self.path}': geom '{name}' has type {kind}; expected one of "
+                    f"{sorted(SCENE_TYPES.values())}"
+                )
+            if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
+                continue  # visual only
+            normal = data.geom_xmat[g].reshape(3, 3)[:, 2]
+            if kind == _PLANE and normal[2] > 1.0 - 1e-9 and data.geom_xpos[g, 2] <= 1e-9:
+                continue  # the floor
+            keep.append(g)
+        self.geom_ids = np.array(keep, dtype=np.int64)
+        self.names = [
+            mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}" for g in keep
+        ]
+        self.xpos = data.geom_xpos[self.geom_ids].copy()  # (G, 3) [m]
+        self.xmat = data.geom_xmat[self.geom_ids].reshape(-1, 3, 3).copy()  # (G, 3, 3)
+        aabb = model.geom_aabb[self.geom_ids]  # (G, 6): centre offset, half sizes (geom frame)
+        #: (G, 3) each geom's bounding-box centre in the world [m] and (G, 3) half extents.
+        self.box_centre = self.xpos + np.einsum("gij,gj->gi", self.xmat, aabb[:, :3])
+        self.box_half = aabb[:, 3:].copy()
+        self.is_plane = model.geom_type[self.geom_ids] == _PLANE
+        self.box_centre[self.is_plane] = self.xpos[self.is_plane]
+
+    def __len__(self) -> int:
+        """Number of obstacle geoms."""
+        return len(self.geom_ids)
+
+    def __repr__(self) -> str:
+        return f"Scene('{self.path}', {len(self)} geoms)"

@@ -1,0 +1,162 @@
+"""Each robot part's nearest point on each scene geom within a cut-off, from MuJoCo's ``mj_geomDistance``."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+from ..geometry.boxes import part_box_gaps, segment_frames
+from ..params import Params
+from ..robot import Robot
+from .scene import Scene, load_spec
+
+#: Radius of the capsules standing for the arm segments [m]: mmqp measures to the segments'
+#: axes (its radii r_min include the arm's own thickness), so the capsules are as thin as
+#: MuJoCo's distance routine takes them.
+AXIS_RADIUS = 1e-4
+
+
+class Witnesses(NamedTuple):
+    """Points standing for a tick's surroundings: each the nearest to one robot part.
+
+    Attributes:
+        xyz: (k, 3) the points in [m].
+        keys: (k,) int64 identity of each (the same part and geom, or cloud slot, from tick to
+            tick: the pair's r_min floor follows it).
+    """
+
+    xyz: np.ndarray
+    keys: np.ndarray
+
+
+NO_WITNESS = Witnesses(np.zeros((0, 3)), np.zeros(0, dtype=np.int64))
+
+
+class SceneDistances:
+    """The robot's parts as thin geoms beside a scene's: per tick, each part's nearest point on
+    every scene geom closer than a cut-off.
+
+    The parts are those of :func:`~mmqp.control.proximity.proximity` and the end effector:
+    each arm segment a capsule of :data:`AXIS_RADIUS` about its axis, the base its safety
+    outline extruded from the floor to the deck (a convex mesh), the end effector a point. The
+    point on a convex geom nearest to a part is a true surface point, so a damper on it is
+    exact for that part; the other parts' distances to it are larger than to the geom (each
+    has its own point when it is near).
+
+    Args:
+        scene: The scene.
+        robot: The robot (its segments, base outline and end effector).
+        params: The outline's shape (``pointed``, ``alpha_mp``).
+    """
+
+    def __init__(self, scene: Scene, robot: Robot, params: Params) -> None:
+        self.scene, self.robot = scene, robot
+        spec = load_spec(scene.path)
+        n_seg = len(robot.segment_sites)
+        outline = robot.base.outline(params.pointed, params.alpha_mp)  # (k, 2) CCW, base frame
+        height = robot.base.height
+        self._outline, self._height = outline, height
+        base_vertices = np.concatenate(
+            [np.c_[outline, np.zeros(len(outline))], np.c_[outline, np.full(len(outline), height)]]
+        )
+        spec.add_mesh(name="mmqp_base_prism", uservert=base_vertices.ravel().tolist())
+        quiet = {"contype": 0, "conaffinity": 0}
+        for j in range(n_seg):
+            body = spec.worldbody.add_body(name=f"mmqp_segment_{j}", mocap=True)
+            body.add_geom(
+                name=f"mmqp_segment_{j}",
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                size=[AXIS_RADIUS, 0.1, 0.0],
+                **quiet,
+            )
+        base = spec.worldbody.add_body(name="mmqp_base", mocap=True)
+        base.add_geom(
+            name="mmqp_base", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mmqp_base_prism", **quiet
+        )
+        tool = spec.worldbody.add_body(name="mmqp_ee", mocap=True)
+        tool.add_geom(
+            name="mmqp_ee", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[AXIS_RADIUS, 0, 0], **quiet
+        )
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_kinematics(self.model, self.data)
+        names = [f"mmqp_segment_{j}" for j in range(n_seg)] + ["mmqp_base", "mmqp_ee"]
+        self._probes = [self.model.geom(name).id for name in names]
+        self._seg_probes = self._probes[:n_seg]
+        base_id = self._base_probe = self._probes[n_seg]
+        #: The prism mesh's pose in the base frame (MuJoCo moves a mesh to its inertial frame).
+        self._mesh_pos = self.data.geom_xpos[base_id].copy()
+        self._mesh_mat = self.data.geom_xmat[base_id].reshape(3, 3).copy()
+        self._geom_ids = [int(g) for g in scene.geom_ids]  # the same ids in this model
+        self._fromto = np.zeros(6)
+        self._xpos, self._xmat = self.data.geom_xpos, self.data.geom_xmat  # views, written per tick
+        self._size = self.model.geom_size
+        if self._probes != list(range(self._probes[0], self._probes[0] + len(self._probes))):
+            raise AssertionError("the probes' geoms are not consecutive")  # pragma: no cover
+        self._n_geom = len(scene)
+        n_parts = n_seg + 2
+        self._vertices = np.zeros((n_parts, max(2, len(base_vertices)), 3))
+        self._counts = np.array([2] * n_seg + [len(base_vertices), 1], dtype=np.int64)
+        self._base_vertices = base_vertices
+
+    @property
+    def n_parts(self) -> int:
+        """The parts: the segments, the base, the end effector."""
+        return len(self._probes)
+
+    def _place(self, q: np.ndarray) -> None:
+        """Put the probes where the robot's parts are at q (the robot's kinematics at q)."""
+        robot = self.robot
+        segments = robot.site_positions_view(q)[robot.segment_sites]  # (n_seg, 2, 3)
+        n_seg = len(segments)
+        self._vertices[:n_seg, :2] = segments
+        centre, mat, half = segment_frames(segments)
+        first = self._probes[0]  # the segments' probes are consecutive
+        self._xpos[first : first + n_seg] = centre
+        self._xmat[first : first + n_seg] = mat
+        self._size[first : first + n_seg, 1] = half
+        bx, by, theta = q[:3].tolist()
+        c, s = math.cos(theta), math.sin(theta)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        offset = np.array([bx, by, 0.0])
+        self._xpos[self._base_probe] = rot @ self._mesh_pos + offset
+        self._xmat[self._base_probe] = (rot @ self._mesh_mat).ravel()
+        self._vertices[n_seg, : len(self._base_vertices)] = self._base_vertices @ rot.T + offset
+        p_ee = robot.data.site_xpos[robot.ee_site_id]
+        self._xpos[self._probes[-1]] = p_ee
+        self._vertices[n_seg + 1, 0] = p_ee
+
+    def witnesses(self, q: np.ndarray, cutoff: float) -> Witnesses:
+        """Each (part, geom) pair's nearest point on the geom, for the pairs nearer than
+        ``cutoff`` [m]; key ``part·G + geom``. A compiled box test skips the pairs whose
+        bounding boxes are already farther apart."""
+        if not self._n_geom:
+            return NO_WITNESS
+        self._place(q)
+        scene = self.scene
+        gaps = part_box_gaps(
+            self._vertices,
+            self._counts,
+            scene.box_centre,
+            scene.xmat,
+            scene.box_half,
+            scene.is_plane,
+        )  # (n_parts, G)
+        parts, geoms = np.nonzero(gaps < cutoff)
+        if not len(parts):
+            return NO_WITNESS
+        model, data, fromto = self.model, self.data, self._fromto
+        points, keys = [], []
+        for p, g in zip(parts.tolist(), geoms.tolist(), strict=True):
+            d = mujoco.mj_geomDistance(
+                model, data, self._probes[p], self._geom_ids[g], cutoff, fromto
+            )
+            if d < cutoff:
+                points.append(fromto[3:].copy())
+                keys.append(p * self._n_geom + g)
+        if not points:
+            return NO_WITNESS
+        return Witnesses(np.array(points), np.array(keys, dtype=np.int64))
