@@ -98,7 +98,7 @@ def test_cloud_kernel_equals_brute_force(robot, seed):
     q = robot.home.copy()
     q[:3] = rng.uniform(-0.5, 0.5, 3)
     q[3:] += rng.uniform(-0.5, 0.5, robot.n_arm)
-    points = rng.uniform([-1.5, -1.5, -0.2], [1.5, 1.5, 2.0], (3000, 3)) + [*q[:2], 0.0]
+    points = rng.uniform([-1.5, -1.5, -0.2], [1.5, 1.5, 2.0], (3000, 3)) + np.array([*q[:2], 0.0])
     cutoff = 0.4
     params = mmqp.Params()
     robot.update(q)
@@ -140,7 +140,7 @@ def test_a_one_point_cloud_acts_as_that_point(robot):
 def test_cloud_witnesses_are_distinct_and_keyed_by_part(robot):
     surroundings = Surroundings(robot, mmqp.Params())
     q = robot.update(robot.home)
-    cloud = person_points(2000) + [0.9, 0.0, 0.0]
+    cloud = person_points(2000) + np.array([0.9, 0.0, 0.0])
     found, velocity = surroundings.cloud(q, cloud, np.array([-0.5, 0.0, 0.0]))
     assert len(found.xyz) == len(np.unique(found.xyz, axis=0)) >= 2
     assert (found.keys >= CLOUD_KEYS).all()

@@ -99,9 +99,43 @@ class Scene:
         self.is_plane = model.geom_type[self.geom_ids] == _PLANE
         self.box_centre[self.is_plane] = self.xpos[self.is_plane]
 
+    def outlines_xy(self) -> list[np.ndarray]:
+        """Each non-plane geom's bounding box seen from above: a (k, 2) convex polygon in [m]
+        (for a top view)."""
+        signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+        out = []
+        for centre, rot, half, plane in zip(
+            self.box_centre, self.xmat, self.box_half, self.is_plane, strict=True
+        ):
+            if not plane:
+                corners = centre + (signs * half) @ rot.T  # (8, 3)
+                out.append(convex_hull(corners[:, :2]))
+        return out
+
     def __len__(self) -> int:
         """Number of obstacle geoms."""
         return len(self.geom_ids)
 
     def __repr__(self) -> str:
         return f"Scene('{self.path}', {len(self)} geoms)"
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """(k, 2) the counter-clockwise convex hull of (n, 2) points (Andrew's monotone chain)."""
+    ordered = sorted({(round(float(x), 12), round(float(y), 12)) for x, y in points})
+    if len(ordered) < 3:
+        return np.array(ordered)
+
+    def half(chain: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        hull: list[tuple[float, float]] = []
+        for p in chain:
+            while len(hull) >= 2:
+                (ax, ay), (bx, by) = hull[-2], hull[-1]
+                if (bx - ax) * (p[1] - ay) - (by - ay) * (p[0] - ax) > 0.0:
+                    break
+                hull.pop()
+            hull.append(p)
+        return hull
+
+    lower, upper = half(ordered), half(ordered[::-1])
+    return np.array(lower[:-1] + upper[:-1])

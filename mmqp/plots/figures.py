@@ -27,6 +27,11 @@ def save_figures(result: Any, folder: str | Path, scenario: Any | None = None) -
     log = result.log
     params, target = Params(), None
     radii: tuple[float, ...] = ()
+    outlines: list[Any] = []
+    if scenario is not None and getattr(scenario, "environment", None) is not None:
+        from ..environment.scene import Scene
+
+        outlines = Scene(scenario.environment).outlines_xy()
     if scenario is not None:
         params, target = scenario.params, scenario.ee_target[:2]
         if params.zones:
@@ -36,7 +41,9 @@ def save_figures(result: Any, folder: str | Path, scenario: Any | None = None) -
         "velocities.png": plot_velocities(log, params),
         "ee_velocity.png": plot_ee_velocity(log),
         "gains.png": plot_gains(log),
-        "top_view.png": plot_top_view(log, target_xy=target, zone_radii=radii),
+        "top_view.png": plot_top_view(
+            log, target_xy=target, zone_radii=radii, scene_outlines=outlines
+        ),
     }
     paths = []
     for name, fig in figures.items():

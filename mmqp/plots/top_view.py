@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
@@ -20,12 +22,14 @@ def plot_top_view(
     target_xy: np.ndarray | None = None,
     zone_radii: tuple[float, ...] = (),
     base: BaseGeometry | None = None,
+    scene_outlines: Sequence[np.ndarray] = (),
 ) -> Figure:
     """Top view: planned and actual paths, footprints every ``every_s`` s (Figs. 17–18).
 
     Each obstacle is drawn with its track, its start, an arrow along its last motion and,
     where it ends, a disc of the largest r_min it had; the zone boundaries are circles
-    around the target.
+    around the target; ``scene_outlines`` ((k, 2) polygons in [m], e.g.
+    :meth:`~mmqp.environment.Scene.outlines_xy`) in grey.
     """
     base = base or BaseGeometry()
     if ax is None:
@@ -58,6 +62,14 @@ def plot_top_view(
             ec="tab:green",
             alpha=0.4,
             label=f"base footprint every {every_s:g} s" if k == 0 else None,
+        )
+    for i, polygon in enumerate(scene_outlines):
+        ax.fill(
+            polygon[:, 0],
+            polygon[:, 1],
+            color="0.55",
+            alpha=0.5,
+            label="scene geometry" if i == 0 else None,
         )
     _plot_obstacles(ax, log)
     if target_xy is not None:

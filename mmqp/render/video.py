@@ -20,6 +20,7 @@ from ..simulation import Result
 from .backend import create_renderer, select_backend
 from .caption import caption, draw_caption
 from .overlays import add_run_overlays
+from .surroundings import add_surroundings
 
 CAMERAS = ("auto", "fixed", "track")
 VIDEO_SUFFIXES = (".mp4", ".mov", ".mkv", ".gif")
@@ -237,6 +238,7 @@ def _frames(
                 track_camera(view, q)
             renderer.update_scene(data, camera=view, scene_option=option)
             add_run_overlays(renderer.scene, robot, scenario, log, int(k))
+            add_surroundings(renderer.scene, scenario, float(log["t"][k]))
             image = renderer.render()
             yield image if text is None else draw_caption(image, text(int(k)))
     finally:
