@@ -112,8 +112,12 @@ def run() -> Callable[[str, float | None], Result]:
 
 
 # ----------------------------------------------------------------------------- all five
+#: The shipped scenarios with scene geometry, spheres or point clouds (tests/test_scene_geometry.py).
+GEOMETRY = ["table_reach"]
+
+
 def test_shipped_scenarios_are_the_five_examples_and_four_of_ours():
-    ours = ["saturation_line", "head_on_arm", "stress_pinch", "stress_crossing"]
+    ours = ["saturation_line", "head_on_arm", "stress_pinch", "stress_crossing", *GEOMETRY]
     assert sorted(list_scenarios()) == sorted([*SCENARIOS, *ours])
 
 
