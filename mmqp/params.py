@@ -69,6 +69,12 @@ class Params:
     #: Half-width of the band around each zone boundary over which the qp mode blends the
     #: zones' terms [m] (the closed form keeps the paper's hard switch).
     zone_blend: float = 0.25
+    #: Self-collision dampers between non-adjacent parts of the arm and the base (qp mode).
+    self_collision: bool = True
+    #: Least surface distance kept between those parts [m] (their collision geoms' surfaces).
+    self_r_min: float = 0.05
+    #: Surface distance within which a self-collision pair is damped [m].
+    self_r: float = 0.25
 
     def __post_init__(self) -> None:
         positive = [f.name for f in fields(self) if f.type in ("float", float)]
@@ -95,6 +101,10 @@ class Params:
             raise InvalidInputError(f"braking_share = {self.braking_share} must lie in (0, 1]")
         if not self.r_inf <= self.r_sup:
             raise InvalidInputError(f"r_inf = {self.r_inf} must be <= r_sup = {self.r_sup}")
+        if not self.self_r_min < self.self_r:
+            raise InvalidInputError(
+                f"self_r_min = {self.self_r_min} m must be < self_r = {self.self_r} m"
+            )
         if not self.v_inf < self.v_sup:
             raise InvalidInputError(f"v_inf = {self.v_inf} must be < v_sup = {self.v_sup}")
         if not 2.0 * self.zone_blend < self.zone1_distance - self.zone2_distance:

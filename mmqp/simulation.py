@@ -52,6 +52,7 @@ METRIC_UNITS = {
     "jerk_rms": "1/s",
     "chatter_ticks": "",
     "heading_range": "deg",
+    "min_self_distance": "m",
 }
 
 
@@ -248,6 +249,7 @@ def simulate(
     for key in ("margin", "obstacle_r_min"):  # (ticks, n_obstacles), also without obstacles
         arrays[key] = arrays[key].reshape(len(arrays["t"]), n_obstacles)
     metrics = compute_metrics(scenario, arrays)
+    metrics["min_self_distance"] = min_self_distance(robot, arrays["q"])
     failures = verdict(scenario, arrays, metrics, robot)
     return Result(scenario.name, solver, backend, metrics, arrays, failures)
 
@@ -265,6 +267,23 @@ def surroundings_columns(
     k = int(np.argmin(rest)) if rest.size else -1
     extra = (float(rest[k]), float(r_min[n_given + k])) if rest.size else (np.inf, 0.0)
     return np.append(margin[:n_given], extra[0]), np.append(r_min[:n_given], extra[1])
+
+
+def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
+    """The least surface distance in [m] over the ticks between the robot's self-collision
+    pairs (:data:`~mmqp.tasks.self_collision_limit.UR10_SELF_PAIRS`; inf for a robot
+    without them), measured whichever the solver (the closed form has no such damper)."""
+    from .tasks.self_collision_limit import UR10_SELF_PAIRS, SelfCollisionLimit
+
+    try:
+        pairs = SelfCollisionLimit(robot.model, np.ones(robot.nu), UR10_SELF_PAIRS, 0.05, 1e3)
+    except KeyError:  # UnknownNameError: another robot
+        return float("inf")
+    least = np.inf
+    for q in q_log:
+        robot.update(q)
+        least = min(least, float(pairs.distances(robot.model, robot.data).min()))
+    return float(least)
 
 
 def segment_deviation(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:

@@ -7,6 +7,8 @@ reasons, in this order:
   the robot fell below its own r_min (``log["margin"] < 0``), at its deepest entry; obstacles
   are numbered from 0 as in the scenario, followed by their name if the scenario gives one
   (``obstacle 2 ("person")``).
+- ``self-collision: the arm's collision geoms overlapped by 64 mm``: two of the robot's own
+  parts (``min_self_distance`` < 0).
 - ``did not reach the target: final error 0.81 m > 0.01 m``: the final end-effector position
   error exceeds the scenario's ``goal_tolerance``.
 - ``stalled: no progress towards the target for 5.0 s``: see :func:`stalled_seconds`.
@@ -104,11 +106,17 @@ def verdict(
     Args:
         scenario: The scenario run (obstacle names, target, ``goal_tolerance`` [m], dt [s]).
         log: The run's log (:attr:`Result.log`): ``t``, ``ee_pose``, ``margin``, ``status``.
-        metrics: Its metrics (``final_position_error`` [m]).
+        metrics: Its metrics (``final_position_error`` [m], ``min_self_distance`` [m]).
         robot: The robot; no reason needs it today (accepted for reasons about its parts).
     """
     del robot
     reasons = entries_into_r_min(scenario, log)
+    self_distance = float(metrics.get("min_self_distance", np.inf))
+    if self_distance < 0.0:
+        reasons.append(
+            f"self-collision: the arm's collision geoms overlapped by "
+            f"{_millimetres(-self_distance)} mm"
+        )
     error, tol = float(metrics["final_position_error"]), scenario.goal_tolerance
     if not error <= tol:
         reasons.append(f"did not reach the target: final error {error:.3g} m > {tol:g} m")

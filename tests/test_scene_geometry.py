@@ -122,7 +122,7 @@ position = [0.5, 0.0, 1.1]
     (tmp_path / "ok.toml").write_text(toml.format(name="here.xml"))
     assert load_scenario(tmp_path / "ok.toml").environment == tmp_path / "here.xml"
     (tmp_path / "bad.toml").write_text(toml.format(name="missing.xml"))
-    with pytest.raises(ScenarioError, match="missing.xml"):
+    with pytest.raises(ScenarioError, match=r"missing\.xml"):
         load_scenario(tmp_path / "bad.toml")
     (tmp_path / "key.toml").write_text(toml.format(name="here.xml") + "[environment.x]\n")
     with pytest.raises(ScenarioError, match=r"\[environment\]"):

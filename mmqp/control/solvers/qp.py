@@ -24,6 +24,7 @@ from ...tasks import (
     VelocityTargetTask,
     clik_target,
 )
+from ...tasks.self_collision_limit import self_collision_limits
 from ..assemble import TickProblem, assemble
 from ..backends import solve
 from ..closed_form import zone1_velocity
@@ -202,7 +203,9 @@ class QPSolver:
         self.joints = BrakingJointLimit(model, decel)
         self.dampers = ObstacleDamperLimit(model, xi)
         self.user_tasks, self.user_constraints = tuple(tasks), tuple(constraints)
-        self.user_limits = tuple(limits)
+        # The self-collision dampers (on by default) ride with the user's limits: every
+        # attempt, the fallbacks' included, keeps them.
+        self.user_limits = (*self_collision_limits(model, params, robot.n_arm, xi), *limits)
         self._repulsion: list[PointVelocityTask] = []
         self._weights: np.ndarray | None = None
         self._yaw_cost = ROTATION_COST

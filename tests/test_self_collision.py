@@ -1,0 +1,102 @@
+"""Self-collision dampers: the rows are the distance's rate, dt scaling, and the fold scenario."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mink
+import numpy as np
+import pytest
+
+import mmqp
+from mmqp.errors import UnknownNameError
+from mmqp.scenario import load_scenario
+from mmqp.simulation import simulate
+from mmqp.tasks.self_collision_limit import (
+    UR10_SELF_PAIRS,
+    SelfCollisionLimit,
+    self_collision_limits,
+)
+
+#: A posture with the wrist folded down near the deck and the upper arm (several pairs < r).
+FOLDED = (0.0, -0.2, 2.4, -0.6, 1.57, 0.0)
+
+
+def _folded(robot):
+    q = robot.home.copy()
+    q[3:] = FOLDED
+    return q
+
+
+def _limit(robot, r=1.0):
+    return SelfCollisionLimit(robot.model, mmqp.Params().u_dot_max(robot.n_arm), r=r)
+
+
+def test_rows_are_the_distance_rate_by_finite_differences(robot):
+    """-G·Δq = the change of each pair's distance for a small Δq (to first order)."""
+    limit = _limit(robot)
+    q = _folded(robot)
+    robot.update(q)
+    constraint = limit.compute_qp_inequalities(robot.configuration, 0.01)
+    d0 = limit.distances(robot.model, robot.data)
+    active = d0 < limit.r
+    assert constraint.G is not None and constraint.G.shape[0] == int(active.sum()) >= 3
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        dq = 1e-6 * rng.normal(size=robot.nq)
+        robot.update(q + dq)
+        d1 = limit.distances(robot.model, robot.data)
+        np.testing.assert_allclose(-constraint.G @ dq, (d1 - d0)[active], atol=2e-9)
+
+
+def test_bounds_are_velocities_times_dt(robot):
+    limit = _limit(robot)
+    robot.update(_folded(robot))
+    slow = limit.compute_qp_inequalities(robot.configuration, 0.002)
+    fast = limit.compute_qp_inequalities(robot.configuration, 0.02)
+    np.testing.assert_allclose(fast.h, 10.0 * slow.h, rtol=1e-12)
+    np.testing.assert_allclose(fast.G, slow.G, rtol=1e-12)
+
+
+def test_far_pairs_carry_no_row(robot):
+    limit = _limit(robot, r=0.25)
+    robot.update(robot.home)  # the paper's start posture: every pair farther than 0.25 m
+    assert limit.compute_qp_inequalities(robot.configuration, 0.002).G is None
+
+
+def test_unknown_geom_named(robot):
+    with pytest.raises(UnknownNameError, match="no_such_geom"):
+        SelfCollisionLimit(robot.model, np.ones(robot.nu), [("no_such_geom", "col_forearm")])
+
+
+def test_bad_radii_refused(robot):
+    with pytest.raises(mink.exceptions.LimitDefinitionError, match="r_min"):
+        SelfCollisionLimit(robot.model, np.ones(robot.nu), UR10_SELF_PAIRS, r_min=0.3, r=0.2)
+    with pytest.raises(mmqp.InvalidInputError, match="self_r_min"):
+        mmqp.Params(self_r_min=0.3, self_r=0.2)
+
+
+def test_on_by_default_and_switchable(robot):
+    assert len(self_collision_limits(robot.model, mmqp.Params(), robot.n_arm, 0.5)) == 1
+    off = mmqp.Params(self_collision=False)
+    assert self_collision_limits(robot.model, off, robot.n_arm, 0.5) == ()
+
+
+@pytest.fixture(scope="module")
+def fold():
+    return load_scenario("self_fold").with_dt(0.01)
+
+
+def test_the_closed_form_folds_the_arm_into_itself(fold):
+    result = simulate(fold, solver="closed_form")
+    assert result.metrics["min_self_distance"] < -0.03
+    assert any(reason.startswith("self-collision") for reason in result.failures)
+
+
+def test_the_qp_mode_keeps_the_self_collision_margin(fold):
+    result = simulate(fold, solver="qp")
+    r_min = fold.params.self_r_min
+    assert result.metrics["min_self_distance"] >= r_min - 1e-3
+    assert result.metrics["fallback_ticks"] == 0
+    off = dataclasses.replace(fold, params=dataclasses.replace(fold.params, self_collision=False))
+    assert simulate(off, solver="qp").metrics["min_self_distance"] < 0.0  # the switch works
