@@ -147,6 +147,7 @@ class Controller:
         self._a_prev = np.zeros(robot.nu)
         self._radii: tuple[float, np.ndarray, np.ndarray] | None = None  # t, pairs', ee's r_min
         self._keys: np.ndarray | None = None  # the identity of each row of _radii
+        self._observed_keys = np.zeros(0, dtype=np.int64)  # the last observed tick's
         self.surroundings = Surroundings(robot, self.params, scene, voxel)
         self._solver = make_solver(
             solver, robot, self.params, self.backend, self.dt, tasks, constraints, limits
@@ -210,9 +211,9 @@ class Controller:
         points: npt.ArrayLike | None = None,
         obstacles_radius: npt.ArrayLike | None = None,
         points_velocity: npt.ArrayLike | None = None,
-    ) -> tuple[np.ndarray, Situation, float, np.ndarray, np.ndarray]:
-        """Validated q, the tick's situation, t, the given obstacles and the keys of the
-        tick's obstacle rows (the kinematics computed)."""
+    ) -> tuple[np.ndarray, Situation, float, np.ndarray]:
+        """Validated q, the tick's situation, t and the given obstacles (the kinematics
+        computed); the keys of the tick's obstacle rows are left in ``_observed_keys``."""
         q = self.robot.update(q)  # validated, and the kinematics computed once for the tick
         t = as_finite(t, "t")
         obstacles = as_points(obstacles_xyz, "obstacles_xyz")
@@ -252,7 +253,8 @@ class Controller:
             self._a_prev,
             tick.radius,
         )
-        return q, sit, t, obstacles, tick.keys
+        self._observed_keys = tick.keys
+        return q, sit, t, obstacles
 
     @property
     def state(self) -> ControllerState:
@@ -336,7 +338,7 @@ class Controller:
         """
         if self.reference is None:  # hold the end-effector pose of the first tick
             self.reference = self._hold(self.robot.update(q))
-        q, sit, t, obstacles, keys = self._observe(
+        q, sit, t, obstacles = self._observe(
             q, t, obstacles_xyz, obstacles_velocity, points, obstacles_radius, points_velocity
         )
         if isinstance(self._solver, QPSolver):
@@ -348,7 +350,7 @@ class Controller:
         self._u_prev = command.u
         if sit.proximity is not None:
             self._radii = (t, sit.proximity.r_min, sit.ee_radii[:, 0])
-            self._keys = keys
+            self._keys = self._observed_keys
         return command
 
     def build_problem(
