@@ -113,7 +113,7 @@ def run() -> Callable[[str, float | None], Result]:
 
 # ----------------------------------------------------------------------------- all five
 #: The shipped scenarios with scene geometry, spheres or point clouds (tests/test_scene_geometry.py).
-GEOMETRY = ["table_reach", "self_fold"]
+GEOMETRY = ["table_reach", "self_fold", "doorway", "shelf_pick", "person_cloud"]
 
 
 def test_shipped_scenarios_are_the_five_examples_and_four_of_ours():

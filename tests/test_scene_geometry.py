@@ -129,13 +129,24 @@ position = [0.5, 0.0, 1.1]
         load_scenario(tmp_path / "key.toml")
 
 
-def test_table_reach_qp_never_enters_r_min_and_reaches():
-    """The shipped scene scenario at 10 ms: the qp mode keeps every pair, the table's
-    included, out of its r_min and puts the tool over the table."""
-    result = simulate(load_scenario("table_reach").with_dt(0.01), solver="qp")
+@pytest.mark.parametrize(
+    "name, columns", [("table_reach", 1), ("doorway", 1), ("shelf_pick", 2), ("person_cloud", 1)]
+)
+def test_shipped_geometry_scenarios_in_qp_never_enter_r_min(name, columns):
+    """Each shipped scenario with a scene, a sphere or a cloud, at 10 ms: the qp mode keeps
+    every pair (the scene's and the cloud's points included) out of its r_min and reaches."""
+    result = simulate(load_scenario(name).with_dt(0.01), solver="qp")
     assert result.ok, result.failures
     assert result.metrics["min_margin_to_r_min"] >= 0.0
-    assert result.log["margin"].shape[1] == 1  # one column: the surroundings
+    assert result.metrics["stop_ticks"] == 0
+    assert result.log["margin"].shape[1] == columns  # the obstacles', then the surroundings'
+
+
+def test_the_closed_form_drives_the_base_into_the_table():
+    """Where the paper's law has no term for the base's height, it drives the base under the
+    table's top: the qp mode's dampers (above) do not."""
+    result = simulate(load_scenario("table_reach").with_dt(0.01), solver="closed_form")
+    assert result.metrics["min_margin_to_r_min"] < -0.02
 
 
 def test_scene_geoms_drawn_and_outlined(scene_file):

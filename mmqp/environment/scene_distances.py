@@ -132,7 +132,7 @@ class SceneDistances:
     def witnesses(self, q: np.ndarray, cutoff: float) -> Witnesses:
         """Each (part, geom) pair's nearest point on the geom, for the pairs nearer than
         ``cutoff`` [m]; key ``part·G + geom``. A compiled box test skips the pairs whose
-        bounding boxes are already farther apart."""
+        bounding boxes are already farther apart; a point two parts share is given once."""
         if not self._n_geom:
             return NO_WITNESS
         self._place(q)
@@ -155,7 +155,10 @@ class SceneDistances:
                 model, data, self._probes[p], self._geom_ids[g], cutoff, fromto
             )
             if d < cutoff:
-                points.append(fromto[3:].copy())
+                xyz = fromto[3:].tolist()
+                if xyz in points:  # the same point for two parts (a corner): one obstacle
+                    continue
+                points.append(xyz)
                 keys.append(p * self._n_geom + g)
         if not points:
             return NO_WITNESS
