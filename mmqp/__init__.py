@@ -10,6 +10,7 @@ from .control.assemble import TickProblem
 from .control.backends import available_backends
 from .control.solution import Residuals, Status
 from .controller import SOLVERS, Command, Controller, ControllerState
+from .environment.scene import Scene
 from .errors import (
     InvalidInputError,
     MmqpError,
@@ -42,6 +43,7 @@ __all__ = [
     "Robot",
     "Scenario",
     "ScenarioError",
+    "Scene",
     "Segment",
     "SolverError",
     "Status",

@@ -149,3 +149,20 @@ def test_readme_python_example_runs():
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.splitlines()[0] == "9 8"
+
+
+def test_own_scene_example_runs(tmp_path: Path) -> None:
+    """docs/examples/own_scene.py: a scene file and a camera's cloud, r_min kept throughout."""
+    proc = subprocess.run(
+        [sys.executable, str(DOCS / "examples" / "own_scene.py")],
+        cwd=tmp_path,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "scene: 4 geoms" in proc.stdout
+    margin = float(re.search(r"least margin to r_min: (\S+) mm", proc.stdout).group(1))
+    assert margin > 0.0

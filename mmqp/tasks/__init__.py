@@ -8,6 +8,7 @@ from .joint_room_limit import JointRoomLimit
 from .metric_task import MetricTask, metric_cost
 from .nonholonomic_task import NonholonomicTask
 from .point_velocity_task import PointVelocityTask
+from .self_collision_limit import SelfCollisionLimit
 from .velocity_limit import UnicycleVelocityLimit
 from .velocity_target_task import VelocityTargetTask
 from .velocity_task import VelocityTask, build_ik, set_dt
@@ -22,6 +23,7 @@ __all__ = [
     "NonholonomicTask",
     "ObstacleDamperLimit",
     "PointVelocityTask",
+    "SelfCollisionLimit",
     "UnicycleVelocityLimit",
     "VelocityTargetTask",
     "VelocityTask",
