@@ -23,13 +23,13 @@ from mmqp.environment.clouds import person_points
 POINTS = np.array([[1.2, 0.5, 1.0], [1.0, -0.6, 0.5], [-1.0, 0.0, 1.0]])  # [m]
 
 
-def twenty_geoms() -> str:
-    """An MJCF of 20 boxes and cylinders in a ring 0.9–1.3 m around the base, 0.3–1.6 m up:
-    every one within the arm's reach, a few within the influence distance of a part."""
+def twenty_geoms(near: float, far: float) -> str:
+    """An MJCF of 20 boxes and cylinders in a ring ``near``–``far`` [m] around the base,
+    0.8–1.6 m up (above the deck): every one within the arm's reach."""
     rng = np.random.default_rng(0)
     geoms = []
     for i in range(20):
-        angle, radius, z = 2 * np.pi * i / 20, rng.uniform(0.9, 1.3), rng.uniform(0.3, 1.6)
+        angle, radius, z = 2 * np.pi * i / 20, rng.uniform(near, far), rng.uniform(0.8, 1.6)
         x, y = radius * np.cos(angle), radius * np.sin(angle)
         if i % 2:
             geoms.append(f'<geom type="box" size="0.08 0.08 0.08" pos="{x} {y} {z}"/>')
@@ -38,45 +38,61 @@ def twenty_geoms() -> str:
     return "<mujoco><worldbody>" + "".join(geoms) + "</worldbody></mujoco>"
 
 
-def ticks(controller: mmqp.Controller, n: int, **kwargs: object) -> np.ndarray:
-    """(n,) wall times [µs] of closed-loop ticks (the first 20 dropped: warm-up)."""
-    robot, q, out = controller.robot, controller.robot.home.copy(), []
+def interleaved(cases: dict[str, tuple[mmqp.Controller, dict]], n: int) -> dict[str, np.ndarray]:
+    """(n,) wall times [µs] of each case's closed-loop ticks, the cases stepped in turn (so a
+    load on the machine falls on all alike); the first 20 ticks dropped (warm-up)."""
+    states = {name: c.robot.home.copy() for name, (c, _) in cases.items()}
+    out: dict[str, list[float]] = {name: [] for name in cases}
     for k in range(n + 20):
-        start = time.perf_counter()
-        command = controller.step(q, 0.002 * k, **kwargs)  # type: ignore[arg-type]
-        out.append((time.perf_counter() - start) * 1e6)
-        q = robot.integrate(q, command.u, 0.002)
-    return np.array(out[20:])
+        for name, (controller, kwargs) in cases.items():
+            robot = controller.robot
+            robot.update(states[name])
+            start = time.perf_counter()
+            command = controller.step(states[name], 0.002 * k, **kwargs)
+            out[name].append((time.perf_counter() - start) * 1e6)
+            states[name] = robot.integrate(states[name], command.u, 0.002)
+    return {name: np.array(t[20:]) for name, t in out.items()}
 
 
 def main(n: int = 400) -> None:
-    robot = mmqp.Robot.mir100_ur10()
+    robot = mmqp.Robot.mir100_ur10()  # one robot each: a controller's MjData is its own
     yardstick = float(np.median([Yardstick(robot).tick() for _ in range(n)]))
     none = np.zeros((0, 3))
     with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "twenty.xml"
-        path.write_text(twenty_geoms())
-        scene = Scene(path)
         cases = {
-            "3 points": (mmqp.Controller(robot, solver="qp"), {"obstacles_xyz": POINTS}),
-            "20 scene geoms": (
-                mmqp.Controller(robot, solver="qp", scene=scene),
-                {"obstacles_xyz": none},
-            ),
+            "3 points": (
+                mmqp.Controller(mmqp.Robot.mir100_ur10(), solver="qp"),
+                {"obstacles_xyz": POINTS},
+            )
         }
+        for label, ring in (
+            ("20 geoms 0.9-1.3 m", (0.9, 1.3)),
+            ("20 geoms 0.8-0.95 m", (0.8, 0.95)),
+        ):
+            path = Path(folder) / f"twenty_{ring[0]}.xml"
+            path.write_text(twenty_geoms(*ring))
+            cases[label] = (
+                mmqp.Controller(mmqp.Robot.mir100_ur10(), solver="qp", scene=Scene(path)),
+                {"obstacles_xyz": none},
+            )
         for size in (2000, 10000):
             cloud = person_points(size) + np.array([1.0, 0.3, 0.0])
             cases[f"{size} cloud points"] = (
-                mmqp.Controller(robot, solver="qp"),
+                mmqp.Controller(mmqp.Robot.mir100_ur10(), solver="qp"),
                 {"obstacles_xyz": none, "points": cloud},
             )
-        times = {name: ticks(c, n, **kw) for name, (c, kw) in cases.items()}
+        times = interleaved(cases, n)
+        seen = {
+            name: len(c.step(c.robot.home, 0.0, **kw).info["situation"].obstacles)  # type: ignore[arg-type]
+            for name, (c, kw) in cases.items()
+        }
     reference = float(np.median(times["3 points"]))
     print(f"yardstick (bare mink.solve_ik): {yardstick:.0f} µs")
     for name, t in times.items():
         median = float(np.median(t))
         print(
-            f"{name:>18}: median {median:6.0f} µs, p99 {np.percentile(t, 99):6.0f} µs, "
+            f"{name:>19} ({seen[name]:2d} point obstacles at the start): median {median:6.0f} µs, "
+            f"p99 {np.percentile(t, 99):6.0f} µs, "
             f"{median / reference:4.2f}× the 3-point tick, {median / yardstick:4.2f}× the yardstick"
         )
     surroundings = Surroundings(robot, mmqp.Params())
