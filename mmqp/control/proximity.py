@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from ..geometry.distances import distances_to_parts, prism_distances
+from ..geometry.distances import _part_distances, _prism_distances
 from ..params import Params
 from ..robot import Robot
 
@@ -41,6 +41,9 @@ class Proximity(NamedTuple):
             [m/s] (the obstacle's motion included; negative when they separate).
         deceleration: (n, m) the largest deceleration of P along the normal the acceleration
             limits allow, Σ_i abs(row_i)·u̇_max,i, in [m/s²].
+        worst_distance: (n,) each obstacle's distance to the part where its margin
+            (distance − r_min) is least, in [m].
+        worst_r_min: (n,) that pair's r_min in [m].
     """
 
     distance: np.ndarray
@@ -53,6 +56,8 @@ class Proximity(NamedTuple):
     r: np.ndarray
     closing: np.ndarray
     deceleration: np.ndarray
+    worst_distance: np.ndarray
+    worst_r_min: np.ndarray
 
     @property
     def margin(self) -> np.ndarray:
@@ -63,18 +68,6 @@ class Proximity(NamedTuple):
 def released(r_min: np.ndarray, elapsed: float, params: Params) -> np.ndarray:
     """The floor of next tick's r_min: ``r_min`` less the fall allowed in ``elapsed`` [s]."""
     return r_min - (params.r_sup - params.r_inf) * max(elapsed, 0.0) / R_MIN_RELEASE
-
-
-def pair_radii(speed: np.ndarray, params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """r_min, r_m, r in [m] for relative speeds in [m/s] (:func:`~mmqp.geometry.gains.safety_radii`, vectorised)."""
-    ratio = np.clip((speed - params.v_inf) / (params.v_sup - params.v_inf), 0.0, 1.0)
-    return radii_of(params.r_inf + ratio * (params.r_sup - params.r_inf))
-
-
-def radii_of(r_min: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """r_min, r_m = (r_min + r)/2 and r = 4/3·r_min in [m], as :func:`~mmqp.geometry.gains.safety_radii`."""
-    r = r_min * (4.0 / 3.0)
-    return r_min, 0.5 * (r_min + r), r
 
 
 def proximity(
@@ -103,40 +96,73 @@ def proximity(
         radius: (n,) each obstacle's radius in [m] (a sphere: distances to its surface);
             points if omitted.
     """
-    data = robot.data
     x, y, theta = q[:3].tolist()
-    sites = robot.site_positions_view(q)
-    empty = robot.outline_edges(params.pointed, params.alpha_mp)[:0]
-    seg = distances_to_parts(
-        obstacles, sites, robot.segment_sites, empty, x, y, theta, np.zeros(len(obstacles), bool)
+    floor = _NO_FLOOR if r_min_floor is None else r_min_floor
+    pairs = Proximity(
+        *_proximity(
+            obstacles,
+            velocities,
+            robot.site_positions_view(q),
+            robot.segment_sites,
+            robot.outline_edges(params.pointed, params.alpha_mp),
+            x,
+            y,
+            theta,
+            robot.base.height,
+            robot.part_body_ids,
+            robot.data.cdof,
+            robot.data.subtree_com[robot.part_roots],
+            robot.part_dofs,
+            S,
+            u_prev,
+            params.u_dot_max(robot.n_arm),
+            params.r_inf,
+            params.r_sup,
+            params.v_inf,
+            params.v_sup,
+            floor,
+        )
     )
-    outline = robot.outline_edges(params.pointed, params.alpha_mp)
-    base = prism_distances(obstacles, outline, x, y, theta, robot.base.height)
-    distance = np.concatenate([seg.distance, base.distance[:, None]], axis=1)
-    if radius is not None:
-        distance -= radius[:, None]
-    point = np.concatenate([seg.closest, base.closest[:, None]], axis=1)
-    body = robot.part_body_ids
-    jac = robot.body_jacobians()  # (m, 2, 3, nv) at each part's body origin
-    rows, normal, r_min, closing, deceleration = _pair_rows(
-        point,
-        obstacles,
-        base.normal,
-        data.xpos[body],
-        jac,
-        S,
+    if radius is None:
+        return pairs
+    # A sphere: its row's distances less its radius (the part of least margin is the same).
+    return pairs._replace(
+        distance=pairs.distance - radius[:, None], worst_distance=pairs.worst_distance - radius
+    )
+
+
+_NO_FLOOR = np.zeros((0, 0))
+_NO_FLOOR.setflags(write=False)
+_NO_EE_FLOOR = np.zeros(0)
+_NO_EE_FLOOR.setflags(write=False)
+
+
+def ee_pairs(
+    p_ee: np.ndarray,
+    jac_ee: np.ndarray,
+    u_prev: np.ndarray,
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    params: Params,
+    r_min_floor: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every obstacle against the end effector: (n,) distances [m], (n, 3) unit normals from
+    the obstacle to the end effector (+z where they coincide) and (n, 3) radii r_min, r_m, r
+    [m], r_min from the speed at which the obstacle closes in on the end effector under
+    ``u_prev`` (``jac_ee`` (6, nu) its Jacobian in u), no lower than ``r_min_floor`` (n,)."""
+    floor = _NO_EE_FLOOR if r_min_floor is None else r_min_floor
+    return _ee_pairs(
+        p_ee,
+        jac_ee,
         u_prev,
+        obstacles,
         velocities,
-        params.u_dot_max(robot.n_arm),
         params.r_inf,
         params.r_sup,
         params.v_inf,
         params.v_sup,
+        floor,
     )
-    if r_min_floor is not None and r_min_floor.shape == r_min.shape:
-        np.maximum(r_min, r_min_floor, out=r_min)
-    _, r_m, r = radii_of(r_min)
-    return Proximity(distance, point, normal, body, rows, r_min, r_m, r, closing, deceleration)
 
 
 @kernel(
@@ -153,7 +179,8 @@ def proximity(
         array_in(2),
         array_in(2),
         array_in(2),
-        array_in(4),
+        array_in(2),
+        array_in(2, numba.boolean),
         array_in(2),
         array_in(1),
         array_in(2),
@@ -168,8 +195,9 @@ def _pair_rows(
     point: np.ndarray,
     obstacles: np.ndarray,
     base_normal: np.ndarray,
-    origin: np.ndarray,
-    jac: np.ndarray,
+    cdof: np.ndarray,
+    root_com: np.ndarray,
+    dofs: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
     velocities: np.ndarray,
@@ -182,28 +210,20 @@ def _pair_rows(
     """Per pair: the rows n̂ᵀJ_P S, the normal, r_min, the closing speed and the deceleration.
 
     The last part is the base (its normal given); the others' normals point from the obstacle
-    to P (+z where they coincide). J_P = J_b − [P − x_b]× J_r from each part's body Jacobian
-    ``jac[j] = (J_b, J_r)`` at its origin x_b.
+    to P (+z where they coincide). J_P as MuJoCo's ``mj_jac`` builds it: column d of a dof
+    that moves part j (``dofs[j, d]``) is ``cdof_lin,d + cdof_rot,d × (P − c_j)``, c_j the
+    centre of mass of the part's kinematic tree (``root_com[j]``), from MuJoCo's ``cdof``.
     """
     n, m = point.shape[0], point.shape[1]
     nv, nu = S.shape[0], S.shape[1]
-    JS = np.zeros((m, 2, 3, nu))
-    for j in range(m):
-        for a in range(2):
-            for i in range(3):
-                for k in range(nu):
-                    acc = 0.0
-                    for d in range(nv):
-                        acc += jac[j, a, i, d] * S[d, k]
-                    JS[j, a, i, k] = acc
     rows = np.empty((n, m, nu))
     normal = np.empty((n, m, 3))
     r_min = np.empty((n, m))
     closing = np.empty((n, m))
     decel = np.empty((n, m))
-    lever = np.empty(3)
     nrm = np.empty(3)
     cr = np.empty(3)
+    per_dof = np.empty(nv)
     for o in range(n):
         for j in range(m):
             if j == m - 1:
@@ -218,17 +238,27 @@ def _pair_rows(
                     nrm[0], nrm[1], nrm[2] = gx / g, gy / g, gz / g
                 else:
                     nrm[0], nrm[1], nrm[2] = 0.0, 0.0, 1.0
+            lx = point[o, j, 0] - root_com[j, 0]
+            ly = point[o, j, 1] - root_com[j, 1]
+            lz = point[o, j, 2] - root_com[j, 2]
             for i in range(3):
                 normal[o, j, i] = nrm[i]
-                lever[i] = point[o, j, i] - origin[j, i]
-            cr[0] = lever[1] * nrm[2] - lever[2] * nrm[1]  # (P − x_b) × n̂
-            cr[1] = lever[2] * nrm[0] - lever[0] * nrm[2]
-            cr[2] = lever[0] * nrm[1] - lever[1] * nrm[0]
+            cr[0] = ly * nrm[2] - lz * nrm[1]  # (P − c_j) × n̂
+            cr[1] = lz * nrm[0] - lx * nrm[2]
+            cr[2] = lx * nrm[1] - ly * nrm[0]
+            for d in range(nv):  # n̂ᵀJ_P, per dof
+                if dofs[j, d]:
+                    per_dof[d] = (
+                        nrm[0] * cdof[d, 3] + nrm[1] * cdof[d, 4] + nrm[2] * cdof[d, 5]
+                        + cr[0] * cdof[d, 0] + cr[1] * cdof[d, 1] + cr[2] * cdof[d, 2]
+                    )  # fmt: skip
+                else:
+                    per_dof[d] = 0.0
             rate, dec = 0.0, 0.0
             for k in range(nu):
                 row = 0.0
-                for i in range(3):
-                    row += nrm[i] * JS[j, 0, i, k] + cr[i] * JS[j, 1, i, k]
+                for d in range(nv):
+                    row += per_dof[d] * S[d, k]
                 rows[o, j, k] = row
                 rate += row * u_prev[k]
                 dec += abs(row) * u_dot_max[k]
@@ -239,3 +269,184 @@ def _pair_rows(
             closing[o, j] = feed - rate
             decel[o, j] = dec
     return rows, normal, r_min, closing, decel
+
+
+@kernel(
+    numba.types.Tuple(
+        (
+            numba.float64[:, :],
+            numba.float64[:, :, :],
+            numba.float64[:, :, :],
+            numba.int64[:],
+            numba.float64[:, :, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.float64[:, :],
+            numba.float64[:],
+            numba.float64[:],
+        )
+    )(
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(2, numba.int64),
+        array_in(3),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(1, numba.int64),
+        array_in(2),
+        array_in(2),
+        array_in(2, numba.boolean),
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(2),
+    ),
+)
+def _proximity(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    height: float,
+    body: np.ndarray,
+    cdof: np.ndarray,
+    root_com: np.ndarray,
+    dofs: np.ndarray,
+    S: np.ndarray,
+    u_prev: np.ndarray,
+    u_dot_max: np.ndarray,
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+    floor: np.ndarray,
+) -> tuple[np.ndarray, ...]:  # pragma: no cover (compiled)
+    """The fields of :class:`Proximity` in one call: the segments' and the base's distances,
+    each pair's rows (:func:`_pair_rows`) and its radii, r_min no lower than ``floor`` where
+    ``floor`` has the pairs' shape."""
+    n = obstacles.shape[0]
+    seg = _part_distances(
+        obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_)
+    )
+    base_distance, base_closest, base_normal = _prism_distances(
+        obstacles, outline, x, y, theta, height
+    )
+    n_seg = segment_sites.shape[0]
+    m = n_seg + 1
+    distance = np.empty((n, m))
+    point = np.empty((n, m, 3))
+    for o in range(n):
+        for j in range(n_seg):
+            distance[o, j] = seg[0][o, j]
+            point[o, j] = seg[1][o, j]
+        distance[o, n_seg] = base_distance[o]
+        point[o, n_seg] = base_closest[o]
+    rows, normal, r_min, closing, decel = _pair_rows(
+        point,
+        obstacles,
+        base_normal,
+        cdof,
+        root_com,
+        dofs,
+        S,
+        u_prev,
+        velocities,
+        u_dot_max,
+        r_inf,
+        r_sup,
+        v_inf,
+        v_sup,
+    )
+    if floor.shape[0] == n and floor.shape[1] == m:
+        for o in range(n):
+            for j in range(m):
+                r_min[o, j] = max(r_min[o, j], floor[o, j])
+    r = r_min * (4.0 / 3.0)
+    r_m = 0.5 * (r_min + r)
+    worst_distance, worst_r_min = np.empty(n), np.empty(n)
+    for o in range(n):
+        k = 0
+        for j in range(1, m):  # the first of the least margins, as np.argmin
+            if distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
+                k = j
+        worst_distance[o], worst_r_min[o] = distance[o, k], r_min[o, k]
+    return (
+        distance,
+        point,
+        normal,
+        body.copy(),
+        rows,
+        r_min,
+        r_m,
+        r,
+        closing,
+        decel,
+        worst_distance,
+        worst_r_min,
+    )
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:], numba.float64[:, :], numba.float64[:, :]))(
+        array_in(1),
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(1),
+    ),
+)
+def _ee_pairs(
+    p_ee: np.ndarray,
+    jac_ee: np.ndarray,
+    u_prev: np.ndarray,
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+    floor: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    """:func:`ee_pairs`."""
+    n, nu = obstacles.shape[0], u_prev.shape[0]
+    velocity = np.zeros(3)  # the end effector's under u_prev
+    for i in range(3):
+        for k in range(nu):
+            velocity[i] += jac_ee[i, k] * u_prev[k]
+    distance, normal, radii = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+    for o in range(n):
+        gx, gy, gz = p_ee[0] - obstacles[o, 0], p_ee[1] - obstacles[o, 1], p_ee[2] - obstacles[o, 2]
+        d = np.sqrt(gx * gx + gy * gy + gz * gz)
+        distance[o] = d
+        if d > 1e-12:
+            normal[o, 0], normal[o, 1], normal[o, 2] = gx / d, gy / d, gz / d
+        else:
+            normal[o, 0], normal[o, 1], normal[o, 2] = 0.0, 0.0, 1.0
+        closing = 0.0
+        for i in range(3):
+            closing += normal[o, i] * (velocities[o, i] - velocity[i])
+        ratio = min(max((max(closing, 0.0) - v_inf) / (v_sup - v_inf), 0.0), 1.0)
+        r_min = r_inf + ratio * (r_sup - r_inf)
+        if floor.shape[0] == n:
+            r_min = max(r_min, floor[o])
+        r = r_min * (4.0 / 3.0)
+        radii[o, 0], radii[o, 1], radii[o, 2] = r_min, 0.5 * (r_min + r), r
+    return distance, normal, radii

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -93,8 +94,10 @@ def blended_weights(sit: Situation, params: Params, n_arm: int) -> np.ndarray:
         return zone_weights(3, n_arm, params)
     if share == 1.0:
         return zone_weights(2, n_arm, params)
-    w3, w2 = zone_weights(3, n_arm, params), zone_weights(2, n_arm, params)
-    return np.exp((1.0 - share) * np.log(w3) + share * np.log(w2))
+    (w_mp3, w_a3), (w_mp2, w_a2) = (params.w_mp, params.w_a), (params.zone2_w_mp, params.zone2_w_a)
+    w_mp = math.exp((1.0 - share) * math.log(w_mp3) + share * math.log(w_mp2))
+    w_a = math.exp((1.0 - share) * math.log(w_a3) + share * math.log(w_a2))
+    return np.array([w_mp, w_mp] + [w_a] * n_arm)
 
 
 def ee_repulsion(sit: Situation, v_rep: float) -> np.ndarray:
@@ -212,6 +215,7 @@ class QPSolver:
         self._scale = np.ones(robot.nu)
         #: The last tick's reverse allowance v_rev in [m/s], before any fallback opened it.
         self.allowance = float(self.motion.u_max[0])
+        self._backend_s = 0.0  # the tick's time in the backend's solves so far [s]
 
     # ----------------------------------------------------------------- the terms
     def _set_metric(self, weights: np.ndarray) -> None:
@@ -233,16 +237,22 @@ class QPSolver:
         bounds = (
             None
             if prox is None
-            else damper_bounds(prox, sit.velocities, xi, self.params.braking_share)
+            else damper_bounds(
+                prox,
+                sit.velocities,
+                xi,
+                self.params.braking_share,
+                sit.u_prev,
+                self.motion.u_max,
+                self.dt,
+            )
         )
-        pairs = [] if bounds is None else braking_pairs(sit, bounds, self.dt)
+        pairs = [] if bounds is None else braking_pairs(sit, bounds)
         exits = exit_pairs(sit, q, self.robot, self.params, xi, self.dt)
         self.dampers.set_pairs(pairs + exits)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
-        self.allowance = reverse_allowance(
-            sit, None if bounds is None else bounds[2], xi, self.motion.u_max, exits, (x, y, theta)
-        )
+        self.allowance = reverse_allowance(sit, bounds, xi, self.motion.u_max, exits, (x, y, theta))
         self.motion.reverse_max = self.allowance
 
     def primary(self, q: np.ndarray, sit: Situation) -> list[Attempt]:
@@ -314,11 +324,15 @@ class QPSolver:
 
     def solve(self, q: np.ndarray, sit: Situation) -> Solution:
         """The tick's command: the primary QP, else the fallbacks in order, else a braking stop."""
-        return self._first(q, self.primary(q, sit), [])
+        self._backend_s = 0.0
+        solution = self._first(q, self.primary(q, sit), [])
+        solution.backend_s = self._backend_s
+        return solution
 
     def solve_fallbacks(self, q: np.ndarray, sit: Situation, reason: str) -> Solution:
         """Only the fallback chain, for another solver whose QP failed with ``reason``: the
         dampers relaxed, then a stop (zero: that solver has no acceleration limits)."""
+        self._backend_s = 0.0
         self._set_common(q, sit)
         attempt = Attempt(
             Status.DAMPERS_RELAXED,
@@ -393,6 +407,7 @@ class QPSolver:
     ) -> tuple[np.ndarray | None, str]:
         """The tick's backend on ``problem``; with ``check``, a "no solution" is checked by
         :data:`RELAXED_BACKEND` (reported in the note)."""
+        start = time.perf_counter()
         x, note = solve(problem, self.backend, scale)
         if x is None and check and self.backend != RELAXED_BACKEND:
             x, second = solve(problem, RELAXED_BACKEND, scale)
@@ -401,6 +416,7 @@ class QPSolver:
                 if x is not None
                 else f"{note}; {RELAXED_BACKEND}: {second}"
             )
+        self._backend_s += time.perf_counter() - start
         return x, note
 
     def _relaxed(self, problem: TickProblem, reasons: list[str]) -> Solution | None:
