@@ -139,11 +139,32 @@ def _nearest(
         for i in range(3):
             box[j, 0, i] = min(segments[j, 0, i], segments[j, 1, i]) - cutoff
             box[j, 1, i] = max(segments[j, 0, i], segments[j, 1, i]) + cutoff
+    # The cloud's own box: a part whose grown box misses it sees no point (one cheap pass).
+    clo = np.full(3, np.inf)
+    chi = np.full(3, -np.inf)
+    for p in range(points.shape[0]):
+        for i in range(3):
+            clo[i] = min(clo[i], points[p, i])
+            chi[i] = max(chi[i], points[p, i])
+    active = np.empty(n_seg, dtype=np.int64)
+    n_active = 0
+    for j in range(n_seg):
+        if (
+            box[j, 0, 0] <= chi[0]
+            and box[j, 1, 0] >= clo[0]
+            and box[j, 0, 1] <= chi[1]
+            and box[j, 1, 1] >= clo[1]
+            and box[j, 0, 2] <= chi[2]
+            and box[j, 1, 2] >= clo[2]
+        ):
+            active[n_active] = j
+            n_active += 1
     for p in range(points.shape[0]):
         px, py, pz = points[p, 0], points[p, 1], points[p, 2]
         if px < lo[0] or px > hi[0] or py < lo[1] or py > hi[1] or pz < lo[2] or pz > hi[2]:
             continue
-        for j in range(n_seg):
+        for a in range(n_active):
+            j = active[a]
             if (
                 px < box[j, 0, 0]
                 or px > box[j, 1, 0]
