@@ -156,8 +156,10 @@ def test_scene_geoms_drawn_and_outlined(scene_file):
     outlines = scene.outlines_xy()
     assert len(outlines) == 4  # no plane among them
     log = simulate(load_scenario("head_on_arm").with_dt(0.05)).log
-    fig = plot_top_view(log, scene_outlines=outlines)
+    fig = plot_top_view(log, scene_outlines=outlines, pointed=False)
     assert any(p.get_label() == "scene geometry" for p in fig.axes[0].patches)
+    footprint = next(p for p in fig.axes[0].patches if p.get_label().startswith("base footprint"))
+    assert len(footprint.get_xy()) == 5  # the rectangle, closed (not the pointed outline)
     import matplotlib.pyplot as plt
 
     plt.close(fig)

@@ -42,7 +42,11 @@ def save_figures(result: Any, folder: str | Path, scenario: Any | None = None) -
         "ee_velocity.png": plot_ee_velocity(log),
         "gains.png": plot_gains(log),
         "top_view.png": plot_top_view(
-            log, target_xy=target, zone_radii=radii, scene_outlines=outlines
+            log,
+            target_xy=target,
+            zone_radii=radii,
+            scene_outlines=outlines,
+            pointed=params.pointed,
         ),
     }
     paths = []

@@ -23,13 +23,15 @@ def plot_top_view(
     zone_radii: tuple[float, ...] = (),
     base: BaseGeometry | None = None,
     scene_outlines: Sequence[np.ndarray] = (),
+    pointed: bool = True,
 ) -> Figure:
     """Top view: planned and actual paths, footprints every ``every_s`` s (Figs. 17–18).
 
     Each obstacle is drawn with its track, its start, an arrow along its last motion and,
     where it ends, a disc of the largest r_min it had; the zone boundaries are circles
     around the target; ``scene_outlines`` ((k, 2) polygons in [m], e.g.
-    :meth:`~mmqp.environment.Scene.outlines_xy`) in grey.
+    :meth:`~mmqp.environment.Scene.outlines_xy`) in grey; the footprints pointed (Fig. 2b) or
+    rectangles (Fig. 2a, ``pointed=False``).
     """
     base = base or BaseGeometry()
     if ax is None:
@@ -46,7 +48,7 @@ def plot_top_view(
     )
     ax.plot(ee[:, 0], ee[:, 1], color="tab:blue", label="end effector")
     ax.plot(pose[:, 0], pose[:, 1], color="tab:green", label="base centre")
-    outline = base.outline(pointed=True)
+    outline = base.outline(pointed=pointed)
     step = (
         max(1, round(every_s / max(float(log["t"][1] - log["t"][0]), 1e-9)))
         if len(log["t"]) > 1
