@@ -41,7 +41,8 @@ _TARGET_KEYS = _POSE_KEYS | {"tolerance"}
 _START_KEYS = _POSE_KEYS | {"base_position", "base_yaw_deg", "arm_q"}
 _ZONE_KEYS = {"enabled", "zone1_distance", "zone2_distance", "w_mp", "w_a", "blend"}
 _OBSTACLE_KEYS = {"start", "end", "waypoints", "times", "name", "radius"}
-_ENVIRONMENT_KEYS = {"mjcf", "voxel"}
+_ENVIRONMENT_KEYS = {"mjcf", "voxel", "bodies"}
+_BODY_KEYS = {"body", "start", "end", "waypoints", "times"}
 _CLOUD_KEYS = {"start", "end", "waypoints", "times", "name", "shape", "points"}
 _CONTROLLER_KEYS = {f.name for f in dataclasses.fields(Params) if not f.name.startswith("zone")} - {
     "zones"
@@ -102,6 +103,8 @@ class Scenario:
         voxel: Edge of the cubes the point clouds are downsampled to in [m]
             (``[environment] voxel``), or None.
         clouds: Point-cloud sources given to the controller every tick (``[[clouds]]``).
+        scene_bodies: The scene's mocap bodies that move (``[[environment.bodies]]``), each an
+            :class:`Obstacle` timing law named by its body, moving the body's position.
     """
 
     name: str
@@ -119,6 +122,7 @@ class Scenario:
     environment: Path | None = None
     voxel: float | None = None
     clouds: tuple[CloudSource, ...] = field(default_factory=tuple)
+    scene_bodies: tuple[Obstacle, ...] = field(default_factory=tuple)
 
     @property
     def obstacle_radius(self) -> np.ndarray | None:
@@ -387,6 +391,27 @@ def _cloud(table: Any, index: int, duration: float) -> CloudSource:
     return CloudSource(waypoints, times, shape, n_points, str(name))
 
 
+def _scene_bodies(table: dict[str, Any], duration: float) -> tuple[Obstacle, ...]:
+    """``[[environment.bodies]]``: a mocap body's name and the timing law of its position."""
+    entries = table.get("bodies", [])
+    if not isinstance(entries, list):
+        raise ScenarioError("environment.bodies must be an array of tables [[environment.bodies]]")
+    out = []
+    for i, entry in enumerate(entries):
+        where = f"environment.bodies[{i}]"
+        if not isinstance(entry, dict):
+            raise ScenarioError(f"{where} must be a table")
+        _check_keys(entry, _BODY_KEYS, where)
+        body = entry.get("body")
+        if not isinstance(body, str) or not body:
+            raise ScenarioError(f"{where}.body must name a mocap body of the scene, got {body!r}")
+        waypoints, times = _timing(entry, where, duration)
+        out.append(Obstacle(waypoints, times, body))
+    if out and "mjcf" not in table:
+        raise ScenarioError("environment.bodies needs environment.mjcf, the scene they are in")
+    return tuple(out)
+
+
 def _environment(raw: dict[str, Any], folder: Path | None) -> tuple[Path | None, float | None]:
     """``[environment]``: the scene file (relative to the scenario's folder) and the voxel."""
     table = raw.get("environment", {})
@@ -479,6 +504,8 @@ def _parse(raw: dict[str, Any], name: str, folder: Path | None = None) -> Scenar
         raise ScenarioError("clouds must be an array of tables [[clouds]]")
     clouds = tuple(_cloud(c, i, duration) for i, c in enumerate(clouds_raw))
     environment, voxel = _environment(raw, folder)
+    environment_table = raw.get("environment", {})
+    scene_bodies = _scene_bodies(environment_table, duration)
     values = _controller(raw)
     try:
         params = Params(**values)
@@ -502,4 +529,5 @@ def _parse(raw: dict[str, Any], name: str, folder: Path | None = None) -> Scenar
         environment=environment,
         voxel=voxel,
         clouds=clouds,
+        scene_bodies=scene_bodies,
     )

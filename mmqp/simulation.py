@@ -205,12 +205,15 @@ def simulate(
     n = scenario.ticks - 1  # t = 0 … T + settle
     log = RunLog(n + 1, max_log_bytes, scenario.name)
     radius, n_given = scenario.obstacle_radius, len(scenario.obstacles)
+    scene = controller.surroundings.scene
     for k in tqdm(
         range(n + 1), disable=not progress, desc=scenario.name, unit="tick", mininterval=0.5
     ):
         t = k * scenario.dt
         obstacles, velocities = scenario.obstacle_state(t)
         points, points_velocity = scenario.cloud_state(t)
+        for body in scenario.scene_bodies:  # the scene's mocap bodies along their laws
+            scene.move(body.name, body.position(t), body.velocity(t))  # type: ignore[union-attr]
         start = time.perf_counter()
         cmd = controller.step(q, t, obstacles, velocities, points, radius, points_velocity)
         tick_us = (time.perf_counter() - start) * 1e6

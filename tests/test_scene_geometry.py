@@ -90,17 +90,11 @@ def test_no_witness_beyond_the_cut_off(robot, scene_file):
     assert distances.witnesses(robot.update(q), 0.5).xyz.shape == (0, 3)
 
 
-@pytest.mark.parametrize(
-    "body, match",
-    [
-        ('<body name="door"><joint type="hinge"/><geom type="box" size="1 1 1"/></body>', "door"),
-        ('<body name="cart" mocap="true"><geom type="box" size="1 1 1"/></body>', "cart"),
-    ],
-)
-def test_a_scene_body_that_can_move_is_refused(tmp_path, body, match):
-    path = tmp_path / "moving.xml"
+def test_a_scene_body_with_a_joint_is_refused(tmp_path):
+    path = tmp_path / "door.xml"
+    body = '<body name="door"><joint type="hinge"/><geom type="box" size="1 1 1"/></body>'
     path.write_text(f"<mujoco><worldbody>{body}</worldbody></mujoco>")
-    with pytest.raises(InvalidInputError, match=match):
+    with pytest.raises(InvalidInputError, match="'door' has a joint"):
         Scene(path)
 
 
@@ -168,3 +162,99 @@ def test_scene_geoms_drawn_and_outlined(scene_file):
 def test_convex_hull_of_a_square_and_its_centre():
     square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5]])
     np.testing.assert_allclose(convex_hull(square), [[0, 0], [1, 0], [1, 1], [0, 1]])
+
+
+# ------------------------------------------------------------------------------ mocap bodies
+MOVING = """<mujoco><worldbody>
+  <body name="cart" mocap="true" pos="{x} 0.3 0.9">
+    <geom name="crate" type="box" size="0.15 0.15 0.15"/>
+    <body name="lid" pos="0 0 0.2"><geom name="lid" type="box" size="0.15 0.15 0.02"/></body>
+  </body>
+  <geom name="post" type="cylinder" size="0.04 0.5" pos="0.7 -0.6 0.5"/>
+</worldbody></mujoco>
+"""
+
+
+def test_a_moved_mocap_body_is_the_static_scene_at_its_new_place(robot, tmp_path):
+    """Moving the cart (and its child) 0.4 m gives the witnesses of a file with it there."""
+    moving, static = tmp_path / "moving.xml", tmp_path / "static.xml"
+    moving.write_text(MOVING.format(x=1.5))
+    static.write_text(MOVING.format(x=1.1).replace(' mocap="true"', ""))
+    scene = Scene(moving)
+    assert scene.movers == ["cart"]
+    scene.move("cart", np.array([1.1, 0.3, 0.9]), np.array([-0.4, 0.0, 0.0]))
+    q = robot.update(robot.home)
+    found = SceneDistances(scene, robot, mmqp.Params()).witnesses(q, 0.5)
+    expected = SceneDistances(Scene(static), robot, mmqp.Params()).witnesses(q, 0.5)
+    assert len(found.keys) >= 2
+    np.testing.assert_array_equal(found.keys, expected.keys)
+    np.testing.assert_allclose(found.xyz, expected.xyz, atol=1e-9)
+    np.testing.assert_array_equal(scene.velocity[scene.moving_geoms], [[-0.4, 0.0, 0.0]] * 2)
+
+
+def test_witnesses_on_a_moving_body_carry_its_velocity(robot, tmp_path):
+    from mmqp.environment import Surroundings
+
+    path = tmp_path / "moving.xml"
+    path.write_text(MOVING.format(x=1.1))
+    scene = Scene(path)
+    scene.move("cart", np.array([1.0, 0.3, 0.9]), np.array([-0.4, 0.0, 0.0]))
+    surroundings = Surroundings(robot, mmqp.Params(), scene)
+    q = robot.update(robot.home)
+    none = np.zeros((0, 3))
+    tick = surroundings.reduce(q, none, none, None, None, None)
+    post = scene.names.index("post")
+    on_post = (tick.keys - (1 << 41)) % len(scene) == post
+    np.testing.assert_array_equal(tick.velocity[~on_post], [[-0.4, 0.0, 0.0]] * (~on_post).sum())
+    np.testing.assert_array_equal(tick.velocity[on_post], 0.0)
+
+
+def test_moving_an_unknown_body_is_refused(tmp_path):
+    path = tmp_path / "moving.xml"
+    path.write_text(MOVING.format(x=1.1))
+    with pytest.raises(mmqp.UnknownNameError, match="cart"):
+        Scene(path).move("trolley", np.zeros(3))
+
+
+def test_scenario_bodies_move_the_scene(tmp_path):
+    (tmp_path / "moving.xml").write_text(MOVING.format(x=1.6))
+    (tmp_path / "cart.toml").write_text(
+        """duration = 2.0
+dt = 0.01
+[environment]
+mjcf = "moving.xml"
+[[environment.bodies]]
+body = "cart"
+start = [1.6, 0.3, 0.9]
+end = [0.95, 0.3, 0.9]
+[start]
+position = [0.5, 0.0, 1.1]
+[target]
+position = [0.5, 0.0, 1.1]
+"""
+    )
+    scenario = load_scenario(tmp_path / "cart.toml")
+    assert [b.name for b in scenario.scene_bodies] == ["cart"]
+    result = simulate(scenario, solver="qp")
+    assert result.metrics["min_margin_to_r_min"] >= 0.0
+    # The cart came 0.65 m closer, its face 0.3 m from the tool: the least margin fell.
+    margin = result.log["margin"][:, -1]
+    assert margin[-1] < margin[0] - 0.05
+
+
+def test_the_video_draws_a_moving_body_where_it_is(tmp_path):
+    from mmqp.render.surroundings import add_surroundings
+
+    (tmp_path / "moving.xml").write_text(MOVING.format(x=1.6))
+    toml = tmp_path / "cart.toml"
+    toml.write_text(
+        "duration = 2.0\n[environment]\nmjcf = 'moving.xml'\n[[environment.bodies]]\n"
+        "body = 'cart'\nstart = [1.6, 0.3, 0.9]\nend = [1.0, 0.3, 0.9]\n"
+        "[start]\nposition = [0.5, 0.0, 1.1]\n[target]\nposition = [0.5, 0.0, 1.1]\n"
+    )
+    scenario = load_scenario(toml)
+    scene = Scene(tmp_path / "moving.xml")
+    vis = mujoco.MjvScene(scene.model, maxgeom=10)
+    assert add_surroundings(vis, scenario, 2.0) == 3
+    crate = next(g for g in (vis.geoms[i] for i in range(3)) if abs(g.size[2] - 0.15) < 1e-6)
+    np.testing.assert_allclose(crate.pos, [1.0, 0.3, 0.9], atol=1e-6)

@@ -7,7 +7,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, as_vector, unknown_name
 
 _PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
 #: Geom types a scene may hold (height fields and SDFs are refused).
@@ -36,20 +36,25 @@ class Scene:
     """The static obstacles of a scene MJCF file, posed at its default configuration.
 
     Every geom of the file is an obstacle except the floor (a plane facing up at z ≤ 0, which
-    the base stands on) and visual-only geoms (``contype = conaffinity = 0``).
+    the base stands on) and visual-only geoms (``contype = conaffinity = 0``). A mocap body
+    (with its subtree) may be moved, translated from its pose in the file (:meth:`move`).
 
     Args:
         path: The MJCF file (its meshes and textures relative to it, as MuJoCo resolves them).
 
     Raises:
-        InvalidInputError: a missing or unloadable file, a body that can move (a joint or a
-            mocap body: scenes are static), or a geom type other than :data:`SCENE_TYPES`.
+        InvalidInputError: a missing or unloadable file, a body with a joint (a scene's bodies
+            are static or mocap), or a geom type other than :data:`SCENE_TYPES`.
 
     Attributes:
         path: The file.
         model: Its compiled model (for rendering it; read-only by convention).
         geom_ids: (G,) int ids in ``model`` of the obstacle geoms.
         names: Their names (``geom <id>`` for unnamed ones).
+        movers: The mocap bodies' names, in the order of ``position`` and ``velocity``.
+        position: (k, 3) each mocap body's position in [m] (the file's until moved).
+        velocity: (G, 3) each obstacle geom's velocity in [m/s] (its mocap body's; zero for
+            the static ones).
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -64,10 +69,10 @@ class Scene:
         self.model = model
         for body in range(1, model.nbody):
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or f"body {body}"
-            if model.body_jntnum[body] or model.body_mocapid[body] >= 0:
+            if model.body_jntnum[body]:
                 raise InvalidInputError(
-                    f"scene '{self.path}': body '{name}' can move (a joint or mocap); scene "
-                    "bodies must be static (moving obstacles are [[obstacles]] or point clouds)"
+                    f"scene '{self.path}': body '{name}' has a joint; scene bodies must be "
+                    "static or mocap (moved along a timing law: [[environment.bodies]])"
                 )
         data = mujoco.MjData(model)
         mujoco.mj_kinematics(model, data)
@@ -98,6 +103,37 @@ class Scene:
         self.box_half = aabb[:, 3:].copy()
         self.is_plane = model.geom_type[self.geom_ids] == _PLANE
         self.box_centre[self.is_plane] = self.xpos[self.is_plane]
+        roots = model.body_rootid[model.geom_bodyid[self.geom_ids]]  # (G,) child of the world
+        mocap = [int(b) for b in range(model.nbody) if model.body_mocapid[b] >= 0]
+        self.movers = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in mocap]
+        self._mover_of = np.array([mocap.index(r) if r in mocap else -1 for r in roots.tolist()])
+        self._home = model.body_pos[mocap].copy()  # (k, 3): a mocap body is the world's child
+        self.position = self._home.copy()
+        self._xpos_home, self._centre_home = self.xpos.copy(), self.box_centre.copy()
+        self.velocity = np.zeros((len(keep), 3))
+
+    def move(self, body: str, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Put mocap body ``body`` at ``position`` (3,) [m] (translated from its pose in the
+        file, its orientation kept), moving at ``velocity`` (3,) [m/s] (zero if omitted).
+
+        Raises:
+            UnknownNameError: ``body`` is not a mocap body of the scene.
+            InvalidInputError: a position or velocity that is not a finite 3-vector.
+        """
+        if body not in self.movers:
+            raise unknown_name("mocap body", body, self.movers)
+        k = self.movers.index(body)
+        self.position[k] = as_vector(position, 3, "position")
+        shift = self.position[k] - self._home[k]
+        mine = self._mover_of == k
+        self.xpos[mine] = self._xpos_home[mine] + shift
+        self.box_centre[mine] = self._centre_home[mine] + shift
+        self.velocity[mine] = 0.0 if velocity is None else as_vector(velocity, 3, "velocity")
+
+    @property
+    def moving_geoms(self) -> np.ndarray:
+        """(k,) indices (into ``geom_ids``) of the geoms that move with a mocap body."""
+        return np.flatnonzero(self._mover_of >= 0)
 
     def outlines_xy(self) -> list[np.ndarray]:
         """Each non-plane geom's bounding box seen from above: a (k, 2) convex polygon in [m]

@@ -91,6 +91,8 @@ class SceneDistances:
         self._mesh_pos = self.data.geom_xpos[base_id].copy()
         self._mesh_mat = self.data.geom_xmat[base_id].reshape(3, 3).copy()
         self._geom_ids = [int(g) for g in scene.geom_ids]  # the same ids in this model
+        self._moving = scene.moving_geoms
+        self._moving_ids = scene.geom_ids[self._moving]
         self._fromto = np.zeros(6)
         self._xpos, self._xmat = self.data.geom_xpos, self.data.geom_xmat  # views, written per tick
         self._size = self.model.geom_size
@@ -137,6 +139,8 @@ class SceneDistances:
             return NO_WITNESS
         self._place(q)
         scene = self.scene
+        if self._moving.size:  # the mocap bodies' geoms where the scene has them now
+            self._xpos[self._moving_ids] = scene.xpos[self._moving]
         gaps = part_box_gaps(
             self._vertices,
             self._counts,

@@ -130,7 +130,9 @@ class Surroundings:
         if self._scene is not None:
             found = self._scene.witnesses(q, self.cutoff)
             parts.append(Witnesses(found.xyz, SCENE_KEYS + found.keys))
-            speeds.append(np.zeros_like(found.xyz))
+            scene = self._scene.scene
+            moving = scene.velocity[found.keys % max(len(scene), 1)]  # its geom's (mocap) body
+            speeds.append(moving)
         if points is not None and len(points):
             found, found_v = self.cloud(q, points, points_velocity)
             parts.append(found)

@@ -47,7 +47,10 @@ def add_surroundings(scene: mujoco.MjvScene, scenario: Scenario, t: float) -> in
     """The scenario's scene geoms, its spheres' surfaces and (a sample of) its clouds at t [s]."""
     added = 0
     if scenario.environment is not None:
-        added += add_scene_geoms(scene, _scene(scenario.environment))
+        geometry = _scene(scenario.environment)
+        for body in scenario.scene_bodies:
+            geometry.move(body.name, body.position(t))
+        added += add_scene_geoms(scene, geometry)
     for obstacle in scenario.obstacles:
         if obstacle.radius > 0.0:
             centre = obstacle.position(t)
