@@ -16,6 +16,7 @@ if TYPE_CHECKING:
     from .control.backends import available_backends
     from .control.solution import Residuals, Status
     from .controller import SOLVERS, Command, Controller, ControllerState
+    from .environment.scene import Scene
     from .errors import (
         InvalidInputError,
         MmqpError,
@@ -42,6 +43,7 @@ _LOCATIONS = {
     "Command": "controller",
     "Controller": "controller",
     "ControllerState": "controller",
+    "Scene": "environment.scene",
     "InvalidInputError": "errors",
     "MmqpError": "errors",
     "RenderError": "errors",
@@ -94,6 +96,7 @@ __all__ = [
     "Robot",
     "Scenario",
     "ScenarioError",
+    "Scene",
     "Segment",
     "SolverError",
     "Status",

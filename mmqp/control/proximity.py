@@ -79,6 +79,7 @@ def proximity(
     velocities: np.ndarray,
     params: Params,
     r_min_floor: np.ndarray | None = None,
+    radius: np.ndarray | None = None,
 ) -> Proximity:
     """All (part, obstacle) pairs at q (the robot's kinematics already computed at q).
 
@@ -92,10 +93,12 @@ def proximity(
         params: Radii (r_inf … v_sup), acceleration limits and the outline.
         r_min_floor: (n, m) least r_min of each pair in [m]: the previous tick's, less what
             :data:`R_MIN_RELEASE` lets it fall since (none if omitted).
+        radius: (n,) each obstacle's radius in [m] (a sphere: distances to its surface);
+            points if omitted.
     """
     x, y, theta = q[:3].tolist()
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
-    return Proximity(
+    pairs = Proximity(
         *_proximity(
             obstacles,
             velocities,
@@ -119,6 +122,12 @@ def proximity(
             params.v_sup,
             floor,
         )
+    )
+    if radius is None:
+        return pairs
+    # A sphere: its row's distances less its radius (the part of least margin is the same).
+    return pairs._replace(
+        distance=pairs.distance - radius[:, None], worst_distance=pairs.worst_distance - radius
     )
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
@@ -20,12 +22,16 @@ def plot_top_view(
     target_xy: np.ndarray | None = None,
     zone_radii: tuple[float, ...] = (),
     base: BaseGeometry | None = None,
+    scene_outlines: Sequence[np.ndarray] = (),
+    pointed: bool = True,
 ) -> Figure:
     """Top view: planned and actual paths, footprints every ``every_s`` s (Figs. 17–18).
 
     Each obstacle is drawn with its track, its start, an arrow along its last motion and,
     where it ends, a disc of the largest r_min it had; the zone boundaries are circles
-    around the target.
+    around the target; ``scene_outlines`` ((k, 2) polygons in [m], e.g.
+    :meth:`~mmqp.environment.Scene.outlines_xy`) in grey; the footprints pointed (Fig. 2b) or
+    rectangles (Fig. 2a, ``pointed=False``).
     """
     base = base or BaseGeometry()
     if ax is None:
@@ -42,7 +48,7 @@ def plot_top_view(
     )
     ax.plot(ee[:, 0], ee[:, 1], color="tab:blue", label="end effector")
     ax.plot(pose[:, 0], pose[:, 1], color="tab:green", label="base centre")
-    outline = base.outline(pointed=True)
+    outline = base.outline(pointed=pointed)
     step = (
         max(1, round(every_s / max(float(log["t"][1] - log["t"][0]), 1e-9)))
         if len(log["t"]) > 1
@@ -58,6 +64,14 @@ def plot_top_view(
             ec="tab:green",
             alpha=0.4,
             label=f"base footprint every {every_s:g} s" if k == 0 else None,
+        )
+    for i, polygon in enumerate(scene_outlines):
+        ax.fill(
+            polygon[:, 0],
+            polygon[:, 1],
+            color="0.55",
+            alpha=0.5,
+            label="scene geometry" if i == 0 else None,
         )
     _plot_obstacles(ax, log)
     if target_xy is not None:
