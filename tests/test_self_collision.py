@@ -100,3 +100,34 @@ def test_the_qp_mode_keeps_the_self_collision_margin(fold):
     assert result.metrics["fallback_ticks"] == 0
     off = dataclasses.replace(fold, params=dataclasses.replace(fold.params, self_collision=False))
     assert simulate(off, solver="qp").metrics["min_self_distance"] < 0.0  # the switch works
+
+
+def test_a_failed_tick_relaxes_the_self_collision_dampers_too(robot):
+    """The degraded QP gives every damper row a slack, the self-collision rows included: with
+    the folded arm driven towards itself faster than the acceleration limits can undo (the
+    previous command), the tick relaxes the dampers and keeps moving them apart instead of
+    braking blind."""
+    from mmqp.control.solvers.qp import damper_rows
+
+    params = dataclasses.replace(mmqp.Params(), self_r=0.6)
+    controller = mmqp.Controller(robot, params, solver="qp", dt=0.002)
+    q = _folded(robot)
+    problem = controller.build_problem(q, 0.0, np.zeros((0, 3)))
+    self_rows = problem.term("SelfCollisionLimit").rows
+    assert self_rows is not None and self_rows.stop > self_rows.start  # pairs within r
+    np.testing.assert_array_equal(damper_rows(problem), np.arange(self_rows.start, self_rows.stop))
+    # The previous command folds the arm further at its speed limit: no command within one
+    # tick's acceleration can satisfy every self-collision damper.
+    limit = SelfCollisionLimit(robot.model, params.u_dot_max(robot.n_arm), r=0.6)
+    robot.update(q)
+    G = limit.compute_qp_inequalities(robot.configuration, 0.002).G
+    S = robot.map_at(float(q[2]))
+    rates = -(G @ S)  # each pair's distance rate per unit of u
+    worst = rates[int(np.argmin(limit.compute_qp_inequalities(robot.configuration, 0.002).h))]
+    u_prev = -np.sign(worst) * params.u_max(robot.n_arm)
+    u_prev[:2] = 0.0
+    controller.reset(u_prev)
+    command = controller.step(q, 0.0, np.zeros((0, 3)))
+    assert np.all(np.isfinite(command.u))
+    assert command.status == mmqp.Status.DAMPERS_RELAXED, command.reason
+    assert command.info["damper_slack"] > 0.0

@@ -73,6 +73,21 @@ ROTATION_COST = 1.0
 LAG_SCALE = 0.1
 
 
+#: The limits whose rows are dampers, given a slack each when the tick's QP fails: against
+#: the obstacles and between the robot's own parts.
+DAMPER_LIMITS = ("ObstacleDamperLimit", "SelfCollisionLimit")
+
+
+def damper_rows(problem: TickProblem) -> np.ndarray:
+    """The rows of G that are dampers (:data:`DAMPER_LIMITS`), in order."""
+    spans = [
+        np.arange(t.rows.start, t.rows.stop)
+        for t in problem.terms
+        if t.kind == "inequality" and t.name in DAMPER_LIMITS and t.rows is not None
+    ]
+    return np.concatenate(spans) if spans else np.zeros(0, dtype=int)
+
+
 def yaw_ratio(weights: np.ndarray) -> float:
     """√(w_mp/w_a) of W's diagonal (nu,): how much W prefers the arm to the base."""
     return math.sqrt(float(weights[1]) / float(np.mean(weights[2:])))
@@ -379,14 +394,15 @@ class QPSolver:
                 residuals = self.residuals(last, u)
                 return Solution(u, attempt.status, "; ".join(reasons), residuals, n_dampers)
             reasons.append(f"{attempt.status} QP: {note}")
-        if attempts and n_dampers:
+        if attempts:
             # The dampers relaxed within a one-tick jerk window (feasible: the slacks absorb
             # the dampers, and the window is never empty).
             self.motion.jerk_on, self.motion.jerk_time = True, self.dt
             last = self.assemble(q, attempts[-1])
             self.motion.jerk_time = JERK_TIME
-        if last is not None and n_dampers:
-            solution = self._relaxed(last, reasons)
+        rows = np.zeros(0, dtype=int) if last is None else damper_rows(last)
+        if last is not None and rows.size:
+            solution = self._relaxed(last, rows, reasons)
             if solution is not None:
                 return solution
         if braking:
@@ -419,12 +435,13 @@ class QPSolver:
         self._backend_s += time.perf_counter() - start
         return x, note
 
-    def _relaxed(self, problem: TickProblem, reasons: list[str]) -> Solution | None:
-        """The problem with one slack s_i ≥ 0 per damper row (G_i u − s_i ≤ h_i), each costing
-        :data:`SLACK_COST`; None if even that fails."""
-        rows = problem.term("ObstacleDamperLimit").rows
-        assert rows is not None and problem.G is not None and problem.h is not None
-        n, k = problem.P.shape[0], rows.stop - rows.start
+    def _relaxed(
+        self, problem: TickProblem, rows: np.ndarray, reasons: list[str]
+    ) -> Solution | None:
+        """The problem with one slack s_i ≥ 0 per damper row of G (``rows``, G_i u − s_i ≤ h_i),
+        each costing :data:`SLACK_COST`; None if even that fails."""
+        assert problem.G is not None and problem.h is not None
+        n, k = problem.P.shape[0], rows.size
         P = np.zeros((n + k, n + k))
         P[:n, :n] = problem.P
         P[n:, n:] = np.eye(k) * SLACK_COST**2
@@ -432,7 +449,7 @@ class QPSolver:
         m = problem.G.shape[0]
         G = np.zeros((m + k, n + k))
         G[:m, :n] = problem.G
-        G[rows.start + np.arange(k), n + np.arange(k)] = -1.0
+        G[rows, n + np.arange(k)] = -1.0
         G[m + np.arange(k), n + np.arange(k)] = -1.0  # s ≥ 0
         h = np.concatenate([problem.h, np.zeros(k)])
         A = None if problem.A is None else np.hstack([problem.A, np.zeros((problem.A.shape[0], k))])
