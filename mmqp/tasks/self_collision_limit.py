@@ -83,6 +83,12 @@ class SelfCollisionLimit(mink.Limit):
         self.pairs = tuple(pairs)
         self._ids = ids
         self._bodies = [(int(model.geom_bodyid[a]), int(model.geom_bodyid[b])) for a, b in ids]
+        self._first = np.array([a for a, _ in ids], dtype=int)
+        self._second = np.array([b for _, b in ids], dtype=int)
+        #: Each pair's bounding spheres' radii summed [m]: the pair is farther than r where
+        #: the centres are farther than r plus that (no distance query then).
+        bound = np.where(model.geom_rbound > 0.0, model.geom_rbound, np.inf)  # 0: unbounded
+        self._reach = bound[self._first] + bound[self._second]
         self.r_min, self.r, self.xi, self.share = r_min, r, xi, share
         self.u_dot_max = np.asarray(u_dot_max, dtype=float)
         self._map = np.zeros((model.nv, self.u_dot_max.size))
@@ -115,7 +121,10 @@ class SelfCollisionLimit(mink.Limit):
         rows, bounds = [], []
         theta = float(configuration.q[2])
         self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
-        for (a, b), (body_a, body_b) in zip(self._ids, self._bodies, strict=True):
+        offsets = data.geom_xpos[self._first] - data.geom_xpos[self._second]
+        near = np.einsum("ij,ij->i", offsets, offsets) < (self._reach + self.r) ** 2
+        for k in np.flatnonzero(near).tolist():
+            (a, b), (body_a, body_b) = self._ids[k], self._bodies[k]
             d = mujoco.mj_geomDistance(model, data, a, b, self.r, fromto)
             if d >= self.r:
                 continue
