@@ -94,6 +94,9 @@ def test_proximity_rows_are_the_point_jacobians_along_the_normals() -> None:
                 mujoco.mj_jac(ROBOT.model, ROBOT.data, jac, None, prox.point[o, part], body)
                 expected = prox.normal[o, part] @ jac @ S
                 np.testing.assert_allclose(prox.rows[o, part], expected, atol=1e-12)
+                np.testing.assert_allclose(
+                    prox.rows_q[o, part], prox.normal[o, part] @ jac, atol=1e-12
+                )
         # Static obstacles: the closing speed is the robot's own approach.
         np.testing.assert_allclose(prox.closing, -(prox.rows @ u_prev), atol=1e-12)
 

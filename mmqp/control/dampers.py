@@ -77,6 +77,7 @@ def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
                 int(o),
                 float(bounds.deceleration[o, part]),
                 int(part),
+                row=prox.rows_q[o, part],
             )
         )
     return pairs

@@ -44,6 +44,8 @@ class Proximity(NamedTuple):
         worst_distance: (n,) each obstacle's distance to the part where its margin
             (distance − r_min) is least, in [m].
         worst_r_min: (n,) that pair's r_min in [m].
+        rows_q: (n, m, nv) ``n̂ᵀ J_P``: the rate of each distance per unit of q̇ (the rows
+            the dampers enter the QP with, in Δq/dt).
     """
 
     distance: np.ndarray
@@ -58,6 +60,7 @@ class Proximity(NamedTuple):
     deceleration: np.ndarray
     worst_distance: np.ndarray
     worst_r_min: np.ndarray
+    rows_q: np.ndarray
 
     @property
     def margin(self) -> np.ndarray:
@@ -173,6 +176,7 @@ def ee_pairs(
             numba.float64[:, :],
             numba.float64[:, :],
             numba.float64[:, :],
+            numba.float64[:, :, :],
         )
     )(
         array_in(3),
@@ -206,8 +210,9 @@ def _pair_rows(
     r_sup: float,
     v_inf: float,
     v_sup: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
-    """Per pair: the rows n̂ᵀJ_P S, the normal, r_min, the closing speed and the deceleration.
+) -> tuple[np.ndarray, ...]:  # pragma: no cover
+    """Per pair: the rows n̂ᵀJ_P S, the normal, r_min, the closing speed, the deceleration and
+    the rows n̂ᵀJ_P in q̇.
 
     The last part is the base (its normal given); the others' normals point from the obstacle
     to P (+z where they coincide). J_P as MuJoCo's ``mj_jac`` builds it: column d of a dof
@@ -217,6 +222,7 @@ def _pair_rows(
     n, m = point.shape[0], point.shape[1]
     nv, nu = S.shape[0], S.shape[1]
     rows = np.empty((n, m, nu))
+    rows_q = np.empty((n, m, nv))
     normal = np.empty((n, m, 3))
     r_min = np.empty((n, m))
     closing = np.empty((n, m))
@@ -254,6 +260,7 @@ def _pair_rows(
                     )  # fmt: skip
                 else:
                     per_dof[d] = 0.0
+                rows_q[o, j, d] = per_dof[d]
             rate, dec = 0.0, 0.0
             for k in range(nu):
                 row = 0.0
@@ -268,7 +275,7 @@ def _pair_rows(
             r_min[o, j] = r_inf + ratio * (r_sup - r_inf)
             closing[o, j] = feed - rate
             decel[o, j] = dec
-    return rows, normal, r_min, closing, decel
+    return rows, normal, r_min, closing, decel, rows_q
 
 
 @kernel(
@@ -286,6 +293,7 @@ def _pair_rows(
             numba.float64[:, :],
             numba.float64[:],
             numba.float64[:],
+            numba.float64[:, :, :],
         )
     )(
         array_in(2),
@@ -354,7 +362,7 @@ def _proximity(
             point[o, j] = seg[1][o, j]
         distance[o, n_seg] = base_distance[o]
         point[o, n_seg] = base_closest[o]
-    rows, normal, r_min, closing, decel = _pair_rows(
+    rows, normal, r_min, closing, decel, rows_q = _pair_rows(
         point,
         obstacles,
         base_normal,
@@ -396,6 +404,7 @@ def _proximity(
         decel,
         worst_distance,
         worst_r_min,
+        rows_q,
     )
 
 

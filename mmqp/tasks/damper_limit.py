@@ -31,6 +31,8 @@ class DamperPair:
             which P must cover its gap, ḋ ≥ (r_min − d)/exit_time: the time until the obstacle
             is r_min above the deck, faded out towards the exit horizon. inf for every other
             pair.
+        row: (nv,) n̂ᵀJ_P at the tick's configuration if already known (the proximity pass
+            computes it), else None: :meth:`ObstacleDamperLimit.rows` computes it.
     """
 
     body_id: int
@@ -44,6 +46,7 @@ class DamperPair:
     deceleration: float = math.inf
     part: int = 0
     exit_time: float = math.inf
+    row: np.ndarray | None = None
 
     def allowed_approach(self, xi: float) -> float:
         """How fast P may approach the obstacle in [m/s]: the velocity damper's
@@ -100,6 +103,9 @@ class ObstacleDamperLimit(mink.Limit):
         out = np.empty((len(self.pairs), configuration.model.nv))
         model, data, jacp = configuration.model, configuration.data, self._jacp
         for i, pair in enumerate(self.pairs):
+            if pair.row is not None:
+                out[i] = pair.row
+                continue
             mujoco.mj_jac(model, data, jacp, None, pair.point, pair.body_id)
             np.dot(pair.normal, jacp, out=out[i])
         return out
