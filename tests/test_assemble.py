@@ -285,6 +285,30 @@ def test_problem_lists_its_terms_with_their_rows(robot):
         problem.term("Nope")
 
 
+def test_a_retry_with_moved_bounds_is_the_problem_assembled_again(robot):
+    """The fallback retries move only the acceleration limit's bounds (the reverse allowance,
+    the jerk window): the problem with that limit's right-hand side replaced is the one a
+    fresh assembly gives."""
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        controller, q, sit = random_state(robot, rng, "null_space", zone=3)
+        solver = controller._solver
+        attempt = solver.primary(q, sit)[0]
+        problem = solver.assemble(q, attempt)
+        solver.motion.reverse_max, solver.motion.jerk_on = 0.01, False
+        moved = problem.with_bounds(
+            solver.motion, solver.motion.compute_qp_inequalities(solver.configuration, solver.dt).h
+        )
+        fresh = solver.assemble(q, attempt)
+        for name in ("P", "q", "G", "h", "A", "b"):
+            np.testing.assert_array_equal(getattr(moved, name), getattr(fresh, name), err_msg=name)
+        assert not np.array_equal(moved.h, problem.h)  # the bounds did move
+    with pytest.raises(KeyError, match="not a limit of this problem"):
+        problem.with_bounds(mink.ConfigurationLimit(robot.model), np.zeros(3))
+    with pytest.raises(ValueError, match="rows"):
+        problem.with_bounds(solver.motion, np.zeros(3))
+
+
 def exact_optimum(problem) -> np.ndarray:
     """The minimiser of the u problem with only its equalities, in 40-digit arithmetic."""
     mpmath.mp.dps = 40

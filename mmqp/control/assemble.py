@@ -114,6 +114,29 @@ class TickProblem(qpsolvers.Problem):
             )
         return self._u
 
+    def with_bounds(self, limit: mink.Limit, h: np.ndarray) -> TickProblem:
+        """The same problem with ``limit``'s right-hand side replaced by ``h`` (its rows G
+        unchanged): a retry that only moves a limit's bounds needs no new assembly.
+
+        Raises:
+            KeyError: ``limit`` is not one of the problem's limits.
+            ValueError: ``h`` has another size than the limit's rows.
+        """
+        R, v, w, n_cost, n_equal, mu = self._stacks
+        start = n_cost + n_equal
+        for kind, term, n in self._parts:
+            if kind != "inequality":
+                continue
+            if term is limit:
+                if h.shape != (n,):
+                    raise ValueError(f"{type(limit).__name__} has {n} rows; h has shape {h.shape}")
+                rhs = v.copy()
+                rhs[start : start + n] = -h  # the kernel negates every right-hand side
+                stacks = (R, rhs, w, n_cost, n_equal, mu)
+                return TickProblem(stacks, self._dense, self._parts, self.scale, self.S, self.dt)
+            start += n
+        raise KeyError(f"{type(limit).__name__} is not a limit of this problem")
+
     P = property(lambda self: self._mapped()[0], doc="(nu, nu) Hessian in u.")
     q = property(lambda self: self._mapped()[1], doc="(nu,) linear term in u.")
     G = property(lambda self: self._mapped()[2], doc="Inequality rows in u, or None.")

@@ -111,8 +111,8 @@ def solve(
     # feasible (then it is the QP's optimum). Active-set solvers can misjudge feasibility of
     # QPs whose Hessian spans 1e-5..1e5 (the paper's extreme weights).
     none_active = np.array([], dtype=int)
-    candidate = _kkt_on(problem, none_active)
-    if candidate is None and scale is not None:
+    candidate, outside = _kkt_candidate(problem, none_active)
+    if candidate is None and scale is not None and not outside:  # the same point, scaled
         z = _kkt_on(scaled(problem, scale), none_active)
         candidate = None if z is None else z * scale
     if candidate is not None:
@@ -252,6 +252,18 @@ def refine(problem: qpsolvers.Problem, x: np.ndarray, tol: float = 1e-7) -> tupl
 
 def _kkt_on(problem: qpsolvers.Problem, rows: np.ndarray) -> np.ndarray | None:
     """Solution of the QP with the inequalities ``rows`` as equalities, if it is the optimum."""
+    return _kkt_candidate(problem, rows)[0]
+
+
+#: Violation of an inequality, relative to its row's scale ‖G_i‖·‖x‖ + |h_i|, beyond which a
+#: KKT point is outside for certain: the iterative refinement moves it by orders of magnitude
+#: less (a relative 1e-10 at the condition numbers of these QPs), so it is not refined.
+OUTSIDE = 1e-6
+
+
+def _kkt_candidate(problem: qpsolvers.Problem, rows: np.ndarray) -> tuple[np.ndarray | None, bool]:
+    """:func:`_kkt_on`, and whether its first solve was already outside an inequality by more
+    than :data:`OUTSIDE` (then no refinement is spent on it)."""
     P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
     n = c.size
     C_parts = ([A] if A is not None else []) + ([G[rows]] if rows.size and G is not None else [])
@@ -263,13 +275,19 @@ def _kkt_on(problem: qpsolvers.Problem, rows: np.ndarray) -> np.ndarray | None:
     rhs = np.concatenate([-c, d])
     try:
         sol = np.linalg.lstsq(kkt, rhs, rcond=1e-14)[0]
+        if G is not None and h is not None:
+            x = sol[:n]
+            scale = np.sqrt(np.add.reduce(G * G, axis=1)) * float(np.linalg.norm(x)) + np.abs(h)
+            if np.any(G @ x - h > OUTSIDE * scale):
+                return None, True
         for _ in range(2):  # iterative refinement: the KKT matrix is ill-conditioned at 1e±5
             sol = sol + np.linalg.lstsq(kkt, rhs - kkt @ sol, rcond=1e-14)[0]
     except np.linalg.LinAlgError:
-        return None
+        return None, False
     x, mult = sol[:n], sol[n:]
     n_eq = 0 if A is None else A.shape[0]
     feasible = G is None or h is None or bool(np.all(G @ x <= h + 1e-10))
     equal = A is None or b is None or bool(np.all(np.abs(A @ x - b) <= 1e-10 * (1.0 + np.abs(b))))
     optimal = bool(np.all(mult[n_eq:] >= -1e-10))
-    return x if feasible and equal and optimal and np.all(np.isfinite(x)) else None
+    found = feasible and equal and optimal and bool(np.all(np.isfinite(x)))
+    return (x if found else None), False

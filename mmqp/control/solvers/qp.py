@@ -371,34 +371,36 @@ class QPSolver:
         for attempt in attempts:
             last = self.assemble(q, attempt)
             u, note = self._solve(last)
+            # The retries below move only the acceleration limit's bounds: the same problem
+            # with that limit's right-hand side replaced (no new assembly).
             if u is None and self.motion.reverse_max < self.motion.u_max[0]:
                 # The reverse allowance is a comfort bound: it never costs a damper its hold.
                 reasons.append(f"{attempt.status} QP: {note}; the reverse allowance opened")
                 self.motion.reverse_max = float(self.motion.u_max[0])
-                last = self.assemble(q, attempt)
+                last = self._with_motion(last)
                 u, note = self._solve(last)
             if u is None and self.motion.jerk_on:
                 # A jerk window of one tick: the acceleration may swing by its limit, no more.
                 reasons.append(f"{attempt.status} QP: {note}; the jerk limit widened to one tick")
                 self.motion.jerk_time = self.dt
-                last = self.assemble(q, attempt)
+                last = self._with_motion(last)
                 u, note = self._solve(last)
                 self.motion.jerk_time = JERK_TIME
             if u is None and self.motion.jerk_on:
                 reasons.append(f"{attempt.status} QP: {note}; the jerk limit released")
                 self.motion.jerk_on = False
-                last = self.assemble(q, attempt)
+                last = self._with_motion(last)
                 u, note = self._solve(last)
             if u is not None:
                 reasons += [note] if note else []
                 residuals = self.residuals(last, u)
                 return Solution(u, attempt.status, "; ".join(reasons), residuals, n_dampers)
             reasons.append(f"{attempt.status} QP: {note}")
-        if attempts:
+        if attempts and last is not None:
             # The dampers relaxed within a one-tick jerk window (feasible: the slacks absorb
             # the dampers, and the window is never empty).
             self.motion.jerk_on, self.motion.jerk_time = True, self.dt
-            last = self.assemble(q, attempts[-1])
+            last = self._with_motion(last)
             self.motion.jerk_time = JERK_TIME
         rows = np.zeros(0, dtype=int) if last is None else damper_rows(last)
         if last is not None and rows.size:
@@ -411,6 +413,12 @@ class QPSolver:
         else:
             u = np.zeros(self.robot.nu)
         return Solution(u, Status.FALLBACK_STOP, "; ".join(reasons), Residuals(), n_dampers)
+
+    def _with_motion(self, problem: TickProblem) -> TickProblem:
+        """``problem`` with the acceleration limit's bounds as the limit now sets them."""
+        h = self.motion.compute_qp_inequalities(self.configuration, self.dt).h
+        assert h is not None
+        return problem.with_bounds(self.motion, h)
 
     def _solve(self, problem: TickProblem) -> tuple[np.ndarray | None, str]:
         """The tick's backend on ``problem``; if an iterative one (osqp, proxqp, clarabel)
