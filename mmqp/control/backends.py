@@ -255,7 +255,7 @@ def _kkt_on(problem: qpsolvers.Problem, rows: np.ndarray) -> np.ndarray | None:
     return _kkt_candidate(problem, rows)[0]
 
 
-#: Violation of an inequality, relative to its row's scale ‖G_i‖·‖x‖ + |h_i|, beyond which a
+#: Violation of an inequality, relative to its row's scale ‖G_i‖·‖x‖ + abs(h_i), beyond which a
 #: KKT point is outside for certain: the iterative refinement moves it by orders of magnitude
 #: less (a relative 1e-10 at the condition numbers of these QPs), so it is not refined.
 OUTSIDE = 1e-6
