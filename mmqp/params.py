@@ -73,8 +73,11 @@ class Params:
     self_collision: bool = True
     #: Least surface distance kept between those parts [m] (their collision geoms' surfaces).
     self_r_min: float = 0.05
-    #: Surface distance within which a self-collision pair is damped [m].
-    self_r: float = 0.25
+    #: Surface distance [m] at which a self-collision pair's damper band reaches ξ (the band
+    #: ξ·(d − r_min)/(r − r_min); beyond it the braking curve limits the approach): 2·r_min,
+    #: as the obstacles' r sits close to their r_min, so that parts approaching slowly are
+    #: not held back far from each other.
+    self_r: float = 0.1
 
     def __post_init__(self) -> None:
         positive = [f.name for f in fields(self) if f.type in ("float", float)]

@@ -13,6 +13,7 @@ from mmqp.errors import UnknownNameError
 from mmqp.scenario import load_scenario
 from mmqp.simulation import simulate
 from mmqp.tasks.self_collision_limit import (
+    CUTOFF,
     UR10_SELF_PAIRS,
     SelfCollisionLimit,
     self_collision_limits,
@@ -28,8 +29,10 @@ def _folded(robot):
     return q
 
 
-def _limit(robot, r=1.0):
-    return SelfCollisionLimit(robot.model, mmqp.Params().u_dot_max(robot.n_arm), r=r)
+def _limit(robot, r=1.0, reachable_only=False):
+    return SelfCollisionLimit(
+        robot.model, mmqp.Params().u_dot_max(robot.n_arm), r=r, reachable_only=reachable_only
+    )
 
 
 def test_rows_are_the_distance_rate_by_finite_differences(robot):
@@ -39,7 +42,7 @@ def test_rows_are_the_distance_rate_by_finite_differences(robot):
     robot.update(q)
     constraint = limit.compute_qp_inequalities(robot.configuration, 0.01)
     d0 = limit.distances(robot.model, robot.data)
-    active = d0 < limit.r
+    active = d0 < CUTOFF
     assert constraint.G is not None and constraint.G.shape[0] == int(active.sum()) >= 3
     rng = np.random.default_rng(0)
     for _ in range(3):
@@ -58,10 +61,24 @@ def test_bounds_are_velocities_times_dt(robot):
     np.testing.assert_allclose(fast.G, slow.G, rtol=1e-12)
 
 
-def test_far_pairs_carry_no_row(robot):
-    limit = _limit(robot, r=0.25)
-    robot.update(robot.home)  # the paper's start posture: every pair farther than 0.25 m
+def test_a_row_only_where_a_command_can_reach_its_bound(robot):
+    """At rest in the paper's start posture (every pair farther than r) no command within one
+    tick's acceleration reaches a bound: no row. Folding fast towards the base, the pairs
+    whose distance falls faster than their bound allows get theirs."""
+    limit = _limit(robot, r=0.25, reachable_only=True)
+    robot.update(robot.home)
     assert limit.compute_qp_inequalities(robot.configuration, 0.002).G is None
+    q = _folded(robot)
+    robot.update(q)
+    every = _limit(robot, r=0.25).compute_qp_inequalities(robot.configuration, 0.002)
+    assert limit.compute_qp_inequalities(robot.configuration, 0.002).G is None  # at rest
+    S = robot.map_at(float(q[2]))
+    rates = -(every.G @ S)  # each pair's distance rate per unit of u
+    u_prev = -np.sign(rates[int(np.argmin(every.h))]) * mmqp.Params().u_max(robot.n_arm)
+    u_prev[:2] = 0.0
+    limit.set_previous(u_prev)
+    moving = limit.compute_qp_inequalities(robot.configuration, 0.002)
+    assert moving.G is not None and 1 <= moving.G.shape[0] <= every.G.shape[0]
 
 
 def test_unknown_geom_named(robot):
@@ -112,21 +129,21 @@ def test_a_failed_tick_relaxes_the_self_collision_dampers_too(robot):
     params = dataclasses.replace(mmqp.Params(), self_r=0.6)
     controller = mmqp.Controller(robot, params, solver="qp", dt=0.002)
     q = _folded(robot)
-    problem = controller.build_problem(q, 0.0, np.zeros((0, 3)))
-    self_rows = problem.term("SelfCollisionLimit").rows
-    assert self_rows is not None and self_rows.stop > self_rows.start  # pairs within r
-    np.testing.assert_array_equal(damper_rows(problem), np.arange(self_rows.start, self_rows.stop))
     # The previous command folds the arm further at its speed limit: no command within one
     # tick's acceleration can satisfy every self-collision damper.
-    limit = SelfCollisionLimit(robot.model, params.u_dot_max(robot.n_arm), r=0.6)
+    limit = SelfCollisionLimit(
+        robot.model, params.u_dot_max(robot.n_arm), r=0.6, reachable_only=False
+    )
     robot.update(q)
-    G = limit.compute_qp_inequalities(robot.configuration, 0.002).G
-    S = robot.map_at(float(q[2]))
-    rates = -(G @ S)  # each pair's distance rate per unit of u
-    worst = rates[int(np.argmin(limit.compute_qp_inequalities(robot.configuration, 0.002).h))]
-    u_prev = -np.sign(worst) * params.u_max(robot.n_arm)
+    every = limit.compute_qp_inequalities(robot.configuration, 0.002)
+    rates = -(every.G @ robot.map_at(float(q[2])))  # each pair's distance rate per unit of u
+    u_prev = -np.sign(rates[int(np.argmin(every.h))]) * params.u_max(robot.n_arm)
     u_prev[:2] = 0.0
     controller.reset(u_prev)
+    problem = controller.build_problem(q, 0.0, np.zeros((0, 3)))
+    self_rows = problem.term("SelfCollisionLimit").rows
+    assert self_rows is not None and self_rows.stop > self_rows.start  # pairs that can bind
+    np.testing.assert_array_equal(damper_rows(problem), np.arange(self_rows.start, self_rows.stop))
     command = controller.step(q, 0.0, np.zeros((0, 3)))
     assert np.all(np.isfinite(command.u))
     assert command.status == mmqp.Status.DAMPERS_RELAXED, command.reason

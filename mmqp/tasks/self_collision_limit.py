@@ -26,6 +26,14 @@ UR10_SELF_PAIRS = tuple(
 ) + tuple((wrist, "col_upper_arm") for wrist in ("col_wrist_1", "col_wrist_2", "col_wrist_3"))
 
 
+#: Distance [m] up to which a pair's distance is measured. The damper's bound grows beyond r
+#: as it does within (the band ξ·(d − r_min)/(r − r_min) and the braking curve, no cut at r:
+#: a pair closing in fast meets a bound that tightens continuously, never one that appears at
+#: r below its speed); beyond this distance no command within the acceleration limits can
+#: reach the braking curve (it allows ≥ 1.3 m/s there for a part that can close in at all).
+CUTOFF = 1.0
+
+
 class SelfCollisionLimit(mink.Limit):
     r"""Velocity dampers keeping pairs of the robot's own geoms ``r_min`` apart (surfaces).
 
@@ -38,7 +46,9 @@ class SelfCollisionLimit(mink.Limit):
             \sqrt{2 a (d - r_{min})}\Big)
 
     (only the linear term inside r_min, where it asks the parts apart), one row per pair
-    closer than r. The braking term plans with ``share`` of the largest deceleration of the
+    whose bound a command within one tick's acceleration of the previous one
+    (:meth:`set_previous`) can reach, measured up to :data:`CUTOFF` (the bound is continuous
+    in the distance: no row appears at r with a bound below the pair's closing speed). The braking term plans with ``share`` of the largest deceleration of the
     pair's distance that the acceleration limits allow, :math:`a = share\,\sum_i
     |(\hat n^T (J_{P_1} - J_{P_2}) S)_i|\,\dot u_{max,i}` (at least 0.1 m/s²), with S the map
     u → q̇ of the mobile base (q = [x, y, θ, arm]). The right-hand side is a velocity bound
@@ -52,6 +62,9 @@ class SelfCollisionLimit(mink.Limit):
         r: Distance within which a pair is damped in [m] (> r_min).
         xi: Damper speed ξ in [m/s].
         share: Share of the deceleration the braking term plans with, in (0, 1].
+        reachable_only: Rows only for the pairs whose bound a command within one tick's
+            acceleration of the previous one can reach (the qp mode's); False: a row for
+            every pair within :data:`CUTOFF` (to inspect them).
 
     Raises:
         UnknownNameError: a geom name the model does not have.
@@ -67,6 +80,7 @@ class SelfCollisionLimit(mink.Limit):
         r: float = 0.25,
         xi: float = 0.5,
         share: float = 0.5,
+        reachable_only: bool = True,
     ) -> None:
         if not 0.0 < r_min < r or not xi > 0.0 or not 0.0 < share <= 1.0:
             raise mink.exceptions.LimitDefinitionError(
@@ -90,13 +104,19 @@ class SelfCollisionLimit(mink.Limit):
         bound = np.where(model.geom_rbound > 0.0, model.geom_rbound, np.inf)  # 0: unbounded
         self._reach = bound[self._first] + bound[self._second]
         self.r_min, self.r, self.xi, self.share = r_min, r, xi, share
+        self.reachable_only = reachable_only
         self.u_dot_max = np.asarray(u_dot_max, dtype=float)
         self._map = np.zeros((model.nv, self.u_dot_max.size))
         self._map[2, 1] = 1.0
         self._map[3:, 2:] = np.eye(model.nv - 3)
         self._fromto = np.zeros(6)
+        self.previous = np.zeros(self.u_dot_max.size)
         self._jac1 = np.zeros((3, model.nv))
         self._jac2 = np.zeros((3, model.nv))
+
+    def set_previous(self, u_prev: np.ndarray) -> None:
+        """The previous command u (nu,) in [m/s, rad/s …]: which pairs' bounds can bind."""
+        self.previous = np.asarray(u_prev, dtype=float).reshape(self.u_dot_max.size)
 
     def distances(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(n_pairs,) each pair's surface distance in [m] at the data's kinematics (r where
@@ -122,11 +142,11 @@ class SelfCollisionLimit(mink.Limit):
         theta = float(configuration.q[2])
         self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
         offsets = data.geom_xpos[self._first] - data.geom_xpos[self._second]
-        near = np.einsum("ij,ij->i", offsets, offsets) < (self._reach + self.r) ** 2
+        near = np.einsum("ij,ij->i", offsets, offsets) < (self._reach + CUTOFF) ** 2
         for k in np.flatnonzero(near).tolist():
             (a, b), (body_a, body_b) = self._ids[k], self._bodies[k]
-            d = mujoco.mj_geomDistance(model, data, a, b, self.r, fromto)
-            if d >= self.r:
+            d = mujoco.mj_geomDistance(model, data, a, b, CUTOFF, fromto)
+            if d >= CUTOFF:
                 continue
             gap_vector = fromto[:3] - fromto[3:]  # P1 − P2 (reversed when they overlap)
             norm = math.sqrt(float(gap_vector @ gap_vector))
@@ -136,9 +156,13 @@ class SelfCollisionLimit(mink.Limit):
             mujoco.mj_jac(model, data, self._jac1, None, fromto[:3], body_a)
             mujoco.mj_jac(model, data, self._jac2, None, fromto[3:], body_b)
             row = normal @ (self._jac1 - self._jac2)
-            reach = float(np.abs(row @ self._map) @ self.u_dot_max)
+            row_u = row @ self._map
+            reach = float(np.abs(row_u) @ self.u_dot_max)  # the most ḋ can change a second
+            bound = self.allowed_approach(d - self.r_min, max(self.share * reach, 0.1))
+            if self.reachable_only and -float(row_u @ self.previous) + reach * dt < bound - 1e-9:
+                continue  # no command within one tick's acceleration reaches the bound
             rows.append(-row)
-            bounds.append(dt * self.allowed_approach(d - self.r_min, max(self.share * reach, 0.1)))
+            bounds.append(dt * bound)
         if not rows:
             return mink.Constraint()
         return mink.Constraint(G=np.array(rows), h=np.array(bounds))

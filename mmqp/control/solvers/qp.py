@@ -223,7 +223,8 @@ class QPSolver:
         self.user_tasks, self.user_constraints = tuple(tasks), tuple(constraints)
         # The self-collision dampers (on by default) ride with the user's limits: every
         # attempt, the fallbacks' included, keeps them.
-        self.user_limits = (*self_collision_limits(model, params, robot.n_arm, xi), *limits)
+        self.self_collision = self_collision_limits(model, params, robot.n_arm, xi)
+        self.user_limits = (*self.self_collision, *limits)
         self._repulsion: list[PointVelocityTask] = []
         self._weights: np.ndarray | None = None
         self._yaw_cost = ROTATION_COST
@@ -246,6 +247,8 @@ class QPSolver:
         """The terms every attempt shares: the metric, the previous command, the dampers."""
         self._set_metric(blended_weights(sit, self.params, self.robot.n_arm))
         self.motion.set_previous(sit.u_prev, sit.a_prev)
+        for limit in self.self_collision:
+            limit.set_previous(sit.u_prev)
         self.motion.jerk_on = True
         self.smooth.set_velocity(sit.u_prev)
         xi, prox = self.dampers.xi, sit.proximity
