@@ -12,8 +12,10 @@ from collections.abc import Sequence
 
 import mink
 import mujoco
+import numba
 import numpy as np
 
+from .._jit import array_in, kernel
 from ..errors import unknown_name
 from ..params import Params
 
@@ -30,8 +32,9 @@ UR10_SELF_PAIRS = tuple(
 #: as it does within (the band ξ·(d − r_min)/(r − r_min) and the braking curve, no cut at r:
 #: a pair closing in fast meets a bound that tightens continuously, never one that appears at
 #: r below its speed); beyond this distance no command within the acceleration limits can
-#: reach the braking curve (it allows ≥ 1.3 m/s there for a part that can close in at all).
-CUTOFF = 1.0
+#: reach the braking curve (with the paper robot's limits an arm part closing in at c brakes at
+#: ≥ 3.2·c m/s², so the curve allows c beyond a gap of c/6.4: 0.45 m covers c ≤ 2.9 m/s).
+CUTOFF = 0.5
 
 
 class SelfCollisionLimit(mink.Limit):
@@ -105,6 +108,17 @@ class SelfCollisionLimit(mink.Limit):
         self._reach = bound[self._first] + bound[self._second]
         self.r_min, self.r, self.xi, self.share = r_min, r, xi, share
         self.reachable_only = reachable_only
+        # Per pair: the dofs that move each geom's body, and its tree's root (for MuJoCo's cdof).
+        self._dofs = np.zeros((len(ids), 2, model.nv), dtype=bool)
+        for k, bodies in enumerate(self._bodies):
+            for side, body in enumerate(bodies):
+                while body > 0:
+                    start = int(model.body_dofadr[body])
+                    self._dofs[k, side, start : start + int(model.body_dofnum[body])] = True
+                    body = int(model.body_parentid[body])
+        self._roots = np.array(
+            [[int(model.body_rootid[a]), int(model.body_rootid[b])] for a, b in self._bodies]
+        )
         self.u_dot_max = np.asarray(u_dot_max, dtype=float)
         self._map = np.zeros((model.nv, self.u_dot_max.size))
         self._map[2, 1] = 1.0
@@ -125,47 +139,47 @@ class SelfCollisionLimit(mink.Limit):
             [mujoco.mj_geomDistance(model, data, a, b, self.r, None) for a, b in self._ids]
         )
 
-    def allowed_approach(self, gap: float, deceleration: float) -> float:
-        """How fast the pair may close in [m/s] at ``gap`` = d − r_min [m], planning with
-        ``deceleration`` [m/s²]."""
-        linear = self.xi * gap / (self.r - self.r_min)
-        if gap <= 0.0:
-            return linear
-        return min(linear, math.sqrt(2.0 * deceleration * gap))
-
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
-        """G·Δq ≤ h, one row per pair closer than r; inactive when there is none."""
+        """G·Δq ≤ h, one row per pair within :data:`CUTOFF` whose bound can be reached
+        (``reachable_only``; every such pair otherwise), in one compiled call for the rows;
+        inactive when there is none."""
         model, data, fromto = configuration.model, configuration.data, self._fromto
-        rows, bounds = [], []
         theta = float(configuration.q[2])
         self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
         offsets = data.geom_xpos[self._first] - data.geom_xpos[self._second]
         near = np.einsum("ij,ij->i", offsets, offsets) < (self._reach + CUTOFF) ** 2
+        found, distance, points = [], [], []
         for k in np.flatnonzero(near).tolist():
-            (a, b), (body_a, body_b) = self._ids[k], self._bodies[k]
+            a, b = self._ids[k]
             d = mujoco.mj_geomDistance(model, data, a, b, CUTOFF, fromto)
-            if d >= CUTOFF:
-                continue
-            gap_vector = fromto[:3] - fromto[3:]  # P1 − P2 (reversed when they overlap)
-            norm = math.sqrt(float(gap_vector @ gap_vector))
-            if norm < 1e-9:
-                continue  # touching at a point: no direction to push along
-            normal = gap_vector / norm if d >= 0.0 else -gap_vector / norm
-            mujoco.mj_jac(model, data, self._jac1, None, fromto[:3], body_a)
-            mujoco.mj_jac(model, data, self._jac2, None, fromto[3:], body_b)
-            row = normal @ (self._jac1 - self._jac2)
-            row_u = row @ self._map
-            reach = float(np.abs(row_u) @ self.u_dot_max)  # the most ḋ can change a second
-            bound = self.allowed_approach(d - self.r_min, max(self.share * reach, 0.1))
-            if self.reachable_only and -float(row_u @ self.previous) + reach * dt < bound - 1e-9:
-                continue  # no command within one tick's acceleration reaches the bound
-            rows.append(-row)
-            bounds.append(dt * bound)
-        if not rows:
+            if d < CUTOFF:
+                found.append(k)
+                distance.append(d)
+                points.append(fromto.copy())
+        if not found:
             return mink.Constraint()
-        return mink.Constraint(G=np.array(rows), h=np.array(bounds))
+        pick = np.array(found)
+        G, h, keep = _self_rows(
+            np.array(points),
+            np.array(distance),
+            self._dofs[pick],
+            data.subtree_com[self._roots[pick]],
+            data.cdof,
+            self._map,
+            self.u_dot_max,
+            self.previous,
+            self.r_min,
+            self.r,
+            self.xi,
+            self.share,
+            float(dt),
+            self.reachable_only,
+        )
+        if not keep.any():
+            return mink.Constraint()
+        return mink.Constraint(G=G[keep], h=h[keep])
 
 
 def self_collision_limits(
@@ -187,3 +201,92 @@ def self_collision_limits(
             params.braking_share,
         ),
     )
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:, :], numba.float64[:], numba.boolean[:]))(
+        array_in(2),
+        array_in(1),
+        array_in(3, numba.boolean),
+        array_in(3),
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.boolean,
+    )
+)
+def _self_rows(
+    fromto: np.ndarray,
+    distance: np.ndarray,
+    dofs: np.ndarray,
+    root_com: np.ndarray,
+    cdof: np.ndarray,
+    S: np.ndarray,
+    u_dot_max: np.ndarray,
+    previous: np.ndarray,
+    r_min: float,
+    r: float,
+    xi: float,
+    share: float,
+    dt: float,
+    reachable_only: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    """G rows −n̂ᵀ(J_P1 − J_P2), h = dt·bound and whether each pair gets its row, for the pairs
+    with witness points ``fromto`` (k, 6) at surface distances ``distance`` (k,); J at a point
+    from MuJoCo's ``cdof`` as ``mj_jac`` builds it (``dofs`` (k, 2, nv) the dofs moving each
+    geom, ``root_com`` (k, 2, 3) their trees' centres of mass)."""
+    k_pairs, nv, nu = fromto.shape[0], cdof.shape[0], S.shape[1]
+    G = np.zeros((k_pairs, nv))
+    h = np.zeros(k_pairs)
+    keep = np.zeros(k_pairs, np.bool_)
+    nrm = np.empty(3)
+    for k in range(k_pairs):
+        gx, gy, gz = (
+            fromto[k, 0] - fromto[k, 3],
+            fromto[k, 1] - fromto[k, 4],
+            fromto[k, 2] - fromto[k, 5],
+        )
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if norm < 1e-9:
+            continue  # touching at a point: no direction to push along
+        sign = 1.0 if distance[k] >= 0.0 else -1.0  # P1 − P2 is reversed when they overlap
+        nrm[0], nrm[1], nrm[2] = sign * gx / norm, sign * gy / norm, sign * gz / norm
+        row = np.zeros(nv)
+        for side in range(2):
+            weight = 1.0 if side == 0 else -1.0
+            lx = fromto[k, 3 * side] - root_com[k, side, 0]
+            ly = fromto[k, 3 * side + 1] - root_com[k, side, 1]
+            lz = fromto[k, 3 * side + 2] - root_com[k, side, 2]
+            cx, cy, cz = (
+                ly * nrm[2] - lz * nrm[1],
+                lz * nrm[0] - lx * nrm[2],
+                lx * nrm[1] - ly * nrm[0],
+            )
+            for d in range(nv):
+                if dofs[k, side, d]:
+                    row[d] += weight * (
+                        nrm[0] * cdof[d, 3] + nrm[1] * cdof[d, 4] + nrm[2] * cdof[d, 5]
+                        + cx * cdof[d, 0] + cy * cdof[d, 1] + cz * cdof[d, 2]
+                    )  # fmt: skip
+        rate, reach = 0.0, 0.0
+        for i in range(nu):
+            row_u = 0.0
+            for d in range(nv):
+                row_u += row[d] * S[d, i]
+            rate += row_u * previous[i]
+            reach += abs(row_u) * u_dot_max[i]  # the most ḋ can change a second
+        gap = distance[k] - r_min
+        bound = xi * gap / (r - r_min)
+        if gap > 0.0:
+            bound = min(bound, math.sqrt(2.0 * max(share * reach, 0.1) * gap))
+        keep[k] = not reachable_only or -rate + reach * dt >= bound - 1e-9
+        for d in range(nv):
+            G[k, d] = -row[d]
+        h[k] = dt * bound
+    return G, h, keep
