@@ -106,8 +106,15 @@ class AccelerationLimit(UnicycleVelocityLimit):
         :data:`REVERSE_EASE` of v's deceleration limit, its acceleration ramping there at the
         jerk limit.
         """
+        return _bounds(*self._state(dt, jerk))
+
+    def _state(
+        self, dt: float, jerk: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float, float]:
+        """The compiled bounds' arguments: the previous command and acceleration, the limits,
+        the reverse allowance, the jerk time (0: no jerk limit) and dt."""
         jerk_time = self.jerk_time if jerk and self.jerk_time > 0.0 else 0.0
-        return _bounds(
+        return (
             self.previous,
             self.previous_acceleration,
             self.u_dot_max,
@@ -122,17 +129,7 @@ class AccelerationLimit(UnicycleVelocityLimit):
     ) -> mink.Constraint:
         """G·Δq ≤ h: the tightened upper bounds, the wheels, then the lower bounds."""
         self._update(float(configuration.data.qpos[2]))
-        jerk_time = self.jerk_time if self.jerk_on and self.jerk_time > 0.0 else 0.0
-        h = _inequalities(
-            self.previous,
-            self.previous_acceleration,
-            self.u_dot_max,
-            self.u_max,
-            float(self.reverse_max),
-            float(jerk_time),
-            float(dt),
-            self.wheel_speed_max,
-        )
+        h = _inequalities(*self._state(dt, self.jerk_on), self.wheel_speed_max)
         return mink.Constraint(G=self._G, h=h)
 
 
