@@ -148,3 +148,27 @@ def test_a_failed_tick_relaxes_the_self_collision_dampers_too(robot):
     assert np.all(np.isfinite(command.u))
     assert command.status == mmqp.Status.DAMPERS_RELAXED, command.reason
     assert command.info["damper_slack"] > 0.0
+
+
+def test_pairs_left_unmeasured_could_not_have_come_within_the_cutoff(robot):
+    """A pair measured far away is measured again only once its geoms could have come within
+    the cut-off: along a random arm motion the rows equal those of measuring every pair."""
+    skipping, every = _limit(robot), _limit(robot)
+    every._skip = False
+    rng = np.random.default_rng(7)
+    q = _folded(robot)
+    skipped = 0
+    for _ in range(300):
+        q = q.copy()
+        q[3:] += rng.normal(0.0, 0.02, robot.n_arm)  # up to a few degrees a tick
+        q[2] += 0.01
+        robot.update(q)
+        before = skipping._far_d.copy()
+        a = skipping.compute_qp_inequalities(robot.configuration, 0.002)
+        b = every.compute_qp_inequalities(robot.configuration, 0.002)
+        skipped += int(np.sum((before > 0) & (skipping._far_d == before)))
+        assert (a.G is None) == (b.G is None)
+        if a.G is not None:
+            np.testing.assert_array_equal(a.G, b.G)
+            np.testing.assert_array_equal(a.h, b.h)
+    assert skipped > 0  # the skip did happen

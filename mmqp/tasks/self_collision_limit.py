@@ -35,6 +35,9 @@ UR10_SELF_PAIRS = tuple(
 #: reach the braking curve (with the paper robot's limits an arm part closing in at c brakes at
 #: ≥ 3.2·c m/s², so the curve allows c beyond a gap of c/6.4: 0.45 m covers c ≤ 2.9 m/s).
 CUTOFF = 0.5
+#: Distance [m] up to which a pair beyond :data:`CUTOFF` is measured, so that it can be left
+#: unmeasured while its geoms cannot have moved within CUTOFF of each other.
+FAR = 1.5
 
 
 class SelfCollisionLimit(mink.Limit):
@@ -119,6 +122,15 @@ class SelfCollisionLimit(mink.Limit):
         self._roots = np.array(
             [[int(model.body_rootid[a]), int(model.body_rootid[b])] for a, b in self._bodies]
         )
+        # A pair's distance changes only with the dofs that move one of its geoms and not the
+        # other, at most LEVER·|Δq| per radian (or metre) of them: a pair measured farther than
+        # CUTOFF need not be measured again until those dofs have moved enough.
+        self._moving = self._dofs[:, 0] ^ self._dofs[:, 1]
+        chain = float(np.sum(np.linalg.norm(model.body_pos, axis=1)))
+        self._lever = 2.0 * (chain + float(np.max(model.geom_rbound)) + 1.0)  # [m/rad]
+        self._skip = model.nq == model.nv  # hinges and slides: q and Δq share their indices
+        self._far_d = np.zeros(len(ids))  # the last distance measured beyond CUTOFF [m] (0: none)
+        self._far_q = np.zeros((len(ids), model.nv))
         self.u_dot_max = np.asarray(u_dot_max, dtype=float)
         self._map = np.zeros((model.nv, self.u_dot_max.size))
         self._map[2, 1] = 1.0
@@ -150,14 +162,20 @@ class SelfCollisionLimit(mink.Limit):
         self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
         offsets = data.geom_xpos[self._first] - data.geom_xpos[self._second]
         near = np.einsum("ij,ij->i", offsets, offsets) < (self._reach + CUTOFF) ** 2
+        if self._skip:  # the pairs that cannot have come within CUTOFF since measured far
+            moved = np.einsum("kd,kd->k", np.abs(data.qpos - self._far_q), self._moving)
+            near &= self._far_d - self._lever * moved < CUTOFF
         found, distance, points = [], [], []
         for k in np.flatnonzero(near).tolist():
             a, b = self._ids[k]
-            d = mujoco.mj_geomDistance(model, data, a, b, CUTOFF, fromto)
+            d = mujoco.mj_geomDistance(model, data, a, b, FAR, fromto)
             if d < CUTOFF:
                 found.append(k)
                 distance.append(d)
                 points.append(fromto.copy())
+                self._far_d[k] = 0.0
+            else:
+                self._far_d[k], self._far_q[k] = d, data.qpos
         if not found:
             return mink.Constraint()
         pick = np.array(found)
