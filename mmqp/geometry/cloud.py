@@ -8,6 +8,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+from .distances import outline_nearest
 
 
 class CloudNearest(NamedTuple):
@@ -57,19 +58,7 @@ def _prism_signed(
 ) -> float:  # pragma: no cover (compiled)
     """Signed distance of a point to the prism of the world-frame CCW outline ``world``
     (n_edge, 2, 2) from z = 0 to ``height`` (as :func:`~mmqp.geometry.distances.prism_distances`)."""
-    inside, best = True, np.inf
-    for j in range(world.shape[0]):
-        ax, ay = world[j, 0, 0], world[j, 0, 1]
-        lx, ly = world[j, 1, 0] - ax, world[j, 1, 1] - ay
-        dx, dy = px - ax, py - ay
-        if lx * dy - ly * dx < 0.0:
-            inside = False
-        length_sq = lx * lx + ly * ly
-        t = (dx * lx + dy * ly) / length_sq if length_sq > 0.0 else 0.0
-        t = min(max(t, 0.0), 1.0)
-        gx, gy = dx - t * lx, dy - t * ly
-        best = min(best, gx * gx + gy * gy)
-    best = np.sqrt(best)
+    inside, best = outline_nearest(px, py, world)[:2]
     zc = min(max(pz, 0.0), height)
     if not inside:
         return np.sqrt(best * best + (pz - zc) * (pz - zc))

@@ -312,6 +312,31 @@ def prism_distances(
     return PrismDistances(*_prism_distances(points, outline, x, y, theta, height))
 
 
+@numba.njit(cache=True, nogil=True)
+def outline_nearest(
+    px: float, py: float, edges: np.ndarray
+) -> tuple[bool, float, float, float, float, float]:  # pragma: no cover (compiled)
+    """A planar point against a closed CCW outline ``edges`` (n_edge, 2, 2), in the outline's
+    frame: whether it is inside, its distance to the boundary, the nearest boundary point and
+    the direction of the edge it lies on (the first on a tie)."""
+    inside = True
+    best, bx, by, ex, ey = np.inf, 0.0, 0.0, 0.0, 0.0
+    for j in range(edges.shape[0]):
+        ax, ay = edges[j, 0, 0], edges[j, 0, 1]
+        lx, ly = edges[j, 1, 0] - ax, edges[j, 1, 1] - ay
+        dx, dy = px - ax, py - ay
+        if lx * dy - ly * dx < 0.0:
+            inside = False
+        length_sq = lx * lx + ly * ly
+        t = (dx * lx + dy * ly) / length_sq if length_sq > 0.0 else 0.0
+        t = min(max(t, 0.0), 1.0)
+        gx, gy = dx - t * lx, dy - t * ly
+        d = np.sqrt(gx * gx + gy * gy)
+        if d < best:
+            best, bx, by, ex, ey = d, ax + t * lx, ay + t * ly, lx, ly
+    return inside, best, bx, by, ex, ey
+
+
 @kernel(
     numba.types.Tuple((numba.float64[:], numba.float64[:, :], numba.float64[:, :]))(
         array_in(2), array_in(3), numba.float64, numba.float64, numba.float64, numba.float64
@@ -321,7 +346,7 @@ def _prism_distances(
     points: np.ndarray, outline: np.ndarray, x: float, y: float, theta: float, height: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
     """The arrays of :class:`PrismDistances`."""
-    n, n_edge = points.shape[0], outline.shape[0]
+    n = points.shape[0]
     distance = np.empty(n)
     closest = np.empty((n, 3))
     normal = np.empty((n, 3))
@@ -329,21 +354,7 @@ def _prism_distances(
     for i in range(n):
         wx, wy, z = points[i, 0] - x, points[i, 1] - y, points[i, 2]
         px, py = c * wx + s * wy, -s * wx + c * wy  # in the base frame
-        inside = True
-        best, bx, by, ex, ey = np.inf, 0.0, 0.0, 0.0, 0.0  # nearest boundary point, its edge
-        for j in range(n_edge):
-            ax, ay = outline[j, 0, 0], outline[j, 0, 1]
-            lx, ly = outline[j, 1, 0] - ax, outline[j, 1, 1] - ay
-            dx, dy = px - ax, py - ay
-            if lx * dy - ly * dx < 0.0:
-                inside = False
-            length_sq = lx * lx + ly * ly
-            t = (dx * lx + dy * ly) / length_sq if length_sq > 0.0 else 0.0
-            t = min(max(t, 0.0), 1.0)
-            gx, gy = dx - t * lx, dy - t * ly
-            d = np.sqrt(gx * gx + gy * gy)
-            if d < best:
-                best, bx, by, ex, ey = d, ax + t * lx, ay + t * ly, lx, ly
+        inside, best, bx, by, ex, ey = outline_nearest(px, py, outline)
         zc = min(max(z, 0.0), height)
         if not inside:  # the nearest point of the side faces, at the clamped height
             cx, cy, cz = bx, by, zc
