@@ -3,9 +3,12 @@
 Every scene is a straight transfer of the held tool (start pose of the shipped scenarios,
 target 1–1.8 m ahead, duration 4–6 s, dt = 2 ms) with 1–6 obstacles: the family's own
 obstacles, aimed at a robot part at the time the nominal motion brings that part there, and
-static or slowly moving clutter at least 1.5 m from the path. The nominal motion is the start
-configuration carried along the end-effector reference (the base drives straight at its
-heading, the arm keeps its posture); the scene is built from it, never from a controller run.
+static or slowly moving clutter at least 1.5 m from the path. Moving obstacles keep their
+velocity for the whole run (T and the settling time after it): they pass by rather than stop
+beside the robot's target; one lowered onto the deck is lifted off again. The nominal motion
+is the start configuration carried along the end-effector reference (the base drives straight
+at its heading, the arm keeps its posture); the scene is built from it, never from a
+controller run.
 
 **Avoidability.** An obstacle is *unavoidable* when its closing speed along the contact
 normal n̂ (obstacle → robot point P) exceeds the robot's best escape speed there,
@@ -130,7 +133,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def _moving(p_meet: np.ndarray, velocity: np.ndarray, t_meet: float, T: float) -> Obstacle:
-    """An obstacle passing p_meet at t_meet with a constant velocity over [0, T]."""
+    """An obstacle passing p_meet at t_meet with a constant velocity over [0, T] (the run)."""
     points = np.array([p_meet - velocity * t_meet, p_meet + velocity * (T - t_meet)])
     return Obstacle(points, np.array([0.0, T]))
 
@@ -158,6 +161,9 @@ class _Builder:
         )
         self.nominal = _Nominal(robot, self.base)
         self.obstacles: list[Obstacle] = []
+        #: End of the run [s]: moving obstacles keep their velocity until then (they pass by;
+        #: one that stopped at T beside the robot's target would block it, unlabelled).
+        self.end = duration + SETTLE
         #: (part, t_meet [s], aimed point [m]) of each obstacle; part "" for clutter.
         self.aims: list[tuple[str, float, np.ndarray]] = []
 
@@ -180,7 +186,7 @@ class _Builder:
         """An obstacle at `speed` [m/s] along `direction`, meeting the part (± offset [m])."""
         t_meet = self.meet_time(speed)
         p = self.part(part, t_meet) + offset * _unit(np.cross(direction, [0.0, 0.0, 1.0]) + 1e-9)
-        self.add(_moving(p, speed * _unit(direction), t_meet, self.base.duration), part, t_meet, p)
+        self.add(_moving(p, speed * _unit(direction), t_meet, self.end), part, t_meet, p)
 
     def add(self, obstacle: Obstacle, part: str, t_meet: float, p_aim: np.ndarray) -> None:
         z = np.clip(obstacle.waypoints[:, 2], 0.05, 1.8)
@@ -198,13 +204,13 @@ class _Builder:
 
     def clutter(self, count: int) -> None:
         """Static or slow obstacles ≥ 1.6 m beside the transfer line, moving along it."""
-        T, start, shift = self.base.duration, _START[:3], self.base.ee_target[:3] - _START[:3]
+        start, shift = _START[:3], self.base.ee_target[:3] - _START[:3]
         for _ in range(count):
             along = start + self.rng.uniform(-0.5, 1.3) * shift
             p = along + np.array([0.0, self.side() * self.rng.uniform(1.6, 3.0), 0.0])
             p[2] = self.rng.uniform(0.05, 1.8)
             v = self.speed(0.0, 0.5) * np.array([self.side(), 0.0, 0.0])
-            o = _moving(p, v, 0.0, T)
+            o = _moving(p, v, 0.0, self.end)
             self.obstacles.append(Obstacle(o.waypoints, o.times, "clutter"))
             self.aims.append(("", 0.0, p))
 
@@ -253,7 +259,7 @@ class _Builder:
         labels = [self.label(o, *aim) for o, aim in zip(self.obstacles, self.aims, strict=True)]
         target = scenario.ee_target[:3]
         blocked = any(
-            np.linalg.norm(o.position(scenario.duration) - target) < self.params.r_sup
+            np.linalg.norm(o.position(self.end) - target) < self.params.r_sup
             for o in self.obstacles
         )
         avoidable = all(ok for ok, _ in labels)
@@ -289,8 +295,10 @@ def _down_onto_deck(b: _Builder) -> None:
     p[1] += rng.uniform(-0.2, 0.2)
     p[2] = b.robot.base.height + rng.uniform(0.02, 0.1)
     start = p - b.speed(0.1, 0.6) * _DOWN * t_meet
-    times = np.array([0.0, t_meet, b.base.duration])
-    b.add(Obstacle(np.array([start, p, p]), times), "base_center", t_meet, p)
+    # A load lowered towards the deck and lifted off again as fast (had it stayed, it would
+    # sit where the base is at t_meet, in the way of the base's own target, unlabelled).
+    times = np.array([0.0, t_meet, 2.0 * t_meet])
+    b.add(Obstacle(np.array([start, p, start]), times), "base_center", t_meet, p)
 
 
 def _base(b: _Builder) -> None:
@@ -305,7 +313,7 @@ def _base(b: _Builder) -> None:
         p = q[:3] + np.array([rng.uniform(-0.3, 0.3), sign * geo.width / 2, 0.0])
         direction = -sign * _LEFT
     p[2] = rng.uniform(0.05, geo.height)
-    b.add(_moving(p, speed * direction, t_meet, b.base.duration), "base_center", t_meet, p)
+    b.add(_moving(p, speed * direction, t_meet, b.end), "base_center", t_meet, p)
 
 
 def _two_equidistant(b: _Builder) -> None:
@@ -317,7 +325,7 @@ def _two_equidistant(b: _Builder) -> None:
     for angle, speed in ((rng.uniform(0.3, 1.2), slow), (-rng.uniform(0.3, 1.2), fast)):
         u = np.array([np.cos(angle), np.sin(angle), rng.uniform(-0.2, 0.2)])
         start = p + (gap + rng.uniform(-0.01, 0.01)) * _unit(u)
-        b.add(_moving(start, -speed * _unit(u), t_meet, b.base.duration), part, t_meet, p)
+        b.add(_moving(start, -speed * _unit(u), t_meet, b.end), part, t_meet, p)
 
 
 def _pinch(b: _Builder) -> None:
@@ -328,14 +336,14 @@ def _pinch(b: _Builder) -> None:
     p = b.part(part, t_meet)
     for sign in (1.0, -1.0):
         start = p + sign * 0.12 * axis
-        b.add(_moving(start, -sign * speed * axis, t_meet, b.base.duration), part, t_meet, p)
+        b.add(_moving(start, -sign * speed * axis, t_meet, b.end), part, t_meet, p)
 
 
 def _start_inside(b: _Builder) -> None:
     rng, part = b.rng, str(b.rng.choice(["cp_tool", "cp_wrist1", "cp_elbow", "forearm"]))
     p = b.part(part, 0.0) + _unit(rng.normal(size=3)) * rng.uniform(0.0, 0.08)
     speed = b.speed(0.0, 0.3)
-    b.add(_moving(p, speed * _unit(rng.normal(size=3)), 0.0, b.base.duration), part, 0.0, p)
+    b.add(_moving(p, speed * _unit(rng.normal(size=3)), 0.0, b.end), part, 0.0, p)
 
 
 def _target_blocked(b: _Builder) -> None:

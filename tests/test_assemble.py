@@ -37,9 +37,10 @@ MINIMISER_RTOL = {"daqp": 1e-7, "quadprog": 1e-7}
 RELAXED_RTOL = 1e-5
 #: daqp vs quadprog on the same problem [relative to max(1, ‖u‖∞)]: the issue's 1e-6.
 BACKEND_RTOL = 1e-6
-#: The iterative backends (osqp, proxqp, clarabel, piqp) against the logged daqp command, at
-#: their own tolerances (proxqp measured 3.8e-3 once the jerk limit plans the velocity bounds).
-ITERATIVE_RTOL = 5e-3
+#: The iterative backends (osqp, proxqp, clarabel, piqp) against the logged daqp command, once
+#: KKT-polished on their active set: measured 5.5e-11 over the 78 logged ticks (3.8e-3 before
+#: the Jacobi-equilibrated preconditioner and the multiplier-guided active sets).
+ITERATIVE_RTOL = 1e-9
 #: The u problem's minimiser vs its 40-digit optimum (no constraint active).
 EXACT_RTOL = 5e-8
 
@@ -238,12 +239,10 @@ def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
                 continue
             assert x is not None, f"{backend}: {note}"
             worst[backend] = max(worst.get(backend, 0.0), relative(x, u_logged))
-    assert all(n <= 0.3 * len(logged_ticks) for n in failed.values()), failed
+    assert all(n <= 0.1 * len(logged_ticks) for n in failed.values()), failed  # 6 of 78
     assert with_dampers >= 3
     for backend in EXACT:
         assert worst[backend] <= BACKEND_RTOL, worst
-    # The iterative backends, KKT-polished: 1e-5 before the acceleration and jerk limits; on
-    # ticks where u sits in a jerk-limited box a few mm/s wide, measured up to 3.8e-3.
     assert max(worst.values()) <= ITERATIVE_RTOL, worst
 
 

@@ -373,3 +373,53 @@ def test_an_iterative_backends_no_solution_is_checked_by_an_exact_one(monkeypatc
     assert cmd.status == "ok" and cmd.info["n_dampers"] > 0
     assert "clarabel: forced; quadprog solved it" in cmd.reason
     np.testing.assert_allclose(cmd.u, expected.u, atol=1e-9)
+
+
+def _frozen_arm_problem():
+    """Zone 1's shape: the base's objective of order one, the arm frozen by a cost 1e9 times
+    larger, an acceleration box active on v; the preconditioner (from W) knows of no freeze."""
+    import qpsolvers
+
+    n = 8
+    P = np.diag([1.587, 1.021] + [9.0e8] * (n - 2))
+    c = np.zeros(n)
+    c[0] = -1.587 * 0.05  # v wants 0.05 m/s
+    G = np.vstack([np.eye(n), -np.eye(n)])
+    h = np.full(2 * n, 2e-3)
+    h[0] = 1e-3  # v ≤ 1 mm/s: active, with a multiplier of ~0.08
+    scale = np.array([2.37, 2.37] + [0.42] * (n - 2))
+    expected = np.zeros(n)
+    expected[0] = 1e-3
+    return qpsolvers.Problem(P, c, G, h), scale, expected
+
+
+@pytest.mark.parametrize("backend", mmqp.available_backends())
+def test_every_backend_solves_a_frozen_arm_tick_exactly(backend):
+    """Without the Jacobi correction of the preconditioner the iterative backends stopped up to
+    4e-4 m/s away from this optimum (the base's objective ~1e-8 after the normalisation)."""
+    from mmqp.control.backends import equilibrated, solve
+
+    problem, scale, expected = _frozen_arm_problem()
+    D = equilibrated(problem, scale)
+    np.testing.assert_allclose(np.diag(problem.P) * D * D, 1.0, rtol=1e-12)
+    x, note = solve(problem, backend, scale)
+    assert x is not None, note
+    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-9)
+
+
+def test_refine_takes_the_active_set_from_the_multipliers():
+    """An interior point 1 mm inside a constraint along which the objective is flat (its
+    multiplier 5e-9): the primal guess misses the active set, the multipliers find it."""
+    import qpsolvers
+
+    from mmqp.control.backends import refine
+
+    P = np.diag([1.0, 1e-8])
+    c = np.array([0.0, -1e-8])  # x₁ wants 1
+    G, h = np.array([[0.0, 1.0], [-1.0, 0.0]]), np.array([0.5, 1.0])  # x₁ ≤ 0.5 binds
+    problem = qpsolvers.Problem(P, c, G, h)
+    inside = np.array([0.0, 0.499])
+    assert refine(problem, inside) == (pytest.approx(inside), False)
+    x, verified = refine(problem, inside, duals=np.array([5e-9, 1e-12]))
+    assert verified
+    np.testing.assert_allclose(x, [0.0, 0.5], rtol=0, atol=1e-12)

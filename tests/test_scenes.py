@@ -93,3 +93,23 @@ def test_bad_arguments_are_named(robot):
         generate("sideswipe", 1, 0, robot)
     with pytest.raises(InvalidInputError, match="count must be an integer >= 0, got -1"):
         generate("pinch", -1, 0, robot)
+
+
+def test_moving_obstacles_pass_by_instead_of_stopping_beside_the_target(suite):
+    """An obstacle that stopped at T would sit for the settling time wherever its line ended,
+    often beside the robot at its target (a blocked target nobody labelled): the aimed
+    obstacles of the passing families keep their velocity to the end of the run, the load
+    lowered onto the deck is lifted off again."""
+    passing = {"crossing_tool", "crossing_forearm", "crossing_elbow", "head_on", "overtaking"}
+    passing |= {"base_front", "base_side", "two_equidistant", "pinch"}
+    for scene in suite:
+        s, (obstacle, *_) = scene.scenario, scene.scenario.obstacles
+        end = s.duration + s.settle
+        assert s.settle > 0.0
+        if scene.family in passing:
+            early, late = obstacle.velocity(0.1), obstacle.velocity(end - 1e-3)
+            np.testing.assert_allclose(late, early, rtol=0, atol=1e-12, err_msg=s.name)
+        if scene.family == "down_onto_deck":
+            low, t_low = obstacle.waypoints[1], obstacle.times[1]
+            assert obstacle.position(end)[2] == pytest.approx(obstacle.waypoints[0][2])
+            assert obstacle.position(end)[2] > low[2] and 0.0 < t_low < s.duration

@@ -25,7 +25,9 @@ TOLERANCES: dict[str, dict[str, Any]] = {
     "osqp": {
         "eps_abs": 1e-9,
         "eps_rel": 1e-9,
-        "polishing": True,
+        # Off: osqp 1.x prints "Polishing not needed" on stdout for every solve without an
+        # active set, whatever `verbose` says (osqp/osqp#785); :func:`refine` polishes anyway.
+        "polishing": False,
         "max_iter": 100_000,
         "verbose": False,
     },
@@ -67,6 +69,21 @@ def scaled(problem: qpsolvers.Problem, scale: np.ndarray) -> qpsolvers.Problem:
     return qpsolvers.Problem(P * factor, problem.q * D * factor, G, h, A, b)
 
 
+def equilibrated(problem: qpsolvers.Problem, scale: np.ndarray) -> np.ndarray:
+    """``scale`` corrected so that the scaled Hessian diag(scale)·P·diag(scale) has a unit
+    diagonal (Jacobi; variables without curvature keep their scale).
+
+    A term the preconditioner does not know of, such as zone 1's arm freeze (a cost 1e9 times
+    the base's), would otherwise leave the other variables' objective of order 1e-8 once
+    :func:`scaled` divides by the largest diagonal entry: under the absolute thresholds of
+    the iterative solvers, whose points then looked optimal on a wrong active set.
+    """
+    D = np.asarray(scale, dtype=float)
+    diag = np.diag(problem.P) * D * D
+    curved = diag > 0.0
+    return np.where(curved, D / np.sqrt(np.where(curved, diag, 1.0)), D)
+
+
 def unit_rows(M: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows of M·x (≤ or =) rhs divided by their norms (zero rows kept as they are)."""
     norms = np.sqrt(np.add.reduce(M * M, axis=1))  # np.linalg.norm(M, axis=1), bit for bit
@@ -95,6 +112,7 @@ def solve(
         if backend == "daqp":  # scaled inside its compiled form
             x, note = _daqp(problem, scale)
         else:
+            scale = equilibrated(problem, scale)
             x, note = _solve_once(scaled(problem, scale), backend)
             x = None if x is None else x * scale
         if x is not None:
@@ -142,7 +160,8 @@ def _solve_once(target: qpsolvers.Problem, backend: str) -> tuple[np.ndarray | N
     if solution.x is None or not np.all(np.isfinite(solution.x)):
         return None, f"{backend} found no solution (infeasible or failed)"
     x = np.asarray(solution.x, dtype=float)
-    refined, verified = refine(target, x)
+    duals = None if solution.z is None else np.asarray(solution.z, dtype=float)
+    refined, verified = refine(target, x, duals=duals)
     if verified:  # the iterative backends' polish: the exact optimum of their active set
         if solution.found:
             return refined, ""
@@ -234,17 +253,41 @@ def feasible(problem: qpsolvers.Problem, x: np.ndarray, rtol: float = 1e-9) -> b
     return True
 
 
-def refine(problem: qpsolvers.Problem, x: np.ndarray, tol: float = 1e-7) -> tuple[np.ndarray, bool]:
+def refine(
+    problem: qpsolvers.Problem,
+    x: np.ndarray,
+    tol: float = 1e-7,
+    duals: np.ndarray | None = None,
+) -> tuple[np.ndarray, bool]:
     """Exact KKT solves on candidate active sets of ``x`` (polishing, for every backend).
 
-    The candidates are the inequalities with ``G·x ≥ h − tol``, then none. The first
-    candidate whose equality-constrained QP solution is feasible and has non-negative
-    inequality multipliers is the optimum and is returned with ``True``; otherwise ``(x, False)``.
+    The candidates are the inequalities with ``G·x ≥ h − tol``; then, given the backend's
+    inequality multipliers ``duals``, the k inequalities with the largest ratio of multiplier
+    to slack, for k = 1 … n (an interior-point solver stops strictly inside its constraints,
+    by more than ``tol`` where the objective is flat along them: clarabel 1 mm/s inside a
+    limit whose multiplier was 8e-9); then none. The first candidate whose
+    equality-constrained QP solution is feasible and has non-negative inequality multipliers
+    is the optimum and is returned with ``True``; otherwise ``(x, False)``.
     """
     G, h = problem.G, problem.h
-    active = np.flatnonzero(G @ x >= h - tol) if G is not None and h is not None else None
-    for rows in (active, np.array([], dtype=int)):
-        candidate = _kkt_on(problem, rows if rows is not None else np.array([], dtype=int))
+    none = np.array([], dtype=int)
+    if G is None or h is None:
+        candidate = _kkt_on(problem, none)
+        return (x, False) if candidate is None else (candidate, True)
+    slack = h - G @ x
+    candidates = [np.flatnonzero(slack <= tol)]
+    if duals is not None and duals.size == h.size and np.all(np.isfinite(duals)):
+        with np.errstate(over="ignore"):  # a zero slack ranks first (inf)
+            ratio = np.maximum(duals, 0.0) / np.maximum(slack, 1e-300)
+        order = np.argsort(-ratio, kind="stable")
+        candidates += [np.sort(order[:k]) for k in range(1, min(x.size, h.size) + 1)]
+    candidates.append(none)
+    tried: list[np.ndarray] = []
+    for rows in candidates:
+        if any(np.array_equal(rows, seen) for seen in tried):
+            continue
+        tried.append(rows)
+        candidate = _kkt_on(problem, rows)
         if candidate is not None:
             return candidate, True
     return x, False
