@@ -27,7 +27,9 @@ from .scenario import Scenario
 
 #: Length of the window without progress that counts as a stall [s].
 STALL_WINDOW = 5.0
-#: Least decrease of the distance to the target over the window that counts as progress [m].
+#: Least decrease of the distance to the target over the window that counts as progress [m]
+#: (or half the distance's excess over the goal tolerance, if that is less: see
+#: :func:`stalled_seconds`).
 STALL_PROGRESS = 0.01
 
 
@@ -68,8 +70,10 @@ def stalled_seconds(scenario: Scenario, log: dict[str, np.ndarray]) -> float:
     the end effector is farther from the target than its reference by more than the goal
     tolerance (it lags; a robot that follows a slow reference is not stalled), it was farther
     than the tolerance from the target throughout, and its distance d to the target fell by
-    at most :data:`STALL_PROGRESS` m: ``d_k − d_{k+W} ≤ 0.01 m``. Overlapping stalled windows
-    make one stretch.
+    at most :data:`STALL_PROGRESS` m, or by at most half its excess over the tolerance where
+    that is less: ``d_k − d_{k+W} ≤ min(0.01 m, (d_k − tol)/2)``. A tool converging on its
+    target from 2 cm (its error halving in 0.7 s at k_ep = 1/s) is not stalled; one held 2 cm
+    away is. Overlapping stalled windows make one stretch.
     """
     dt, tol = scenario.dt, scenario.goal_tolerance
     w = round(STALL_WINDOW / dt)
@@ -84,7 +88,7 @@ def stalled_seconds(scenario: Scenario, log: dict[str, np.ndarray]) -> float:
     stalled = (
         (d[end] > d_ref[end] + tol)
         & (near[end + 1] - near[start] == 0)
-        & (d[start] - d[end] <= STALL_PROGRESS)
+        & (d[start] - d[end] <= np.minimum(STALL_PROGRESS, 0.5 * (d[start] - tol)))
     )
     if not stalled.any():
         return 0.0

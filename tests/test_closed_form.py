@@ -408,6 +408,15 @@ def test_footprint_sees_obstacles_below_the_platform(zone):
     np.testing.assert_array_equal(sees, [True, False, False, True])
 
 
+@pytest.mark.parametrize("zone", [2, 3])
+def test_footprint_sees_a_sphere_by_its_lowest_point(zone):
+    """A sphere centred 0.1 m above the deck reaches below it with a radius of 0.15 m, not
+    with 0.05 m (the paper's law took the centre's height)."""
+    centres = np.array([[0, 0, 0.767], [0, 0, 0.767]])
+    sees = footprint_sees(centres, 0.667, zone, np.array([0.15, 0.05]))
+    np.testing.assert_array_equal(sees, [True, False])
+
+
 def test_footprint_sees_everything_in_zone_1_and_nothing_without_obstacles():
     np.testing.assert_array_equal(footprint_sees(np.array([[0, 0, 5.0]]), 0.667, 1), [True])
     sees = footprint_sees(np.zeros((0, 3)), 0.667, 3)

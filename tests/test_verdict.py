@@ -12,7 +12,7 @@ from mmqp.control.solution import Status
 from mmqp.geometry.trajectories import quintic
 from mmqp.motion import chatter_mask, command_accelerations, motion_metrics
 from mmqp.scenario import Obstacle, ScenarioError, load_scenario
-from mmqp.verdict import stalled_seconds, verdict
+from mmqp.verdict import STALL_PROGRESS, stalled_seconds, verdict
 
 DT = 0.01  # [s]
 START = np.array([0.5, 0.0, 1.1, np.pi, np.pi, 0.0])
@@ -94,6 +94,20 @@ def test_a_stalled_run_reports_the_longest_stretch_without_progress():
     reasons = verdict(scenario, log, _metrics(log))
     assert reasons[1] == "stalled: no progress towards the target for 7.1 s"
     assert reasons[0].startswith("did not reach the target: final error 0.7 m")
+
+
+def test_converging_on_the_target_from_near_it_is_not_a_stall_but_being_held_there_is():
+    """2.2 cm from the target, 1.2 cm beyond the tolerance: a tool closing in at k_ep = 1/s gains
+    less than 1 cm in 5 s and is not stalled; one held there is (two-equidistant stress scenes
+    were reported stalled while converging after their detour)."""
+    scenario = _scenario(duration=2.0)
+    t = np.arange(1001) * DT  # 10 s: the reference ends at 2 s
+    converging = TARGET[0] - 0.022 * np.exp(-0.1 * t)
+    w = round(5.0 / DT)
+    assert np.all(converging[w:] - converging[:-w] < STALL_PROGRESS)  # < 1 cm in any 5 s
+    assert stalled_seconds(scenario, _log(scenario, converging)) == 0.0
+    held = np.full(1001, TARGET[0] - 0.022)
+    assert stalled_seconds(scenario, _log(scenario, held)) == pytest.approx(10.0, abs=DT)
 
 
 def test_following_a_slow_reference_is_not_a_stall():

@@ -204,18 +204,28 @@ def _weights(w_mp: float, w_a: float, n_arm: int) -> np.ndarray:
     return weights
 
 
-def footprint_sees(obstacles: np.ndarray, height: float, zone: int) -> np.ndarray:
-    """(n,) whether the footprint sees each obstacle: lower than h, or all of them in zone 1."""
+def footprint_sees(
+    obstacles: np.ndarray, height: float, zone: int, radius: np.ndarray | None = None
+) -> np.ndarray:
+    """(n,) whether the footprint sees each obstacle: its lowest point (a sphere's centre less
+    its ``radius`` [m]) lower than h, or all of them in zone 1."""
     if zone == 1:
         return np.ones(len(obstacles), dtype=bool)
-    return obstacles[:, 2] < height
+    bottom = obstacles[:, 2] if radius is None else obstacles[:, 2] - radius
+    return bottom < height
 
 
 def obstacle_distances(
-    robot: Robot, q: np.ndarray, obstacles: np.ndarray, zone: int, params: Params
+    robot: Robot,
+    q: np.ndarray,
+    obstacles: np.ndarray,
+    zone: int,
+    params: Params,
+    radius: np.ndarray | None = None,
 ) -> PartDistances:
-    """The distances of one tick, computed once for the critical pair and the dampers."""
-    sees = footprint_sees(obstacles, robot.base.height, zone)
+    """The distances of one tick, computed once for the critical pair and the dampers (to the
+    obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off)."""
+    sees = footprint_sees(obstacles, robot.base.height, zone, radius)
     outline = robot.outline_edges(params.pointed, params.alpha_mp)
     if not sees.any():
         outline = outline[:0]  # no footprint columns at all
@@ -301,7 +311,7 @@ def observe(
     jac_ee = robot.ee_jacobian(q)
     distances = None
     if len(obstacles):
-        distances = obstacle_distances(robot, q, obstacles, zone, params)
+        distances = obstacle_distances(robot, q, obstacles, zone, params, radius)
         if radius is not None:
             distances = with_radius(distances, radius)
         d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
