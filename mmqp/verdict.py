@@ -68,12 +68,14 @@ def stalled_seconds(scenario: Scenario, log: dict[str, np.ndarray]) -> float:
 
     A window of :data:`STALL_WINDOW` s, from tick k to tick k + W, is stalled when, at its end,
     the end effector is farther from the target than its reference by more than the goal
-    tolerance (it lags; a robot that follows a slow reference is not stalled), it was farther
-    than the tolerance from the target throughout, and its distance d to the target fell by
-    at most :data:`STALL_PROGRESS` m, or by at most half its excess over the tolerance where
-    that is less: ``d_k − d_{k+W} ≤ min(0.01 m, (d_k − tol)/2)``. A tool converging on its
-    target from 2 cm (its error halving in 0.7 s at k_ep = 1/s) is not stalled; one held 2 cm
-    away is. Overlapping stalled windows make one stretch.
+    tolerance (it lags; a robot that follows a slow reference is not stalled), and its
+    closest approach to the target so far, F = min over ticks ≤ k of the distance d, beyond
+    the tolerance at k, improved over the window by at most :data:`STALL_PROGRESS` m, or by
+    at most half its excess over the tolerance where that is less:
+    ``F_k − F_{k+W} ≤ min(0.01 m, (F_k − tol)/2)``. A tool converging on its target from 2 cm
+    (its error halving in 0.7 s at k_ep = 1/s) is not stalled, one held 2 cm away is, and a
+    tool that has been within the tolerance never stalls afterwards (pushed away again, the
+    final error says whether it came back). Overlapping stalled windows make one stretch.
     """
     dt, tol = scenario.dt, scenario.goal_tolerance
     w = round(STALL_WINDOW / dt)
@@ -83,12 +85,13 @@ def stalled_seconds(scenario: Scenario, log: dict[str, np.ndarray]) -> float:
     # The reference line's distance to the target: (1 − s(t))·L, s the quintic time law.
     length = float(np.linalg.norm(scenario.ee_target[:3] - scenario.ee_start[:3]))
     d_ref = np.array([(1.0 - quintic(t, scenario.duration)[0]) * length for t in log["t"]])
-    near = np.concatenate([[0], np.cumsum(d <= tol)])  # ticks within tolerance, cumulative
+    closest = np.minimum.accumulate(d)  # F: the closest approach so far
     start, end = np.arange(len(d) - w), np.arange(w, len(d))
+    excess = closest[start] - tol
     stalled = (
         (d[end] > d_ref[end] + tol)
-        & (near[end + 1] - near[start] == 0)
-        & (d[start] - d[end] <= np.minimum(STALL_PROGRESS, 0.5 * (d[start] - tol)))
+        & (excess > 0.0)
+        & (closest[start] - closest[end] <= np.minimum(STALL_PROGRESS, 0.5 * excess))
     )
     if not stalled.any():
         return 0.0

@@ -435,3 +435,45 @@ def test_an_obstacle_coming_down_over_the_front_of_the_deck_gets_an_exit_damper(
         )
         assert prox.distance[0, -1] >= params.r_inf - 1e-3, (t, prox.distance[0, -1])
     assert q[0] < -0.1  # it backed out
+
+
+def test_a_part_squeezed_between_two_obstacles_gets_a_lateral_exit() -> None:
+    """Two obstacles closing on the tool along y from both sides: one exit pair across that
+    line, its time the time until the gap is down to the two r_min; moving apart: none."""
+    from mmqp.control.dampers import SQUEEZE_HORIZON, squeeze_pairs
+
+    params = Params()
+    controller = Controller(ROBOT, params, solver="qp")
+    q = ROBOT.home.copy()
+    tool = ROBOT.site_positions(q)[ROBOT.ee_site_id].copy()
+    obstacles = tool + np.array([[0.02, -0.4, 0.0], [0.02, 0.4, 0.0]])  # 2 cm ahead of the tool
+    closing = np.array([[0.0, 0.5, 0.0], [0.0, -0.5, 0.0]])
+    _, sit, _, _ = controller._observe(q, 0.0, obstacles, closing)
+    u_max = params.u_max(ROBOT.n_arm)
+    pairs = squeeze_pairs(sit, q, ROBOT, u_max, 0.5, 0.002)
+    assert pairs  # at least the parts near the tool
+    for pair in pairs:
+        offset = pair.point - obstacles[0]
+        offset[1] = 0.0  # the line runs along y
+        assert abs(pair.normal[1]) < 1e-9  # across the line, never along it
+        assert pair.normal @ offset > 0.0  # away from the line, on the part's side
+        assert pair.distance == pytest.approx(np.linalg.norm(offset), abs=1e-9)
+        prox = sit.proximity
+        tau = (0.8 - prox.r_min[0, pair.part] - prox.r_min[1, pair.part]) / 1.0
+        assert 1.0 / pair.exit_time == pytest.approx(1.0 / tau - 1.0 / SQUEEZE_HORIZON)
+    _, apart, _, _ = controller._observe(q, 0.0, obstacles, -closing)
+    assert squeeze_pairs(apart, q, ROBOT, u_max, 0.5, 0.002) == []
+
+
+def test_the_shipped_pinch_is_escaped_across_the_squeeze_and_not_without_it(monkeypatch) -> None:
+    """stress_pinch (two obstacles closing on the forearm from both sides at 0.75 m/s each):
+    no entry into r_min with the lateral exits; without them the forearm is squeezed in."""
+    import mmqp.control.solvers.qp as qp_solver
+
+    scenario = mmqp.load_scenario("stress_pinch")
+    result = mmqp.simulate(scenario, solver="qp")
+    assert not [f for f in result.failures if f.startswith("entered r_min")], result.failures
+    assert result.metrics["min_margin_to_r_min"] > 0.0
+    monkeypatch.setattr(qp_solver, "squeeze_pairs", lambda *args: [])
+    squeezed = mmqp.simulate(scenario, solver="qp")
+    assert squeezed.metrics["min_margin_to_r_min"] < 0.0

@@ -110,6 +110,16 @@ def test_converging_on_the_target_from_near_it_is_not_a_stall_but_being_held_the
     assert stalled_seconds(scenario, _log(scenario, held)) == pytest.approx(10.0, abs=DT)
 
 
+def test_a_tool_pushed_away_after_reaching_its_target_has_not_stalled():
+    """Within the tolerance at 1 s, pushed 17 cm away by an obstacle and back by 6.5 s: no
+    window improves the closest approach, yet the tool was not stuck (the final error
+    judges whether it came back)."""
+    scenario = _scenario(duration=1.0)
+    t = np.arange(1001) * DT
+    x = TARGET[0] - (0.005 + 0.17 * np.sin(np.pi * np.clip((t - 1.5) / 5.0, 0.0, 1.0)))
+    assert stalled_seconds(scenario, _log(scenario, x)) == 0.0
+
+
 def test_following_a_slow_reference_is_not_a_stall():
     scenario = _scenario(duration=20.0)
     log = _log(scenario, _reaching(scenario))

@@ -205,6 +205,128 @@ def exit_pairs(
     return pairs
 
 
+#: Cosine between two pairs' normals below which their obstacles squeeze the part between
+#: them (normals more than 120° apart): :func:`squeeze_pairs`.
+SQUEEZE_COS = -0.5
+#: Time for the squeeze to close beyond which a squeezed part gets no lateral exit [s]; the
+#: exit rate 1/τ − 1/SQUEEZE_HORIZON vanishes there (the damper fades in, no jump).
+SQUEEZE_HORIZON = 2.0
+#: Margin (distance − r_min) within which an obstacle counts towards a squeeze [m], and the
+#: most obstacles per part considered (the nearest).
+SQUEEZE_REACH = 1.0
+SQUEEZE_CANDIDATES = 6
+#: Lateral offset [m] below which the exit direction leans on the part's best escape
+#: direction across the squeeze line rather than on the offset alone (it is undefined at 0).
+SQUEEZE_LEAN = 0.02
+
+
+def squeeze_pairs(
+    sit: Situation, q: np.ndarray, robot: Robot, u_max: np.ndarray, xi: float, dt: float
+) -> list[DamperPair]:
+    """Lateral exits for parts squeezed between two obstacles closing in from opposite sides.
+
+    Two obstacles on opposite sides of a part (normals n̂_a·n̂_b < :data:`SQUEEZE_COS`) ask,
+    once their dampers bind, for opposite velocities along the line through them; soon no
+    command satisfies both, and the way out — across that line — is of second order in both
+    distances, invisible to their rows until it is too late (each damper alone can still
+    brake in time, so they bind late). For each part within :data:`SQUEEZE_REACH` of two such
+    obstacles (the pair whose gap closes first), the gap g between them closes at −ġ and is
+    down to r_min,a + r_min,b in τ = (g − r_min,a − r_min,b)/(−ġ); by then the part must be
+    r_lat = max(r_min,a, r_min,b) from the line. The exit damper asks for it: its point P is
+    the part's point nearer the line's nearer obstacle, its normal ê points away from the
+    line, its distance is P's offset l from the line, and l̇ ≥ (r_lat − l)/τ
+    (:attr:`DamperPair.exit_time`, faded in over :data:`SQUEEZE_HORIZON`: no jump). ê is the
+    offset's direction, leaning within :data:`SQUEEZE_LEAN` of the line on the direction
+    across it along which P escapes fastest (Σᵢ|êᵀJ_P,i|·u_max,i, signed as the offset).
+    Obstacles moving apart, or not closing within the horizon, give none.
+
+    Args:
+        sit: The tick's situation (with :attr:`~Situation.proximity`).
+        q: Configuration.
+        robot: The robot (P's Jacobian in u).
+        u_max: (nu,) velocity limits in [m/s, rad/s, …].
+        xi: Damper speed ξ in [m/s] (τ is at least the plain damper's time constant).
+        dt: Control period in [s].
+    """
+    prox = sit.proximity
+    if prox is None or prox.distance.shape[0] < 2:
+        return []
+    margin = prox.distance - prox.r_min  # (n, m)
+    reach = margin < SQUEEZE_REACH
+    cos = np.einsum("imk,jmk->mij", prox.normal, prox.normal)  # (m, n, n)
+    opposed = (cos < SQUEEZE_COS) & reach.T[:, :, None] & reach.T[:, None, :]
+    exits = []
+    for part in np.flatnonzero(opposed.any(axis=(1, 2))).tolist():
+        near = np.flatnonzero(reach[:, part])
+        near = near[np.argsort(margin[near, part], kind="stable")[:SQUEEZE_CANDIDATES]]
+        normals = prox.normal[near, part]
+        best = None
+        for i, j in zip(*np.nonzero(np.triu(normals @ normals.T < SQUEEZE_COS, 1)), strict=True):
+            a, b = int(near[i]), int(near[j])
+            line = sit.obstacles[b] - sit.obstacles[a]
+            g = float(np.linalg.norm(line))
+            if g < 1e-9:
+                continue
+            w = line / g
+            closing = -float(w @ (sit.velocities[b] - sit.velocities[a]))
+            r_a, r_b = float(prox.r_min[a, part]), float(prox.r_min[b, part])
+            if closing <= 0.0:
+                continue
+            tau = (g - r_a - r_b) / closing
+            if tau < SQUEEZE_HORIZON and (best is None or tau < best[0]):
+                best = (tau, a, b, w)
+        if best is None:
+            continue
+        tau, a, b, w = best
+        nearer = a if margin[a, part] <= margin[b, part] else b
+        point = prox.point[nearer, part]
+        r_lat = max(float(prox.r_min[a, part]), float(prox.r_min[b, part])) + DAMPER_BUFFER
+        r = max(float(prox.r[a, part]), float(prox.r[b, part])) + DAMPER_BUFFER
+        tau = max(tau, (r - r_lat) / xi, dt)
+        if tau >= SQUEEZE_HORIZON:
+            continue
+        tau = tau * SQUEEZE_HORIZON / (SQUEEZE_HORIZON - tau)  # 1/τ − 1/horizon
+        offset = (point - sit.obstacles[a]) - float((point - sit.obstacles[a]) @ w) * w
+        body = int(prox.body[part])
+        lean = _best_across(robot.jacobian_u(q, body, point), w, u_max, offset)
+        direction = offset + SQUEEZE_LEAN * lean
+        normal = direction / float(np.linalg.norm(direction))
+        exits.append(
+            DamperPair(
+                body,
+                point,
+                normal,
+                float(np.linalg.norm(offset)),
+                0.5 * (sit.velocities[a] + sit.velocities[b]),
+                r_lat,
+                max(r, r_lat + 1e-3),
+                nearer,
+                math.inf,
+                part,
+                tau,
+            )
+        )
+    return exits
+
+
+def _best_across(
+    jac: np.ndarray, w: np.ndarray, u_max: np.ndarray, offset: np.ndarray
+) -> np.ndarray:
+    """The unit direction across the line (⊥ w) along which a point of Jacobian ``jac`` (3, nu)
+    escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ, signed as ``offset`` (eight directions tried)."""
+    helper = np.array([0.0, 0.0, 1.0]) if abs(w[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    e1 = np.cross(w, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(w, e1)
+    best, speed = e1, -1.0
+    for angle in np.arange(8) * (np.pi / 8):  # half a turn: ±e give the same speed
+        e = math.cos(angle) * e1 + math.sin(angle) * e2
+        v = float(np.sum(np.abs(e @ jac) * u_max))
+        if v > speed + 1e-12:
+            best, speed = e, v
+    return -best if float(best @ offset) < 0.0 else best
+
+
 def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
     """Where the line y = yl (base frame) enters and leaves the convex outline, or None."""
     xs = []

@@ -29,7 +29,13 @@ from ...tasks.self_collision_limit import self_collision_limits
 from ..assemble import TickProblem, assemble
 from ..backends import solve
 from ..closed_form import zone1_velocity
-from ..dampers import braking_pairs, damper_bounds, exit_pairs, reverse_allowance
+from ..dampers import (
+    braking_pairs,
+    damper_bounds,
+    exit_pairs,
+    reverse_allowance,
+    squeeze_pairs,
+)
 from ..situation import Situation, zone_weights
 from ..solution import Residuals, Solution, Status
 
@@ -267,7 +273,8 @@ class QPSolver:
         )
         pairs = [] if bounds is None else braking_pairs(sit, bounds)
         exits = exit_pairs(sit, q, self.robot, self.params, xi, self.dt)
-        self.dampers.set_pairs(pairs + exits)
+        squeezes = squeeze_pairs(sit, q, self.robot, self.motion.u_max, xi, self.dt)
+        self.dampers.set_pairs(pairs + exits + squeezes)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
         self.allowance = reverse_allowance(sit, bounds, xi, self.motion.u_max, exits, (x, y, theta))
