@@ -438,8 +438,9 @@ def test_an_obstacle_coming_down_over_the_front_of_the_deck_gets_an_exit_damper(
 
 
 def test_a_part_squeezed_between_two_obstacles_gets_a_lateral_exit() -> None:
-    """Two obstacles closing on the tool along y from both sides: one exit pair across that
-    line, its time the time until the gap is down to the two r_min; moving apart: none."""
+    """Two obstacles closing on the tool along y from both sides: exit pairs across that line,
+    timed by when the gap is down to the two r_min, faded in without a jump (a need from 0
+    inside the band, an allowed approach from unbounded outside it); moving apart: none."""
     from mmqp.control.dampers import SQUEEZE_HORIZON, squeeze_pairs
 
     params = Params()
@@ -450,7 +451,7 @@ def test_a_part_squeezed_between_two_obstacles_gets_a_lateral_exit() -> None:
     closing = np.array([[0.0, 0.5, 0.0], [0.0, -0.5, 0.0]])
     _, sit, _, _ = controller._observe(q, 0.0, obstacles, closing)
     u_max = params.u_max(ROBOT.n_arm)
-    pairs = squeeze_pairs(sit, q, ROBOT, u_max, 0.5, 0.002)
+    pairs = squeeze_pairs(sit, q, ROBOT, u_max, 0.5, 0.5, 0.002)
     assert pairs  # at least the parts near the tool
     for pair in pairs:
         offset = pair.point - obstacles[0]
@@ -460,9 +461,14 @@ def test_a_part_squeezed_between_two_obstacles_gets_a_lateral_exit() -> None:
         assert pair.distance == pytest.approx(np.linalg.norm(offset), abs=1e-9)
         prox = sit.proximity
         tau = (0.8 - prox.r_min[0, pair.part] - prox.r_min[1, pair.part]) / 1.0
-        assert 1.0 / pair.exit_time == pytest.approx(1.0 / tau - 1.0 / SQUEEZE_HORIZON)
+        if pair.distance <= pair.r_min:  # inside the band: the need fades in from 0
+            rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON
+        else:  # outside: the allowed approach fades in from unbounded
+            rate = 1.0 / tau + 1.0 / (SQUEEZE_HORIZON - tau)
+        assert 1.0 / pair.exit_time == pytest.approx(rate)
+    assert any(p.distance <= p.r_min for p in pairs)
     _, apart, _, _ = controller._observe(q, 0.0, obstacles, -closing)
-    assert squeeze_pairs(apart, q, ROBOT, u_max, 0.5, 0.002) == []
+    assert squeeze_pairs(apart, q, ROBOT, u_max, 0.5, 0.5, 0.002) == []
 
 
 def test_the_shipped_pinch_is_escaped_across_the_squeeze_and_not_without_it(monkeypatch) -> None:

@@ -205,8 +205,10 @@ def exit_pairs(
     return pairs
 
 
-#: Cosine between two pairs' normals below which their obstacles squeeze the part between
-#: them (normals more than 120° apart): :func:`squeeze_pairs`.
+#: Cosine between two pairs' normals below which their obstacles may squeeze the part between
+#: them (normals more than 120° apart): :func:`squeeze_pairs`. Along the bisector of normals
+#: φ apart the part still opens both distances, at cos(φ/2) of its speed (half at 120°, none
+#: at 180°): a squeeze is a pair that closes faster than that.
 SQUEEZE_COS = -0.5
 #: Time for the squeeze to close beyond which a squeezed part gets no lateral exit [s]; the
 #: exit rate 1/τ − 1/SQUEEZE_HORIZON vanishes there (the damper fades in, no jump).
@@ -221,21 +223,32 @@ SQUEEZE_LEAN = 0.02
 
 
 def squeeze_pairs(
-    sit: Situation, q: np.ndarray, robot: Robot, u_max: np.ndarray, xi: float, dt: float
+    sit: Situation,
+    q: np.ndarray,
+    robot: Robot,
+    u_max: np.ndarray,
+    share: float,
+    xi: float,
+    dt: float,
 ) -> list[DamperPair]:
     """Lateral exits for parts squeezed between two obstacles closing in from opposite sides.
 
     Two obstacles on opposite sides of a part (normals n̂_a·n̂_b < :data:`SQUEEZE_COS`) ask,
-    once their dampers bind, for opposite velocities along the line through them; soon no
-    command satisfies both, and the way out — across that line — is of second order in both
-    distances, invisible to their rows until it is too late (each damper alone can still
-    brake in time, so they bind late). For each part within :data:`SQUEEZE_REACH` of two such
-    obstacles (the pair whose gap closes first), the gap g between them closes at −ġ and is
+    once their dampers bind, for nearly opposite velocities; along the bisector of their
+    normals, φ apart, the part opens both distances at only cos(φ/2) of its speed. When that
+    is too slow — one closes faster than cos(φ/2)·share·Σᵢ|êᵀJ_P,i|·u_max,i, ê the bisector,
+    ``share`` that of the braking dampers — soon no command satisfies both, and the way out
+    across the line through them is of second order in both distances, invisible to their
+    rows until it is too late (each damper alone can still brake in time, so they bind
+    late). For each part within :data:`SQUEEZE_REACH` of two such obstacles (the pair whose
+    gap closes first), the gap g between them closes at −ġ and is
     down to r_min,a + r_min,b in τ = (g − r_min,a − r_min,b)/(−ġ); by then the part must be
     r_lat = max(r_min,a, r_min,b) from the line. The exit damper asks for it: its point P is
     the part's point nearer the line's nearer obstacle, its normal ê points away from the
     line, its distance is P's offset l from the line, and l̇ ≥ (r_lat − l)/τ
-    (:attr:`DamperPair.exit_time`, faded in over :data:`SQUEEZE_HORIZON`: no jump). ê is the
+    (:attr:`DamperPair.exit_time`), faded in over :data:`SQUEEZE_HORIZON` H so that it
+    appears without a jump: inside the band the need is (r_lat − l)·(1/τ − 1/H), 0 at the
+    horizon; outside, the allowed approach (l − r_lat)·(1/τ + 1/(H − τ)), unbounded there. ê is the
     offset's direction, leaning within :data:`SQUEEZE_LEAN` of the line on the direction
     across it along which P escapes fastest (Σᵢ|êᵀJ_P,i|·u_max,i, signed as the offset).
     Obstacles moving apart, or not closing within the horizon, give none.
@@ -245,6 +258,8 @@ def squeeze_pairs(
         q: Configuration.
         robot: The robot (P's Jacobian in u).
         u_max: (nu,) velocity limits in [m/s, rad/s, …].
+        share: Share of the part's escape speed the bisector's way out is granted, in (0, 1]
+            (``Params.braking_share``).
         xi: Damper speed ξ in [m/s] (τ is at least the plain damper's time constant).
         dt: Control period in [s].
     """
@@ -260,9 +275,20 @@ def squeeze_pairs(
         near = np.flatnonzero(reach[:, part])
         near = near[np.argsort(margin[near, part], kind="stable")[:SQUEEZE_CANDIDATES]]
         normals = prox.normal[near, part]
+        body = int(prox.body[part])
+        jac = robot.jacobian_u(q, body, prox.point[near[0], part])
         best = None
         for i, j in zip(*np.nonzero(np.triu(normals @ normals.T < SQUEEZE_COS, 1)), strict=True):
             a, b = int(near[i]), int(near[j])
+            bisector = prox.normal[a, part] + prox.normal[b, part]
+            efficiency = 0.5 * float(np.linalg.norm(bisector))  # cos(φ/2)
+            if efficiency > 1e-9:  # the first-order way out along the bisector, if it suffices
+                e = bisector / (2.0 * efficiency)
+                capability = share * float(np.sum(np.abs(e @ jac) * u_max))
+                c_a = float(prox.normal[a, part] @ sit.velocities[a])
+                c_b = float(prox.normal[b, part] @ sit.velocities[b])
+                if max(c_a, c_b) <= efficiency * capability:
+                    continue
             line = sit.obstacles[b] - sit.obstacles[a]
             g = float(np.linalg.norm(line))
             if g < 1e-9:
@@ -285,9 +311,16 @@ def squeeze_pairs(
         tau = max(tau, (r - r_lat) / xi, dt)
         if tau >= SQUEEZE_HORIZON:
             continue
-        tau = tau * SQUEEZE_HORIZON / (SQUEEZE_HORIZON - tau)  # 1/τ − 1/horizon
         offset = (point - sit.obstacles[a]) - float((point - sit.obstacles[a]) @ w) * w
-        body = int(prox.body[part])
+        lateral = float(np.linalg.norm(offset))
+        # Faded in both ways: a part inside the band must leave at (r_lat − l)·(1/τ − 1/H), a
+        # need 0 at the horizon; a part outside may approach at (l − r_lat)·(1/τ + 1/(H − τ)),
+        # unbounded at the horizon. Both tend to the gap over τ as the squeeze closes, and to
+        # 0 as l tends to r_lat.
+        if lateral > r_lat:
+            rate = 1.0 / tau + 1.0 / (SQUEEZE_HORIZON - tau)
+        else:
+            rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
         lean = _best_across(robot.jacobian_u(q, body, point), w, u_max, offset)
         direction = offset + SQUEEZE_LEAN * lean
         normal = direction / float(np.linalg.norm(direction))
@@ -296,14 +329,14 @@ def squeeze_pairs(
                 body,
                 point,
                 normal,
-                float(np.linalg.norm(offset)),
+                lateral,
                 0.5 * (sit.velocities[a] + sit.velocities[b]),
                 r_lat,
                 max(r, r_lat + 1e-3),
                 nearer,
                 math.inf,
                 part,
-                tau,
+                1.0 / rate,
             )
         )
     return exits

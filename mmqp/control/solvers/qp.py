@@ -273,7 +273,9 @@ class QPSolver:
         )
         pairs = [] if bounds is None else braking_pairs(sit, bounds)
         exits = exit_pairs(sit, q, self.robot, self.params, xi, self.dt)
-        squeezes = squeeze_pairs(sit, q, self.robot, self.motion.u_max, xi, self.dt)
+        squeezes = squeeze_pairs(
+            sit, q, self.robot, self.motion.u_max, self.params.braking_share, xi, self.dt
+        )
         self.dampers.set_pairs(pairs + exits + squeezes)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
