@@ -213,10 +213,8 @@ SQUEEZE_COS = -0.5
 #: Time for the squeeze to close beyond which a squeezed part gets no lateral exit [s]; the
 #: exit rate 1/τ − 1/SQUEEZE_HORIZON vanishes there (the damper fades in, no jump).
 SQUEEZE_HORIZON = 2.0
-#: Margin (distance − r_min) within which an obstacle counts towards a squeeze [m], and the
-#: most obstacles per part considered (the nearest).
+#: Margin (distance − r_min) within which an obstacle counts towards a squeeze [m].
 SQUEEZE_REACH = 1.0
-SQUEEZE_CANDIDATES = 6
 #: Lateral offset [m] below which the exit direction leans on the part's best escape
 #: direction across the squeeze line rather than on the offset alone (it is undefined at 0).
 SQUEEZE_LEAN = 0.02
@@ -266,44 +264,30 @@ def squeeze_pairs(
     prox = sit.proximity
     if prox is None or prox.distance.shape[0] < 2:
         return []
-    margin = prox.distance - prox.r_min  # (n, m)
-    reach = margin < SQUEEZE_REACH
-    cos = np.einsum("imk,jmk->mij", prox.normal, prox.normal)  # (m, n, n)
-    opposed = (cos < SQUEEZE_COS) & reach.T[:, :, None] & reach.T[:, None, :]
+    found = _squeeze_candidates(
+        sit.obstacles,
+        sit.velocities,
+        prox.distance,
+        prox.r_min,
+        prox.normal,
+        prox.rows,
+        u_max,
+        share,
+        SQUEEZE_REACH,
+        SQUEEZE_COS,
+        SQUEEZE_HORIZON,
+    )  # (m, 3): per part the squeezing pair (a, b) whose gap closes first and τ; a = −1: none
+    parts = np.flatnonzero(found[:, 0] >= 0.0).tolist()
+    if not parts:
+        return []
     exits = []
-    for part in np.flatnonzero(opposed.any(axis=(1, 2))).tolist():
-        near = np.flatnonzero(reach[:, part])
-        near = near[np.argsort(margin[near, part], kind="stable")[:SQUEEZE_CANDIDATES]]
-        normals = prox.normal[near, part]
+    margin = prox.distance - prox.r_min
+    for part in parts:
+        a, b = int(found[part, 0]), int(found[part, 1])
         body = int(prox.body[part])
-        jac = robot.jacobian_u(q, body, prox.point[near[0], part])
-        best = None
-        for i, j in zip(*np.nonzero(np.triu(normals @ normals.T < SQUEEZE_COS, 1)), strict=True):
-            a, b = int(near[i]), int(near[j])
-            bisector = prox.normal[a, part] + prox.normal[b, part]
-            efficiency = 0.5 * float(np.linalg.norm(bisector))  # cos(φ/2)
-            if efficiency > 1e-9:  # the first-order way out along the bisector, if it suffices
-                e = bisector / (2.0 * efficiency)
-                capability = share * float(np.sum(np.abs(e @ jac) * u_max))
-                c_a = float(prox.normal[a, part] @ sit.velocities[a])
-                c_b = float(prox.normal[b, part] @ sit.velocities[b])
-                if max(c_a, c_b) <= efficiency * capability:
-                    continue
-            line = sit.obstacles[b] - sit.obstacles[a]
-            g = float(np.linalg.norm(line))
-            if g < 1e-9:
-                continue
-            w = line / g
-            closing = -float(w @ (sit.velocities[b] - sit.velocities[a]))
-            r_a, r_b = float(prox.r_min[a, part]), float(prox.r_min[b, part])
-            if closing <= 0.0:
-                continue
-            tau = (g - r_a - r_b) / closing
-            if tau < SQUEEZE_HORIZON and (best is None or tau < best[0]):
-                best = (tau, a, b, w)
-        if best is None:
-            continue
-        tau, a, b, w = best
+        tau = float(found[part, 2])
+        line = sit.obstacles[b] - sit.obstacles[a]
+        w = line / float(np.linalg.norm(line))
         nearer = a if margin[a, part] <= margin[b, part] else b
         point = prox.point[nearer, part]
         r_lat = max(float(prox.r_min[a, part]), float(prox.r_min[b, part])) + DAMPER_BUFFER
@@ -486,3 +470,80 @@ def _damper_bounds(
             helps = min(max(-rows[o, j, 0], 0.0), 1.0)
             reverse = max(reverse, x * x * (3.0 - 2.0 * x) * helps)
     return r_min, decel, bound, binds, reverse
+
+
+@kernel(
+    numba.float64[:, :](
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(3),
+        array_in(3),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+    )
+)
+def _squeeze_candidates(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    distance: np.ndarray,
+    r_min: np.ndarray,
+    normal: np.ndarray,
+    rows: np.ndarray,
+    u_max: np.ndarray,
+    share: float,
+    reach: float,
+    cos_max: float,
+    horizon: float,
+) -> np.ndarray:
+    """Per part (m, 3): the two obstacles a < b that squeeze it (:func:`squeeze_pairs`) whose
+    gap closes to r_min,a + r_min,b first, and that time τ [s]; −1 in a where none. A pair
+    squeezes a part when both are within ``reach`` of margin, their normals there are further
+    apart than ``cos_max``, one closes faster than the way out along the bisector of the
+    normals allows (``share`` of Σᵢ|rows_a,i + rows_b,i|·u_max,i / 2: the bisector's speed
+    from the two pairs' rows) and their gap closes within ``horizon`` [s]."""
+    n, m = distance.shape
+    out = np.full((m, 3), -1.0)
+    for a in range(n):
+        for b in range(a + 1, n):
+            lx = obstacles[b, 0] - obstacles[a, 0]
+            ly = obstacles[b, 1] - obstacles[a, 1]
+            lz = obstacles[b, 2] - obstacles[a, 2]
+            g = np.sqrt(lx * lx + ly * ly + lz * lz)
+            if g < 1e-9:
+                continue
+            closing = (
+                -(
+                    lx * (velocities[b, 0] - velocities[a, 0])
+                    + ly * (velocities[b, 1] - velocities[a, 1])
+                    + lz * (velocities[b, 2] - velocities[a, 2])
+                )
+                / g
+            )
+            if closing <= 0.0:
+                continue
+            for j in range(m):
+                if distance[a, j] - r_min[a, j] >= reach or distance[b, j] - r_min[b, j] >= reach:
+                    continue
+                cos = 0.0
+                c_a = 0.0
+                c_b = 0.0
+                for k in range(3):
+                    cos += normal[a, j, k] * normal[b, j, k]
+                    c_a += normal[a, j, k] * velocities[a, k]
+                    c_b += normal[b, j, k] * velocities[b, k]
+                if cos >= cos_max:
+                    continue
+                bisector = 0.0  # the speed of the two distances' common opening, in [m/s]
+                for i in range(rows.shape[2]):
+                    bisector += abs(rows[a, j, i] + rows[b, j, i]) * u_max[i]
+                if max(c_a, c_b) <= 0.5 * share * bisector:
+                    continue
+                tau = (g - r_min[a, j] - r_min[b, j]) / closing
+                if tau < horizon and (out[j, 0] < 0.0 or tau < out[j, 2]):
+                    out[j, 0], out[j, 1], out[j, 2] = a, b, tau
+    return out
