@@ -76,7 +76,9 @@ def equilibrated(problem: qpsolvers.Problem, scale: np.ndarray) -> np.ndarray:
     A term the preconditioner does not know of, such as zone 1's arm freeze (a cost 1e9 times
     the base's), would otherwise leave the other variables' objective of order 1e-8 once
     :func:`scaled` divides by the largest diagonal entry: under the absolute thresholds of
-    the iterative solvers, whose points then looked optimal on a wrong active set.
+    the iterative solvers, whose points then looked optimal on a wrong active set. The exact
+    active-set solvers (daqp, quadprog) keep the plain preconditioner: at the paper's extreme
+    weights (1e5 against 1e-5) quadprog was 30× less accurate with the correction.
     """
     D = np.asarray(scale, dtype=float)
     diag = np.diag(problem.P) * D * D
@@ -112,7 +114,8 @@ def solve(
         if backend == "daqp":  # scaled inside its compiled form
             x, note = _daqp(problem, scale)
         else:
-            scale = equilibrated(problem, scale)
+            if backend != "quadprog":  # an exact active-set solver, like daqp: as scaled
+                scale = equilibrated(problem, scale)
             x, note = _solve_once(scaled(problem, scale), backend)
             x = None if x is None else x * scale
         if x is not None:
