@@ -114,7 +114,7 @@ def solve(
         if backend == "daqp":  # scaled inside its compiled form
             x, note = _daqp(problem, scale)
         else:
-            if backend != "quadprog":  # an exact active-set solver, like daqp: as scaled
+            if backend not in _DIRECT:  # the exact active-set solvers keep it as it is
                 scale = equilibrated(problem, scale)
             x, note = _solve_once(scaled(problem, scale), backend)
             x = None if x is None else x * scale
