@@ -169,22 +169,33 @@ def failing_first(monkeypatch, module, k: float) -> dict[str, int]:
     return calls
 
 
+OPENED, WIDENED, RELAXED, RELEASED = (
+    "the reverse allowance opened",
+    "jerk limit widened to one tick",
+    "dampers relaxed",
+    "jerk limit released",
+)
 FORCED = [
-    # (scenario, first k solves forced to fail, status, solves): the QP with the reverse
-    # allowance and the jerk limit, the reverse allowance opened, the jerk widened to one
-    # tick, released; hold_relaxed (null_space); dampers_relaxed (daqp, then quadprog); a
-    # braking stop.
-    ("example2_nullspace", 1, "ok", 2),
-    ("example2_nullspace", 2, "ok", 3),
-    ("example2_nullspace", 3, "ok", 4),
-    ("example2_nullspace", 4, "hold_relaxed", 5),
-    ("example2_nullspace", 5, "dampers_relaxed", 6),
-    ("example2_nullspace", 6, "dampers_relaxed", 7),
-    ("example2_nullspace", np.inf, "fallback_stop", 7),
-    ("example1_equal", 1, "ok", 2),
-    ("example1_equal", 4, "dampers_relaxed", 5),
-    ("example1_equal", 5, "dampers_relaxed", 6),
-    ("example1_equal", np.inf, "fallback_stop", 6),
+    # (scenario, first k solves forced to fail, status, solves, what the reason reports): the
+    # QP with the reverse allowance and the jerk limit, the reverse allowance opened, the jerk
+    # widened to one tick; hold_relaxed (null_space: its QP, then widened); dampers_relaxed
+    # within the one-tick window (daqp, then quadprog); the jerk limit released (the last
+    # attempt's QP, then its dampers relaxed); a braking stop.
+    ("example2_nullspace", 1, "ok", 2, (OPENED,)),
+    ("example2_nullspace", 2, "ok", 3, (OPENED, WIDENED)),
+    ("example2_nullspace", 3, "hold_relaxed", 4, (OPENED, WIDENED)),
+    ("example2_nullspace", 4, "hold_relaxed", 5, (WIDENED,)),
+    ("example2_nullspace", 5, "dampers_relaxed", 6, (WIDENED, RELAXED)),
+    ("example2_nullspace", 6, "dampers_relaxed", 7, (RELAXED,)),
+    ("example2_nullspace", 7, "hold_relaxed", 8, (RELEASED,)),
+    ("example2_nullspace", 8, "dampers_relaxed", 9, (RELEASED, RELAXED)),
+    ("example2_nullspace", np.inf, "fallback_stop", 10, (RELEASED,)),
+    ("example1_equal", 1, "ok", 2, (OPENED,)),
+    ("example1_equal", 3, "dampers_relaxed", 4, (WIDENED, RELAXED)),
+    ("example1_equal", 4, "dampers_relaxed", 5, (RELAXED,)),
+    ("example1_equal", 5, "ok", 6, (RELEASED,)),
+    ("example1_equal", 6, "dampers_relaxed", 7, (RELEASED, RELAXED)),
+    ("example1_equal", np.inf, "fallback_stop", 8, (RELEASED,)),
 ]
 
 
@@ -195,9 +206,9 @@ def approaching(controller, q):
     return obstacles, np.zeros((1, 3)), normal
 
 
-@pytest.mark.parametrize(("name", "k", "expected", "n_calls"), FORCED)
+@pytest.mark.parametrize(("name", "k", "expected", "n_calls", "reported"), FORCED)
 def test_every_fallback_of_the_qp_mode_is_taken_and_reported(
-    monkeypatch, name, k, expected, n_calls
+    monkeypatch, name, k, expected, n_calls, reported
 ):
     controller, q = controller_at(name)
     obstacles, velocity, normal = approaching(controller, q)
@@ -210,12 +221,10 @@ def test_every_fallback_of_the_qp_mode_is_taken_and_reported(
     assert "forced" in cmd.reason, cmd.reason
     assert calls["n"] == n_calls
     check_command(controller.robot, controller.params, cmd)
-    if k >= 1:
-        assert "the reverse allowance opened" in cmd.reason
-    if k >= 2:
-        assert "jerk limit widened to one tick" in cmd.reason
-    if k >= 3:
-        assert "jerk limit released" in cmd.reason
+    for step in reported:
+        assert step in cmd.reason, (step, cmd.reason)
+    if RELEASED not in reported:  # the jerk limit is released only when nothing else solves
+        assert RELEASED not in cmd.reason, cmd.reason
     if expected == "dampers_relaxed":  # the forearm point does not move towards the obstacle
         assert "dampers relaxed" in cmd.reason
         start, end = controller.robot.segments(q)[4]

@@ -18,7 +18,7 @@ from mmqp.control.solvers.qp import blended_weights
 from mmqp.errors import InvalidInputError
 from mmqp.geometry.distances import polygon_edges, prism_distances
 from mmqp.tasks import AccelerationLimit
-from mmqp.tasks.acceleration_limit import REVERSE_EASE
+from mmqp.tasks.acceleration_limit import BOX_END_SHARE, REVERSE_EASE
 
 ROBOT = Robot.mir100_ur10()
 SQUARE = polygon_edges(np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]))
@@ -387,6 +387,77 @@ def test_a_velocity_reaches_its_bound_without_a_jump_of_its_acceleration(start, 
     target = limit.u_max[0] if bound == "upper" else -0.2
     assert u[0] == pytest.approx(target, abs=1e-9)
     assert np.max(np.abs(np.diff(accelerations))) <= a_max * dt / limit.jerk_time * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_velocity_that_reaches_its_bound_too_fast_keeps_its_acceleration_sign(side) -> None:
+    """A joint 4 mrad/s from its velocity limit, accelerating towards it at 0.8 of its limit
+    (the jerk limit can no longer ease it in): the bounds are the box's end nearest the jerk
+    window, so the next acceleration stays on the same side, never swinging across to the
+    other's (the plain box allowed up to the opposite limit: a chatter tick in the stress
+    suite, two_equidistant-0003)."""
+    limit = AccelerationLimit.from_params(ROBOT, Params())
+    limit.jerk_time, dt = 0.02, 0.002
+    i = 3  # the second arm joint
+    u, a = np.zeros(ROBOT.nu), np.zeros(ROBOT.nu)
+    a_max, u_max = limit.u_dot_max[i], limit.u_max[i]
+    u[i], a[i] = side * (u_max - 0.004), side * 0.8 * a_max
+    limit.set_previous(u, a)
+    lower, upper = limit.bounds(dt)
+    reach = a_max / limit.jerk_time * dt * dt  # the jerk window's half-width [rad/s]
+    width = min(2.0 * reach, BOX_END_SHARE * a_max * dt)
+    near = upper[i] if side > 0 else -lower[i]
+    far = lower[i] if side > 0 else -upper[i]
+    assert near == pytest.approx(u_max)  # the bound itself
+    assert far == pytest.approx(u_max - width)  # at most the window's width
+    accelerations = (np.array([lower[i], upper[i]]) - u[i]) / dt
+    assert np.all(side * accelerations > -0.5 * a_max)  # never beyond half the opposite limit
+    # The plain box (no jerk limit) still allows the whole swing.
+    lower, upper = limit.bounds(dt, jerk=False)
+    assert side * ((lower[i] if side > 0 else upper[i]) - u[i]) / dt == pytest.approx(-a_max)
+
+
+def test_the_reverse_easing_never_allows_more_than_the_velocity_limit() -> None:
+    """A base reversing at v_max while still decelerating, when the allowance closes: the
+    easing keeps v's acceleration within the jerk limit but never lets v past −v_max (it did by
+    0.3 mm/s, and the guard then stopped the robot: a fallback_stop tick in base_front-0003)."""
+    limit = AccelerationLimit.from_params(ROBOT, Params())
+    limit.jerk_time, dt = 0.02, 0.002
+    v_max, a_max = limit.u_max[0], limit.u_dot_max[0]
+    for v, a in [(-0.4997, -a_max), (-v_max, -0.5 * a_max), (-0.49, -a_max)]:
+        u, acc = np.zeros(ROBOT.nu), np.zeros(ROBOT.nu)
+        u[0], acc[0] = v, a
+        limit.reverse_max = 0.1
+        limit.set_previous(u, acc)
+        lower, upper = limit.bounds(dt)
+        assert lower[0] >= -v_max - 1e-15, (v, a, lower[0])
+        assert lower[0] <= upper[0]
+
+
+def test_the_one_tick_jerk_window_never_swings_an_acceleration_across() -> None:
+    """The fallbacks' one-tick jerk window (``jerk_time = dt/WINDOW_SWING``): from any previous
+    acceleration, every acceleration the bounds allow is within WINDOW_SWING of its limit of
+    the previous one, so no fallback tick reverses an acceleration from above half its limit
+    to above half the other way (a chatter tick)."""
+    from mmqp.control.solvers.qp import WINDOW_SWING
+
+    limit = AccelerationLimit.from_params(ROBOT, Params())
+    dt = 0.002
+    limit.jerk_time = dt / WINDOW_SWING
+    rng = np.random.default_rng(5)
+    a_max = limit.u_dot_max
+    for k in range(600):
+        # Half the states within one tick's acceleration of a velocity bound, moving towards it.
+        u = rng.uniform(-1.0, 1.0, ROBOT.nu) * limit.u_max
+        a = rng.uniform(-1.0, 1.0, ROBOT.nu) * a_max
+        if k % 2:
+            u = np.sign(a) * (limit.u_max - rng.uniform(0.0, 1.0, ROBOT.nu) * a_max * dt)
+        limit.set_previous(u, a)
+        lower, upper = limit.bounds(dt)
+        for bound in (lower, upper):
+            new = (bound - u) / dt
+            across = (np.abs(a) > 0.5 * a_max) & (np.abs(new) > 0.5 * a_max)
+            assert not np.any(across & (np.sign(new) != np.sign(a)))
 
 
 def test_an_obstacle_coming_down_over_the_front_of_the_deck_gets_an_exit_damper() -> None:

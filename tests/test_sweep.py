@@ -372,3 +372,16 @@ def test_the_shipped_stress_spec_is_the_stress_suite() -> None:
     assert {t.solver for t in tasks} == {"closed_form", "qp_equivalent", "qp"}
     names = [t.scenario.name for t in tasks if t.solver == "qp"]
     assert names == [s.scenario.name for s in scenes.generate_suite(42, 0)]
+
+
+def test_a_local_ray_instance_starts_without_the_reporting_a_sweep_never_reads() -> None:
+    """The settings are added where the environment has none, never over a user's own."""
+    from mmqp.sweeps.ray_engine import QUIET_CONTROL_PLANE, quiet_control_plane
+
+    env = {"RAY_enable_metrics_collection": "1"}
+    added = quiet_control_plane(env)
+    assert env["RAY_enable_metrics_collection"] == "1"  # the user's value is kept
+    assert "RAY_enable_metrics_collection" not in added
+    assert {k: env[k] for k in QUIET_CONTROL_PLANE if k in added} == added
+    assert set(env) == set(QUIET_CONTROL_PLANE)
+    assert quiet_control_plane(env) == {}  # a second call adds nothing

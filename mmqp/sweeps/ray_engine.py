@@ -19,6 +19,26 @@ from .spec import RunTask
 STARTUP_GRACE_S = 60.0
 
 
+#: Ray settings for a local instance this engine starts, unless the environment sets them: no
+#: task-event history, metrics or event statistics (nothing a sweep reads; on a small machine
+#: their reporting competes with the runs for the cores). Read by Ray's processes at start.
+QUIET_CONTROL_PLANE = {
+    "RAY_task_events_report_interval_ms": "0",
+    "RAY_enable_metrics_collection": "0",
+    "RAY_event_stats": "0",
+    "RAY_USAGE_STATS_ENABLED": "0",
+}
+
+
+def quiet_control_plane(environ: dict[str, str] | None = None) -> dict[str, str]:
+    """Set :data:`QUIET_CONTROL_PLANE` in ``environ`` (default ``os.environ``) where it has no
+    value yet; return the settings that were added."""
+    env = os.environ if environ is None else environ
+    added = {k: v for k, v in QUIET_CONTROL_PLANE.items() if k not in env}
+    env.update(added)
+    return added
+
+
 def _ray() -> Any:
     try:
         import ray
@@ -48,6 +68,8 @@ def run_ray(
     :data:`STARTUP_GRACE_S` after that. A task over its limit, whose worker died or that
     raised is reported: each becomes a failed outcome.
     """
+    if address is None:
+        quiet_control_plane()  # before Ray is imported: its configuration reads them then
     ray = _ray()
     started = not ray.is_initialized()
     if started:

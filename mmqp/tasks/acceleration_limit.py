@@ -20,6 +20,10 @@ if TYPE_CHECKING:
 #: Share of v's deceleration limit at which a reverse motion faster than the allowed one
 #: brakes towards it (the allowance may fall at any rate; the command follows at this one).
 REVERSE_EASE = 0.25
+#: Share of a component's acceleration limit by which its acceleration may differ from the
+#: least change the box allows, where the jerk window misses the box (a velocity bound
+#: reached faster than the jerk limit eases into it): never across to the other side's limit.
+BOX_END_SHARE = 0.1
 
 
 class AccelerationLimit(UnicycleVelocityLimit):
@@ -101,8 +105,11 @@ class AccelerationLimit(UnicycleVelocityLimit):
         it ramp down to 0 before the velocity bound U: a·dt + a²/(2j) ≤ U − u_prev (the same
         towards the lower and the reverse bound), so a velocity reaches its bound without a
         jump of its acceleration. Where the two leave an empty interval (the bound moved
-        faster than that), the jerk limit alone holds, and where that is empty too, the plain
-        box. A reverse faster than :attr:`reverse_max` eases towards it at
+        faster than that), the jerk limit alone holds, and where that is empty too (a velocity
+        bound reached faster than the jerk limit eases into it), the end of the box nearest the
+        jerk window, as wide as the window but at most :data:`BOX_END_SHARE` of the box's
+        acceleration range: the acceleration changes about as little as the box allows,
+        never across to the other side's limit. A reverse faster than :attr:`reverse_max` eases towards it at
         :data:`REVERSE_EASE` of v's deceleration limit, its acceleration ramping there at the
         jerk limit.
         """
@@ -175,7 +182,7 @@ def _bounds(
             if jerk_time > 0.0:  # the easing never asks v's acceleration to change faster than j
                 rise = acceleration[0] + u_dot_max[0] / jerk_time * dt
                 ease = max(ease, -(u + rise * dt))
-            bottom = -max(reverse_max, ease)
+            bottom = -min(max(reverse_max, ease), u_max[0])  # never past the velocity limit
         up = min(top, u + step)
         lo = min(max(bottom, u - step), up)
         if jerk_time <= 0.0:
@@ -188,13 +195,16 @@ def _bounds(
         a_down = j * (math.sqrt(dt * dt + 2.0 * max(u - bottom, 0.0) / j) - dt)
         tight_up, tight_lo = min(jerk_up, u + a_up * dt), max(jerk_lo, u - a_down * dt)
         # The ramp-down to a bound gives way first (a velocity already too fast to land on its
-        # bound smoothly), then the jerk limit (a bound moving faster than it), then the box.
+        # bound smoothly), then the jerk limit (a bound moving faster than it), then the box
+        # but for its end nearest the jerk window.
         if tight_lo <= tight_up:
             lower[i], upper[i] = tight_lo, tight_up
         elif jerk_lo <= jerk_up:
             lower[i], upper[i] = jerk_lo, jerk_up
-        else:
-            lower[i], upper[i] = lo, up
+        elif centre + reach < lo:  # the window lies below the box: the box's end nearest it
+            lower[i], upper[i] = lo, min(up, lo + min(2.0 * reach, BOX_END_SHARE * step))
+        else:  # above it
+            lower[i], upper[i] = max(lo, up - min(2.0 * reach, BOX_END_SHARE * step)), up
     return lower, upper
 
 

@@ -60,9 +60,14 @@ RELAXED_BACKEND = "quadprog"
 EXACT_BACKENDS = ("daqp", "quadprog")
 #: Time over which a command's acceleration may swing from 0 to its limit [s]: a jerk limit
 #: wherever it leaves room. On a tick whose QP it makes infeasible it is widened to one tick
-#: (an acceleration may swing by its limit, never from one side's limit to the other's), then
-#: released; each is reported.
+#: (an acceleration may swing by :data:`WINDOW_SWING` of its limit, never from one side's
+#: limit to the other's); if that is still infeasible the dampers are relaxed within that
+#: window, and only if even that fails is it released; each is reported.
 JERK_TIME = 0.02
+#: Share of its limit by which an acceleration may swing in the one-tick jerk window: below 1,
+#: so that no fallback tick reverses an acceleration from above half its limit on one side to
+#: above half on the other (a chatter tick, :func:`~mmqp.motion.chatter_mask`).
+WINDOW_SWING = 0.9
 #: Cost of the change of the command from the previous tick, in the metric W like the metric
 #: itself and ten times its scale: a calm tie-break well below the tasks that keeps the
 #: metric's steady state (null-space motion decays by 1/101 a tick, ~0.2 s at 500 Hz).
@@ -392,31 +397,39 @@ class QPSolver:
                 last = self._with_motion(last)
                 u, note = self._solve(last)
             if u is None and self.motion.jerk_on:
-                # A jerk window of one tick: the acceleration may swing by its limit, no more.
+                # A jerk window of one tick: the acceleration may swing by WINDOW_SWING of its
+                # limit, no more.
                 reasons.append(f"{attempt.status} QP: {note}; the jerk limit widened to one tick")
-                self.motion.jerk_time = self.dt
+                self.motion.jerk_time = self.dt / WINDOW_SWING
                 last = self._with_motion(last)
                 u, note = self._solve(last)
                 self.motion.jerk_time = JERK_TIME
-            if u is None and self.motion.jerk_on:
-                reasons.append(f"{attempt.status} QP: {note}; the jerk limit released")
-                self.motion.jerk_on = False
-                last = self._with_motion(last)
-                u, note = self._solve(last)
             if u is not None:
-                reasons += [note] if note else []
-                residuals = self.residuals(last, u)
-                return Solution(u, attempt.status, "; ".join(reasons), residuals, n_dampers)
+                return self._solved(last, u, note, attempt.status, reasons, n_dampers)
             reasons.append(f"{attempt.status} QP: {note}")
         if attempts and last is not None:
-            # The dampers relaxed within a one-tick jerk window (feasible: the slacks absorb
-            # the dampers, and the window is never empty).
-            self.motion.jerk_on, self.motion.jerk_time = True, self.dt
+            # The dampers relaxed within a one-tick jerk window (the slacks absorb the
+            # dampers, and the window is never empty): an acceleration never swings from one
+            # side's limit to the other's, the slack takes what the window does not allow.
+            self.motion.jerk_on, self.motion.jerk_time = True, self.dt / WINDOW_SWING
             last = self._with_motion(last)
             self.motion.jerk_time = JERK_TIME
         rows = np.zeros(0, dtype=int) if last is None else damper_rows(last)
         if last is not None and rows.size:
             solution = self._relaxed(last, rows, reasons)
+            if solution is not None:
+                return solution
+        if attempts and last is not None:
+            # Infeasible within the window even so (a hard limit that is not a damper, e.g. a
+            # joint's braking room): the jerk limit released, the acceleration limits kept.
+            reasons.append("the jerk limit released")
+            self.motion.jerk_on = False
+            last = self._with_motion(last)
+            u, note = self._solve(last)
+            if u is not None:
+                return self._solved(last, u, note, attempts[-1].status, reasons, n_dampers)
+            reasons.append(f"{attempts[-1].status} QP: {note}")
+            solution = self._relaxed(last, rows, reasons) if rows.size else None
             if solution is not None:
                 return solution
         if braking:
@@ -425,6 +438,19 @@ class QPSolver:
         else:
             u = np.zeros(self.robot.nu)
         return Solution(u, Status.FALLBACK_STOP, "; ".join(reasons), Residuals(), n_dampers)
+
+    def _solved(
+        self,
+        problem: TickProblem,
+        u: np.ndarray,
+        note: str,
+        status: Status,
+        reasons: list[str],
+        n_dampers: int,
+    ) -> Solution:
+        """The solution of ``problem`` with its status, the reasons so far and its residuals."""
+        reasons += [note] if note else []
+        return Solution(u, status, "; ".join(reasons), self.residuals(problem, u), n_dampers)
 
     def _with_motion(self, problem: TickProblem) -> TickProblem:
         """``problem`` with the acceleration limit's bounds as the limit now sets them."""
