@@ -189,6 +189,24 @@ def test_local_pool_records_dead_and_timed_out_runs_and_goes_on() -> None:
         assert got[key]["error"] == "" and got[key]["ok"]
 
 
+def _blas_threads(task: RunTask) -> dict:
+    """A run function reporting its process's BLAS thread counts as its error text."""
+    from threadpoolctl import threadpool_info
+
+    counts = sorted({pool["num_threads"] for pool in threadpool_info()})
+    return {**run_task(task), "error": str(counts)}
+
+
+def test_a_local_pool_worker_runs_numpy_on_one_thread() -> None:
+    """One task per core, so one BLAS thread per worker: forked workers kept numpy's own pool
+    (OpenBLAS on every core), and 2 workers on 2 cores slowed every run by a third."""
+    pytest.importorskip("threadpoolctl")
+    scenario = dataclasses.replace(mmqp.load_scenario("example1_equal").with_dt(0.01), duration=0.1)
+    tasks = [RunTask(k, scenario, "closed_form", "daqp", {}) for k in ("a", "b")]
+    got = [outcome["error"] for _, outcome in run_local(tasks, 2, 30.0, _blas_threads)]
+    assert got == ["[1]", "[1]"]
+
+
 # ------------------------------------------------------------------------ summary
 def _row(solver: str, margin: float | None, ok: bool, error: str = "", **extra) -> dict:
     return {

@@ -102,8 +102,9 @@ def check_engine(engine: str, workers: int | None, address: str | None) -> None:
 
 # ------------------------------------------------------------------------ local process pool
 def _serve(conn: Connection, function: RunFunction) -> None:
-    """A worker: run each task received until None (or the parent's end)."""
+    """A worker: run each task received until None (or the parent's end), on one BLAS thread."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    one_thread()
     while True:
         try:
             task = conn.recv()
@@ -112,6 +113,23 @@ def _serve(conn: Connection, function: RunFunction) -> None:
         if task is None:
             return
         conn.send(function(task))
+
+
+def one_thread() -> bool:
+    """Limit this process's BLAS and OpenMP pools to one thread (threadpoolctl, in the
+    ``sweep`` extra); False where threadpoolctl is missing.
+
+    The pool runs one task per core, and a forked worker keeps numpy's own threads: on 2
+    cores, 2 workers each running OpenBLAS on 2 threads made every run 32 % slower (a
+    32-run sweep 89 s, against 72 s on one thread each; docs/sweeps.md). Ray does the same
+    for its tasks (``OMP_NUM_THREADS=1``).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return False
+    threadpool_limits(1)
+    return True
 
 
 class _Worker:
