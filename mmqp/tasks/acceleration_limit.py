@@ -109,9 +109,9 @@ class AccelerationLimit(UnicycleVelocityLimit):
         bound reached faster than the jerk limit eases into it), the end of the box nearest the
         jerk window, as wide as the window but at most :data:`BOX_END_SHARE` of the box's
         acceleration range: the acceleration changes about as little as the box allows,
-        never across to the other side's limit. A reverse faster than :attr:`reverse_max` eases towards it at
-        :data:`REVERSE_EASE` of v's deceleration limit, its acceleration ramping there at the
-        jerk limit.
+        never across to the other side's limit. A reverse faster than :attr:`reverse_max`
+        eases towards it at :data:`REVERSE_EASE` of v's deceleration limit, its acceleration
+        ramping there at the jerk limit, and never past −v_max.
         """
         return _bounds(*self._state(dt, jerk))
 
