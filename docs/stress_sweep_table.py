@@ -4,7 +4,9 @@
 
 Each argument is a sweep's results.parquet, optionally ``=LABEL`` to name its runs (default:
 their solver). An *entry* is a run whose verdict has an ``entered r_min`` reason; *reached*
-counts the runs without ``did not reach``, among the scenes whose target is not blocked.
+counts the runs without ``did not reach``, among the scenes whose target is not blocked. Runs
+recorded with an error (stopped at the time limit, a lost worker) have no metrics: they are
+left out, each named on stderr.
 """
 
 import sys
@@ -26,6 +28,10 @@ runs = []
 for arg in sys.argv[1:]:
     path, _, label = arg.partition("=")
     runs += rows(path, label or None)
+errors = [r for r in runs if r["error"]]
+for r in errors:  # a run stopped or lost has no metrics: rerun it (`mmqp sweep --retry-errors`)
+    print(f"left out, no metrics: {r['scene']} {r['label']}: {r['error']}", file=sys.stderr)
+runs = [r for r in runs if not r["error"]]
 labels = list(dict.fromkeys(r["label"] for r in runs))
 
 
