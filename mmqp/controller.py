@@ -179,6 +179,9 @@ class Controller:
         self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
         self._u_step = self.params.u_dot_max(robot.n_arm) * self.dt  # the largest Δu a tick
         self._wheel_limit_tol = self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
+        lower, upper = robot.joint_range.T
+        self._joint_lower = (lower - JOINT_TOLERANCE).tolist()  # [rad], plain floats
+        self._joint_upper = (upper + JOINT_TOLERANCE).tolist()
 
     @classmethod
     def from_scenario(
@@ -315,14 +318,15 @@ class Controller:
 
     def _check_joints(self, q: np.ndarray) -> None:
         """The ``qp`` mode keeps every joint in its range; a q outside it is the caller's error."""
-        lower, upper = self.robot.joint_range.T
-        arm = q[3:]
-        outside = np.nonzero((arm < lower - JOINT_TOLERANCE) | (arm > upper + JOINT_TOLERANCE))[0]
-        if outside.size:
-            i = int(outside[0])
+        arm = q[3:].tolist()
+        lower, upper = self._joint_lower, self._joint_upper  # widened by JOINT_TOLERANCE
+        for i, (value, low, high) in enumerate(zip(arm, lower, upper, strict=True)):
+            if low <= value <= high:
+                continue
+            low, high = self.robot.joint_range[i].tolist()
             raise InvalidInputError(
-                f"q[{3 + i}] (arm joint {i + 1}) = {arm[i]:.6g} rad is outside its range "
-                f"[{lower[i]:.6g}, {upper[i]:.6g}] rad; the qp mode starts inside the joint limits"
+                f"q[{3 + i}] (arm joint {i + 1}) = {value:.6g} rad is outside its range "
+                f"[{low:.6g}, {high:.6g}] rad; the qp mode starts inside the joint limits"
             )
 
     def _hold(self, q: np.ndarray) -> Reference:

@@ -83,8 +83,7 @@ def random_state(robot: mmqp.Robot, rng: np.random.Generator, avoidance: str, zo
         direction = rng.normal(size=3)
         velocities.append(speed * direction / np.linalg.norm(direction))
     q, sit, _, _ = controller._observe(q, 1.0, np.array(obstacles), np.array(velocities))
-    sit = dataclasses.replace(
-        sit,
+    sit = sit.replace(
         zone=zone,
         weights=zone_weights(zone, robot.n_arm, params),
         blend_base=0.0,

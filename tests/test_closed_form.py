@@ -3,12 +3,10 @@ the saturation, the zone schedule of Section 3.3, the critical-pair search and t
 input validation and stop rule.
 
 All situations are built with :func:`mmqp.control.situation.observe` on the paper's robot and, where
-a single term is isolated, edited with :func:`dataclasses.replace`.
+a single term is isolated, edited with :meth:`~mmqp.control.situation.Situation.replace`.
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 import pytest
@@ -100,7 +98,7 @@ def obstacle_off_left_edge(robot: mmqp.Robot, gap: float, fraction: float = 0.5)
 def omega_repulsion(q: np.ndarray, sit: Situation, params: Params, n_arm: int) -> float:
     """ω of Eq. (9) minus the Kanayama ω of Eq. (8) at the same tick."""
     u = zone1_velocity(q, sit, params, n_arm)
-    u_track = zone1_velocity(q, dataclasses.replace(sit, a_v=0.0), params, n_arm)
+    u_track = zone1_velocity(q, sit.replace(a_v=0.0), params, n_arm)
     assert u[0] == pytest.approx(u_track[0], abs=1e-12)  # rotation only: v untouched
     return float(u[1] - u_track[1])
 
@@ -186,8 +184,8 @@ def test_zone1_omega_finite_at_zero_lever(robot, q_home):
     """P_r at the base centre makes the lever 0: ω_rep = a_v·v_rep/LEVER_MIN, finite."""
     params = Params(zones=True)
     sit = situation(robot, params, far_reference(robot, q_home), q_home, [[0.9, 0.0, LOW_Z]])
-    sit = dataclasses.replace(
-        sit, a_v=1.0, p_r=np.array([q_home[0], q_home[1], LOW_Z]), d_hat=np.array([1.0, 0.0, 0.0])
+    sit = sit.replace(
+        a_v=1.0, p_r=np.array([q_home[0], q_home[1], LOW_Z]), d_hat=np.array([1.0, 0.0, 0.0])
     )
     omega_rep = omega_repulsion(q_home, sit, params, robot.n_arm)
     assert np.isfinite(omega_rep)
@@ -204,7 +202,7 @@ def test_closed_form_velocity_dispatches_on_zone(robot, q_home):
         closed_form_velocity(q_home, sit, params, robot.n_arm),
         zone1_velocity(q_home, sit, params, robot.n_arm),
     )
-    sit3 = dataclasses.replace(sit, zone=3)
+    sit3 = sit.replace(zone=3)
     np.testing.assert_array_equal(
         closed_form_velocity(q_home, sit3, params, robot.n_arm), clik_velocity(sit3, params)
     )
@@ -259,9 +257,7 @@ def test_clik_tracks_task_exactly_without_obstacle(free_situation, w_mp, w_a, se
     """J·u = ẋ_d + K·e whatever W (the SVD form of Eq. (20) keeps 1e-9 at weights of 1e±5)."""
     params = Params()
     xdot_d, error = random_task(seed)
-    sit = dataclasses.replace(
-        free_situation, weights=weights(w_mp, w_a), xdot_d=xdot_d, error=error
-    )
+    sit = free_situation.replace(weights=weights(w_mp, w_a), xdot_d=xdot_d, error=error)
     u = clik_velocity(sit, params)
     np.testing.assert_allclose(sit.jac_ee @ u, xdot_d + params.gains * error, rtol=0, atol=1e-9)
 
@@ -271,9 +267,7 @@ def test_arm_priority_keeps_base_still(free_situation, seed):
     """w_mp = 1e5, w_a = 1e-5 (Table 6): |v|, |ω| below 1e-6 of the arm's speeds."""
     params = Params()
     xdot_d, error = random_task(seed)
-    sit = dataclasses.replace(
-        free_situation, weights=weights(1e5, 1e-5), xdot_d=xdot_d, error=error
-    )
+    sit = free_situation.replace(weights=weights(1e5, 1e-5), xdot_d=xdot_d, error=error)
     u = clik_velocity(sit, params)
     assert np.abs(u[:2]).max() < 1e-6 * np.abs(u[2:]).max()
 
@@ -283,14 +277,12 @@ def test_base_priority_moves_base_for_base_achievable_twist(free_situation):
     params = Params()
     u_base = np.array([0.1, 0.05])
     twist = free_situation.jac_ee[:, :2] @ u_base
-    sit = dataclasses.replace(
-        free_situation, weights=weights(1e-5, 1e5), xdot_d=twist, error=np.zeros(6)
-    )
+    sit = free_situation.replace(weights=weights(1e-5, 1e5), xdot_d=twist, error=np.zeros(6))
     u = clik_velocity(sit, params)
     np.testing.assert_allclose(u[:2], u_base, rtol=0, atol=1e-6)
     assert np.abs(u[2:]).max() < 1e-5 * np.abs(u_base).max()
     # Arm priority makes the same twist with the arm alone.
-    sit_arm = dataclasses.replace(sit, weights=weights(1e5, 1e-5))
+    sit_arm = sit.replace(weights=weights(1e5, 1e-5))
     u_arm = clik_velocity(sit_arm, params)
     assert np.abs(u_arm[:2]).max() < 1e-6 * np.abs(u_arm[2:]).max()
 
@@ -299,9 +291,7 @@ def test_end_effector_term_moves_tool_along_d_ee(free_situation):
     """Eq. (19), J_p*·a_e·v_rep·d̂_ee: the tool's linear velocity is exactly a_e·v_rep·d̂_ee."""
     params = Params()
     d_ee = np.array([0.0, 0.6, 0.8])
-    sit = dataclasses.replace(
-        free_situation, xdot_d=np.zeros(6), error=np.zeros(6), a_e=0.7, d_hat_ee=d_ee
-    )
+    sit = free_situation.replace(xdot_d=np.zeros(6), error=np.zeros(6), a_e=0.7, d_hat_ee=d_ee)
     u = clik_velocity(sit, params)
     np.testing.assert_allclose(sit.jac_ee[:3] @ u, 0.7 * params.v_rep * d_ee, rtol=0, atol=1e-9)
 
@@ -335,11 +325,11 @@ NULL_SPACE_RTOL = {(1.0, 1.0): 5e-10, (1e-5, 1e5): 5e-4, (1e5, 1e-5): 5e-4}
 def test_null_space_term_keeps_end_effector_velocity(link_situation, w_mp, w_a):
     params = Params(avoidance="null_space")
     xdot_d, error = random_task(7)
-    sit = dataclasses.replace(
-        link_situation, weights=weights(w_mp, w_a), xdot_d=xdot_d, error=error, a_v=1.0, a_h=1.0
+    sit = link_situation.replace(
+        weights=weights(w_mp, w_a), xdot_d=xdot_d, error=error, a_v=1.0, a_h=1.0
     )
     u = clik_velocity(sit, params)
-    u_task = clik_velocity(dataclasses.replace(sit, a_h=0.0), params)
+    u_task = clik_velocity(sit.replace(a_h=0.0), params)
     assert np.abs(u - u_task).max() > 0.1  # the homogeneous term is active ...
     task = xdot_d + params.gains * error
     residual = np.abs(sit.jac_ee @ u - task).max()  # ... and invisible at the end effector
@@ -349,7 +339,7 @@ def test_null_space_term_keeps_end_effector_velocity(link_situation, w_mp, w_a):
 def test_additive_term_moves_end_effector(link_situation):
     """Contrast: the additive variant does not project, so the tool feels the repulsion."""
     params = Params(avoidance="additive")
-    sit = dataclasses.replace(link_situation, xdot_d=np.zeros(6), error=np.zeros(6), a_v=1.0)
+    sit = link_situation.replace(xdot_d=np.zeros(6), error=np.zeros(6), a_v=1.0)
     u = clik_velocity(sit, params)
     expected = sit.a_h * params.v_rep * sit.d_hat  # a_h·(J_0p)*·a_v·v_rep·d̂_0 with a_v = 1
     np.testing.assert_allclose(sit.jac_pr @ u, expected, rtol=0, atol=1e-6)
@@ -691,3 +681,51 @@ def test_eq7_base_repulsion_gives_the_repulsive_velocity_at_p_r(robot):
     )
     with pytest.raises(mmqp.InvalidInputError, match="base_avoidance must be one of"):
         mmqp.Params(base_avoidance="sideways")
+
+
+# ----------------------------------------------------------------------------- the lazy critical pair
+@pytest.mark.parametrize("radius", [None, 0.1])
+def test_critical_pair_is_that_of_its_own_tick_whenever_it_is_read(robot, q_home, radius):
+    """The critical pair, computed on first access, is the tick's own even when it is read
+    after the robot's kinematics have moved on to another q (as a log written later would)."""
+    params = Params()
+    q = q_home.copy()
+    points = np.array([[0.9, 0.3, 0.4], [0.2, -0.7, 0.1]])
+    speeds = np.array([[-0.3, 0.0, 0.0], [0.0, 0.2, 0.0]])
+    radii = None if radius is None else np.full(2, radius)
+    ref = hold_reference(robot, q)
+    eager = observe(robot, params, ref, q, 0.0, points, speeds, radius=radii)
+    first = eager.critical, eager.jac_pr.copy()  # read at once, at the tick's kinematics
+    lazy = observe(robot, params, ref, q, 0.0, points, speeds, radius=radii)
+    moved = q.copy()
+    moved[:4] += [0.4, -0.2, 0.7, 0.5]
+    robot.update(moved)  # the robot moves on before anything reads the critical pair
+    q[:] = moved  # and the caller reuses its q buffer
+    late = lazy.critical, lazy.jac_pr
+    for a, b in zip(first[0], late[0], strict=True):
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+        elif a is not None and not isinstance(a, float | int | bool):
+            for x, y in zip(a, b, strict=True):
+                np.testing.assert_array_equal(x, y)
+        else:
+            assert a == b
+    np.testing.assert_array_equal(first[1], late[1])
+    assert lazy.distance < 1.0 and lazy.a_v >= 0.0  # a real pair, not the no-obstacle default
+
+
+def test_situation_replace_sets_fields_and_critical_names(robot, q_home):
+    """``Situation.replace`` changes fields and the critical pair's names alike, leaves the
+    original untouched, and names an unknown field."""
+    params = Params()
+    sit = observe(
+        robot, params, hold_reference(robot, q_home), q_home, 0.0,
+        np.array([[0.9, 0.3, 0.4]]), np.zeros((1, 3)),
+    )  # fmt: skip
+    variant = sit.replace(zone=1, a_e=0.7, d_hat_ee=np.array([0.0, 0.6, 0.8]))
+    assert (variant.zone, variant.a_e) == (1, 0.7)
+    np.testing.assert_array_equal(variant.d_hat_ee, [0.0, 0.6, 0.8])
+    assert variant.distance == sit.distance  # the rest of the pair is the original's
+    assert sit.a_e != 0.7 and sit.zone != 1
+    with pytest.raises(TypeError, match="a_q"):
+        sit.replace(a_q=1.0)

@@ -144,8 +144,7 @@ def reference_sensitivity(sit: Situation, params: Params, u_ref: np.ndarray, see
     rng = np.random.default_rng(seed)
     worst = 0.0
     for _ in range(2):
-        noisy = dataclasses.replace(
-            sit,
+        noisy = sit.replace(
             jac_ee=sit.jac_ee * (1.0 + INPUT_ROUNDING * rng.normal(size=sit.jac_ee.shape)),
             jac_pr=sit.jac_pr * (1.0 + INPUT_ROUNDING * rng.normal(size=sit.jac_pr.shape)),
         )

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -57,12 +59,53 @@ class Reference:
         return base_reference(self.base_start, self.base_goal, k_path, t, self.duration)
 
 
+#: The critical pair's fields, documented once (:class:`CriticalPair`, :class:`Situation`).
+CRITICAL_DOC = {
+    "distance": "d, nearest obstacle distance to the links or the footprint [m].",
+    "p_r": "(3,) critical point P_r on the robot.",
+    "d_hat": "(3,) unit vector of d_o = P_r − P_o.",
+    "on_base": "Whether P_r lies on the footprint (Eq. 6) rather than an arm segment.",
+    "body_id": "MuJoCo id of the body P_r moves with.",
+    "distance_ee": "d_ee, nearest obstacle distance to the end effector [m].",
+    "d_hat_ee": "(3,) unit vector from that obstacle to the end effector.",
+    "radii": "r_min, r_m, r of the obstacle nearest the critical point [m].",
+    "a_v": "Activation gain a_v of the repulsion (Eq. 12).",
+    "a_e": "Activation gain a_e of the end-effector repulsion (Eq. 19).",
+    "a_h": "Activation gain a_h of the homogeneous part (Eq. 20).",
+    "v_obstacle": "Speed of the obstacle nearest the critical point [m/s].",
+    "distances": "Every obstacle's distances to the segments and footprint (None without "
+    "obstacles).",
+}
+
+
+class CriticalPair(NamedTuple):
+    """The closed form's view of one tick (Eqs. 12–20): the critical pair over the links and
+    the footprint, the end effector's nearest obstacle, the radii and the activation gains.
+
+    Attributes: see :data:`CRITICAL_DOC` (the same names on :class:`Situation`).
+    """
+
+    distance: float
+    p_r: np.ndarray
+    d_hat: np.ndarray
+    on_base: bool
+    body_id: int
+    distance_ee: float
+    d_hat_ee: np.ndarray
+    radii: Radii
+    a_v: float
+    a_e: float
+    a_h: float
+    v_obstacle: float
+    distances: PartDistances | None
+
+
 @dataclass(slots=True)
 class Situation:
     """Everything a solver needs at one tick; all vectors in the world frame, SI units.
 
     A snapshot that no solver modifies (not frozen: a frozen dataclass of 21 fields costs
-    5 µs to build, 5 % of the tick budget; use :func:`dataclasses.replace` for variants).
+    5 µs to build, 5 % of the tick budget; use :meth:`replace` for variants).
 
     Attributes:
         zone: 1 (base only), 2 (base priority) or 3 (equal weights).
@@ -73,19 +116,6 @@ class Situation:
         jac_ee: (6, nu) end-effector Jacobian J.
         base_ref: Base reference of Eqs. (4)–(5) in zone 1 (the only zone that uses it); zeros
             in zones 2 and 3.
-        distance: d, nearest obstacle distance to the links or the footprint [m].
-        p_r: (3,) critical point P_r on the robot.
-        d_hat: (3,) unit vector of d_o = P_r − P_o.
-        on_base: Whether P_r lies on the footprint (Eq. 6) rather than an arm segment.
-        body_id: MuJoCo id of the body P_r moves with.
-        jac_pr: (3, nu) Jacobian J_0p of P_r.
-        distance_ee: d_ee, nearest obstacle distance to the end effector [m].
-        d_hat_ee: (3,) unit vector from that obstacle to the end effector.
-        radii: r_min, r_m, r.
-        a_v, a_e, a_h: Activation gains.
-        v_obstacle: Speed of the obstacle nearest the critical point [m/s].
-        distances: Every obstacle's distances to the segments and footprint (None without
-            obstacles), reused by the dampers of the ``qp`` mode.
         obstacles: (n, 3) the tick's obstacle centres in [m].
         velocities: (n, 3) their velocities in [m/s].
         v_rep: The repulsive speed v_rep in [m/s].
@@ -106,6 +136,14 @@ class Situation:
             speed at which it closes in on the end effector under the previous command).
         obstacle_radius: (n,) each obstacle's radius in [m] (every distance above is to its
             surface), or None: points.
+        critical_inputs: ``(robot, params, q, p_ee)`` the closed form's critical pair is
+            computed from.
+
+    The closed form's critical pair (:class:`CriticalPair`: ``distance``, ``p_r``, ``d_hat``,
+    ``on_base``, ``body_id``, ``distance_ee``, ``d_hat_ee``, ``radii``, ``a_v``, ``a_e``,
+    ``a_h``, ``v_obstacle``, ``distances``) and ``jac_pr`` are properties computed on first
+    access: the ``qp`` mode does not use them (a tick's kinematics are computed again if the
+    robot has moved since).
     """
 
     zone: int
@@ -115,20 +153,6 @@ class Situation:
     error: np.ndarray
     jac_ee: np.ndarray
     base_ref: BaseReference
-    distance: float
-    p_r: np.ndarray
-    d_hat: np.ndarray
-    on_base: bool
-    body_id: int
-    jac_pr: np.ndarray
-    distance_ee: float
-    d_hat_ee: np.ndarray
-    radii: Radii
-    a_v: float
-    a_e: float
-    a_h: float
-    v_obstacle: float
-    distances: PartDistances | None
     obstacles: np.ndarray
     velocities: np.ndarray
     v_rep: float
@@ -143,6 +167,66 @@ class Situation:
     ee_normal: np.ndarray
     ee_radii: np.ndarray
     obstacle_radius: np.ndarray | None = None
+    #: What the critical pair is computed from: (robot, params, q, p_ee), q and p_ee copies.
+    critical_inputs: tuple[Robot, Params, np.ndarray, np.ndarray] | None = field(
+        default=None, repr=False
+    )
+    _critical: CriticalPair | None = field(default=None, init=False, repr=False)
+    _jac_pr: np.ndarray | None = field(default=None, init=False, repr=False)
+
+    def replace(self, **changes: object) -> Situation:
+        """A variant of this situation with ``changes``: any field, any of the critical pair's
+        names (:class:`CriticalPair`, set inside it) and ``jac_pr``.
+
+        Raises:
+            TypeError: a name that is neither a field nor the critical pair's.
+        """
+        critical = {k: changes.pop(k) for k in list(changes) if k in CriticalPair._fields}
+        jac_pr = changes.pop("jac_pr", None)
+        new = dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+        if critical:
+            new._critical = new.critical._replace(**critical)  # type: ignore[arg-type]
+        if jac_pr is not None:
+            new._jac_pr = np.asarray(jac_pr, dtype=float)
+        return new
+
+    @property
+    def critical(self) -> CriticalPair:
+        """The closed form's critical pair and gains (:func:`critical_pair`), computed on first
+        access: the ``qp`` mode does not use it."""
+        if self._critical is None:
+            if self.critical_inputs is None:
+                raise ValueError("this Situation was built without its critical-pair inputs")
+            robot, params, q, p_ee = self.critical_inputs
+            self._critical = critical_pair(robot, params, q, p_ee, self)
+        return self._critical
+
+    distance = property(lambda self: self.critical.distance, doc=CRITICAL_DOC["distance"])
+    p_r = property(lambda self: self.critical.p_r, doc=CRITICAL_DOC["p_r"])
+    d_hat = property(lambda self: self.critical.d_hat, doc=CRITICAL_DOC["d_hat"])
+    on_base = property(lambda self: self.critical.on_base, doc=CRITICAL_DOC["on_base"])
+    body_id = property(lambda self: self.critical.body_id, doc=CRITICAL_DOC["body_id"])
+    distance_ee = property(lambda self: self.critical.distance_ee, doc=CRITICAL_DOC["distance_ee"])
+    d_hat_ee = property(lambda self: self.critical.d_hat_ee, doc=CRITICAL_DOC["d_hat_ee"])
+    radii = property(lambda self: self.critical.radii, doc=CRITICAL_DOC["radii"])
+    a_v = property(lambda self: self.critical.a_v, doc=CRITICAL_DOC["a_v"])
+    a_e = property(lambda self: self.critical.a_e, doc=CRITICAL_DOC["a_e"])
+    a_h = property(lambda self: self.critical.a_h, doc=CRITICAL_DOC["a_h"])
+    v_obstacle = property(lambda self: self.critical.v_obstacle, doc=CRITICAL_DOC["v_obstacle"])
+    distances = property(lambda self: self.critical.distances, doc=CRITICAL_DOC["distances"])
+
+    @property
+    def jac_pr(self) -> np.ndarray:
+        """(3, nu) Jacobian J_0p of P_r (computed on first access, at the tick's q)."""
+        if self._jac_pr is None:
+            critical = self.critical
+            robot, _, q, _ = self.critical_inputs  # type: ignore[misc]
+            self._jac_pr = (
+                robot.jacobian_u(q, critical.body_id, critical.p_r)
+                if len(self.obstacles)
+                else np.zeros((3, robot.nu))
+            )
+        return self._jac_pr
 
     @property
     def obstacle_margin(self) -> np.ndarray:
@@ -309,18 +393,7 @@ def observe(
     rotation_error = orientation_error_rows(T_ee[:3, :3].tolist(), ref.rotation.tolist())
     error = np.array([x_d - x, y_d - y, z_d - z, *rotation_error])
     jac_ee = robot.ee_jacobian(q)
-    distances = None
     if len(obstacles):
-        distances = obstacle_distances(robot, q, obstacles, zone, params, radius)
-        if radius is not None:
-            distances = with_radius(distances, radius)
-        d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
-            robot, q, obstacles, zone, params, distances
-        )
-        d_hat = unit(p_r - p_o)
-        v_obs = math.sqrt(float(velocities[index] @ velocities[index]))
-        jac_pr = robot.jacobian_u(q, body_id, p_r)
-        d_ee, d_hat_ee = nearest_to_point(p_ee, obstacles)
         pairs = proximity(
             robot,
             q,
@@ -344,14 +417,9 @@ def observe(
         )
         if radius is not None:
             ee_distance = ee_distance - radius
-            k = int(np.argmin(ee_distance))
-            d_ee, d_hat_ee = float(ee_distance[k]), ee_normal[k].copy()
     else:
         per_obstacle, r_mins, pairs = np.zeros(0), np.zeros(0), None
         ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
-        d, d_ee, p_r, d_hat, d_hat_ee = _FAR, _FAR, p_ee.copy(), _UP.copy(), _UP.copy()
-        on_base, v_obs, jac_pr, body_id = False, 0.0, np.zeros((3, robot.nu)), 0
-    radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return Situation(
         zone=zone,
         weights=zone_weights(zone, robot.n_arm, params),
@@ -364,20 +432,6 @@ def observe(
             if zone == 1 or blend_base > 0.0
             else _NO_BASE_REFERENCE
         ),
-        distance=d,
-        p_r=p_r,
-        d_hat=d_hat,
-        on_base=on_base,
-        body_id=body_id,
-        jac_pr=jac_pr,
-        distance_ee=d_ee,
-        d_hat_ee=d_hat_ee,
-        radii=radii,
-        a_v=gain_repulsion(d, radii),
-        a_e=gain_end_effector(d_ee, radii),
-        a_h=gain_homogeneous(d, d_ee, radii),
-        v_obstacle=v_obs,
-        distances=distances,
         obstacles=obstacles,
         velocities=velocities,
         v_rep=params.v_rep,
@@ -392,4 +446,39 @@ def observe(
         ee_normal=ee_normal,
         ee_radii=ee_radii,
         obstacle_radius=radius,
+        critical_inputs=(robot, params, q.copy(), p_ee.copy()),
     )
+
+
+def critical_pair(
+    robot: Robot, params: Params, q: np.ndarray, p_ee: np.ndarray, sit: Situation
+) -> CriticalPair:
+    """The closed form's :class:`CriticalPair` of a tick at ``q`` (end effector at ``p_ee``)
+    with ``sit``'s zone, obstacles, their velocities and radii, and the end effector's pairs."""
+    obstacles, radius = sit.obstacles, sit.obstacle_radius
+    if not len(obstacles):
+        radii = safety_radii(0.0, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
+        return CriticalPair(
+            _FAR, p_ee.copy(), _UP.copy(), False, 0, _FAR, _UP.copy(), radii,
+            gain_repulsion(_FAR, radii), gain_end_effector(_FAR, radii),
+            gain_homogeneous(_FAR, _FAR, radii), 0.0, None,
+        )  # fmt: skip
+    distances = obstacle_distances(robot, q, obstacles, sit.zone, params, radius)
+    if radius is not None:
+        distances = with_radius(distances, radius)
+    d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
+        robot, q, obstacles, sit.zone, params, distances
+    )
+    velocity = sit.velocities[index]
+    v_obs = math.sqrt(float(velocity @ velocity))
+    if radius is None:
+        d_ee, d_hat_ee = nearest_to_point(p_ee, obstacles)
+    else:
+        k = int(np.argmin(sit.ee_distance))
+        d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
+    radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
+    return CriticalPair(
+        d, p_r, unit(p_r - p_o), on_base, body_id, d_ee, d_hat_ee, radii,
+        gain_repulsion(d, radii), gain_end_effector(d_ee, radii),
+        gain_homogeneous(d, d_ee, radii), v_obs, distances,
+    )  # fmt: skip

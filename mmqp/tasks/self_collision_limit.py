@@ -103,8 +103,8 @@ class SelfCollisionLimit(mink.Limit):
         self.pairs = tuple(pairs)
         self._ids = ids
         self._bodies = [(int(model.geom_bodyid[a]), int(model.geom_bodyid[b])) for a, b in ids]
-        self._first = np.array([a for a, _ in ids], dtype=int)
-        self._second = np.array([b for _, b in ids], dtype=int)
+        self._first = np.array([a for a, _ in ids], dtype=np.int64)
+        self._second = np.array([b for _, b in ids], dtype=np.int64)
         #: Each pair's bounding spheres' radii summed [m]: the pair is farther than r where
         #: the centres are farther than r plus that (no distance query then).
         bound = np.where(model.geom_rbound > 0.0, model.geom_rbound, np.inf)  # 0: unbounded
@@ -120,8 +120,9 @@ class SelfCollisionLimit(mink.Limit):
                     self._dofs[k, side, start : start + int(model.body_dofnum[body])] = True
                     body = int(model.body_parentid[body])
         self._roots = np.array(
-            [[int(model.body_rootid[a]), int(model.body_rootid[b])] for a, b in self._bodies]
-        )
+            [[int(model.body_rootid[a]), int(model.body_rootid[b])] for a, b in self._bodies],
+            dtype=np.int64,
+        ).reshape(len(ids), 2)
         # A pair's distance changes only with the dofs that move one of its geoms and not the
         # other, at most LEVER·|Δq| per radian (or metre) of them: a pair measured farther than
         # CUTOFF need not be measured again until those dofs have moved enough.
@@ -135,7 +136,9 @@ class SelfCollisionLimit(mink.Limit):
         self._map = np.zeros((model.nv, self.u_dot_max.size))
         self._map[2, 1] = 1.0
         self._map[3:, 2:] = np.eye(model.nv - 3)
-        self._fromto = np.zeros(6)
+        self._points = np.zeros((len(ids), 6))  # the measured pairs' witness points [m]
+        self._distance = np.zeros(len(ids))  # and their distances [m]
+        self._found = np.zeros(len(ids), dtype=np.int64)  # and their indices
         self.previous = np.zeros(self.u_dot_max.size)
         self._jac1 = np.zeros((3, model.nv))
         self._jac2 = np.zeros((3, model.nv))
@@ -155,35 +158,43 @@ class SelfCollisionLimit(mink.Limit):
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
         """G·Δq ≤ h, one row per pair within :data:`CUTOFF` whose bound can be reached
-        (``reachable_only``; every such pair otherwise), in one compiled call for the rows;
-        inactive when there is none."""
-        model, data, fromto = configuration.model, configuration.data, self._fromto
+        (``reachable_only``; every such pair otherwise): the pairs to measure and the rows are
+        one compiled call each, the distances MuJoCo's; inactive when there is none."""
+        model, data = configuration.model, configuration.data
         theta = float(configuration.q[2])
         self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
-        offsets = data.geom_xpos[self._first] - data.geom_xpos[self._second]
-        near = np.einsum("ij,ij->i", offsets, offsets) < (self._reach + CUTOFF) ** 2
-        if self._skip:  # the pairs that cannot have come within CUTOFF since measured far
-            moved = np.einsum("kd,kd->k", np.abs(data.qpos - self._far_q), self._moving)
-            near &= self._far_d - self._lever * moved < CUTOFF
-        found, distance, points = [], [], []
-        for k in np.flatnonzero(near).tolist():
+        near = _near_pairs(
+            data.geom_xpos,
+            self._first,
+            self._second,
+            self._reach,
+            data.qpos,
+            self._far_q,
+            self._far_d,
+            self._moving,
+            self._lever,
+            self._skip,
+        )
+        points, distance, found = self._points, self._distance, self._found
+        n = 0
+        for k in near.tolist():
             a, b = self._ids[k]
-            d = mujoco.mj_geomDistance(model, data, a, b, FAR, fromto)
+            d = mujoco.mj_geomDistance(model, data, a, b, FAR, points[n])
             if d < CUTOFF:
-                found.append(k)
-                distance.append(d)
-                points.append(fromto.copy())
+                distance[n], found[n] = d, k
                 self._far_d[k] = 0.0
+                n += 1
             else:
                 self._far_d[k], self._far_q[k] = d, data.qpos
-        if not found:
+        if n == 0:
             return mink.Constraint()
-        pick = np.array(found)
-        G, h, keep = _self_rows(
-            np.array(points),
-            np.array(distance),
-            self._dofs[pick],
-            data.subtree_com[self._roots[pick]],
+        G, h = _self_rows(
+            points[:n],
+            distance[:n],
+            found[:n],
+            self._dofs,
+            self._roots,
+            data.subtree_com,
             data.cdof,
             self._map,
             self.u_dot_max,
@@ -195,9 +206,7 @@ class SelfCollisionLimit(mink.Limit):
             float(dt),
             self.reachable_only,
         )
-        if not keep.any():
-            return mink.Constraint()
-        return mink.Constraint(G=G[keep], h=h[keep])
+        return mink.Constraint() if h.size == 0 else mink.Constraint(G=G, h=h)
 
 
 def self_collision_limits(
@@ -222,11 +231,66 @@ def self_collision_limits(
 
 
 @kernel(
-    numba.types.Tuple((numba.float64[:, :], numba.float64[:], numba.boolean[:]))(
+    numba.int64[:](
+        array_in(2),
+        array_in(1, numba.int64),
+        array_in(1, numba.int64),
+        array_in(1),
+        array_in(1),
         array_in(2),
         array_in(1),
+        array_in(2, numba.boolean),
+        numba.float64,
+        numba.boolean,
+    )
+)
+def _near_pairs(
+    geom_xpos: np.ndarray,
+    first: np.ndarray,
+    second: np.ndarray,
+    reach: np.ndarray,
+    qpos: np.ndarray,
+    far_q: np.ndarray,
+    far_d: np.ndarray,
+    moving: np.ndarray,
+    lever: float,
+    skip: bool,
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """The pairs to measure: bounding spheres within :data:`CUTOFF` of each other and, with
+    ``skip``, not measured farther than CUTOFF so recently that the dofs moving one of their
+    geoms (``moving`` (k, nv)) cannot have brought them within it (``lever`` [m/rad] times the
+    dofs' motion since ``far_q``, from the distance ``far_d``; 0: not measured far)."""
+    k_pairs = first.size
+    out = np.empty(k_pairs, np.int64)
+    n = 0
+    for k in range(k_pairs):
+        a, b = first[k], second[k]
+        dx = geom_xpos[a, 0] - geom_xpos[b, 0]
+        dy = geom_xpos[a, 1] - geom_xpos[b, 1]
+        dz = geom_xpos[a, 2] - geom_xpos[b, 2]
+        limit = reach[k] + CUTOFF
+        if not dx * dx + dy * dy + dz * dz < limit * limit:
+            continue
+        if skip and far_d[k] > 0.0:
+            moved = 0.0
+            for d in range(qpos.size):
+                if moving[k, d]:
+                    moved += abs(qpos[d] - far_q[k, d])
+            if not far_d[k] - lever * moved < CUTOFF:
+                continue
+        out[n] = k
+        n += 1
+    return out[:n]
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:, :], numba.float64[:]))(
+        array_in(2),
+        array_in(1),
+        array_in(1, numba.int64),
         array_in(3, numba.boolean),
-        array_in(3),
+        array_in(2, numba.int64),
+        array_in(2),
         array_in(2),
         array_in(2),
         array_in(1),
@@ -242,8 +306,10 @@ def self_collision_limits(
 def _self_rows(
     fromto: np.ndarray,
     distance: np.ndarray,
+    found: np.ndarray,
     dofs: np.ndarray,
-    root_com: np.ndarray,
+    roots: np.ndarray,
+    subtree_com: np.ndarray,
     cdof: np.ndarray,
     S: np.ndarray,
     u_dot_max: np.ndarray,
@@ -254,17 +320,20 @@ def _self_rows(
     share: float,
     dt: float,
     reachable_only: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
-    """G rows −n̂ᵀ(J_P1 − J_P2), h = dt·bound and whether each pair gets its row, for the pairs
-    with witness points ``fromto`` (k, 6) at surface distances ``distance`` (k,); J at a point
-    from MuJoCo's ``cdof`` as ``mj_jac`` builds it (``dofs`` (k, 2, nv) the dofs moving each
-    geom, ``root_com`` (k, 2, 3) their trees' centres of mass)."""
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    """G rows −n̂ᵀ(J_P1 − J_P2) and h = dt·bound of the pairs ``found`` (k,) that get a row,
+    with witness points ``fromto`` (k, 6) at surface distances ``distance`` (k,); J at a
+    point from MuJoCo's ``cdof`` as ``mj_jac`` builds it (``dofs`` (pairs, 2, nv) the dofs
+    moving each geom, ``roots`` (pairs, 2) their trees' root bodies, whose ``subtree_com``
+    the rows are taken about)."""
     k_pairs, nv, nu = fromto.shape[0], cdof.shape[0], S.shape[1]
     G = np.zeros((k_pairs, nv))
     h = np.zeros(k_pairs)
-    keep = np.zeros(k_pairs, np.bool_)
     nrm = np.empty(3)
+    row = np.empty(nv)
+    n = 0
     for k in range(k_pairs):
+        pair = found[k]
         gx, gy, gz = (
             fromto[k, 0] - fromto[k, 3],
             fromto[k, 1] - fromto[k, 4],
@@ -275,19 +344,20 @@ def _self_rows(
             continue  # touching at a point: no direction to push along
         sign = 1.0 if distance[k] >= 0.0 else -1.0  # P1 − P2 is reversed when they overlap
         nrm[0], nrm[1], nrm[2] = sign * gx / norm, sign * gy / norm, sign * gz / norm
-        row = np.zeros(nv)
+        row[:] = 0.0
         for side in range(2):
             weight = 1.0 if side == 0 else -1.0
-            lx = fromto[k, 3 * side] - root_com[k, side, 0]
-            ly = fromto[k, 3 * side + 1] - root_com[k, side, 1]
-            lz = fromto[k, 3 * side + 2] - root_com[k, side, 2]
+            root = roots[pair, side]
+            lx = fromto[k, 3 * side] - subtree_com[root, 0]
+            ly = fromto[k, 3 * side + 1] - subtree_com[root, 1]
+            lz = fromto[k, 3 * side + 2] - subtree_com[root, 2]
             cx, cy, cz = (
                 ly * nrm[2] - lz * nrm[1],
                 lz * nrm[0] - lx * nrm[2],
                 lx * nrm[1] - ly * nrm[0],
             )
             for d in range(nv):
-                if dofs[k, side, d]:
+                if dofs[pair, side, d]:
                     row[d] += weight * (
                         nrm[0] * cdof[d, 3] + nrm[1] * cdof[d, 4] + nrm[2] * cdof[d, 5]
                         + cx * cdof[d, 0] + cy * cdof[d, 1] + cz * cdof[d, 2]
@@ -303,8 +373,10 @@ def _self_rows(
         bound = xi * gap / (r - r_min)
         if gap > 0.0:
             bound = min(bound, math.sqrt(2.0 * max(share * reach, 0.1) * gap))
-        keep[k] = not reachable_only or -rate + reach * dt >= bound - 1e-9
+        if reachable_only and -rate + reach * dt < bound - 1e-9:
+            continue
         for d in range(nv):
-            G[k, d] = -row[d]
-        h[k] = dt * bound
-    return G, h, keep
+            G[n, d] = -row[d]
+        h[n] = dt * bound
+        n += 1
+    return G[:n], h[:n]

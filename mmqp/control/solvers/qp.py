@@ -238,6 +238,7 @@ class QPSolver:
         self.user_limits = (*self.self_collision, *limits)
         self._repulsion: list[PointVelocityTask] = []
         self._weights: np.ndarray | None = None
+        self._share = math.nan  # the zone-2 share W was last blended for (NaN: none yet)
         self._yaw_cost = ROTATION_COST
         self._scale = np.ones(robot.nu)
         #: The last tick's reverse allowance v_rev in [m/s], before any fallback opened it.
@@ -256,7 +257,9 @@ class QPSolver:
 
     def _set_common(self, q: np.ndarray, sit: Situation) -> None:
         """The terms every attempt shares: the metric, the previous command, the dampers."""
-        self._set_metric(blended_weights(sit, self.params, self.robot.n_arm))
+        if sit.blend_priority != self._share:  # W depends on the zone-2 share alone
+            self._set_metric(blended_weights(sit, self.params, self.robot.n_arm))
+            self._share = sit.blend_priority
         self.motion.set_previous(sit.u_prev, sit.a_prev)
         for limit in self.self_collision:
             limit.set_previous(sit.u_prev)
