@@ -205,6 +205,125 @@ def exit_pairs(
     return pairs
 
 
+#: Horizontal speed [m/s] below which an obstacle gets no crossing exit (:func:`crossing_exits`).
+CROSSING_SPEED = 0.02
+#: Angle between the heading and an obstacle's path [rad] from which its crossing exit is at
+#: full rate (it fades in from 0 along the path, where no drive along the heading clears it).
+CROSSING_ANGLE = math.radians(30.0)
+
+
+def crossing_exits(
+    sit: Situation,
+    q: np.ndarray,
+    robot: Robot,
+    params: Params,
+    u_max: np.ndarray,
+    xi: float,
+    dt: float,
+) -> list[DamperPair]:
+    """The crossing exits: the base drives out of the path of every obstacle it cannot outrun.
+
+    An obstacle at the base's height moving horizontally at c along ŵ sweeps the line
+    through it along ŵ. Reversing along ŵ keeps the base ahead of it only if
+    v_max·abs(ŵ·ĥ) > c (ĥ the heading); otherwise — an obstacle from the side, or one faster
+    than the base head-on once the base has turned — the only sustained escape is to clear
+    that line, which a damper on the nearest point cannot see (its distance grows only at
+    second order as the base drives along the line's normal). The outline's clearance from
+    the line is the least, over its vertices P, of s = ±n̂·(P − P_o) − ρ (n̂ ⊥ ŵ, ρ the
+    obstacle's radius; negative for a vertex across the line): one exit pair per vertex
+    within r, ṡ ≥ (r_min − s)/τ, cleared by r_min by the time τ the obstacle needs to reach
+    the outline (as :func:`exit_pairs`: at least (r − r_min)/ξ and dt, faded out towards
+    :data:`EXIT_HORIZON`). The side is the one nearer across the line. The exit rate fades
+    in by smooth steps (1/τ scaled by them; at 0 the pair only holds the clearance): from
+    c = v_max·abs(ŵ·ĥ)/2 to c = v_max·abs(ŵ·ĥ), so that an obstacle the base can comfortably
+    outrun keeps to the nearest-point dampers, and from a heading along the line
+    (abs(n̂·ĥ) = 0: no drive clears it, nor, to first order, a turn) to one
+    :data:`CROSSING_ANGLE` off it. The need is at most ``braking_share`` of what the vertex
+    can do along the normal at the velocity limits, and at most its rate under the previous
+    command plus half a tick's acceleration (at least 0: the clearance held), so that an
+    exit asks the base to accelerate out of the path, not for a rate it cannot reach this
+    tick. Only obstacles whose underside is below the deck get exits.
+    """
+    prox = sit.proximity
+    if prox is None:
+        return []
+    x, y, theta = q[:3].tolist()
+    c, s = math.cos(theta), math.sin(theta)
+    deck = robot.base.height
+    vertices = robot.outline_edges(params.pointed, params.alpha_mp)[:, 0].tolist()
+    v_max, omega_max, share = float(u_max[0]), float(u_max[1]), params.braking_share
+    v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
+    v0, w0 = sit.u_prev[:2].tolist()
+    radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
+    lateral = math.sin(CROSSING_ANGLE)
+    pairs = []
+    for o, ((ox, oy, oz), (vx, vy, _)) in enumerate(
+        zip(sit.obstacles.tolist(), sit.velocities.tolist(), strict=True)
+    ):
+        rho = float(radius[o])
+        speed = math.hypot(vx, vy)
+        if oz - rho >= deck or oz + rho <= 0.0 or speed < CROSSING_SPEED:
+            continue
+        dx, dy = ox - x, oy - y
+        oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
+        wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
+        outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
+        fade = 1.0 if outrun <= 0.0 else smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
+        fade *= smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
+        if fade <= 0.0:
+            continue
+        nx, ny = -wy, wx  # n̂ ⊥ ŵ
+        line, ahead = nx * oxl + ny * oyl, wx * oxl + wy * oyl
+        across = [nx * px + ny * py - line for px, py in vertices]
+        along = [wx * px + wy * py - ahead for px, py in vertices]
+        if max(along) < -rho:
+            continue  # the obstacle has passed the outline
+        r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
+        r = float(prox.r[o, -1]) + DAMPER_BUFFER
+        plus, minus = min(across) - rho, -max(across) - rho  # each side's clearance
+        if max(plus, minus) >= r:
+            continue  # the line passes r beyond the outline: nothing to clear
+        sign = 1.0 if plus >= minus else -1.0  # the side nearer across: cleared first
+        arrival = max(min(along) - rho - r_min, 0.0) / speed
+        tau = max(arrival, (r - r_min) / xi, dt)
+        if tau >= EXIT_HORIZON:
+            continue
+        tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau) / fade
+        normal = np.array([sign * (c * nx - s * ny), sign * (s * nx + c * ny), 0.0])
+        for (px, py), offset in zip(vertices, across, strict=True):
+            clearance = sign * offset - rho
+            if clearance >= r:
+                continue
+            time = tau
+            if clearance < r_min:
+                # The need at most ``share`` of the most the vertex can do along n̂ (v along
+                # the heading, ω about the centre), as the braking dampers plan, and at most
+                # its rate under the previous command plus half a tick's acceleration: an
+                # exit asks the base to accelerate out, never for more than it can this tick.
+                row_v, row_w = sign * nx, sign * (-nx * py + ny * px)  # ṡ per unit v, ω
+                capacity = share * (abs(row_v) * v_max + abs(row_w) * omega_max)
+                reach = 0.5 * dt * (abs(row_v) * v_dot + abs(row_w) * omega_dot)
+                need = min((r_min - clearance) / tau, capacity, row_v * v0 + row_w * w0 + reach)
+                time = (r_min - clearance) / max(need, MOVABLE)
+            point = np.array([x + c * px - s * py, y + s * px + c * py, 0.5 * deck])
+            pairs.append(
+                DamperPair(
+                    robot.base_body_id,
+                    point,
+                    normal,
+                    clearance,
+                    sit.velocities[o],
+                    r_min,
+                    r,
+                    o,
+                    math.inf,
+                    int(prox.distance.shape[1] - 1),
+                    time,
+                )
+            )
+    return pairs
+
+
 #: Cosine between two pairs' normals below which their obstacles may squeeze the part between
 #: them (normals more than 120° apart): :func:`squeeze_pairs`. Along the bisector of normals
 #: φ apart the part still opens both distances, at cos(φ/2) of its speed (half at 120°, none
@@ -387,7 +506,7 @@ def reverse_allowance(
     c, s = math.cos(theta), math.sin(theta)
     for pair in exits or ():
         (nx, ny, _), (px, py, _) = pair.normal.tolist(), pair.point.tolist()
-        row_v = nx * c + ny * s  # ±1: the normal is ∓ the heading
+        row_v = nx * c + ny * s  # n̂·ĥ: ±1 for a deck exit (its normal is ∓ the heading)
         if row_v >= 0.0:
             continue
         row_w = -nx * (py - y) + ny * (px - x)  # n̂·(ẑ × (P − x_b))

@@ -31,6 +31,7 @@ from ..backends import solve
 from ..closed_form import zone1_velocity
 from ..dampers import (
     braking_pairs,
+    crossing_exits,
     damper_bounds,
     exit_pairs,
     reverse_allowance,
@@ -84,6 +85,8 @@ ROTATION_COST = 1.0
 LAG_SCALE = 0.1
 
 
+#: Whether the base gets crossing exits (:func:`~mmqp.control.dampers.crossing_exits`).
+CROSSING_EXITS = True
 #: The limits whose rows are dampers, given a slack each when the tick's QP fails: against
 #: the obstacles and between the robot's own parts.
 DAMPER_LIMITS = ("ObstacleDamperLimit", "SelfCollisionLimit")
@@ -281,6 +284,8 @@ class QPSolver:
         )
         pairs = [] if bounds is None else braking_pairs(sit, bounds)
         exits = exit_pairs(sit, q, self.robot, self.params, xi, self.dt)
+        if CROSSING_EXITS:
+            exits += crossing_exits(sit, q, self.robot, self.params, self.motion.u_max, xi, self.dt)
         squeezes = squeeze_pairs(
             sit, q, self.robot, self.motion.u_max, self.params.braking_share, xi, self.dt
         )
