@@ -187,22 +187,28 @@ def exit_pairs(
         if tau >= EXIT_HORIZON:
             continue
         tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)  # 1/τ − 1/horizon: 0 at the horizon
-        pairs.append(
-            DamperPair(
-                robot.base_body_id,
-                point,
-                normal,
-                distance,
-                sit.velocities[o],
-                r_min,
-                r,
-                o,
-                math.inf,
-                int(prox.distance.shape[1] - 1),
-                tau,
-            )
-        )
+        pairs.append(_base_exit(robot, sit, o, point, normal, distance, r_min, r, tau))
     return pairs
+
+
+def _base_exit(
+    robot: Robot,
+    sit: Situation,
+    o: int,
+    point: np.ndarray,
+    normal: np.ndarray,
+    distance: float,
+    r_min: float,
+    r: float,
+    exit_time: float,
+) -> DamperPair:
+    """An exit pair of the base (its prism's column of the proximity pairs) against obstacle o."""
+    assert sit.proximity is not None
+    part = int(sit.proximity.distance.shape[1] - 1)
+    return DamperPair(
+        robot.base_body_id, point, normal, distance, sit.velocities[o], r_min, r, o, math.inf,
+        part, exit_time,
+    )  # fmt: skip
 
 
 #: Horizontal speed [m/s] below which an obstacle gets no crossing exit (:func:`crossing_exits`).
@@ -306,21 +312,7 @@ def crossing_exits(
                 need = min((r_min - clearance) / tau, capacity, row_v * v0 + row_w * w0 + reach)
                 time = (r_min - clearance) / max(need, MOVABLE)
             point = np.array([x + c * px - s * py, y + s * px + c * py, 0.5 * deck])
-            pairs.append(
-                DamperPair(
-                    robot.base_body_id,
-                    point,
-                    normal,
-                    clearance,
-                    sit.velocities[o],
-                    r_min,
-                    r,
-                    o,
-                    math.inf,
-                    int(prox.distance.shape[1] - 1),
-                    time,
-                )
-            )
+            pairs.append(_base_exit(robot, sit, o, point, normal, clearance, r_min, r, time))
     return pairs
 
 
