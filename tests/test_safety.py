@@ -346,6 +346,22 @@ def test_the_base_may_reverse_only_as_far_as_an_obstacle_needs_and_continuously(
     assert all(a == 0.0 for a, out in zip(static, outside, strict=True) if out)
 
 
+@pytest.mark.parametrize("y", [0.30, 0.311, 0.33])
+def test_a_crossing_exit_that_needs_nothing_holds_and_stays_feasible(y) -> None:
+    """An obstacle 3 m ahead coming straight down a line 1–4 cm beside the base's left side
+    (heading 1e-9 rad off that line: its crossing exits fade to a hold): the two side vertices'
+    exits ask ṡ ≥ 0, which ω = 0 meets, and the tick's QP is solved as it is. They asked for a
+    least rate of 1e-9 m/s (ω ≥ 2e-9 and ω ≤ −2e-9 rad/s), and three QPs failed on every tick
+    before the dampers were relaxed by 1e-9 m/s (stress suite base_front-0005: 4 297 ticks)."""
+    q = ROBOT.home.copy()
+    q[2] = 1e-9
+    controller = Controller(ROBOT, Params(), solver="qp")
+    command = controller.step(q, 0.0, np.array([[3.0, y, 0.49]]), np.array([[-0.46, 0.0, 0.0]]))
+    exits = [p for p in controller._solver.dampers.pairs if p.exit_time < np.inf]
+    assert len(exits) == 2 and all(abs(p.allowed_approach(0.5)) < 1e-300 for p in exits)
+    assert command.status is Status.OK, command.reason
+
+
 def test_the_reverse_allowance_never_costs_a_damper_its_hold(monkeypatch) -> None:
     """An obstacle head-on at the base's front at 0.55 m/s while the base drives towards it
     (the stress suite's base_front-0000, to the reference's end): the run keeps the margin of

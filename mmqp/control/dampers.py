@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from typing import NamedTuple
 
 import numba
@@ -211,6 +212,8 @@ def _base_exit(
     )  # fmt: skip
 
 
+#: Exit time [s] of an exit pair that holds its gap (need 0: gap/HOLD_TIME is 0 to 1e-300).
+HOLD_TIME = sys.float_info.max
 #: Horizontal speed [m/s] below which an obstacle gets no crossing exit (:func:`crossing_exits`).
 CROSSING_SPEED = 0.02
 #: Angle between the heading and an obstacle's path [rad] from which its crossing exit is at
@@ -310,7 +313,9 @@ def crossing_exits(
                 capacity = share * (abs(row_v) * v_max + abs(row_w) * omega_max)
                 reach = 0.5 * dt * (abs(row_v) * v_dot + abs(row_w) * omega_dot)
                 need = min((r_min - clearance) / tau, capacity, row_v * v0 + row_w * w0 + reach)
-                time = (r_min - clearance) / max(need, MOVABLE)
+                # A need that vanishes holds the clearance (ṡ ≥ 0), never a least rate: two
+                # vertices on one side, across the centre, then ask ω ≥ ε and ω ≤ −ε.
+                time = (r_min - clearance) / need if need > MOVABLE else HOLD_TIME
             point = np.array([x + c * px - s * py, y + s * px + c * py, 0.5 * deck])
             pairs.append(_base_exit(robot, sit, o, point, normal, clearance, r_min, r, time))
     return pairs
