@@ -432,3 +432,52 @@ def test_refine_takes_the_active_set_from_the_multipliers():
     x, verified = refine(problem, inside, duals=np.array([5e-9, 1e-12]))
     assert verified
     np.testing.assert_allclose(x, [0.0, 0.5], rtol=0, atol=1e-12)
+
+
+def test_the_arms_singularity_damping_starts_below_its_threshold() -> None:
+    """λ = 0 at the home pose (the arm's σ_min 0.35 > ε); at a nearly straight elbow,
+    √((1 − (σ/ε)²))·λ_max with σ the arm's smallest singular value there."""
+    from mmqp.control.solvers.qp import ARM_SINGULAR_DAMPING, ARM_SINGULAR_EPSILON, arm_damping
+
+    robot = mmqp.Robot.mir100_ur10()
+    assert arm_damping(robot.ee_jacobian(robot.home)) == 0.0
+    q = robot.home.copy()
+    q[3 + 2] = 0.3
+    jac = robot.ee_jacobian(q)
+    sigma = np.linalg.svd(jac[:, 2:], compute_uv=False)[-1]
+    assert sigma < ARM_SINGULAR_EPSILON
+    expected = ARM_SINGULAR_DAMPING * np.sqrt(1.0 - (sigma / ARM_SINGULAR_EPSILON) ** 2)
+    assert arm_damping(jac) == pytest.approx(expected, rel=1e-9)
+
+
+def _stretched_towards_an_unreachable_target(monkeypatch, damping: float | None) -> np.ndarray:
+    """The arm pointing to the base's left, its elbow 0.15 rad from straight; the tool's target
+    held 3 cm beyond its reach beside the base (where the base cannot go). The commands of 4 s,
+    with the arm's singularity damping λ_max ``damping`` (None: the default)."""
+    if damping is not None:
+        monkeypatch.setattr(mmqp.control.solvers.qp, "ARM_SINGULAR_DAMPING", damping)
+    robot = mmqp.Robot.mir100_ur10()
+    q = robot.home.copy()
+    q[3:] = [np.pi / 2, 1.13, 0.0, 0.34, np.pi / 2, -1.56]
+    controller = mmqp.Controller(robot, mmqp.Params(), solver="qp")
+    beside = q.copy()
+    beside[1] += 0.03
+    controller.step(beside, 0.0, np.zeros((0, 3)))  # holds the straight arm's tool pose there
+    controller.reset()
+    q[3 + 2] = 0.15
+    commands = []
+    for k in range(2000):
+        command = controller.step(q, 0.002 * (k + 1), np.zeros((0, 3)))
+        commands.append(command.u)
+        q = robot.integrate(q, command.u, 0.002)
+    return np.array(commands)
+
+
+def test_a_stretched_arm_comes_to_rest_instead_of_swinging_its_elbow(monkeypatch) -> None:
+    """Towards a target beyond the arm's reach the undamped QP swings the elbow through its
+    singularity and back at the acceleration limits for ever (measured ±1.56 rad/s); with the
+    arm's singularity damping every joint comes to rest (measured 0.014 rad/s)."""
+    damped = _stretched_towards_an_unreachable_target(monkeypatch, None)
+    assert np.abs(damped[-500:, 2:]).max() < 0.05
+    undamped = _stretched_towards_an_unreachable_target(monkeypatch, 0.0)
+    assert np.abs(undamped[-500:, 2:]).max() > 1.0  # the swing the damping removes

@@ -346,6 +346,33 @@ def test_the_base_may_reverse_only_as_far_as_an_obstacle_needs_and_continuously(
     assert all(a == 0.0 for a, out in zip(static, outside, strict=True) if out)
 
 
+@pytest.mark.parametrize(
+    "shift, expected",
+    [((0.05, 0.0), 1.0), ((0.02, 0.0), 0.352), ((-0.05, 0.0), 0.0), ((0.0, 0.05), 0.0)],
+)
+def test_the_base_may_reverse_as_far_as_the_tools_error_lies_behind_it(shift, expected) -> None:
+    """No obstacle; the tool's target held from a first tick at the home pose, then the base
+    moved by ``shift`` [m] (along, across its heading of 30°): the allowance is v_max times
+    the smooth step 3x² − 2x³ of the error's part against the heading over REVERSE_LAG's
+    0.05 m (0.352 at 2 cm), so a base that ended up beyond its target backs towards it, and
+    one behind its target, or beside it, keeps driving forward only."""
+    from mmqp.control.dampers import REVERSE_LAG
+
+    assert REVERSE_LAG == 0.05  # the figures below are the smooth step over it [m]
+    theta = np.radians(30.0)
+    heading = np.array([np.cos(theta), np.sin(theta)])
+    across = np.array([-np.sin(theta), np.cos(theta)])
+    controller = Controller(ROBOT, Params(), solver="qp")
+    q = ROBOT.home.copy()
+    q[2] = theta
+    controller.step(q, 0.0, np.zeros((0, 3)))
+    moved = q.copy()
+    moved[:2] += shift[0] * heading + shift[1] * across
+    controller.reset()
+    controller.step(moved, 0.002, np.zeros((0, 3)))
+    assert controller._solver.allowance == pytest.approx(expected * Params().v_max, abs=1e-3)
+
+
 @pytest.mark.parametrize("y", [0.30, 0.311, 0.33])
 def test_a_crossing_exit_that_needs_nothing_holds_and_stays_feasible(y) -> None:
     """An obstacle 3 m ahead coming straight down a line 1–4 cm beside the base's left side

@@ -26,10 +26,12 @@ DAMPER_BUFFER = 1e-3
 #: Largest deceleration along a pair's normal [m/s²] below which no command moves its point
 #: along that normal.
 MOVABLE = 1e-9
-#: Lag of the end effector behind its reference [m] from which the base may reverse with no
-#: obstacle asking for it, and the further lag over which that allowance grows to v_max: a
-#: base turned away from its target after an escape drives back to it instead of spinning.
-REVERSE_LAG = (0.2, 0.3)
+#: Lag of the end effector behind its reference *against the base's heading* [m] (−ĥ·e, the
+#: part of the error that reversing reduces) over which the base's reverse allowance grows
+#: from 0 to v_max with no obstacle asking for it: a base turned away from its target after
+#: an escape backs towards it instead of stretching the arm. A tool that lags along the
+#: heading (around an obstacle) or beside it gives no allowance.
+REVERSE_LAG = 0.05
 #: Time to come down beyond which an obstacle over the deck gets no exit damper [s] (a slow
 #: descent may stop). The exit rate 1/τ − 1/EXIT_HORIZON vanishes there and still closes the
 #: gap by the time the obstacle is down.
@@ -488,19 +490,17 @@ def reverse_allowance(
     reversing is e = Σ_{i>0} abs(row_i)·u_max,i + max(row_v, 0)·v_max. The allowance is v_max
     times the largest, over the pairs, of how much a reverse helps (−row_v, up to 1) times a
     smooth step of the need, from 0 at −bound = e/2 to 1 at −bound = e (over at least
-    :data:`REVERSE_WIDTH`; :attr:`DamperBounds.reverse`); and v_max once the end effector
-    lags its reference by more than
+    :data:`REVERSE_WIDTH`; :attr:`DamperBounds.reverse`); and v_max times a smooth step of
+    the end effector's lag behind its reference against the base's heading (−ĥ·e) over
     :data:`REVERSE_LAG`. The exit pairs (:func:`exit_pairs`; ``base_pose`` is the base's
     (x, y, θ)) count the same way. It does not depend on the previous command (no feedback within a tick).
     """
-    ex, ey, ez = sit.error[:3].tolist()
-    lag = math.sqrt(ex * ex + ey * ey + ez * ez)
-    start, width = REVERSE_LAG
-    allowance = smooth_step((lag - start) / width)
-    if bounds is not None:
-        allowance = max(allowance, bounds.reverse)
     x, y, theta = base_pose
     c, s = math.cos(theta), math.sin(theta)
+    ex, ey, _ = sit.error[:3].tolist()
+    allowance = smooth_step(-(ex * c + ey * s) / REVERSE_LAG)  # the lag that reversing reduces
+    if bounds is not None:
+        allowance = max(allowance, bounds.reverse)
     for pair in exits or ():
         (nx, ny, _), (px, py, _) = pair.normal.tolist(), pair.point.tolist()
         row_v = nx * c + ny * s  # n̂·ĥ: ±1 for a deck exit (its normal is ∓ the heading)

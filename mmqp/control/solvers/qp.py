@@ -12,6 +12,7 @@ import numpy as np
 import qpsolvers
 
 from ...geometry.gains import Radii, gain_end_effector, gain_repulsion
+from ...geometry.pinv import dls_damping_sq
 from ...params import Params
 from ...robot import Robot
 from ...tasks import (
@@ -83,6 +84,29 @@ ROTATION_COST = 1.0
 #: Lag of the end effector behind its reference at which the yaw cost is halved [m]: the base
 #: turning is "needed" when the tool falls behind (e.g. around an obstacle), not while it tracks.
 LAG_SCALE = 0.1
+
+
+#: Singular value of the arm's (6 × n_arm) end-effector Jacobian below which its joint
+#: velocities are damped (the variable damping of Eq. (12), for the arm alone) [m/rad and
+#: rad/rad mixed, as the Jacobian], and the largest damping λ: a cost λ·q̇_i on every arm joint
+#: against the end-effector task's residual (λ²·‖q̇‖² beside ‖J·u − ẋ*‖², damped least
+#: squares). Near a singularity of the arm (a UR's straight elbow: σ ≈ 0.24·abs(q₃)) the first-
+#: order model promises motion the arm cannot make; undamped, the elbow swung through it and
+#: back at its acceleration limits (±1.5 rad/s, 3 Hz) while the base, which can move the tool
+#: there, stood; damped, the base takes that direction over. Above ε (0.35 at the home pose)
+#: the tick is unchanged.
+ARM_SINGULAR_EPSILON = 0.1
+ARM_SINGULAR_DAMPING = 0.1
+
+
+def arm_damping(jac_ee: np.ndarray) -> float:
+    """λ of the arm's singularity damping [m/rad]: √ of Eq. (12)'s λ² with
+    :data:`ARM_SINGULAR_EPSILON` and :data:`ARM_SINGULAR_DAMPING`, σ_min that of the arm's
+    columns of ``jac_ee`` (6, nu) (0 when σ_min ≥ ε)."""
+    arm = jac_ee[:, 2:]
+    gram = arm @ arm.T if arm.shape[0] <= arm.shape[1] else arm.T @ arm
+    sigma_sq = max(float(np.linalg.eigvalsh(gram)[0]), 0.0)
+    return math.sqrt(dls_damping_sq(math.sqrt(sigma_sq), ARM_SINGULAR_EPSILON, ARM_SINGULAR_DAMPING))
 
 
 #: Whether the base gets crossing exits (:func:`~mmqp.control.dampers.crossing_exits`).
@@ -227,6 +251,8 @@ class QPSolver:
         self.smooth = VelocityTargetTask(robot.n_arm)
         self.calm = VelocityTargetTask(robot.n_arm)
         self.calm.set_velocity(np.zeros(robot.nu))
+        self.singular = VelocityTargetTask(robot.n_arm)
+        self.singular.set_velocity(np.zeros(robot.nu))
         self._yaw_mask = np.r_[0.0, 1.0, np.zeros(robot.n_arm)]
         self.nonholonomic = NonholonomicTask(model.nv)
         self.motion = AccelerationLimit.from_params(robot, params)
@@ -321,6 +347,10 @@ class QPSolver:
             return [Attempt(Status.OK, costs, hard, limits)]
         target = clik_target(sit.xdot_d, p.gains, sit.error, ee_repulsion(sit, p.v_rep))
         self.ee.set_velocity(target)
+        damping = arm_damping(sit.jac_ee)
+        if damping > 0.0:
+            self.singular.set_cost(self._arm_mask * damping)
+            costs = (*costs, self.singular)
         if p.avoidance == "null_space" and share == 0.0:
             self.ee_relaxed.set_velocity(target)
             return [
