@@ -641,3 +641,18 @@ def test_a_kernel_not_yet_in_the_cache_is_told_apart(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     fresh = importlib.import_module("fresh_module")
     assert not is_cached(fresh.twice)
+
+
+def test_the_compiled_least_singular_value_is_numpys() -> None:
+    """σ_min² of random (6, m) matrices, m = 3…8 (both Gram sides), and of a rank-deficient
+    one: the compiled kernel against numpy's SVD, to 1e-12."""
+    from mmqp.geometry.pinv import least_singular_sq
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        matrix = rng.normal(size=(6, int(rng.integers(3, 9))))
+        expected = np.linalg.svd(matrix, compute_uv=False)[-1] ** 2
+        assert least_singular_sq(matrix) == pytest.approx(expected, abs=1e-12)
+    deficient = rng.normal(size=(6, 2)) @ rng.normal(size=(2, 6))
+    assert least_singular_sq(deficient) == pytest.approx(0.0, abs=1e-12)
+    assert least_singular_sq(matrix[:, ::2]) >= 0.0  # a strided view, as the tick passes

@@ -316,13 +316,15 @@ def _allowance(obstacle, velocity) -> float:
 
 
 def test_the_base_may_reverse_only_as_far_as_an_obstacle_needs_and_continuously() -> None:
-    """Head-on at the base's front at 0.8 m/s: the allowance grows from 0 far away to nearly
-    v_max near, in small steps; a static obstacle at the same places asks for no reverse (braking
+    """Head-on at the base's front at 0.8 m/s: the allowance grows from 0 far away (more than
+    EXIT_HORIZON from its arrival: the obstacle is faster than the base reverses, so its
+    crossing exits ask the base not to drive into it once it is nearer) to nearly v_max near,
+    in small steps; a static obstacle at the same places asks for no reverse (braking
     suffices) until it is inside r_min."""
     params = Params()
     # Towards the base's pointed front, 0.3 m high, off its bisector (on it, the closest
     # point's normal jumps from the apex to a face: geometry, not the allowance).
-    xs = np.arange(1.6, 0.5, -0.005)
+    xs = np.arange(5.2, 0.5, -0.005)
     moving = np.array([_allowance([x, 0.15, 0.3], [-0.8, 0.0, 0.0]) for x in xs])
     # At most v_max times how much a reverse opens the distance (the pointed front's faces
     # are oblique: a cosine below 1).
@@ -373,19 +375,30 @@ def test_the_base_may_reverse_as_far_as_the_tools_error_lies_behind_it(shift, ex
     assert controller._solver.allowance == pytest.approx(expected * Params().v_max, abs=1e-3)
 
 
+@pytest.mark.parametrize("turn", [False, True])
 @pytest.mark.parametrize("y", [0.30, 0.311, 0.33])
-def test_a_crossing_exit_that_needs_nothing_holds_and_stays_feasible(y) -> None:
-    """An obstacle 3 m ahead coming straight down a line 1–4 cm beside the base's left side
-    (heading 1e-9 rad off that line: its crossing exits fade to a hold): the two side vertices'
-    exits ask ṡ ≥ 0, which ω = 0 meets, and the tick's QP is solved as it is. They asked for a
-    least rate of 1e-9 m/s (ω ≥ 2e-9 and ω ≤ −2e-9 rad/s), and three QPs failed on every tick
-    before the dampers were relaxed by 1e-9 m/s (stress suite base_front-0005: 4 297 ticks)."""
+def test_a_crossing_exit_that_needs_nothing_holds_and_stays_feasible(y, turn, monkeypatch) -> None:
+    """An obstacle 3 m ahead coming straight down a line 1–4 cm beside the base's left side at
+    0.46 m/s (heading 1e-9 rad off that line: its vertex exits fade to a hold): the two side
+    vertices' exits ask ṡ ≥ 0, which ω = 0 meets, and the tick's QP is solved as it is. They
+    asked for a least rate of 1e-9 m/s (ω ≥ 2e-9 and ω ≤ −2e-9 rad/s), and three QPs failed on
+    every tick before the dampers were relaxed by 1e-9 m/s (stress suite base_front-0005:
+    4 297 ticks). With the turn exit the holds hand over to it (a leeway), and the tick is
+    solved as it is too."""
+    from mmqp.control import dampers
+
+    monkeypatch.setattr(dampers, "TURN_EXITS", turn)
     q = ROBOT.home.copy()
     q[2] = 1e-9
     controller = Controller(ROBOT, Params(), solver="qp")
     command = controller.step(q, 0.0, np.array([[3.0, y, 0.49]]), np.array([[-0.46, 0.0, 0.0]]))
     exits = [p for p in controller._solver.dampers.pairs if p.exit_time < np.inf]
-    assert len(exits) == 2 and all(abs(p.allowed_approach(0.5)) < 1e-300 for p in exits)
+    vertices = [p for p in exits if abs(p.normal[1]) == 1.0 and p.normal[0] == 0.0]
+    assert len(vertices) == 2
+    if turn:  # the vertices, the turn exit and the base's centre kept from driving into it
+        assert len(exits) == 4 and all(p.allowed_approach(0.5) > 0.0 for p in vertices)
+    else:
+        assert len(exits) == 2 and all(abs(p.allowed_approach(0.5)) < 1e-300 for p in vertices)
     assert command.status is Status.OK, command.reason
 
 
@@ -645,3 +658,27 @@ def test_an_obstacle_crossing_into_the_side_of_the_base_gets_crossing_exits() ->
         sit = cmd.info["situation"]
         least = min(least, float(np.min(sit.obstacle_margin)))
     assert least > 0.0
+
+
+@pytest.mark.parametrize("y", [-0.08, 0.08])
+def test_an_obstacle_faster_than_the_base_head_on_gets_a_turn_exit(y, monkeypatch) -> None:
+    """An obstacle at 0.7 m/s (faster than the base reverses) coming straight down a line 8 cm
+    beside the base's centre line: the base turns first, the way that makes reversing carry it
+    to the nearer side (clockwise for a line to its right), and it does not turn without the
+    turn exit (``TURN_EXITS`` off), its crossing exits then only holding the clearance."""
+    from mmqp.control import dampers
+
+    def heading_after(ticks: int) -> float:
+        controller = Controller(ROBOT, Params(), solver="qp")
+        q = ROBOT.home.copy()
+        for k in range(ticks):
+            t = 0.002 * k
+            obstacle = np.array([[2.5 - 0.7 * t, y, 0.4]])
+            command = controller.step(q, t, obstacle, np.array([[-0.7, 0.0, 0.0]]))
+            q = ROBOT.integrate(q, command.u, 0.002)
+        return float(q[2])
+
+    turned = heading_after(200)
+    assert np.sign(turned) == np.sign(y) and abs(turned) > np.radians(2.0)
+    monkeypatch.setattr(dampers, "TURN_EXITS", False)
+    assert abs(heading_after(200)) < 1e-6

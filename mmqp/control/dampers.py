@@ -204,16 +204,20 @@ def _base_exit(
     r_min: float,
     r: float,
     exit_time: float,
+    leeway: float = 0.0,
 ) -> DamperPair:
     """An exit pair of the base (its prism's column of the proximity pairs) against obstacle o."""
     assert sit.proximity is not None
     part = int(sit.proximity.distance.shape[1] - 1)
     return DamperPair(
         robot.base_body_id, point, normal, distance, sit.velocities[o], r_min, r, o, math.inf,
-        part, exit_time,
+        part, exit_time, None, leeway,
     )  # fmt: skip
 
 
+#: Whether an obstacle the base cannot outrun, coming along a line near its heading, gets a
+#: turn exit (the heading turned off the line first), the vertex exits handing over to it.
+TURN_EXITS = True
 #: Exit time [s] of an exit pair that holds its gap (need 0: gap/HOLD_TIME is 0 to 1e-300).
 HOLD_TIME = sys.float_info.max
 #: Horizontal speed [m/s] below which an obstacle gets no crossing exit (:func:`crossing_exits`).
@@ -231,6 +235,7 @@ def crossing_exits(
     u_max: np.ndarray,
     xi: float,
     dt: float,
+    jerk_time: float = math.inf,
 ) -> list[DamperPair]:
     """The crossing exits: the base drives out of the path of every obstacle it cannot outrun.
 
@@ -254,6 +259,21 @@ def crossing_exits(
     command plus half a tick's acceleration (at least 0: the clearance held), so that an
     exit asks the base to accelerate out of the path, not for a rate it cannot reach this
     tick. Only obstacles whose underside is below the deck get exits.
+
+    *Turn first* (:data:`TURN_EXITS`). Along the line (abs(n̂·ĥ) small) the vertex exits can
+    only hold, and holding every vertex pins ω: the base could only back away, which an
+    obstacle faster than its reverse speed outruns. So while the heading is within
+    :data:`CROSSING_ANGLE` of the line, a *turn exit* asks the base to turn off it — the way
+    that makes driving away from the obstacle (along ŵ) carry the base to the nearer side —
+    until sin of the angle reaches sin(:data:`CROSSING_ANGLE`), within half the time τ left
+    (scaled by the outrun fade; its rate capped as the vertices' are): a pair on the front end
+    of the centre line along the base's lateral axis, rate arm·ω. The vertex exits hand over
+    to it with a leeway of (1 − angle fade) times their largest rate on their approach, so
+    that the turn is not pinned; past the angle they drive the base out of the lane. Meanwhile
+    the base's centre is kept from driving into the obstacle: it moves away along ŵ at up to
+    ``braking_share`` of its outrun v_max·abs(ŵ·ĥ), faded in by the time left and out by the
+    angle, its rate changed from the previous command's by at most half what the jerk window
+    allows (``jerk_time`` [s], the qp mode's; a braking within the limits, never a jump).
     """
     prox = sit.proximity
     if prox is None:
@@ -265,6 +285,7 @@ def crossing_exits(
     v_max, omega_max, share = float(u_max[0]), float(u_max[1]), params.braking_share
     v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
     v0, w0 = sit.u_prev[:2].tolist()
+    a0 = float(sit.a_prev[0])
     radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
@@ -279,9 +300,10 @@ def crossing_exits(
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
         wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
         outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
-        fade = 1.0 if outrun <= 0.0 else smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
-        fade *= smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
-        if fade <= 0.0:
+        fade_run = 1.0 if outrun <= 0.0 else smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
+        fade_angle = smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
+        fade = fade_run * fade_angle
+        if fade_run <= 0.0 or (fade <= 0.0 and not TURN_EXITS):
             continue
         nx, ny = -wy, wx  # n̂ ⊥ ŵ
         line, ahead = nx * oxl + ny * oyl, wx * oxl + wy * oyl
@@ -299,8 +321,57 @@ def crossing_exits(
         tau = max(arrival, (r - r_min) / xi, dt)
         if tau >= EXIT_HORIZON:
             continue
-        tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau) / fade
+        horizon_fade = 1.0 - tau / EXIT_HORIZON
+        tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)
+        if TURN_EXITS and fade_angle < 1.0 and wx != 0.0:
+            # Do not drive into it: the base's centre moves away along ŵ (the obstacle's
+            # motion) at up to share of its best outrun, faded in by the time left and the
+            # outrun and out by the angle, its rate changed from the previous command's by at
+            # most half what the jerk window allows (a braking within the limits, no jump).
+            row_v = wx  # ḋ along ŵ per unit v
+            target = share * v_max * abs(wx) * fade_run * horizon_fade * (1.0 - fade_angle)
+            # The next v within the jerk window: v0 + (a0 ± v̇_max·dt/jerk_time)·dt (half of it).
+            swing = 0.5 * v_dot * min(dt / jerk_time, 1.0)
+            need = min(target, row_v * (v0 + a0 * dt) + dt * abs(row_v) * swing)
+            away = np.array([c * wx - s * wy, s * wx + c * wy, 0.0])  # ŵ, world
+            point = np.array([x, y, 0.5 * deck])
+            time = HOLD_TIME if need <= MOVABLE else 1.0 / need
+            pair = _base_exit(robot, sit, o, point, away, r_min - 1.0, r_min, r, time,
+                              max(-need, 0.0))  # fmt: skip
+            pair.obstacle_velocity = np.zeros(3)
+            pairs.append(pair)
+        if TURN_EXITS and fade_angle < 1.0 and ny != 0.0:
+            # Turn first: the heading turned off the line by CROSSING_ANGLE, the way that
+            # makes driving away from the obstacle (along ŵ: reversing from one head-on)
+            # carry the base to the nearer side, within half the time left.
+            turn = sign
+            gain = abs(wx)  # d(sin of the angle)/dt per rad/s
+            angle = -turn * wy * math.copysign(1.0, wx)  # grows as the base turns by `turn`
+            deficit = lateral - angle
+            if deficit > 0.0 and gain > 0.0:
+                arm = max(px for px, _ in vertices)
+                t_turn = max(0.5 * tau / fade_run, dt)
+                need = min(
+                    arm * deficit / (gain * t_turn),
+                    share * arm * omega_max,
+                    max(arm * turn * w0 + 0.5 * dt * arm * omega_dot, 0.0),
+                )
+                time = arm * deficit / gain / need if need > MOVABLE else HOLD_TIME
+                # A pair on the front end of the centre line along the base's lateral axis:
+                # its rate is arm·ω (v moves it along the heading), its gap the turn still to
+                # make. Like every pair it feeds forward its obstacle's velocity along its
+                # normal: once the base has turned, a faster obstacle asks a faster turn.
+                point = np.array([x + c * arm, y + s * arm, 0.5 * deck])
+                lateral_dir = np.array([-s * turn, c * turn, 0.0])
+                pairs.append(
+                    _base_exit(robot, sit, o, point, lateral_dir,
+                               r_min - arm * deficit / gain, r_min, r, time)
+                )  # fmt: skip
+        if fade <= 0.0:
+            continue
+        tau = tau / fade
         normal = np.array([sign * (c * nx - s * ny), sign * (s * nx + c * ny), 0.0])
+        leeway_share = (1.0 - fade_angle) if TURN_EXITS else 0.0
         for (px, py), offset in zip(vertices, across, strict=True):
             clearance = sign * offset - rho
             if clearance >= r:
@@ -318,8 +389,12 @@ def crossing_exits(
                 # A need that vanishes holds the clearance (ṡ ≥ 0), never a least rate: two
                 # vertices on one side, across the centre, then ask ω ≥ ε and ω ≤ −ε.
                 time = (r_min - clearance) / need if need > MOVABLE else HOLD_TIME
+            row_v, row_w = sign * nx, sign * (-nx * py + ny * px)
+            leeway = leeway_share * (abs(row_v) * v_max + abs(row_w) * omega_max)
             point = np.array([x + c * px - s * py, y + s * px + c * py, 0.5 * deck])
-            pairs.append(_base_exit(robot, sit, o, point, normal, clearance, r_min, r, time))
+            pairs.append(
+                _base_exit(robot, sit, o, point, normal, clearance, r_min, r, time, leeway)
+            )
     return pairs
 
 

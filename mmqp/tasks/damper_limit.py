@@ -33,6 +33,8 @@ class DamperPair:
             pair.
         row: (nv,) n̂ᵀJ_P at the tick's configuration if already known (the proximity pass
             computes it), else None: :meth:`ObstacleDamperLimit.rows` computes it.
+        leeway: For an exit pair, how much faster than gap/exit_time P may approach, in
+            [m/s] (a crossing exit handing over to the turn exit); 0 for every other pair.
     """
 
     body_id: int
@@ -47,6 +49,7 @@ class DamperPair:
     part: int = 0
     exit_time: float = math.inf
     row: np.ndarray | None = None
+    leeway: float = 0.0
 
     def allowed_approach(self, xi: float) -> float:
         """How fast P may approach the obstacle in [m/s]: the velocity damper's
@@ -56,7 +59,7 @@ class DamperPair:
         inside r_min: P must cover the gap before the obstacle is down)."""
         gap = self.distance - self.r_min
         if self.exit_time < math.inf:
-            return gap / self.exit_time
+            return gap / self.exit_time + self.leeway
         linear = xi * gap / (self.r - self.r_min)
         if gap <= 0.0 or self.deceleration == math.inf:
             return linear

@@ -12,7 +12,7 @@ import numpy as np
 import qpsolvers
 
 from ...geometry.gains import Radii, gain_end_effector, gain_repulsion
-from ...geometry.pinv import dls_damping_sq
+from ...geometry.pinv import dls_damping_sq, least_singular_sq
 from ...params import Params
 from ...robot import Robot
 from ...tasks import (
@@ -103,10 +103,8 @@ def arm_damping(jac_ee: np.ndarray) -> float:
     """λ of the arm's singularity damping [m/rad]: √ of Eq. (12)'s λ² with
     :data:`ARM_SINGULAR_EPSILON` and :data:`ARM_SINGULAR_DAMPING`, σ_min that of the arm's
     columns of ``jac_ee`` (6, nu) (0 when σ_min ≥ ε)."""
-    arm = jac_ee[:, 2:]
-    gram = arm @ arm.T if arm.shape[0] <= arm.shape[1] else arm.T @ arm
-    sigma_sq = max(float(np.linalg.eigvalsh(gram)[0]), 0.0)
-    return math.sqrt(dls_damping_sq(math.sqrt(sigma_sq), ARM_SINGULAR_EPSILON, ARM_SINGULAR_DAMPING))
+    sigma = math.sqrt(least_singular_sq(jac_ee[:, 2:]))
+    return math.sqrt(dls_damping_sq(sigma, ARM_SINGULAR_EPSILON, ARM_SINGULAR_DAMPING))
 
 
 #: Whether the base gets crossing exits (:func:`~mmqp.control.dampers.crossing_exits`).
@@ -311,7 +309,9 @@ class QPSolver:
         pairs = [] if bounds is None else braking_pairs(sit, bounds)
         exits = exit_pairs(sit, q, self.robot, self.params, xi, self.dt)
         if CROSSING_EXITS:
-            exits += crossing_exits(sit, q, self.robot, self.params, self.motion.u_max, xi, self.dt)
+            exits += crossing_exits(
+                sit, q, self.robot, self.params, self.motion.u_max, xi, self.dt, JERK_TIME
+            )
         squeezes = squeeze_pairs(
             sit, q, self.robot, self.motion.u_max, self.params.braking_share, xi, self.dt
         )
