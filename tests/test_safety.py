@@ -682,3 +682,34 @@ def test_an_obstacle_faster_than_the_base_head_on_gets_a_turn_exit(y, monkeypatc
     assert np.sign(turned) == np.sign(y) and abs(turned) > np.radians(2.0)
     monkeypatch.setattr(dampers, "TURN_EXITS", False)
     assert abs(heading_after(200)) < 1e-6
+
+
+def test_the_squeeze_exits_best_direction_is_the_eight_direction_search() -> None:
+    """The vectorised search of the squeeze exit's direction across the line
+    gives the plain loop's answer exactly (the eight directions over half a turn, the first
+    fastest within 1e-12, signed as the offset), on random Jacobians, lines and offsets."""
+    import math
+
+    from mmqp.control.dampers import _best_across
+
+    def reference(jac, w, u_max, offset):
+        helper = np.array([0.0, 0.0, 1.0]) if abs(w[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        e1 = np.cross(w, helper)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(w, e1)
+        best, speed = e1, -1.0
+        for angle in np.arange(8) * (np.pi / 8):
+            e = math.cos(angle) * e1 + math.sin(angle) * e2
+            v = float(np.sum(np.abs(e @ jac) * u_max))
+            if v > speed + 1e-12:
+                best, speed = e, v
+        return -best if float(best @ offset) < 0.0 else best
+
+    rng = np.random.default_rng(3)
+    u_max = Params().u_max(ROBOT.n_arm)
+    for k in range(300):
+        jac = rng.normal(size=(3, ROBOT.nu))
+        w = rng.normal(size=3) if k % 3 else np.array([0.0, 0.1, 1.0])  # both helper axes
+        w /= np.linalg.norm(w)
+        offset = rng.normal(size=3)
+        assert np.array_equal(_best_across(jac, w, u_max, offset), reference(jac, w, u_max, offset))

@@ -480,7 +480,7 @@ def squeeze_pairs(
         body = int(prox.body[part])
         tau = float(found[part, 2])
         line = sit.obstacles[b] - sit.obstacles[a]
-        w = line / float(np.linalg.norm(line))
+        w = line / math.sqrt(float(line @ line))  # np.linalg.norm's own sum, without its call
         nearer = a if margin[a, part] <= margin[b, part] else b
         point = prox.point[nearer, part]
         r_lat = max(float(prox.r_min[a, part]), float(prox.r_min[b, part])) + DAMPER_BUFFER
@@ -489,7 +489,7 @@ def squeeze_pairs(
         if tau >= SQUEEZE_HORIZON:
             continue
         offset = (point - sit.obstacles[a]) - float((point - sit.obstacles[a]) @ w) * w
-        lateral = float(np.linalg.norm(offset))
+        lateral = math.sqrt(float(offset @ offset))
         # Faded in both ways: a part inside the band must leave at (r_lat − l)·(1/τ − 1/H), a
         # need 0 at the horizon; a part outside may approach at (l − r_lat)·(1/τ + 1/(H − τ)),
         # unbounded at the horizon. Both tend to the gap over τ as the squeeze closes, and to
@@ -500,7 +500,7 @@ def squeeze_pairs(
             rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
         lean = _best_across(robot.jacobian_u(q, body, point), w, u_max, offset)
         direction = offset + SQUEEZE_LEAN * lean
-        normal = direction / float(np.linalg.norm(direction))
+        normal = direction / math.sqrt(float(direction @ direction))
         exits.append(
             DamperPair(
                 body,
@@ -524,17 +524,25 @@ def _best_across(
 ) -> np.ndarray:
     """The unit direction across the line (⊥ w) along which a point of Jacobian ``jac`` (3, nu)
     escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ, signed as ``offset`` (eight directions tried)."""
-    helper = np.array([0.0, 0.0, 1.0]) if abs(w[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    e1 = np.cross(w, helper)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(w, e1)
-    best, speed = e1, -1.0
-    for angle in np.arange(8) * (np.pi / 8):  # half a turn: ±e give the same speed
-        e = math.cos(angle) * e1 + math.sin(angle) * e2
-        v = float(np.sum(np.abs(e @ jac) * u_max))
+    wx, wy, wz = w.tolist()
+    hx, hy, hz = (0.0, 0.0, 1.0) if abs(wz) < 0.9 else (1.0, 0.0, 0.0)
+    e1 = np.array([wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx])  # w × helper
+    e1 /= math.sqrt(float(e1 @ e1))
+    ax, ay, az = e1.tolist()
+    e2 = np.array([wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax])  # w × e1
+    # Half a turn (±e give the same speed), the eight directions in one product.
+    directions = _COS8[:, None] * e1 + _SIN8[:, None] * e2
+    speeds = (np.abs(directions @ jac) @ u_max).tolist()
+    best, speed = 0, -1.0
+    for k, v in enumerate(speeds):
         if v > speed + 1e-12:
-            best, speed = e, v
-    return -best if float(best @ offset) < 0.0 else best
+            best, speed = k, v
+    e = directions[best]
+    return -e if float(e @ offset) < 0.0 else e
+
+
+_ANGLES8 = np.arange(8) * (np.pi / 8)
+_COS8, _SIN8 = np.cos(_ANGLES8), np.sin(_ANGLES8)
 
 
 def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
