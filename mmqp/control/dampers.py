@@ -282,6 +282,7 @@ def crossing_exits(
     c, s = math.cos(theta), math.sin(theta)
     deck = robot.base.height
     vertices = robot.outline_edges(params.pointed, params.alpha_mp)[:, 0].tolist()
+    arm = max(px for px, _ in vertices)  # the outline's front end on its centre line [m]
     v_max, omega_max, share = float(u_max[0]), float(u_max[1]), params.braking_share
     v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
     v0, w0 = sit.u_prev[:2].tolist()
@@ -349,7 +350,6 @@ def crossing_exits(
             angle = -turn * wy * math.copysign(1.0, wx)  # grows as the base turns by `turn`
             deficit = lateral - angle
             if deficit > 0.0 and gain > 0.0:
-                arm = max(px for px, _ in vertices)
                 t_turn = max(0.5 * tau / fade_run, dt)
                 need = min(
                     arm * deficit / (gain * t_turn),

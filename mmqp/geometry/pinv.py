@@ -78,7 +78,10 @@ def smallest_singular_value(jac: np.ndarray) -> float:
 def least_singular_sq(matrix: np.ndarray) -> float:  # pragma: no cover (compiled)
     """σ_min² of a (k, m) matrix over its min(k, m) singular values: the least eigenvalue of
     the smaller Gram matrix (at least 0). One compiled call (~3 µs for 6 × 6, a third of
-    numpy's SVD), for the qp mode's tick."""
+    numpy's SVD), for the qp mode's tick. The Gram matrix squares the condition number, so
+    σ_min is good to ~1e-8·σ_max here, enough for the arm's damping threshold (0.1); Eq. (12)'s
+    own σ_min (ε = 1e-3, the closed form's tests at 1e-12) keeps
+    :func:`smallest_singular_value`'s SVD."""
     a = np.ascontiguousarray(matrix)
     gram = a @ a.T if a.shape[0] <= a.shape[1] else a.T @ a
     return max(np.linalg.eigvalsh(gram)[0], 0.0)
