@@ -92,13 +92,32 @@ def _brute_force(robot, q, points, cutoff):
     return np.where(found, best, -1), np.where(found, distance.min(axis=0), np.inf)
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_cloud_kernel_equals_brute_force(robot, seed):
+def _cloud(kind, rng, centre):
+    """(n, 3) a test cloud [m] around the base at ``centre`` (x, y): a box of uniform points
+    reaching below the floor and into the base, a person, a wall (flat: no extent in x), one
+    point repeated, or a shuffled cloud of every point twice (exact ties)."""
+    offset = np.array([*centre, 0.0])
+    if kind == "box":
+        return rng.uniform([-1.5, -1.5, -0.2], [1.5, 1.5, 2.0], (3000, 3)) + offset
+    if kind == "person":
+        return person_points(5000) + offset + [0.8, 0.2, 0.0]
+    if kind == "wall":
+        return np.c_[np.full(4000, 0.9), rng.uniform(-2, 2, 4000), rng.uniform(0, 2, 4000)] + offset
+    if kind == "one point":
+        return np.tile([0.6, 0.1, 1.0], (50, 1)) + offset
+    twice = np.repeat(rng.uniform([-1.5, -1.5, 0.0], [1.5, 1.5, 2.0], (1500, 3)), 2, axis=0)
+    return twice[rng.permutation(len(twice))] + offset
+
+
+@pytest.mark.parametrize("kind", ["box", "person", "wall", "one point", "twice"])
+@pytest.mark.parametrize("seed", range(3))
+def test_cloud_kernel_equals_brute_force(robot, seed, kind):
+    """The grid search finds each part's nearest point, the first on a tie, in any cloud."""
     rng = np.random.default_rng(seed)
     q = robot.home.copy()
     q[:3] = rng.uniform(-0.5, 0.5, 3)
     q[3:] += rng.uniform(-0.5, 0.5, robot.n_arm)
-    points = rng.uniform([-1.5, -1.5, -0.2], [1.5, 1.5, 2.0], (3000, 3)) + np.array([*q[:2], 0.0])
+    points = np.ascontiguousarray(_cloud(kind, rng, q[:2]))
     cutoff = 0.4
     params = mmqp.Params()
     robot.update(q)
@@ -115,7 +134,9 @@ def test_cloud_kernel_equals_brute_force(robot, seed):
     np.testing.assert_array_equal(near.point, index)
     np.testing.assert_allclose(near.distance, distance, atol=1e-12)
     assert (near.distance[: len(robot.segment_sites)] >= 0.0).all()
-    assert near.distance[len(robot.segment_sites)] < 0.0  # points inside the base prism
+    if kind == "box":
+        assert near.distance[len(robot.segment_sites)] < 0.0  # points inside the base prism
+    assert (near.point >= 0).sum() >= 1
 
 
 def test_cloud_points_far_away_are_not_seen(robot):

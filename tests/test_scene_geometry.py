@@ -83,6 +83,38 @@ def test_witnesses_are_each_parts_nearest_surface_point(robot, scene_file):
     assert len(found.keys) == len(set(found.keys.tolist()))
 
 
+def test_the_probes_sit_on_the_robots_parts(robot, scene_file):
+    """The compiled placement puts each probe where its part is: the segments' capsules on
+    their axes, the base prism's mesh at the base pose, the end effector's at the tool."""
+    distances = SceneDistances(Scene(scene_file), robot, mmqp.Params())
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = robot.home.copy()
+        q[:3] = rng.uniform([-2.0, -2.0, -np.pi], [2.0, 2.0, np.pi])
+        q[3:] += rng.uniform(-1.0, 1.0, robot.n_arm)
+        distances._place(robot.update(q))
+        segments = robot.segments(q)
+        first, n_seg = distances._probes[0], len(segments)
+        xpos, xmat = distances.data.geom_xpos, distances.data.geom_xmat.reshape(-1, 3, 3)
+        for j, (a, b) in enumerate(segments):
+            g = first + j
+            np.testing.assert_allclose(xpos[g], (a + b) / 2, atol=1e-12)
+            axis = xmat[g][:, 2] * distances.model.geom_size[g, 1]  # z axis × half length
+            np.testing.assert_allclose(xpos[g] + axis, b, atol=1e-12)
+        c, s = np.cos(q[2]), np.sin(q[2])
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        base = first + n_seg
+        np.testing.assert_allclose(
+            xpos[base], rot @ distances._mesh_pos + [q[0], q[1], 0.0], atol=1e-12
+        )
+        np.testing.assert_allclose(xmat[base], rot @ distances._mesh_mat, atol=1e-12)
+        corners = distances._vertices[n_seg, : len(distances._base_vertices)]
+        np.testing.assert_allclose(
+            corners, distances._base_vertices @ rot.T + [q[0], q[1], 0.0], atol=1e-12
+        )
+        np.testing.assert_allclose(xpos[base + 1], robot.ee_pose(q)[:3, 3], atol=1e-12)
+
+
 def test_no_witness_beyond_the_cut_off(robot, scene_file):
     distances = SceneDistances(Scene(scene_file), robot, mmqp.Params())
     q = robot.home.copy()

@@ -6,8 +6,10 @@ import math
 from typing import NamedTuple
 
 import mujoco
+import numba
 import numpy as np
 
+from .._jit import array_in, kernel
 from ..geometry.boxes import part_box_gaps, segment_frames
 from ..params import Params
 from ..robot import Robot
@@ -103,6 +105,11 @@ class SceneDistances:
         self._vertices = np.zeros((n_parts, max(2, len(base_vertices)), 3))
         self._counts = np.array([2] * n_seg + [len(base_vertices), 1], dtype=np.int64)
         self._base_vertices = base_vertices
+        #: Each (part, geom) pair by its key part·G + geom: the part's probe, the geom's id.
+        self._pairs = (
+            np.repeat(self._probes, self._n_geom).tolist(),
+            (self._geom_ids * n_parts) if self._n_geom else [],
+        )
 
     @property
     def n_parts(self) -> int:
@@ -112,24 +119,26 @@ class SceneDistances:
     def _place(self, q: np.ndarray) -> None:
         """Put the probes where the robot's parts are at q (the robot's kinematics at q)."""
         robot = self.robot
-        segments = robot.site_positions_view(q)[robot.segment_sites]  # (n_seg, 2, 3)
-        n_seg = len(segments)
-        self._vertices[:n_seg, :2] = segments
-        centre, mat, half = segment_frames(segments)
-        first = self._probes[0]  # the segments' probes are consecutive
-        self._xpos[first : first + n_seg] = centre
-        self._xmat[first : first + n_seg] = mat
-        self._size[first : first + n_seg, 1] = half
-        bx, by, theta = q[:3].tolist()
+        sites = robot.site_positions_view(q)
+        x, y, theta = q[:3].tolist()
         c, s = math.cos(theta), math.sin(theta)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        offset = np.array([bx, by, 0.0])
-        self._xpos[self._base_probe] = rot @ self._mesh_pos + offset
-        self._xmat[self._base_probe] = (rot @ self._mesh_mat).ravel()
-        self._vertices[n_seg, : len(self._base_vertices)] = self._base_vertices @ rot.T + offset
-        p_ee = robot.data.site_xpos[robot.ee_site_id]
-        self._xpos[self._probes[-1]] = p_ee
-        self._vertices[n_seg + 1, 0] = p_ee
+        _place_probes(
+            sites,
+            robot.segment_sites,
+            sites[robot.ee_site_id],
+            x,
+            y,
+            c,
+            s,
+            self._mesh_pos,
+            self._mesh_mat,
+            self._base_vertices,
+            self._probes[0],
+            self._xpos,
+            self._xmat,
+            self._size,
+            self._vertices,
+        )
 
     def witnesses(self, q: np.ndarray, cutoff: float) -> Witnesses:
         """Each (part, geom) pair's nearest point on the geom, for the pairs nearer than
@@ -149,21 +158,88 @@ class SceneDistances:
             scene.box_half,
             scene.is_plane,
         )  # (n_parts, G)
-        parts, geoms = np.nonzero(gaps < cutoff)
-        if not len(parts):
+        near = np.flatnonzero(gaps < cutoff).tolist()  # part·G + geom, part-major
+        if not near:
             return NO_WITNESS
-        model, data, fromto = self.model, self.data, self._fromto
-        points, keys = [], []
-        for p, g in zip(parts.tolist(), geoms.tolist(), strict=True):
-            d = mujoco.mj_geomDistance(
-                model, data, self._probes[p], self._geom_ids[g], cutoff, fromto
-            )
-            if d < cutoff:
-                xyz = fromto[3:].tolist()
-                if xyz in points:  # the same point for two parts (a corner): one obstacle
-                    continue
-                points.append(xyz)
-                keys.append(p * self._n_geom + g)
+        model, data, fromto, probes, geoms = self.model, self.data, self._fromto, *self._pairs
+        points, keys, seen = [], [], set()
+        for key in near:
+            d = mujoco.mj_geomDistance(model, data, probes[key], geoms[key], cutoff, fromto)
+            xyz = fromto[3], fromto[4], fromto[5]
+            if d >= cutoff or xyz in seen:  # a point two parts share (a corner): once
+                continue
+            seen.add(xyz)
+            points.append(xyz)
+            keys.append(key)
         if not points:
             return NO_WITNESS
         return Witnesses(np.array(points), np.array(keys, dtype=np.int64))
+
+
+@kernel(
+    numba.void(
+        array_in(2),
+        array_in(2, numba.int64),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(1),
+        array_in(2),
+        array_in(2),
+        numba.int64,
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
+        numba.float64[:, :, ::1],
+    )
+)
+def _place_probes(
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    p_ee: np.ndarray,
+    x: float,
+    y: float,
+    c: float,
+    s: float,
+    mesh_pos: np.ndarray,
+    mesh_mat: np.ndarray,
+    base_vertices: np.ndarray,
+    first: int,
+    xpos: np.ndarray,
+    xmat: np.ndarray,
+    size: np.ndarray,
+    vertices: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """The probes' poses (``xpos``, ``xmat``; the capsules' half lengths in ``size``) and the
+    parts' vertices, written in place: the segments' capsules (probes ``first`` onwards), the
+    base prism's mesh (``mesh_pos``, ``mesh_mat`` its pose in the base frame) at the base
+    pose (x, y) and (cos θ, sin θ) = (c, s), the end effector last."""
+    n_seg = segment_sites.shape[0]
+    segments = np.empty((n_seg, 2, 3))
+    for j in range(n_seg):
+        for k in range(2):
+            for i in range(3):
+                segments[j, k, i] = sites[segment_sites[j, k], i]
+                vertices[j, k, i] = segments[j, k, i]
+    centre, mat, half = segment_frames(segments)
+    for j in range(n_seg):
+        xpos[first + j] = centre[j]
+        xmat[first + j] = mat[j]
+        size[first + j, 1] = half[j]
+    base = first + n_seg
+    for i in range(3):  # Rz(θ)·mesh_pos + (x, y, 0) and Rz(θ)·mesh_mat, row i
+        rx, ry, rz = (c, -s, 0.0) if i == 0 else (s, c, 0.0) if i == 1 else (0.0, 0.0, 1.0)
+        xpos[base, i] = rx * mesh_pos[0] + ry * mesh_pos[1] + rz * mesh_pos[2]
+        xpos[base, i] += x if i == 0 else y if i == 1 else 0.0
+        for k in range(3):
+            xmat[base, 3 * i + k] = rx * mesh_mat[0, k] + ry * mesh_mat[1, k] + rz * mesh_mat[2, k]
+    for v in range(base_vertices.shape[0]):
+        bx, by, bz = base_vertices[v, 0], base_vertices[v, 1], base_vertices[v, 2]
+        vertices[n_seg, v, 0] = c * bx - s * by + x
+        vertices[n_seg, v, 1] = s * bx + c * by + y
+        vertices[n_seg, v, 2] = bz
+    for i in range(3):
+        xpos[base + 1, i] = p_ee[i]
+        vertices[n_seg + 1, 0, i] = p_ee[i]

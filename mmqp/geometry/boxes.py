@@ -77,20 +77,19 @@ def _gaps(
     return out
 
 
-def segment_frames(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+@kernel(
+    numba.types.Tuple((numba.float64[:, :], numba.float64[:, :], numba.float64[:]))(array_in(3))
+)
+def segment_frames(
+    segments: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
     """Each segment as a capsule's pose: (n, 3) midpoints [m], (n, 9) row-major rotations
-    whose z axis runs along the segment, (n,) half lengths [m].
+    whose z axis runs along the segment, (n,) half lengths [m] (compiled: callable from the
+    other kernels).
 
     Args:
         segments: (n, 2, 3) endpoints in [m].
     """
-    return _frames(segments)
-
-
-@kernel(
-    numba.types.Tuple((numba.float64[:, :], numba.float64[:, :], numba.float64[:]))(array_in(3))
-)
-def _frames(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
     n = segments.shape[0]
     centre = np.empty((n, 3))
     mat = np.empty((n, 9))

@@ -312,7 +312,7 @@ def prism_distances(
     return PrismDistances(*_prism_distances(points, outline, x, y, theta, height))
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def outline_nearest(
     px: float, py: float, edges: np.ndarray
 ) -> tuple[bool, float, float, float, float, float]:  # pragma: no cover (compiled)
