@@ -104,13 +104,20 @@ def test_proximity_rows_are_the_point_jacobians_along_the_normals() -> None:
 def test_the_compiled_pair_summaries_are_their_definitions() -> None:
     """The kernels' per-obstacle worst pair, end-effector radii and damper bounds equal their
     definitions written out in numpy, on random states with moving obstacles."""
-    from mmqp.control.dampers import BRAKING_FLOOR, DAMPER_BUFFER, MOVABLE, damper_bounds
+    from mmqp.control.dampers import (
+        BRAKING_FLOOR,
+        BRAKING_REACH,
+        DAMPER_BUFFER,
+        MOVABLE,
+        _braking_speed,
+        damper_bounds,
+    )
     from mmqp.control.proximity import ee_pairs
     from mmqp.geometry.gains import safety_radii
 
     rng = np.random.default_rng(11)
     params = Params()
-    u_max = params.u_max(ROBOT.n_arm)
+    u_max, u_dot_max = params.u_max(ROBOT.n_arm), params.u_dot_max(ROBOT.n_arm)
     for _ in range(30):
         q = ROBOT.home.copy()
         q[:3] = rng.uniform([-1, -1, -np.pi], [1, 1, np.pi])
@@ -137,22 +144,93 @@ def test_the_compiled_pair_summaries_are_their_definitions() -> None:
             np.testing.assert_allclose(radii[o], expected, atol=1e-15)
         # The braking-aware dampers.
         dt, xi, share = 0.002, 0.5, params.braking_share
-        bounds = damper_bounds(prox, velocities, xi, share, u_prev, u_max, dt)
+        bounds = damper_bounds(prox, velocities, xi, share, u_prev, u_max, dt, u_dot_max)
         r_min = prox.r_min + DAMPER_BUFFER
         gap = prox.distance - r_min
-        decel = np.maximum(share * prox.deceleration, BRAKING_FLOOR)
-        linear = xi * gap / (prox.r - prox.r_min)
-        allowed = np.where(
-            gap > 0, np.minimum(linear, np.sqrt(2 * decel * np.maximum(gap, 0))), linear
+        brake = np.zeros_like(gap)
+        for o, j in zip(*np.nonzero(gap > 0), strict=True):
+            speed = _braking_speed(gap[o, j], prox.rows[o, j], u_prev, u_max, u_dot_max, share)
+            far = np.sqrt(2 * share * prox.deceleration[o, j] * max(gap[o, j] - BRAKING_REACH, 0))
+            brake[o, j] = max(speed, far, np.sqrt(2 * BRAKING_FLOOR * gap[o, j]))
+        decel = np.where(
+            gap > 0,
+            brake**2 / (2 * np.where(gap > 0, gap, 1.0)),
+            np.maximum(share * prox.deceleration, BRAKING_FLOOR),
         )
+        linear = xi * gap / (prox.r - prox.r_min)
+        allowed = np.where(gap > 0, np.minimum(linear, brake), linear)
         bound = allowed - np.einsum("nmi,ni->nm", prox.normal, velocities)
         reach = -(prox.rows @ u_prev) + prox.deceleration * dt
         np.testing.assert_allclose(bounds.r_min, r_min, atol=1e-15)
-        np.testing.assert_allclose(bounds.deceleration, decel, atol=1e-15)
+        np.testing.assert_allclose(bounds.deceleration, decel, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(bounds.bound, bound, atol=1e-12)
         decided = np.abs(reach - (bound - 1e-9)) > 1e-12  # away from the threshold
         binds = (prox.deceleration > MOVABLE) & (reach >= bound - 1e-9)
         np.testing.assert_array_equal(bounds.binds[decided], binds[decided])
+
+
+def _braking_speed_by_definition(gap, rows, u_prev, u_max, u_dot_max, share):
+    """The fastest relative approach w0 from which the point stops within gap, by bisection:
+    component k adds min(ρ_k·t, Δ_k) to the escape by time t (ρ_k = share·|rows_k|·u̇_max,k,
+    Δ_k = |rows_k|·u_max,k − rows_k·u_prev,k), w(t) = w0 − Σ_k min(ρ_k·t, Δ_k), and the
+    distance covered is ∫ w dt up to w = 0 (exact per component)."""
+    rate = share * np.abs(rows) * u_dot_max
+    room = np.maximum(np.abs(rows) * u_max - rows * u_prev, 0.0)
+    rate, room = rate[(rate > 0) & (room > 0)], room[(rate > 0) & (room > 0)]
+    if not rate.size:
+        return 0.0
+    end = room / rate
+
+    def stopping_distance(w0):
+        lo, hi = 0.0, float(end.max())
+        for _ in range(60):  # the time t at which Σ min(ρ t, Δ) = w0
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if np.minimum(rate * mid, room).sum() < w0 else (lo, mid)
+        t = hi
+        gained = np.where(t <= end, rate * t * t / 2, room**2 / (2 * rate) + room * (t - end))
+        return w0 * t - gained.sum()
+
+    lo, hi = 0.0, float(room.sum())
+    if stopping_distance(hi) <= gap:
+        return hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stopping_distance(mid) <= gap else (lo, mid)
+    return lo
+
+
+def test_the_braking_speed_counts_each_command_component_until_its_velocity_limit() -> None:
+    """The braking curve of a damper: a joint already escaping at its limit adds nothing, the
+    command's components saturate one after another, and the kernel's speed is the one its
+    definition gives (bisection on the stopping distance) on random states."""
+    from mmqp.control.dampers import _braking_speed
+
+    params = Params()
+    u_max, a = params.u_max(ROBOT.n_arm), params.u_dot_max(ROBOT.n_arm)
+    share, gap = 0.5, 0.05
+    rows = np.zeros(ROBOT.nu)
+    rows[2] = 0.3  # one joint moves the point along the normal, 0.3 m/s per rad/s
+    free = _braking_speed(gap, rows, np.zeros(ROBOT.nu), u_max, a, share)
+    assert free == pytest.approx(np.sqrt(2 * share * 0.3 * a[2] * gap), rel=1e-12)
+    escaping = np.zeros(ROBOT.nu)
+    escaping[2] = u_max[2]  # already at its limit, away from the obstacle
+    assert _braking_speed(gap, rows, escaping, u_max, a, share) == 0.0
+    rows[0] = -0.4  # and the base, driving forward towards the obstacle at 0.5 m/s
+    driving = escaping.copy()
+    driving[0] = 0.5
+    slow = _braking_speed(gap, rows, driving, u_max, a, share)
+    assert 0.0 < slow < np.sqrt(2 * share * 0.4 * a[0] * gap) + 1e-12
+    rng = np.random.default_rng(5)
+    for _ in range(150):
+        rows = rng.normal(0.0, 0.3, ROBOT.nu) * (rng.random(ROBOT.nu) < 0.8)
+        u_prev = rng.uniform(-1, 1, ROBOT.nu) * u_max
+        if rng.random() < 0.4:  # some components at their limits, several saturating together
+            u_prev = np.sign(rows) * u_max * (rng.random(ROBOT.nu) < 0.5)
+        gap = 10 ** rng.uniform(-4, 0)
+        speed = _braking_speed(gap, rows, u_prev, u_max, a, share)
+        expected = _braking_speed_by_definition(gap, rows, u_prev, u_max, a, share)
+        assert speed == pytest.approx(expected, rel=1e-9, abs=1e-12)
+        assert speed <= np.sqrt(2 * share * (np.abs(rows) * a).sum() * gap) + 1e-12
 
 
 def test_each_pair_gets_its_own_r_min_from_its_closing_speed() -> None:
@@ -420,6 +498,21 @@ def test_the_reverse_allowance_never_costs_a_damper_its_hold(monkeypatch) -> Non
     # the crossing exits, which hold the base's clearance from the obstacle's path).
     assert margin > -3e-3
     assert np.min(limited.log["u"][:, 0]) < -0.3  # it does reverse
+
+
+def test_a_forearm_escaping_a_fast_crossing_brakes_within_its_joints_velocity_limits() -> None:
+    """An obstacle crossing the forearm's path at 0.79 m/s (the stress suite's
+    crossing_forearm-0028): the escape spends the joints' speed within a few hundredths of a
+    second and must take the rest from a base braking at 1 m/s²; dampers that count each
+    component until its velocity limit start braking in time. With the braking curve of the
+    joints' accelerations alone the forearm went 5.4 mm into r_min, its dampers relaxed for 80
+    ticks."""
+    scene = scenes.generate("crossing_forearm", 29, 0, ROBOT)[28]
+    result = mmqp.simulate(scene.scenario, solver="qp", robot=ROBOT)
+    assert scene.avoidable
+    assert result.metrics["min_margin_to_r_min"] > 0.0
+    assert result.metrics["final_position_error"] <= scene.scenario.goal_tolerance
+    assert result.metrics["chatter_ticks"] == 0
 
 
 @pytest.mark.parametrize("start, bound", [(0.3, "upper"), (-0.05, "reverse")])

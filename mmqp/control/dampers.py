@@ -20,6 +20,13 @@ from .situation import Situation, smooth_step
 #: the normal (the base's side beside its centre), the robot can neither approach nor escape
 #: there; the floor keeps a slowly approaching obstacle far away from making the QP infeasible.
 BRAKING_FLOOR = 0.1
+#: Gap [m] beyond r_min within which a braking damper counts its command components'
+#: velocity limits (:func:`_braking_speed`); beyond it the allowed approach grows at least as
+#: the braking curve at every component's share of its acceleration, from that gap on. Every
+#: component saturating before the relative stop caps the approach at the robot's whole escape
+#: speed along the normal: a faster obstacle would otherwise ask for an escape, and make the
+#: dampers jointly infeasible, metres away, before its path has passed the part.
+BRAKING_REACH = 0.3
 #: Distance the qp mode's dampers keep beyond each pair's r_min [m]: a tick's motion is
 #: linearised, and a rotating part closes in by its second-order term (µm per tick) too.
 DAMPER_BUFFER = 1e-3
@@ -45,8 +52,8 @@ def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
 
     Each pair carries its own radii (its obstacle's speed relative to the threatened point,
     :class:`~mmqp.control.proximity.Proximity`), both moved out by :data:`DAMPER_BUFFER`,
-    and plans with ``share`` of the largest
-    deceleration of its point along the normal. A pair is left out only when no command
+    and brakes with each command component at ``share`` of its acceleration limit until that
+    component's velocity limit (:func:`damper_bounds`). A pair is left out only when no command
     within the acceleration limits of the previous one can reach its bound, so leaving it out
     changes nothing (the dampers switch on and off without a jump). A pair no command can move
     along its normal (an obstacle over the deck: the base cannot rise) carries no damper: its
@@ -91,7 +98,8 @@ class DamperBounds(NamedTuple):
 
     Attributes:
         r_min: r_min with :data:`DAMPER_BUFFER` in [m].
-        deceleration: The deceleration the damper plans with in [m/s²].
+        deceleration: The deceleration the damper plans with in [m/s²]: outside r_min, the
+            constant one whose braking curve √(2·a·gap) is the pair's braking speed.
         bound: The bound on −(rows·u) in [m/s]: the approach the damper allows less the
             obstacle's own (negative: the point must move away that fast).
         binds: Whether a command within the acceleration limits of the previous one can
@@ -115,12 +123,15 @@ def damper_bounds(
     u_prev: np.ndarray,
     u_max: np.ndarray,
     dt: float,
+    u_dot_max: np.ndarray,
 ) -> DamperBounds:
     """Every pair's braking-aware damper: the band ξ·gap/(r − r_min) of the pair, outside
-    r_min also the braking curve √(2·a·gap) with a = ``share`` of the deceleration of its point
-    along the normal (at least :data:`BRAKING_FLOOR`), less the obstacle's approach; whether
-    it can bind from ``u_prev`` within one period dt [s]; and the reverse need
-    (:func:`reverse_allowance`, ``u_max`` (nu,) the velocity limits). ξ in [m/s]."""
+    r_min also the braking speed of :func:`_braking_speed` (each command component
+    accelerating from ``u_prev`` at ``share`` of its limit ``u_dot_max`` (nu,) until its
+    velocity limit ``u_max`` (nu,); at least the curve √(2·a·gap) at a =
+    :data:`BRAKING_FLOOR`, and beyond :data:`BRAKING_REACH` the curve at a = ``share`` of
+    the point's deceleration from that gap on), less the obstacle's approach; whether it can bind from ``u_prev``
+    within one period dt [s]; and the reverse need (:func:`reverse_allowance`). ξ in [m/s]."""
     return DamperBounds(
         *_damper_bounds(
             prox.distance,
@@ -132,6 +143,7 @@ def damper_bounds(
             velocities,
             u_prev,
             u_max,
+            u_dot_max,
             xi,
             share,
             dt,
@@ -602,6 +614,56 @@ def _close(a: list[float], b: list[float]) -> bool:
     return all(abs(x - y) <= 1e-9 + 1e-5 * abs(y) for x, y in zip(a, b, strict=True))
 
 
+@numba.njit(cache=True, nogil=True)
+def _braking_speed(
+    gap: float,
+    rows: np.ndarray,
+    u_prev: np.ndarray,
+    u_max: np.ndarray,
+    u_dot_max: np.ndarray,
+    share: float,
+) -> float:  # pragma: no cover (compiled)
+    """The fastest approach [m/s] of a pair's point, relative to its obstacle, from which the
+    robot can still come to a relative stop within ``gap`` [m], each command component k
+    accelerating from its previous value at ``share`` of its limit until it reaches its
+    velocity limit.
+
+    Component k adds |rows_k|·share·u̇_max,k a second to the point's speed away from the
+    obstacle until it has added all its room Δ_k = |rows_k|·u_max,k − rows_k·u_prev,k: the
+    relative approach w falls at a rate that drops as the components saturate, piecewise
+    constant, and the distance it covers before w = 0 is a piecewise quadratic in the time
+    taken. With every component unsaturated throughout this is √(2·a·gap), a = share·
+    Σ|rows_k|·u̇_max,k; a component already at its limit (an arm joint escaping at full speed)
+    adds nothing, and one far from it (a base still driving the other way) adds slowly.
+    """
+    nu = rows.shape[0]
+    rate = np.zeros(nu)
+    ends = np.zeros(nu)
+    total = 0.0
+    for k in range(nu):
+        rate[k] = share * abs(rows[k]) * u_dot_max[k]
+        room = max(abs(rows[k]) * u_max[k] - rows[k] * u_prev[k], 0.0)
+        ends[k] = room / rate[k] if rate[k] > 0.0 else 0.0
+        if ends[k] > 0.0:
+            total += rate[k]
+    order = np.argsort(ends)
+    t, added, covered = 0.0, 0.0, 0.0
+    for i in range(nu):
+        k = order[i]
+        if ends[k] <= 0.0:  # at its limit already, or not moving the point
+            continue
+        span = max(ends[k] - t, 0.0)  # at ``total`` until component k saturates
+        more = total * (t * span + 0.5 * span * span)
+        if covered + more >= gap and total > 0.0:
+            tau = -t + math.sqrt(t * t + 2.0 * (gap - covered) / total)
+            return added + total * tau
+        added += total * span
+        covered += more
+        t = max(t, ends[k])
+        total -= rate[k]
+    return added  # every component at its limit: the approach it can take away
+
+
 @kernel(
     numba.types.Tuple(
         (
@@ -621,6 +683,7 @@ def _close(a: list[float], b: list[float]) -> bool:
         array_in(2),
         array_in(1),
         array_in(1),
+        array_in(1),
         numba.float64,
         numba.float64,
         numba.float64,
@@ -636,6 +699,7 @@ def _damper_bounds(
     velocities: np.ndarray,
     u_prev: np.ndarray,
     u_max: np.ndarray,
+    u_dot_max: np.ndarray,
     xi: float,
     share: float,
     dt: float,
@@ -652,7 +716,12 @@ def _damper_bounds(
             decel[o, j] = max(share * deceleration[o, j], BRAKING_FLOOR)
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])  # the band r − r_min
             if gap > 0.0:
-                allowed = min(allowed, math.sqrt(2.0 * decel[o, j] * gap))
+                brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, share)
+                far = max(gap - BRAKING_REACH, 0.0)  # beyond it: the curve at share·decel
+                brake = max(brake, math.sqrt(2.0 * share * deceleration[o, j] * far))
+                brake = max(brake, math.sqrt(2.0 * BRAKING_FLOOR * gap))
+                decel[o, j] = brake * brake / (2.0 * gap)  # the constant one braking so
+                allowed = min(allowed, brake)
             feed = 0.0
             for i in range(3):
                 feed += normal[o, j, i] * velocities[o, i]

@@ -304,6 +304,7 @@ class QPSolver:
                 sit.u_prev,
                 self.motion.u_max,
                 self.dt,
+                self.motion.u_dot_max,
             )
         )
         pairs = [] if bounds is None else braking_pairs(sit, bounds)
