@@ -109,7 +109,6 @@ def test_the_compiled_pair_summaries_are_their_definitions() -> None:
         BRAKING_REACH,
         DAMPER_BUFFER,
         MOVABLE,
-        _braking_speed,
         damper_bounds,
     )
     from mmqp.control.proximity import ee_pairs
@@ -149,7 +148,7 @@ def test_the_compiled_pair_summaries_are_their_definitions() -> None:
         gap = prox.distance - r_min
         brake = np.zeros_like(gap)
         for o, j in zip(*np.nonzero(gap > 0), strict=True):
-            speed = _braking_speed(gap[o, j], prox.rows[o, j], u_prev, u_max, u_dot_max, share)
+            speed = _brake(gap[o, j], prox.rows[o, j], u_prev, u_max, u_dot_max, share)
             far = np.sqrt(2 * share * prox.deceleration[o, j] * max(gap[o, j] - BRAKING_REACH, 0))
             brake[o, j] = max(speed, far, np.sqrt(2 * BRAKING_FLOOR * gap[o, j]))
         decel = np.where(
@@ -167,6 +166,13 @@ def test_the_compiled_pair_summaries_are_their_definitions() -> None:
         decided = np.abs(reach - (bound - 1e-9)) > 1e-12  # away from the threshold
         binds = (prox.deceleration > MOVABLE) & (reach >= bound - 1e-9)
         np.testing.assert_array_equal(bounds.binds[decided], binds[decided])
+
+
+def _brake(gap, rows, u_prev, u_max, u_dot_max, share):
+    """The damper kernel's braking speed, with its work array."""
+    from mmqp.control.dampers import _braking_speed
+
+    return _braking_speed(gap, rows, u_prev, u_max, u_dot_max, share, np.empty((2, rows.size)))
 
 
 def _braking_speed_by_definition(gap, rows, u_prev, u_max, u_dot_max, share):
@@ -203,22 +209,20 @@ def test_the_braking_speed_counts_each_command_component_until_its_velocity_limi
     """The braking curve of a damper: a joint already escaping at its limit adds nothing, the
     command's components saturate one after another, and the kernel's speed is the one its
     definition gives (bisection on the stopping distance) on random states."""
-    from mmqp.control.dampers import _braking_speed
-
     params = Params()
     u_max, a = params.u_max(ROBOT.n_arm), params.u_dot_max(ROBOT.n_arm)
     share, gap = 0.5, 0.05
     rows = np.zeros(ROBOT.nu)
     rows[2] = 0.3  # one joint moves the point along the normal, 0.3 m/s per rad/s
-    free = _braking_speed(gap, rows, np.zeros(ROBOT.nu), u_max, a, share)
+    free = _brake(gap, rows, np.zeros(ROBOT.nu), u_max, a, share)
     assert free == pytest.approx(np.sqrt(2 * share * 0.3 * a[2] * gap), rel=1e-12)
     escaping = np.zeros(ROBOT.nu)
     escaping[2] = u_max[2]  # already at its limit, away from the obstacle
-    assert _braking_speed(gap, rows, escaping, u_max, a, share) == 0.0
+    assert _brake(gap, rows, escaping, u_max, a, share) == 0.0
     rows[0] = -0.4  # and the base, driving forward towards the obstacle at 0.5 m/s
     driving = escaping.copy()
     driving[0] = 0.5
-    slow = _braking_speed(gap, rows, driving, u_max, a, share)
+    slow = _brake(gap, rows, driving, u_max, a, share)
     assert 0.0 < slow < np.sqrt(2 * share * 0.4 * a[0] * gap) + 1e-12
     rng = np.random.default_rng(5)
     for _ in range(150):
@@ -227,7 +231,7 @@ def test_the_braking_speed_counts_each_command_component_until_its_velocity_limi
         if rng.random() < 0.4:  # some components at their limits, several saturating together
             u_prev = np.sign(rows) * u_max * (rng.random(ROBOT.nu) < 0.5)
         gap = 10 ** rng.uniform(-4, 0)
-        speed = _braking_speed(gap, rows, u_prev, u_max, a, share)
+        speed = _brake(gap, rows, u_prev, u_max, a, share)
         expected = _braking_speed_by_definition(gap, rows, u_prev, u_max, a, share)
         assert speed == pytest.approx(expected, rel=1e-9, abs=1e-12)
         assert speed <= np.sqrt(2 * share * (np.abs(rows) * a).sum() * gap) + 1e-12

@@ -622,6 +622,7 @@ def _braking_speed(
     u_max: np.ndarray,
     u_dot_max: np.ndarray,
     share: float,
+    scratch: np.ndarray,
 ) -> float:  # pragma: no cover (compiled)
     """The fastest approach [m/s] of a pair's point, relative to its obstacle, from which the
     robot can still come to a relative stop within ``gap`` [m], each command component k
@@ -635,17 +636,20 @@ def _braking_speed(
     taken. With every component unsaturated throughout this is √(2·a·gap), a = share·
     Σ|rows_k|·u̇_max,k; a component already at its limit (an arm joint escaping at full speed)
     adds nothing, and one far from it (a base still driving the other way) adds slowly.
+    ``scratch`` is a (2, nu) work array (its contents are overwritten).
     """
     nu = rows.shape[0]
-    rate = np.zeros(nu)
-    ends = np.zeros(nu)
-    total = 0.0
+    rate, ends = scratch[0], scratch[1]
+    total, first = 0.0, math.inf
     for k in range(nu):
         rate[k] = share * abs(rows[k]) * u_dot_max[k]
         room = max(abs(rows[k]) * u_max[k] - rows[k] * u_prev[k], 0.0)
         ends[k] = room / rate[k] if rate[k] > 0.0 else 0.0
         if ends[k] > 0.0:
             total += rate[k]
+            first = min(first, ends[k])
+    if total > 0.0 and 0.5 * total * first * first >= gap:  # stopped before any saturates
+        return total * math.sqrt(2.0 * gap / total)
     order = np.argsort(ends)
     t, added, covered = 0.0, 0.0, 0.0
     for i in range(nu):
@@ -708,6 +712,7 @@ def _damper_bounds(
     n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
     r_min, decel, bound = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
     binds = np.zeros((n, m), np.bool_)
+    scratch = np.empty((2, nu))
     reverse = 0.0
     for o in range(n):
         for j in range(m):
@@ -716,7 +721,9 @@ def _damper_bounds(
             decel[o, j] = max(share * deceleration[o, j], BRAKING_FLOOR)
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])  # the band r − r_min
             if gap > 0.0:
-                brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, share)
+                brake = _braking_speed(
+                    gap, rows[o, j], u_prev, u_max, u_dot_max, share, scratch
+                )
                 far = max(gap - BRAKING_REACH, 0.0)  # beyond it: the curve at share·decel
                 brake = max(brake, math.sqrt(2.0 * share * deceleration[o, j] * far))
                 brake = max(brake, math.sqrt(2.0 * BRAKING_FLOOR * gap))
