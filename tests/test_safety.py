@@ -519,6 +519,20 @@ def test_a_forearm_escaping_a_fast_crossing_brakes_within_its_joints_velocity_li
     assert result.metrics["chatter_ticks"] == 0
 
 
+def test_a_squeeze_the_bisector_outruns_at_first_gets_its_exit_from_the_horizon() -> None:
+    """Two obstacles closing on the forearm from nearly opposite sides at 0.32 m/s (the stress
+    suite's pinch-0005): at first the bisector of their normals could outrun them, but its
+    share of the forearm's speed falls to 0 as they close in. Gated on that, the lateral exit
+    appeared 0.2 s before the squeeze with a need out of nothing and the forearm went 2.6 mm
+    into r_min; faded in from the horizon, it keeps the forearm out."""
+    scene = scenes.generate("pinch", 6, 0, ROBOT)[5]
+    result = mmqp.simulate(scene.scenario, solver="qp", robot=ROBOT)
+    assert scene.avoidable
+    assert result.metrics["min_margin_to_r_min"] > 0.0
+    assert result.metrics["final_position_error"] <= scene.scenario.goal_tolerance
+    assert result.metrics["chatter_ticks"] == 0
+
+
 @pytest.mark.parametrize("start, bound", [(0.3, "upper"), (-0.05, "reverse")])
 def test_a_velocity_reaches_its_bound_without_a_jump_of_its_acceleration(start, bound) -> None:
     """A task that always asks for more: v follows its bound tick by tick; its acceleration
@@ -677,7 +691,7 @@ def test_a_part_squeezed_between_two_obstacles_gets_a_lateral_exit() -> None:
     closing = np.array([[0.0, 0.5, 0.0], [0.0, -0.5, 0.0]])
     _, sit, _, _ = controller._observe(q, 0.0, obstacles, closing)
     u_max = params.u_max(ROBOT.n_arm)
-    pairs = squeeze_pairs(sit, q, ROBOT, u_max, 0.5, 0.5, 0.002)
+    pairs = squeeze_pairs(sit, q, ROBOT, u_max, 0.5, 0.002)
     assert pairs  # at least the parts near the tool
     for pair in pairs:
         offset = pair.point - obstacles[0]
@@ -694,7 +708,7 @@ def test_a_part_squeezed_between_two_obstacles_gets_a_lateral_exit() -> None:
         assert 1.0 / pair.exit_time == pytest.approx(rate)
     assert any(p.distance <= p.r_min for p in pairs)
     _, apart, _, _ = controller._observe(q, 0.0, obstacles, -closing)
-    assert squeeze_pairs(apart, q, ROBOT, u_max, 0.5, 0.5, 0.002) == []
+    assert squeeze_pairs(apart, q, ROBOT, u_max, 0.5, 0.002) == []
 
 
 def test_the_shipped_pinch_is_escaped_across_the_squeeze_and_not_without_it(monkeypatch) -> None:

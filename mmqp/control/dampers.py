@@ -430,7 +430,6 @@ def squeeze_pairs(
     q: np.ndarray,
     robot: Robot,
     u_max: np.ndarray,
-    share: float,
     xi: float,
     dt: float,
 ) -> list[DamperPair]:
@@ -438,12 +437,14 @@ def squeeze_pairs(
 
     Two obstacles on opposite sides of a part (normals n̂_a·n̂_b < :data:`SQUEEZE_COS`) ask,
     once their dampers bind, for nearly opposite velocities; along the bisector of their
-    normals, φ apart, the part opens both distances at only cos(φ/2) of its speed. When that
-    is too slow — one closes faster than cos(φ/2)·share·Σᵢ|êᵀJ_P,i|·u_max,i, ê the bisector,
-    ``share`` that of the braking dampers — soon no command satisfies both, and the way out
-    across the line through them is of second order in both distances, invisible to their
-    rows until it is too late (each damper alone can still brake in time, so they bind
-    late). For each part within :data:`SQUEEZE_REACH` of two such obstacles (the pair whose
+    normals, φ apart, the part opens both distances at only cos(φ/2) of its speed, a share
+    that falls to 0 as they close in around it (φ → 180°): soon no command satisfies both,
+    and the way out across the line through them is of second order in both distances,
+    invisible to their rows until it is too late (each damper alone can still brake in time,
+    so they bind late). Every such pair gets its exit, whether or not the bisector could
+    still outrun it at this tick's geometry: gated on that, the exit appeared with τ ≈ 0.2 s
+    and its need jumped (pinch-0005). For each part within :data:`SQUEEZE_REACH` of two such
+    obstacles (the pair whose
     gap closes first), the gap g between them closes at −ġ and is
     down to r_min,a + r_min,b in τ = (g − r_min,a − r_min,b)/(−ġ); by then the part must be
     r_lat = max(r_min,a, r_min,b) from the line. The exit damper asks for it: its point P is
@@ -461,8 +462,6 @@ def squeeze_pairs(
         q: Configuration.
         robot: The robot (P's Jacobian in u).
         u_max: (nu,) velocity limits in [m/s, rad/s, …].
-        share: Share of the part's escape speed the bisector's way out is granted, in (0, 1]
-            (``Params.braking_share``).
         xi: Damper speed ξ in [m/s] (τ is at least the plain damper's time constant).
         dt: Control period in [s].
     """
@@ -475,9 +474,6 @@ def squeeze_pairs(
         prox.distance,
         prox.r_min,
         prox.normal,
-        prox.rows,
-        u_max,
-        share,
         SQUEEZE_REACH,
         SQUEEZE_COS,
         SQUEEZE_HORIZON,
@@ -721,9 +717,7 @@ def _damper_bounds(
             decel[o, j] = max(share * deceleration[o, j], BRAKING_FLOOR)
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])  # the band r − r_min
             if gap > 0.0:
-                brake = _braking_speed(
-                    gap, rows[o, j], u_prev, u_max, u_dot_max, share, scratch
-                )
+                brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, share, scratch)
                 far = max(gap - BRAKING_REACH, 0.0)  # beyond it: the curve at share·decel
                 brake = max(brake, math.sqrt(2.0 * share * deceleration[o, j] * far))
                 brake = max(brake, math.sqrt(2.0 * BRAKING_FLOOR * gap))
@@ -754,9 +748,6 @@ def _damper_bounds(
         array_in(2),
         array_in(2),
         array_in(3),
-        array_in(3),
-        array_in(1),
-        numba.float64,
         numba.float64,
         numba.float64,
         numba.float64,
@@ -768,9 +759,6 @@ def _squeeze_candidates(
     distance: np.ndarray,
     r_min: np.ndarray,
     normal: np.ndarray,
-    rows: np.ndarray,
-    u_max: np.ndarray,
-    share: float,
     reach: float,
     cos_max: float,
     horizon: float,
@@ -778,9 +766,7 @@ def _squeeze_candidates(
     """Per part (m, 3): the two obstacles a < b that squeeze it (:func:`squeeze_pairs`) whose
     gap closes to r_min,a + r_min,b first, and that time τ [s]; −1 in a where none. A pair
     squeezes a part when both are within ``reach`` of margin, their normals there are further
-    apart than ``cos_max``, one closes faster than the way out along the bisector of the
-    normals allows (``share`` of Σᵢ|rows_a,i + rows_b,i|·u_max,i / 2: the bisector's speed
-    from the two pairs' rows) and their gap closes within ``horizon`` [s]."""
+    apart than ``cos_max`` and their gap closes within ``horizon`` [s]."""
     n, m = distance.shape
     out = np.full((m, 3), -1.0)
     for a in range(n):
@@ -805,18 +791,9 @@ def _squeeze_candidates(
                 if distance[a, j] - r_min[a, j] >= reach or distance[b, j] - r_min[b, j] >= reach:
                     continue
                 cos = 0.0
-                c_a = 0.0
-                c_b = 0.0
                 for k in range(3):
                     cos += normal[a, j, k] * normal[b, j, k]
-                    c_a += normal[a, j, k] * velocities[a, k]
-                    c_b += normal[b, j, k] * velocities[b, k]
                 if cos >= cos_max:
-                    continue
-                bisector = 0.0  # the speed of the two distances' common opening, in [m/s]
-                for i in range(rows.shape[2]):
-                    bisector += abs(rows[a, j, i] + rows[b, j, i]) * u_max[i]
-                if max(c_a, c_b) <= 0.5 * share * bisector:
                     continue
                 tau = (g - r_min[a, j] - r_min[b, j]) / closing
                 if tau < horizon and (out[j, 0] < 0.0 or tau < out[j, 2]):

@@ -313,9 +313,7 @@ class QPSolver:
             exits += crossing_exits(
                 sit, q, self.robot, self.params, self.motion.u_max, xi, self.dt, JERK_TIME
             )
-        squeezes = squeeze_pairs(
-            sit, q, self.robot, self.motion.u_max, self.params.braking_share, xi, self.dt
-        )
+        squeezes = squeeze_pairs(sit, q, self.robot, self.motion.u_max, xi, self.dt)
         self.dampers.set_pairs(pairs + exits + squeezes)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
