@@ -504,6 +504,17 @@ def test_the_reverse_allowance_never_costs_a_damper_its_hold(monkeypatch) -> Non
     assert np.min(limited.log["u"][:, 0]) < -0.3  # it does reverse
 
 
+def _assert_escaped_calmly(family: str, index: int) -> None:
+    """The stress suite's scene ``family-index`` (seed 0), avoidable, run with ``qp``: no entry
+    into r_min, the target reached, no chatter."""
+    scene = scenes.generate(family, index + 1, 0, ROBOT)[index]
+    result = mmqp.simulate(scene.scenario, solver="qp", robot=ROBOT)
+    assert scene.avoidable
+    assert result.metrics["min_margin_to_r_min"] > 0.0
+    assert result.metrics["final_position_error"] <= scene.scenario.goal_tolerance
+    assert result.metrics["chatter_ticks"] == 0
+
+
 def test_a_forearm_escaping_a_fast_crossing_brakes_within_its_joints_velocity_limits() -> None:
     """An obstacle crossing the forearm's path at 0.79 m/s (the stress suite's
     crossing_forearm-0028): the escape spends the joints' speed within a few hundredths of a
@@ -511,12 +522,7 @@ def test_a_forearm_escaping_a_fast_crossing_brakes_within_its_joints_velocity_li
     component until its velocity limit start braking in time. With the braking curve of the
     joints' accelerations alone the forearm went 5.4 mm into r_min, its dampers relaxed for 80
     ticks."""
-    scene = scenes.generate("crossing_forearm", 29, 0, ROBOT)[28]
-    result = mmqp.simulate(scene.scenario, solver="qp", robot=ROBOT)
-    assert scene.avoidable
-    assert result.metrics["min_margin_to_r_min"] > 0.0
-    assert result.metrics["final_position_error"] <= scene.scenario.goal_tolerance
-    assert result.metrics["chatter_ticks"] == 0
+    _assert_escaped_calmly("crossing_forearm", 28)
 
 
 def test_a_squeeze_the_bisector_outruns_at_first_gets_its_exit_from_the_horizon() -> None:
@@ -525,12 +531,7 @@ def test_a_squeeze_the_bisector_outruns_at_first_gets_its_exit_from_the_horizon(
     share of the forearm's speed falls to 0 as they close in. Gated on that, the lateral exit
     appeared 0.2 s before the squeeze with a need out of nothing and the forearm went 2.6 mm
     into r_min; faded in from the horizon, it keeps the forearm out."""
-    scene = scenes.generate("pinch", 6, 0, ROBOT)[5]
-    result = mmqp.simulate(scene.scenario, solver="qp", robot=ROBOT)
-    assert scene.avoidable
-    assert result.metrics["min_margin_to_r_min"] > 0.0
-    assert result.metrics["final_position_error"] <= scene.scenario.goal_tolerance
-    assert result.metrics["chatter_ticks"] == 0
+    _assert_escaped_calmly("pinch", 5)
 
 
 @pytest.mark.parametrize("start, bound", [(0.3, "upper"), (-0.05, "reverse")])
