@@ -453,7 +453,7 @@ class QPSolver:
             self.motion.jerk_time = JERK_TIME
         rows = np.zeros(0, dtype=int) if last is None else damper_rows(last)
         if last is not None and rows.size:
-            solution = self._relaxed(last, rows, reasons)
+            solution = self._relaxed_in_order(last, rows, reasons)
             if solution is not None:
                 return solution
         if attempts and last is not None:
@@ -466,7 +466,7 @@ class QPSolver:
             if u is not None:
                 return self._solved(last, u, note, attempts[-1].status, reasons, n_dampers)
             reasons.append(f"{attempts[-1].status} QP: {note}")
-            solution = self._relaxed(last, rows, reasons) if rows.size else None
+            solution = self._relaxed_in_order(last, rows, reasons) if rows.size else None
             if solution is not None:
                 return solution
         if braking:
@@ -518,8 +518,44 @@ class QPSolver:
         self._backend_s += time.perf_counter() - start
         return x, note
 
-    def _relaxed(
+    def _relaxed_in_order(
         self, problem: TickProblem, rows: np.ndarray, reasons: list[str]
+    ) -> Solution | None:
+        """The exit dampers relaxed alone, every other damper held; else every damper relaxed.
+
+        An exit pair (a finite :attr:`~mmqp.tasks.damper_limit.DamperPair.exit_time`: the
+        base out of a lane, from under a load, a part out of a squeeze) asks a rate that
+        anticipates; a braking damper (and a self-collision row) is what keeps its pair out of
+        r_min. When the dampers cannot all hold, the exits give way first, so that an exit the
+        limits cannot meet never costs another pair its hold.
+        """
+        exits = rows[self._exit_mask(problem, rows)]
+        if 0 < exits.size < rows.size:
+            solution = self._relaxed(problem, exits, reasons, "exit dampers")
+            if solution is not None:
+                return solution
+        return self._relaxed(problem, rows, reasons)
+
+    def _exit_mask(self, problem: TickProblem, rows: np.ndarray) -> np.ndarray:
+        """Which of the damper ``rows`` (:func:`damper_rows`) are exit pairs' rows."""
+        mask = []
+        for term in problem.terms:
+            if term.kind != "inequality" or term.name not in DAMPER_LIMITS or term.rows is None:
+                continue
+            size = term.rows.stop - term.rows.start
+            if term.term is self.dampers:  # one row per pair, in order
+                mask += [pair.exit_time < math.inf for pair in self.dampers.pairs]
+            else:
+                mask += [False] * size  # a user's dampers and self-collision rows: held
+        assert len(mask) == rows.size
+        return np.asarray(mask, dtype=bool)
+
+    def _relaxed(
+        self,
+        problem: TickProblem,
+        rows: np.ndarray,
+        reasons: list[str],
+        what: str = "dampers",
     ) -> Solution | None:
         """The problem with one slack s_i ≥ 0 per damper row of G (``rows``, G_i u − s_i ≤ h_i),
         each costing :data:`SLACK_COST`; None if even that fails."""
@@ -542,11 +578,12 @@ class QPSolver:
         # of order 1 m/s with the metric at 1e-8 in the Hessian) where quadprog solves them.
         x, note = self._checked(relaxed, scale, check=True)
         if x is None:
-            reasons.append(f"{Status.DAMPERS_RELAXED} QP: {note}")
+            reasons.append(f"{Status.DAMPERS_RELAXED} QP ({what}): {note}")
             return None
         u, slack = x[:n], float(np.max(x[n:], initial=0.0))
         reasons += [note] if note else []
-        reasons.append(f"dampers relaxed by up to {slack:.3g} m/s")
+        held = ", every other damper held" if what != "dampers" else ""
+        reasons.append(f"{what} relaxed by up to {slack:.3g} m/s{held}")
         return Solution(
             u,
             Status.DAMPERS_RELAXED,
