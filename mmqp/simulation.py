@@ -41,6 +41,8 @@ METRIC_UNITS = {
     "stop_ticks": "",
     "saturated_ticks": "",
     "fallback_ticks": "",
+    "exits_relaxed_ticks": "",
+    "dampers_relaxed_ticks": "",
     "lateral_residual_max": "m/s",
     "ticks": "",
     "tick_us_median": "µs",
@@ -307,7 +309,9 @@ def compute_metrics(scenario: Scenario, log: dict[str, np.ndarray]) -> dict[str,
 
     ``min_margin_to_r_min`` is the least, over ticks and obstacles, of an obstacle's distance
     minus its own r_min (``log["margin"]``; inf without obstacles); ``damper_slack_max`` the
-    largest damper relaxation of any tick in [m/s] (0 for the closed form).
+    largest damper relaxation of any tick in [m/s] (0 for the closed form);
+    ``exits_relaxed_ticks`` and ``dampers_relaxed_ticks`` count the ticks of either status
+    (the exits alone relaxed, every braking damper held; every damper relaxed).
     """
     position = log["ee_pose"][:, :3]
     u = log["u"]
@@ -336,6 +340,8 @@ def compute_metrics(scenario: Scenario, log: dict[str, np.ndarray]) -> dict[str,
         "stop_ticks": int(np.sum(log["status"] == STATUS_CODES["stop"])),
         "saturated_ticks": int(np.sum(log["status"] == STATUS_CODES["saturated"])),
         "fallback_ticks": int(np.sum(log["status"] >= STATUS_CODES["hold_relaxed"])),
+        "exits_relaxed_ticks": int(np.sum(log["status"] == STATUS_CODES["exits_relaxed"])),
+        "dampers_relaxed_ticks": int(np.sum(log["status"] == STATUS_CODES["dampers_relaxed"])),
         "lateral_residual_max": float(np.max(np.abs(log["lateral_residual"]))),
         "ticks": len(log["t"]),
         "tick_us_median": float(np.median(log["tick_us"])),

@@ -33,7 +33,7 @@ PAPER_SCENARIOS = (
 RUN_DT = {name: 0.002 for name in (*PAPER_SCENARIOS, "head_on_arm")} | {"example3_zones": 0.01}
 LATERAL_ATOL = 1e-9  # non-holonomic residual [m/s]
 LIMIT_RTOL = 1e-9  # relative slack on every bound (the controller clips round-off)
-FALLBACKS = ("hold_relaxed", "dampers_relaxed", "fallback_stop")
+FALLBACKS = ("hold_relaxed", "exits_relaxed", "dampers_relaxed", "fallback_stop")
 
 
 # ----------------------------------------------------------------------------- closed-loop runs
@@ -114,7 +114,7 @@ def test_qp_runs_meet_every_bound_and_r_min(robot, qp_runs, name):
     statuses = {codes[int(s)] for s in log["status"]}
     # Example 2 relaxes its base damper on a few ticks where the crossing obstacle's normal
     # speed grows faster than the base can turn away (measured: 6 ticks, 1.5e-4 m/s).
-    assert statuses <= {"ok", "dampers_relaxed"}, f"{name}: statuses {statuses}"
+    assert statuses <= {"ok", "exits_relaxed", "dampers_relaxed"}, f"{name}: statuses {statuses}"
     assert result.metrics["damper_slack_max"] <= 1e-3
     assert np.all(np.abs(log["lateral_residual"]) <= LATERAL_ATOL)
 
@@ -234,6 +234,61 @@ def test_every_fallback_of_the_qp_mode_is_taken_and_reported(
         a = controller.params.u_dot_max(controller.robot.n_arm)
         assert np.all(np.abs(cmd.u - baseline.u) <= a * controller.dt * (1 + 1e-12))
         assert np.all(np.abs(cmd.u) <= np.abs(baseline.u))
+
+
+def test_an_exit_the_limits_cannot_meet_gives_way_before_any_braking_damper(monkeypatch):
+    """When the dampers cannot all hold, the exit pairs are relaxed alone first: a braking
+    damper that can hold keeps its row exactly. An exit on the forearm's damper point asking it
+    towards the obstacle at 10 m/s (no joint can): relaxing every damper at once shares that
+    deficit with the braking damper (its row off by 5 mm/s here), relaxing the exit first does
+    not."""
+    controller, q = controller_at("example1_equal")
+    obstacles, velocity, _ = approaching(controller, q)
+    real = mmqp.control.solvers.qp.braking_pairs
+
+    def with_impossible_exit(sit, bounds):
+        pairs = real(sit, bounds)
+        brake = pairs[0]  # the forearm's, binding
+        # gap r_min − d = 1 m to cover in 0.1 s, towards the obstacle
+        exit_pair = dataclasses.replace(
+            brake, normal=-brake.normal, distance=brake.r_min - 1.0, exit_time=0.1, row=None
+        )
+        return [*pairs, exit_pair]
+
+    monkeypatch.setattr(mmqp.control.solvers.qp, "braking_pairs", with_impossible_exit)
+    problem = controller.build_problem(q, 0.5, obstacles, velocity)
+    cmd = controller.step(q, 0.5, obstacles, velocity)
+    assert cmd.status == "exits_relaxed", cmd.reason
+    assert "exit dampers relaxed by up to" in cmd.reason, cmd.reason
+    assert "every other held" in cmd.reason, cmd.reason
+    check_command(controller.robot, controller.params, cmd)
+    term = problem.term("ObstacleDamperLimit")
+    assert problem.G is not None and problem.h is not None and term.rows is not None
+    brake_row, exit_row = problem.G[term.rows] @ cmd.u - problem.h[term.rows]
+    assert brake_row <= 1e-9, brake_row  # held
+    assert exit_row > 1.0, exit_row  # given way: about 10 m/s short
+
+
+def test_a_tick_whose_only_dampers_are_exits_reports_its_exits_relaxed(monkeypatch):
+    """Relaxing every damper when every damper is an exit pair is relaxing the exits alone: its
+    status says so (``exits_relaxed``, not ``dampers_relaxed``), from a single relaxed QP."""
+    controller, q = controller_at("example1_equal")
+    obstacles, velocity, _ = approaching(controller, q)
+    real = mmqp.control.solvers.qp.braking_pairs
+
+    def only_an_impossible_exit(sit, bounds):
+        brake = real(sit, bounds)[0]
+        return [
+            dataclasses.replace(
+                brake, normal=-brake.normal, distance=brake.r_min - 1.0, exit_time=0.1, row=None
+            )
+        ]
+
+    monkeypatch.setattr(mmqp.control.solvers.qp, "braking_pairs", only_an_impossible_exit)
+    cmd = controller.step(q, 0.5, obstacles, velocity)
+    assert cmd.status == "exits_relaxed", cmd.reason
+    assert cmd.reason.count("relaxed by up to") == 1, cmd.reason
+    check_command(controller.robot, controller.params, cmd)
 
 
 @pytest.mark.parametrize(

@@ -796,6 +796,37 @@ def test_an_obstacle_faster_than_the_base_head_on_gets_a_turn_exit(y, monkeypatc
     assert abs(heading_after(200)) < 1e-6
 
 
+@pytest.mark.parametrize("a0", [-1.0, -0.99, 0.0])
+def test_the_base_centre_kept_from_driving_into_an_obstacle_never_asks_beyond_v_dot_max(
+    a0,
+) -> None:
+    """A head-on obstacle at 0.7 m/s (faster than the base reverses) while the base already
+    reverses at 0.1 m/s, its reverse accelerating at a0 [m/s²]: the pair that keeps the base's
+    centre from driving into it asks at most the rate v̇_max lets v reach this tick, however
+    the jerk window swings. At a0 = −v̇_max it asked 1e-4 m/s beyond (a0 minus half the jerk
+    window's swing), a relaxed QP on every such tick."""
+    from mmqp.control.dampers import crossing_exits
+    from mmqp.control.solvers.qp import JERK_TIME
+
+    params = Params()
+    u_max = params.u_max(ROBOT.n_arm)
+    controller = Controller(ROBOT, params, solver="qp")
+    q = ROBOT.home.copy()
+    q[:3] = 0.0
+    _, sit, _, _ = controller._observe(
+        q, 0.0, np.array([[2.0, 0.08, 0.4]]), np.array([[-0.7, 0.0, 0.0]])
+    )
+    u_prev, a_prev = np.zeros(ROBOT.nu), np.zeros(ROBOT.nu)
+    u_prev[0], a_prev[0] = -0.1, a0 * params.v_dot_max
+    sit = sit.replace(u_prev=u_prev, a_prev=a_prev)
+    pairs = crossing_exits(sit, q, ROBOT, params, u_max, 0.5, 0.002, JERK_TIME)
+    centre = [p for p in pairs if np.allclose(p.point[:2], 0.0) and p.normal[0] == -1.0]
+    assert len(centre) == 1
+    need = -centre[0].allowed_approach(0.5)  # the least rate away along the obstacle's motion
+    reach = 0.1 + 0.002 * min(-a0 * params.v_dot_max + 0.05 * params.v_dot_max, params.v_dot_max)
+    assert 0.0 < need <= reach + 1e-12, (need, reach)
+
+
 def test_the_squeeze_exits_best_direction_is_the_eight_direction_search() -> None:
     """The vectorised search of the squeeze exit's direction across the line
     gives the plain loop's answer exactly (the eight directions over half a turn, the first

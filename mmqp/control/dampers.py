@@ -285,7 +285,8 @@ def crossing_exits(
     the base's centre is kept from driving into the obstacle: it moves away along ŵ at up to
     ``braking_share`` of its outrun v_max·abs(ŵ·ĥ), faded in by the time left and out by the
     angle, its rate changed from the previous command's by at most half what the jerk window
-    allows (``jerk_time`` [s], the qp mode's; a braking within the limits, never a jump).
+    allows (``jerk_time`` [s], the qp mode's) and never beyond v's acceleration limit (a
+    braking within the limits, never a jump).
     """
     prox = sit.proximity
     if prox is None:
@@ -343,9 +344,11 @@ def crossing_exits(
             # most half what the jerk window allows (a braking within the limits, no jump).
             row_v = wx  # ḋ along ŵ per unit v
             target = share * v_max * abs(wx) * fade_run * horizon_fade * (1.0 - fade_angle)
-            # The next v within the jerk window: v0 + (a0 ± v̇_max·dt/jerk_time)·dt (half of it).
+            # The next v within the jerk window: v0 + (a0 ± v̇_max·dt/jerk_time)·dt (half of it),
+            # the acceleration along ŵ never beyond its limit v̇_max (already braking at it).
             swing = 0.5 * v_dot * min(dt / jerk_time, 1.0)
-            need = min(target, row_v * (v0 + a0 * dt) + dt * abs(row_v) * swing)
+            along_a = min(math.copysign(a0, row_v) + swing, v_dot)
+            need = min(target, row_v * v0 + dt * abs(row_v) * along_a)
             away = np.array([c * wx - s * wy, s * wx + c * wy, 0.0])  # ŵ, world
             point = np.array([x, y, 0.5 * deck])
             time = HOLD_TIME if need <= MOVABLE else 1.0 / need

@@ -18,9 +18,12 @@ class Status(StrEnum):
         STOP: Closed form and qp_equivalent: a distance fell below r_min, the command is zero.
         HOLD_RELAXED: qp, null_space: the end-effector hold and the constraints could not
             both be met; the hold became a heavy soft task.
-        DAMPERS_RELAXED: qp: the dampers could not all hold; each was relaxed by the least
-            slack (one per damper, heavily weighted), so that every close part is still
-            pushed away as far as the limits allow.
+        EXITS_RELAXED: qp: the dampers could not all hold; the exit pairs alone (the base
+            out of a lane, from under a load, a part out of a squeeze) were relaxed, each by
+            the least slack, every braking damper and self-collision row held.
+        DAMPERS_RELAXED: qp: the dampers could not all hold even with the exits relaxed;
+            each was relaxed by the least slack (one per damper, heavily weighted), so that
+            every close part is still pushed away as far as the limits allow.
         FALLBACK_STOP: Every QP failed, or the command was not finite or above a limit; the
             command brakes from the previous one at the acceleration limits (qp mode), or is
             zero (the other modes).
@@ -30,6 +33,7 @@ class Status(StrEnum):
     SATURATED = "saturated"
     STOP = "stop"
     HOLD_RELAXED = "hold_relaxed"
+    EXITS_RELAXED = "exits_relaxed"
     DAMPERS_RELAXED = "dampers_relaxed"
     FALLBACK_STOP = "fallback_stop"
 

@@ -208,8 +208,9 @@ class QPSolver:
     - the user's extra tasks, constraints and limits, in every tick.
 
     They are assembled in u by :func:`~mmqp.control.assemble.assemble` for every backend. If
-    the primary QP fails: the hold relaxed (null_space), then every damper relaxed by its own
-    heavily weighted slack (``dampers_relaxed``), then a braking stop at the acceleration
+    the primary QP fails: the hold relaxed (null_space), then the exit dampers alone relaxed by
+    their own heavily weighted slacks, every braking damper held (``exits_relaxed``), then
+    every damper relaxed (``dampers_relaxed``), then a braking stop at the acceleration
     limits; each is reported.
 
     Args:
@@ -530,10 +531,10 @@ class QPSolver:
         limits cannot meet never costs another pair its hold.
         """
         exits = rows[self._exit_mask(problem, rows)]
-        if 0 < exits.size < rows.size:
-            solution = self._relaxed(problem, exits, reasons, "exit dampers")
-            if solution is not None:
-                return solution
+        if exits.size:
+            solution = self._relaxed(problem, exits, reasons, Status.EXITS_RELAXED)
+            if solution is not None or exits.size == rows.size:
+                return solution  # every row an exit: nothing else to relax
         return self._relaxed(problem, rows, reasons)
 
     def _exit_mask(self, problem: TickProblem, rows: np.ndarray) -> np.ndarray:
@@ -555,7 +556,7 @@ class QPSolver:
         problem: TickProblem,
         rows: np.ndarray,
         reasons: list[str],
-        what: str = "dampers",
+        status: Status = Status.DAMPERS_RELAXED,
     ) -> Solution | None:
         """The problem with one slack s_i ≥ 0 per damper row of G (``rows``, G_i u − s_i ≤ h_i),
         each costing :data:`SLACK_COST`; None if even that fails."""
@@ -578,15 +579,17 @@ class QPSolver:
         # of order 1 m/s with the metric at 1e-8 in the Hessian) where quadprog solves them.
         x, note = self._checked(relaxed, scale, check=True)
         if x is None:
-            reasons.append(f"{Status.DAMPERS_RELAXED} QP ({what}): {note}")
+            reasons.append(f"{status} QP: {note}")
             return None
         u, slack = x[:n], float(np.max(x[n:], initial=0.0))
         reasons += [note] if note else []
-        held = ", every other damper held" if what != "dampers" else ""
-        reasons.append(f"{what} relaxed by up to {slack:.3g} m/s{held}")
+        if status is Status.EXITS_RELAXED:
+            reasons.append(f"exit dampers relaxed by up to {slack:.3g} m/s, every other held")
+        else:
+            reasons.append(f"dampers relaxed by up to {slack:.3g} m/s")
         return Solution(
             u,
-            Status.DAMPERS_RELAXED,
+            status,
             "; ".join(reasons),
             self.residuals(problem, u),
             k,
