@@ -8,7 +8,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from .distances import outline_nearest
+from .distances import outline_nearest, segment_offset
 
 
 class CloudNearest(NamedTuple):
@@ -88,11 +88,7 @@ def _part_value(
         return ex * ex + ey * ey + ez * ez
     ax, ay, az = segments[part, 0, 0], segments[part, 0, 1], segments[part, 0, 2]
     lx, ly, lz = segments[part, 1, 0] - ax, segments[part, 1, 1] - ay, segments[part, 1, 2] - az
-    dx, dy, dz = px - ax, py - ay, pz - az
-    length_sq = lx * lx + ly * ly + lz * lz
-    t = (dx * lx + dy * ly + dz * lz) / length_sq if length_sq > 0.0 else 0.0
-    t = min(max(t, 0.0), 1.0)
-    gx, gy, gz = dx - t * lx, dy - t * ly, dz - t * lz
+    gx, gy, gz = segment_offset(px, py, pz, ax, ay, az, lx, ly, lz)[1:]
     return gx * gx + gy * gy + gz * gz
 
 

@@ -154,6 +154,27 @@ def distances_to_parts(
     return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def segment_offset(
+    px: float,
+    py: float,
+    pz: float,
+    ax: float,
+    ay: float,
+    az: float,
+    lx: float,
+    ly: float,
+    lz: float,
+) -> tuple[float, float, float, float]:  # pragma: no cover (compiled)
+    """Point P against the segment from A along L, in [m]: the fraction t ∈ [0, 1] of its
+    closest point A + t·L (0 for a segment of length 0) and the offset P − (A + t·L)."""
+    dx, dy, dz = px - ax, py - ay, pz - az
+    length_sq = lx * lx + ly * ly + lz * lz
+    t = (dx * lx + dy * ly + dz * lz) / length_sq if length_sq > 0.0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    return t, dx - t * lx, dy - t * ly, dz - t * lz
+
+
 @kernel(
     numba.types.Tuple(
         (numba.float64[:, :], numba.float64[:, :, :], numba.boolean[:], numba.int64, numba.float64)
@@ -202,18 +223,14 @@ def _part_distances(
         for j in range(m):
             ax, ay, az = parts[j, 0, 0], parts[j, 0, 1], parts[j, 0, 2]
             lx, ly, lz = parts[j, 1, 0] - ax, parts[j, 1, 1] - ay, parts[j, 1, 2] - az
-            dx, dy, dz = px - ax, py - ay, pz - az
-            length_sq = lx * lx + ly * ly + lz * lz
-            t = (dx * lx + dy * ly + dz * lz) / length_sq if length_sq > 0.0 else 0.0
-            t = min(max(t, 0.0), 1.0)
-            gx, gy, gz = dx - t * lx, dy - t * ly, dz - t * lz  # P − P_r
+            t, gx, gy, gz = segment_offset(px, py, pz, ax, ay, az, lx, ly, lz)  # P − P_r
             closest[i, j, 0] = ax + t * lx
             closest[i, j, 1] = ay + t * ly
             closest[i, j, 2] = az + t * lz
             if j >= n_seg:  # a footprint edge: planar, P_r at the point's height
                 gz = 0.0
                 closest[i, j, 2] = pz
-                if lx * dy - ly * dx < 0.0:  # right of a CCW edge: outside
+                if lx * (py - ay) - ly * (px - ax) < 0.0:  # right of a CCW edge: outside
                     is_inside = False
             d = np.sqrt(gx * gx + gy * gy + gz * gz)
             distance[i, j] = np.inf if j >= n_seg and not sees[i] else d
