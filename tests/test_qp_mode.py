@@ -471,6 +471,47 @@ def test_every_backend_solves_a_frozen_arm_tick_exactly(backend):
     np.testing.assert_allclose(x, expected, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize(
+    "backend", [b for b in ("osqp", "proxqp") if b in mmqp.available_backends()]
+)
+def test_an_iterative_point_outside_the_unscaled_bounds_is_not_taken(backend, monkeypatch):
+    """An iterative backend meets its tolerance in the preconditioned rows: its point may miss
+    a bound of the problem itself by more than the controller's guard allows (example 2 with
+    osqp and proxqp: v's acceleration limit by 1.65e-5 of its step, the guard braked, a chatter
+    tick). Such a point is not taken: the raw problem is solved instead, and the note says so."""
+    from mmqp.control import backends
+
+    problem, scale, expected = _frozen_arm_problem()
+    real, calls = backends._solve_once, []
+
+    def first_outside(target, name):
+        calls.append(name)
+        if len(calls) == 1:  # the preconditioned problem: v 2e-5 of its bound beyond it
+            return expected * (1.0 + 2e-5) / backends.equilibrated(problem, scale), ""
+        return real(target, name)
+
+    monkeypatch.setattr(backends, "_solve_once", first_outside)
+    x, note = backends.solve(problem, backend, scale)
+    assert x is not None and len(calls) == 2, note
+    assert f"{backend} returned a point outside the unscaled bounds" in note
+    assert backends.feasible(problem, x)
+    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-9)
+
+
+def test_example2_with_an_iterative_backend_never_brakes_on_its_tolerance():
+    """Example 2 with osqp: every tick's command within its acceleration limits as the QP set
+    them, no guard stop, no chatter, the dampers relaxed no more than with daqp (a tick's
+    osqp point 1.65e-5 of a step beyond v's limit had made the guard brake, then 2.3e-3 m/s of
+    relaxation and a chatter tick)."""
+    if "osqp" not in mmqp.available_backends():
+        pytest.skip("osqp is not installed")
+    result = mmqp.simulate("example2_nullspace", solver="qp", backend="osqp")
+    codes = {v: k for k, v in mmqp.simulation.STATUS_CODES.items()}
+    assert "fallback_stop" not in {codes[int(s)] for s in result.log["status"]}
+    assert result.metrics["chatter_ticks"] == 0
+    assert result.metrics["damper_slack_max"] <= 1e-4
+
+
 def test_refine_takes_the_active_set_from_the_multipliers():
     """An interior point 1 mm inside a constraint along which the objective is flat (its
     multiplier 5e-9): the primal guess misses the active set, the multipliers find it."""

@@ -118,6 +118,11 @@ def solve(
                 scale = equilibrated(problem, scale)
             x, note = _solve_once(scaled(problem, scale), backend)
             x = None if x is None else x * scale
+            if x is not None and backend not in _DIRECT and not feasible(problem, x):
+                # An iterative backend's tolerance holds in the preconditioned rows: a point
+                # within it may still miss a bound of the problem itself (an acceleration
+                # limit by 2e-5 of its step), which the controller's guard would brake on.
+                x, note = None, f"{backend} returned a point outside the unscaled bounds"
         if x is not None:
             return x, note
         x, note_raw = _solve_once(problem, backend)
