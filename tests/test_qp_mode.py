@@ -236,6 +236,14 @@ def test_every_fallback_of_the_qp_mode_is_taken_and_reported(
         assert np.all(np.abs(cmd.u) <= np.abs(baseline.u))
 
 
+def _impossible_exit(brake):
+    """An exit pair on ``brake``'s point asking it towards the obstacle: its gap r_min − d = 1 m
+    to cover in 0.1 s (10 m/s, which no joint can)."""
+    return dataclasses.replace(
+        brake, normal=-brake.normal, distance=brake.r_min - 1.0, exit_time=0.1, row=None
+    )
+
+
 def test_an_exit_the_limits_cannot_meet_gives_way_before_any_braking_damper(monkeypatch):
     """When the dampers cannot all hold, the exit pairs are relaxed alone first: a braking
     damper that can hold keeps its row exactly. An exit on the forearm's damper point asking it
@@ -248,12 +256,7 @@ def test_an_exit_the_limits_cannot_meet_gives_way_before_any_braking_damper(monk
 
     def with_impossible_exit(sit, bounds):
         pairs = real(sit, bounds)
-        brake = pairs[0]  # the forearm's, binding
-        # gap r_min − d = 1 m to cover in 0.1 s, towards the obstacle
-        exit_pair = dataclasses.replace(
-            brake, normal=-brake.normal, distance=brake.r_min - 1.0, exit_time=0.1, row=None
-        )
-        return [*pairs, exit_pair]
+        return [*pairs, _impossible_exit(pairs[0])]  # on the forearm's binding damper point
 
     monkeypatch.setattr(mmqp.control.solvers.qp, "braking_pairs", with_impossible_exit)
     problem = controller.build_problem(q, 0.5, obstacles, velocity)
@@ -277,12 +280,7 @@ def test_a_tick_whose_only_dampers_are_exits_reports_its_exits_relaxed(monkeypat
     real = mmqp.control.solvers.qp.braking_pairs
 
     def only_an_impossible_exit(sit, bounds):
-        brake = real(sit, bounds)[0]
-        return [
-            dataclasses.replace(
-                brake, normal=-brake.normal, distance=brake.r_min - 1.0, exit_time=0.1, row=None
-            )
-        ]
+        return [_impossible_exit(real(sit, bounds)[0])]
 
     monkeypatch.setattr(mmqp.control.solvers.qp, "braking_pairs", only_an_impossible_exit)
     cmd = controller.step(q, 0.5, obstacles, velocity)

@@ -823,7 +823,8 @@ def test_the_base_centre_kept_from_driving_into_an_obstacle_never_asks_beyond_v_
     centre = [p for p in pairs if np.allclose(p.point[:2], 0.0) and p.normal[0] == -1.0]
     assert len(centre) == 1
     need = -centre[0].allowed_approach(0.5)  # the least rate away along the obstacle's motion
-    reach = 0.1 + 0.002 * min(-a0 * params.v_dot_max + 0.05 * params.v_dot_max, params.v_dot_max)
+    swing = 0.5 * params.v_dot_max * 0.002 / JERK_TIME  # half the jerk window's
+    reach = 0.1 + 0.002 * min(-a0 * params.v_dot_max + swing, params.v_dot_max)
     assert 0.0 < need <= reach + 1e-12, (need, reach)
 
 

@@ -530,26 +530,21 @@ class QPSolver:
         r_min. When the dampers cannot all hold, the exits give way first, so that an exit the
         limits cannot meet never costs another pair its hold.
         """
-        exits = rows[self._exit_mask(problem, rows)]
+        exits = self._exit_rows(problem)
         if exits.size:
             solution = self._relaxed(problem, exits, reasons, Status.EXITS_RELAXED)
             if solution is not None or exits.size == rows.size:
                 return solution  # every row an exit: nothing else to relax
         return self._relaxed(problem, rows, reasons)
 
-    def _exit_mask(self, problem: TickProblem, rows: np.ndarray) -> np.ndarray:
-        """Which of the damper ``rows`` (:func:`damper_rows`) are exit pairs' rows."""
-        mask = []
-        for term in problem.terms:
-            if term.kind != "inequality" or term.name not in DAMPER_LIMITS or term.rows is None:
-                continue
-            size = term.rows.stop - term.rows.start
-            if term.term is self.dampers:  # one row per pair, in order
-                mask += [pair.exit_time < math.inf for pair in self.dampers.pairs]
-            else:
-                mask += [False] * size  # a user's dampers and self-collision rows: held
-        assert len(mask) == rows.size
-        return np.asarray(mask, dtype=bool)
+    def _exit_rows(self, problem: TickProblem) -> np.ndarray:
+        """The rows of G of the tick's exit pairs (one row per pair of :attr:`dampers`)."""
+        term = next((t for t in problem.terms if t.term is self.dampers), None)
+        if term is None or term.rows is None:
+            return np.zeros(0, dtype=int)
+        assert term.rows.stop - term.rows.start == len(self.dampers.pairs)
+        exits = [k for k, pair in enumerate(self.dampers.pairs) if pair.exit_time < math.inf]
+        return term.rows.start + np.asarray(exits, dtype=int)
 
     def _relaxed(
         self,
