@@ -8,7 +8,7 @@ import pytest
 import mmqp
 from mmqp.control.situation import Reference, observe
 from mmqp.environment.clouds import person_points
-from mmqp.environment.surroundings import CLOUD_KEYS, Surroundings, rekey
+from mmqp.environment.surroundings import CLOUD_KEYS, SCENE_KEYS, Surroundings, rekey
 from mmqp.errors import InvalidInputError
 from mmqp.geometry.cloud import nearest_cloud_points, voxel_downsample
 from mmqp.geometry.distances import point_segment_distances, prism_distances
@@ -181,6 +181,26 @@ def test_rekey_moves_each_floor_to_its_key():
     assert moved is not None
     np.testing.assert_array_equal(moved[0], [[1.0, 2.0], [5.0, 6.0], [-np.inf, -np.inf]])
     np.testing.assert_array_equal(moved[1], [1.0, 5.0, -np.inf])
+
+
+def test_rekey_agrees_with_a_lookup_by_key_on_random_ticks():
+    """The compiled scan against a dict from each old key to its row: the caller's, scene and
+    cloud keys mixed, in any order, some kept, some new, none at all."""
+    rng = np.random.default_rng(7)
+    pool = np.r_[np.arange(40), SCENE_KEYS + np.arange(40), CLOUD_KEYS + np.arange(10)]
+    for _ in range(300):
+        keys = rng.choice(pool, 50, replace=False)
+        n_old, n_kept, n_new = rng.integers(0, 20), rng.integers(0, 20), rng.integers(0, 20)
+        old = keys[:n_old]
+        new = rng.permutation(np.r_[old[: min(n_kept, n_old)], keys[30 : 30 + n_new]])
+        pairs, ee = rng.normal(size=(n_old, 9)), rng.normal(size=n_old)
+        moved = rekey((pairs, ee), old, new)
+        assert moved is not None
+        row = {k: i for i, k in enumerate(old.tolist())}
+        for j, key in enumerate(new.tolist()):
+            i = row.get(key)
+            np.testing.assert_array_equal(moved[0][j], pairs[i] if i is not None else -np.inf)
+            assert moved[1][j] == (ee[i] if i is not None else -np.inf)
 
 
 @pytest.mark.parametrize(

@@ -172,7 +172,16 @@ def _brake(gap, rows, u_prev, u_max, u_dot_max, share):
     """The damper kernel's braking speed, with its work array."""
     from mmqp.control.dampers import _braking_speed
 
-    return _braking_speed(gap, rows, u_prev, u_max, u_dot_max, share, np.empty((2, rows.size)))
+    return _braking_speed(
+        gap,
+        rows,
+        u_prev,
+        u_max,
+        u_dot_max,
+        share,
+        np.empty((2, rows.size)),
+        np.empty(rows.size, np.int64),
+    )
 
 
 def _braking_speed_by_definition(gap, rows, u_prev, u_max, u_dot_max, share):

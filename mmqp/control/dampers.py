@@ -178,11 +178,10 @@ def exit_pairs(
     edges = robot.outline_edges(params.pointed, params.alpha_mp)
     pairs = []
     radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
-    for o, ((ox, oy, oz), vz) in enumerate(
-        zip(sit.obstacles.tolist(), sit.velocities[:, 2].tolist(), strict=True)
-    ):
+    for o in np.flatnonzero(sit.velocities[:, 2] < 0.0).tolist():  # the descending ones
+        (ox, oy, oz), vz = sit.obstacles[o].tolist(), float(sit.velocities[o, 2])
         h = oz - deck - float(radius[o])  # a sphere's underside
-        if h <= 0.0 or vz >= 0.0:
+        if h <= 0.0:
             continue
         dx, dy = ox - x, oy - y
         xl, yl = c * dx + s * dy, -s * dx + c * dy
@@ -303,9 +302,9 @@ def crossing_exits(
     radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
-    for o, ((ox, oy, oz), (vx, vy, _)) in enumerate(
-        zip(sit.obstacles.tolist(), sit.velocities.tolist(), strict=True)
-    ):
+    moving = np.flatnonzero(np.hypot(sit.velocities[:, 0], sit.velocities[:, 1]) >= CROSSING_SPEED)
+    for o in moving.tolist():
+        (ox, oy, oz), (vx, vy, _) = sit.obstacles[o].tolist(), sit.velocities[o].tolist()
         rho = float(radius[o])
         speed = math.hypot(vx, vy)
         if oz - rho >= deck or oz + rho <= 0.0 or speed < CROSSING_SPEED:
@@ -622,6 +621,7 @@ def _braking_speed(
     u_dot_max: np.ndarray,
     share: float,
     scratch: np.ndarray,
+    order: np.ndarray,
 ) -> float:  # pragma: no cover (compiled)
     """The fastest approach [m/s] of a pair's point, relative to its obstacle, from which the
     robot can still come to a relative stop within ``gap`` [m], each command component k
@@ -635,7 +635,8 @@ def _braking_speed(
     taken. With every component unsaturated throughout this is √(2·a·gap), a = share·
     Σ|rows_k|·u̇_max,k; a component already at its limit (an arm joint escaping at full speed)
     adds nothing, and one far from it (a base still driving the other way) adds slowly.
-    ``scratch`` is a (2, nu) work array (its contents are overwritten).
+    ``scratch`` (2, nu) and ``order`` (nu,) are work arrays (their contents are overwritten:
+    no allocation per pair).
     """
     nu = rows.shape[0]
     rate, ends = scratch[0], scratch[1]
@@ -649,7 +650,12 @@ def _braking_speed(
             first = min(first, ends[k])
     if total > 0.0 and 0.5 * total * first * first >= gap:  # stopped before any saturates
         return total * math.sqrt(2.0 * gap / total)
-    order = np.argsort(ends)
+    for i in range(nu):  # the components by the time they saturate (an insertion sort)
+        k, p = i, i - 1
+        while p >= 0 and ends[order[p]] > ends[k]:
+            order[p + 1] = order[p]
+            p -= 1
+        order[p + 1] = k
     t, added, covered = 0.0, 0.0, 0.0
     for i in range(nu):
         k = order[i]
@@ -711,7 +717,7 @@ def _damper_bounds(
     n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
     r_min, decel, bound = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
     binds = np.zeros((n, m), np.bool_)
-    scratch = np.empty((2, nu))
+    scratch, order = np.empty((2, nu)), np.empty(nu, np.int64)
     reverse = 0.0
     for o in range(n):
         for j in range(m):
@@ -720,7 +726,9 @@ def _damper_bounds(
             decel[o, j] = max(share * deceleration[o, j], BRAKING_FLOOR)
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])  # the band r − r_min
             if gap > 0.0:
-                brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, share, scratch)
+                brake = _braking_speed(
+                    gap, rows[o, j], u_prev, u_max, u_dot_max, share, scratch, order
+                )
                 far = max(gap - BRAKING_REACH, 0.0)  # beyond it: the curve at share·decel
                 brake = max(brake, math.sqrt(2.0 * share * deceleration[o, j] * far))
                 brake = max(brake, math.sqrt(2.0 * BRAKING_FLOOR * gap))

@@ -162,11 +162,13 @@ class SceneDistances:
         if not near:
             return NO_WITNESS
         model, data, fromto, probes, geoms = self.model, self.data, self._fromto, *self._pairs
+        distance = mujoco.mj_geomDistance
         points, keys, seen = [], [], set()
         for key in near:
-            d = mujoco.mj_geomDistance(model, data, probes[key], geoms[key], cutoff, fromto)
-            xyz = fromto[3], fromto[4], fromto[5]
-            if d >= cutoff or xyz in seen:  # a point two parts share (a corner): once
+            if distance(model, data, probes[key], geoms[key], cutoff, fromto) >= cutoff:
+                continue
+            xyz = tuple(fromto[3:].tolist())
+            if xyz in seen:  # a point two parts share (a corner): once
                 continue
             seen.add(xyz)
             points.append(xyz)

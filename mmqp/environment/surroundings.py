@@ -11,9 +11,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
+from .._jit import array_in, kernel
 from ..errors import InvalidInputError, as_points, check_positive
 from ..geometry.cloud import nearest_cloud_points, voxel_downsample
 from ..params import Params
@@ -188,16 +190,30 @@ def rekey(
     rows of this tick's keys; −inf (no floor) for a key new this tick."""
     if floor is None or old is None:
         return floor
-    if old.shape == new.shape and np.array_equal(old, new):
+    if old.shape == new.shape and old.tobytes() == new.tobytes():
         return floor
     pairs, ee = floor
     if len(old) != len(pairs):
         return None
-    rows = {k: i for i, k in enumerate(old.tolist())}
-    index = np.array([rows.get(k, -1) for k in new.tolist()], dtype=np.int64)
-    found = index >= 0
-    moved_pairs = np.full((len(new), pairs.shape[1]), -np.inf)
-    moved_pairs[found] = pairs[index[found]]
-    moved_ee = np.full(len(new), -np.inf)
-    moved_ee[found] = ee[index[found]]
+    return _rekey(pairs, ee, old, new)
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:, :], numba.float64[:]))(
+        array_in(2), array_in(1), array_in(1, numba.int64), array_in(1, numba.int64)
+    )
+)
+def _rekey(
+    pairs: np.ndarray, ee: np.ndarray, old: np.ndarray, new: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    """:func:`rekey` of floors whose rows match ``old``: each new key's row found by a scan
+    (the keys are distinct; a tick has tens of them)."""
+    moved_pairs = np.full((new.size, pairs.shape[1]), -np.inf)
+    moved_ee = np.full(new.size, -np.inf)
+    for i in range(new.size):
+        for k in range(old.size):
+            if old[k] == new[i]:
+                moved_pairs[i] = pairs[k]
+                moved_ee[i] = ee[k]
+                break
     return moved_pairs, moved_ee

@@ -155,12 +155,10 @@ def ee_repulsion(sit: Situation, v_rep: float) -> np.ndarray:
     """(3,) Σ_o a_e,o·v_rep·d̂_o over the obstacles, each with its own radii, capped at v_rep
     in [m/s] (continuous in the obstacles: no nearest-obstacle switch)."""
     total = np.zeros(3)
-    for d, normal, (_, r_m, r) in zip(
-        sit.ee_distance.tolist(), sit.ee_normal, sit.ee_radii.tolist(), strict=True
-    ):
-        a_e = gain_end_effector(d, Radii(0.0, r_m, r))
-        if a_e > 0.0:
-            total += (a_e * v_rep) * normal
+    for o in np.flatnonzero(sit.ee_distance < sit.ee_radii[:, 2]).tolist():  # a_e > 0 there
+        _, r_m, r = sit.ee_radii[o].tolist()
+        a_e = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r))
+        total += (a_e * v_rep) * sit.ee_normal[o]
     norm = math.sqrt(float(total @ total))
     return total * (v_rep / norm) if norm > v_rep else total
 
