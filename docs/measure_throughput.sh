@@ -2,11 +2,11 @@
 # Sweep throughput (docs/sweeps.md, "Measured here"): the example spec as a serial loop of
 # mmqp.simulate, then `mmqp sweep` on 1 and 2 local workers and 1 and 2 Ray workers; prints
 # each command's wall time and the sum of its runs' wall_s. Run it on free cores:
-#   bash docs/measure_throughput.sh [PYTHON]
+#   bash docs/measure_throughput.sh [PYTHON] [SPEC]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${1:-.venv/bin/python}
-SPEC=docs/examples/sweep.toml
+SPEC=${2:-docs/examples/sweep.toml}
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 echo "serial loop of mmqp.simulate"

@@ -392,6 +392,15 @@ def test_the_shipped_stress_spec_is_the_stress_suite() -> None:
     assert names == [s.scenario.name for s in scenes.generate_suite(42, 0)]
 
 
+@pytest.mark.parametrize("name, runs", [("sweep.toml", 16), ("sweep_throughput.toml", 20)])
+def test_the_shipped_sweep_specs_expand_to_their_runs(name: str, runs: int) -> None:
+    """docs/examples' sweep specs (the example of docs/sweeps.md, the throughput measurement's)
+    load, and name only scenarios that exist."""
+    tasks = expand(load_spec(Path(__file__).parents[1] / "docs" / "examples" / name))
+    assert len(tasks) == runs
+    assert all(task.scenario.duration > 0.0 for task in tasks)
+
+
 def test_a_local_ray_instance_starts_without_the_reporting_a_sweep_never_reads() -> None:
     """The settings are added where the environment has none, never over a user's own."""
     from mmqp.sweeps.ray_engine import QUIET_CONTROL_PLANE, quiet_control_plane
