@@ -19,6 +19,8 @@ import mmqp.control.solvers.qp
 from mmqp.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from mmqp.control.solution import Solution, Status
 from mmqp.controller import Command, initial_configuration
+from mmqp.geometry.gains import Radii, gain_end_effector
+from mmqp.scenes import generate
 from mmqp.simulation import STATUS_CODES
 
 PAPER_SCENARIOS = (
@@ -550,6 +552,9 @@ def _stretched_towards_an_unreachable_target(monkeypatch, damping: float | None)
     with the arm's singularity damping λ_max ``damping`` (None: the default)."""
     if damping is not None:
         monkeypatch.setattr(mmqp.control.solvers.qp, "ARM_SINGULAR_DAMPING", damping)
+    # The yaw cost at full weight (no rest fade): the base does not turn the arm's reach to
+    # the target, which stays beyond it (with the fade, the base turns and reaches it).
+    monkeypatch.setattr(mmqp.control.solvers.qp, "yaw_rest", lambda sit, pairs: 0.0)
     robot = mmqp.Robot.mir100_ur10()
     q = robot.home.copy()
     q[3:] = [np.pi / 2, 1.13, 0.0, 0.34, np.pi / 2, -1.56]
@@ -575,3 +580,44 @@ def test_a_stretched_arm_comes_to_rest_instead_of_swinging_its_elbow(monkeypatch
     assert np.abs(damped[-500:, 2:]).max() < 0.05
     undamped = _stretched_towards_an_unreachable_target(monkeypatch, 0.0)
     assert np.abs(undamped[-500:, 2:]).max() > 1.0  # the swing the damping removes
+
+
+def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot) -> None:
+    """yaw_rest is 1 for a reference at rest with nothing within YAW_CLEAR_MARGIN, ½ at
+    YAW_REST_SPEED; an obstacle nearer scales it by the smooth step of its margin, one inside
+    the tool's influence distance also by 1 − a_e, a link repulsion at full gain to 0."""
+    from mmqp.control.situation import smooth_step
+    from mmqp.control.solvers.qp import YAW_CLEAR_MARGIN, YAW_REST_SPEED, yaw_rest
+
+    controller = mmqp.Controller(robot, solver="qp")
+    q = robot.home.copy()
+    sit = controller._observe(q, 0.0, np.zeros((0, 3)), None)[1]
+    assert yaw_rest(sit, []) == 1.0
+    moving = dataclasses.replace(sit, xdot_d=np.r_[YAW_REST_SPEED, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert yaw_rest(moving, []) == pytest.approx(0.5, rel=1e-12)
+    p_ee = sit.T_ee[:3, 3]
+    far = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, 2.0])], [[0.0, 0.0, 0.0]])[1]
+    assert yaw_rest(far, []) == 1.0
+    # below the tool (above it, the wrist is nearer)
+    near = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, -0.125])], [[0.0, 0.0, 0.0]])[1]
+    r_min, r_m, r = near.ee_radii[0].tolist()
+    a_e = gain_end_effector(float(near.ee_distance[0]), Radii(0.0, r_m, r))
+    assert 0.0 < a_e < 1.0
+    margin = min(
+        float(np.min(near.obstacle_distance - near.obstacle_r_min)),
+        float(near.ee_distance[0]) - r_min,
+    )
+    expected = (1.0 - a_e) * smooth_step(margin / YAW_CLEAR_MARGIN)
+    assert 0.0 < expected < 1.0
+    assert yaw_rest(near, []) == pytest.approx(expected, rel=1e-12)
+    assert yaw_rest(near, [(0, p_ee, np.zeros(3), 0.0, 1.0)]) == 0.0  # a link repulsion at 1
+
+
+def test_a_base_turned_away_during_an_escape_closes_the_last_centimetres() -> None:
+    """overtaking-0000 of the stress suite (seed 0): the base ends turned by ~100°, its arm
+    stretched, the tool a few cm short with nothing near; with the yaw cost at full weight
+    the tool closed them at a fifth of the task's rate and ended 3.5 cm short (measured)."""
+    scene = generate("overtaking", 1, 0)[0]
+    result = mmqp.simulate(scene.scenario, solver="qp")
+    assert result.metrics["final_position_error"] <= scene.scenario.goal_tolerance
+    assert result.metrics["min_margin_to_r_min"] > 0.0

@@ -38,7 +38,7 @@ from ..dampers import (
     reverse_allowance,
     squeeze_pairs,
 )
-from ..situation import Situation, zone_weights
+from ..situation import Situation, smooth_step, zone_weights
 from ..solution import Residuals, Solution, Status
 
 #: Cost of the W metric relative to the tasks: small, so that it only resolves the redundancy
@@ -84,6 +84,18 @@ ROTATION_COST = 1.0
 #: Lag of the end effector behind its reference at which the yaw cost is halved [m]: the base
 #: turning is "needed" when the tool falls behind (e.g. around an obstacle), not while it tracks.
 LAG_SCALE = 0.1
+#: Speed of the end effector's reference [m/s] below which the yaw cost fades out while
+#: nothing is near (:func:`yaw_rest`: its share 1 − rest·clear, rest = 1/(1 + (‖ẋ_d‖/this)²)).
+#: A moving reference or a repulsion may ask more than the tool can follow (a demand the base
+#: should not spin to shave); a reference at rest with nothing near only asks the tool to
+#: close its error, which the base's yaw then serves at the task's rate (a base turned away
+#: during an escape closed the last centimetres at a fifth of it, and the tool ended 1–6 cm
+#: short).
+YAW_REST_SPEED = 0.05
+#: Margin (distance − r_min) of the nearest obstacle [m] from which the yaw cost may fade
+#: while the reference rests (a smooth step from 0 there): within it the braking dampers plan
+#: with the base as it turns, and the cost keeps its turning calm.
+YAW_CLEAR_MARGIN = 0.5
 
 
 #: Singular value of the arm's (6 × n_arm) end-effector Jacobian below which its joint
@@ -151,6 +163,15 @@ def blended_weights(sit: Situation, params: Params, n_arm: int) -> np.ndarray:
     return np.array([w_mp, w_mp] + [w_a] * n_arm)
 
 
+def ee_gain(sit: Situation) -> float:
+    """The largest a_e over the obstacles, each with its own radii (0 with none within r)."""
+    gain = 0.0
+    for o in np.flatnonzero(sit.ee_distance < sit.ee_radii[:, 2]).tolist():  # a_e > 0 there
+        _, r_m, r = sit.ee_radii[o].tolist()
+        gain = max(gain, gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r)))
+    return gain
+
+
 def ee_repulsion(sit: Situation, v_rep: float) -> np.ndarray:
     """(3,) Σ_o a_e,o·v_rep·d̂_o over the obstacles, each with its own radii, capped at v_rep
     in [m/s] (continuous in the obstacles: no nearest-obstacle switch)."""
@@ -181,6 +202,27 @@ def repulsion_pairs(sit: Situation) -> list[tuple[int, np.ndarray, np.ndarray, f
             point, normal = prox.point[o, part], prox.normal[o, part]
             out.append((int(prox.body[part]), point, normal, gain_repulsion(d, radii), a_h))
     return out
+
+
+def yaw_rest(
+    sit: Situation, pairs: list[tuple[int, np.ndarray, np.ndarray, float, float]]
+) -> float:
+    """rest·clear in [0, 1]: the share of the yaw cost that fades while the end effector's
+    reference is at rest (:data:`YAW_REST_SPEED`) and nothing is near: clear = (1 − the largest
+    a_e and a_h; ``pairs`` the tick's :func:`repulsion_pairs`) times the smooth step of the
+    nearest obstacle's margin over :data:`YAW_CLEAR_MARGIN`. Continuous: a_e and a_h vanish at
+    each pair's r, the step at 0 margin."""
+    speed = float(sit.xdot_d[:3] @ sit.xdot_d[:3])  # squared [m²/s²]
+    rest = YAW_REST_SPEED**2 / (YAW_REST_SPEED**2 + speed)
+    active = max([a_h for *_, a_h in pairs], default=0.0)
+    clear = 1.0 - max(active, ee_gain(sit))
+    if len(sit.obstacles):  # every obstacle's least margin, the tool's included
+        margin = min(
+            float(np.min(sit.obstacle_distance - sit.obstacle_r_min)),
+            float(np.min(sit.ee_distance - sit.ee_radii[:, 0])),
+        )
+        clear *= smooth_step(margin / YAW_CLEAR_MARGIN)
+    return rest * clear
 
 
 class QPSolver:
@@ -327,9 +369,11 @@ class QPSolver:
         share = sit.blend_base
         lag = float(sit.error[:3] @ sit.error[:3])  # the end effector's lag behind its reference
         fade = LAG_SCALE**2 / (LAG_SCALE**2 + lag)
+        pairs = repulsion_pairs(sit)
+        fade *= 1.0 - yaw_rest(sit, pairs)
         self.calm.set_cost(self._yaw_mask * (self._yaw_cost * (1.0 - share) * fade))
         costs: tuple[mink.Task, ...] = (
-            *self._repulsion_tasks(sit),
+            *self._repulsion_tasks(pairs),
             self.metric,
             self.smooth,
             *((self.calm,) if share < 1.0 else ()),
@@ -361,9 +405,11 @@ class QPSolver:
             self.ee.set_cost(1.0 - share)
         return [Attempt(Status.OK, (self.ee, *costs), hard, limits)]
 
-    def _repulsion_tasks(self, sit: Situation) -> list[PointVelocityTask]:
-        """One task per pair inside its r, moving its point along the normal at a_v·v_rep."""
-        pairs = repulsion_pairs(sit)
+    def _repulsion_tasks(
+        self, pairs: list[tuple[int, np.ndarray, np.ndarray, float, float]]
+    ) -> list[PointVelocityTask]:
+        """One task per pair inside its r (:func:`repulsion_pairs`), moving its point along
+        the normal at a_v·v_rep."""
         while len(self._repulsion) < len(pairs):
             self._repulsion.append(PointVelocityTask(self.robot.model, along_direction=True))
         for task, (body, point, normal, a_v, a_h) in zip(self._repulsion, pairs, strict=False):
