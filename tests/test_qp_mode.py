@@ -554,7 +554,7 @@ def _stretched_towards_an_unreachable_target(monkeypatch, damping: float | None)
         monkeypatch.setattr(mmqp.control.solvers.qp, "ARM_SINGULAR_DAMPING", damping)
     # The yaw cost at full weight (no rest fade): the base does not turn the arm's reach to
     # the target, which stays beyond it (with the fade, the base turns and reaches it).
-    monkeypatch.setattr(mmqp.control.solvers.qp, "yaw_rest", lambda sit, pairs: 0.0)
+    monkeypatch.setattr(mmqp.control.solvers.qp, "yaw_rest", lambda sit, pairs, gains: 0.0)
     robot = mmqp.Robot.mir100_ur10()
     q = robot.home.copy()
     q[3:] = [np.pi / 2, 1.13, 0.0, 0.34, np.pi / 2, -1.56]
@@ -587,17 +587,17 @@ def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot) -
     YAW_REST_SPEED; an obstacle nearer scales it by the smooth step of its margin, one inside
     the tool's influence distance also by 1 − a_e, a link repulsion at full gain to 0."""
     from mmqp.control.situation import smooth_step
-    from mmqp.control.solvers.qp import YAW_CLEAR_MARGIN, YAW_REST_SPEED, yaw_rest
+    from mmqp.control.solvers.qp import YAW_CLEAR_MARGIN, YAW_REST_SPEED, ee_gains, yaw_rest
 
     controller = mmqp.Controller(robot, solver="qp")
     q = robot.home.copy()
     sit = controller._observe(q, 0.0, np.zeros((0, 3)), None)[1]
-    assert yaw_rest(sit, []) == 1.0
+    assert yaw_rest(sit, [], ee_gains(sit)) == 1.0
     moving = dataclasses.replace(sit, xdot_d=np.r_[YAW_REST_SPEED, 0.0, 0.0, 0.0, 0.0, 0.0])
-    assert yaw_rest(moving, []) == pytest.approx(0.5, rel=1e-12)
+    assert yaw_rest(moving, [], ee_gains(moving)) == pytest.approx(0.5, rel=1e-12)
     p_ee = sit.T_ee[:3, 3]
     far = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, 2.0])], [[0.0, 0.0, 0.0]])[1]
-    assert yaw_rest(far, []) == 1.0
+    assert yaw_rest(far, [], ee_gains(far)) == 1.0
     # below the tool (above it, the wrist is nearer)
     near = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, -0.125])], [[0.0, 0.0, 0.0]])[1]
     r_min, r_m, r = near.ee_radii[0].tolist()
@@ -609,8 +609,10 @@ def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot) -
     )
     expected = (1.0 - a_e) * smooth_step(margin / YAW_CLEAR_MARGIN)
     assert 0.0 < expected < 1.0
-    assert yaw_rest(near, []) == pytest.approx(expected, rel=1e-12)
-    assert yaw_rest(near, [(0, p_ee, np.zeros(3), 0.0, 1.0)]) == 0.0  # a link repulsion at 1
+    assert yaw_rest(near, [], ee_gains(near)) == pytest.approx(expected, rel=1e-12)
+    assert (
+        yaw_rest(near, [(0, p_ee, np.zeros(3), 0.0, 1.0)], ee_gains(near)) == 0.0
+    )  # a link repulsion at 1
 
 
 def test_a_base_turned_away_during_an_escape_closes_the_last_centimetres() -> None:

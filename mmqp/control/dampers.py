@@ -306,8 +306,8 @@ def crossing_exits(
     for o in moving.tolist():
         (ox, oy, oz), (vx, vy, _) = sit.obstacles[o].tolist(), sit.velocities[o].tolist()
         rho = float(radius[o])
-        speed = math.hypot(vx, vy)
-        if oz - rho >= deck or oz + rho <= 0.0 or speed < CROSSING_SPEED:
+        speed = math.hypot(vx, vy)  # ≥ CROSSING_SPEED (``moving``)
+        if oz - rho >= deck or oz + rho <= 0.0:
             continue
         dx, dy = ox - x, oy - y
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame

@@ -163,31 +163,34 @@ def blended_weights(sit: Situation, params: Params, n_arm: int) -> np.ndarray:
     return np.array([w_mp, w_mp] + [w_a] * n_arm)
 
 
-def ee_gain(sit: Situation) -> float:
-    """The largest a_e over the obstacles, each with its own radii (0 with none within r)."""
-    gain = 0.0
+def ee_gains(sit: Situation) -> dict[int, float]:
+    """a_e of every obstacle within its own r of the end effector, by obstacle (the others' is
+    0): computed once a tick for the end-effector repulsion, the link repulsion's a_h and the
+    yaw's rest fade."""
+    gains = {}
     for o in np.flatnonzero(sit.ee_distance < sit.ee_radii[:, 2]).tolist():  # a_e > 0 there
         _, r_m, r = sit.ee_radii[o].tolist()
-        gain = max(gain, gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r)))
-    return gain
+        gains[o] = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r))
+    return gains
 
 
-def ee_repulsion(sit: Situation, v_rep: float) -> np.ndarray:
-    """(3,) Σ_o a_e,o·v_rep·d̂_o over the obstacles, each with its own radii, capped at v_rep
-    in [m/s] (continuous in the obstacles: no nearest-obstacle switch)."""
+def ee_repulsion(sit: Situation, v_rep: float, gains: dict[int, float]) -> np.ndarray:
+    """(3,) Σ_o a_e,o·v_rep·d̂_o over the obstacles, each with its own radii (``gains``:
+    :func:`ee_gains`), capped at v_rep in [m/s] (continuous in the obstacles: no
+    nearest-obstacle switch)."""
     total = np.zeros(3)
-    for o in np.flatnonzero(sit.ee_distance < sit.ee_radii[:, 2]).tolist():  # a_e > 0 there
-        _, r_m, r = sit.ee_radii[o].tolist()
-        a_e = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r))
+    for o, a_e in gains.items():
         total += (a_e * v_rep) * sit.ee_normal[o]
     norm = math.sqrt(float(total @ total))
     return total * (v_rep / norm) if norm > v_rep else total
 
 
-def repulsion_pairs(sit: Situation) -> list[tuple[int, np.ndarray, np.ndarray, float, float]]:
+def repulsion_pairs(
+    sit: Situation, gains: dict[int, float]
+) -> list[tuple[int, np.ndarray, np.ndarray, float, float]]:
     """``(body, point, normal, a_v, a_h)`` of every pair inside its own r: the link repulsion
-    per pair, with a_h = (1 − a_e of its obstacle)·the raised cosine of d (0 when the end
-    effector is within r_m, as the paper's a_h, and continuous)."""
+    per pair, with a_h = (1 − a_e of its obstacle, ``gains``: :func:`ee_gains`)·the raised
+    cosine of d (0 when the end effector is within r_m, as the paper's a_h, and continuous)."""
     prox = sit.proximity
     if prox is None:
         return []
@@ -195,9 +198,7 @@ def repulsion_pairs(sit: Situation) -> list[tuple[int, np.ndarray, np.ndarray, f
     for o, part in zip(*np.nonzero(prox.distance < prox.r), strict=True):
         d = float(prox.distance[o, part])
         radii = Radii(float(prox.r_min[o, part]), float(prox.r_m[o, part]), float(prox.r[o, part]))
-        _, r_m_ee, r_ee = sit.ee_radii[o].tolist()
-        a_e = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m_ee, r_ee))
-        a_h = (1.0 - a_e) * gain_end_effector(d, radii)
+        a_h = (1.0 - gains.get(int(o), 0.0)) * gain_end_effector(d, radii)
         if a_h > 0.0:
             point, normal = prox.point[o, part], prox.normal[o, part]
             out.append((int(prox.body[part]), point, normal, gain_repulsion(d, radii), a_h))
@@ -205,17 +206,19 @@ def repulsion_pairs(sit: Situation) -> list[tuple[int, np.ndarray, np.ndarray, f
 
 
 def yaw_rest(
-    sit: Situation, pairs: list[tuple[int, np.ndarray, np.ndarray, float, float]]
+    sit: Situation,
+    pairs: list[tuple[int, np.ndarray, np.ndarray, float, float]],
+    gains: dict[int, float],
 ) -> float:
     """rest·clear in [0, 1]: the share of the yaw cost that fades while the end effector's
     reference is at rest (:data:`YAW_REST_SPEED`) and nothing is near: clear = (1 − the largest
-    a_e and a_h; ``pairs`` the tick's :func:`repulsion_pairs`) times the smooth step of the
-    nearest obstacle's margin over :data:`YAW_CLEAR_MARGIN`. Continuous: a_e and a_h vanish at
-    each pair's r, the step at 0 margin."""
+    a_e and a_h; ``pairs`` the tick's :func:`repulsion_pairs`, ``gains`` its :func:`ee_gains`)
+    times the smooth step of the nearest obstacle's margin over :data:`YAW_CLEAR_MARGIN`.
+    Continuous: a_e and a_h vanish at each pair's r, the step at 0 margin."""
     speed = float(sit.xdot_d[:3] @ sit.xdot_d[:3])  # squared [m²/s²]
     rest = YAW_REST_SPEED**2 / (YAW_REST_SPEED**2 + speed)
     active = max([a_h for *_, a_h in pairs], default=0.0)
-    clear = 1.0 - max(active, ee_gain(sit))
+    clear = 1.0 - max(active, max(gains.values(), default=0.0))
     if len(sit.obstacles):  # every obstacle's least margin, the tool's included
         margin = min(
             float(np.min(sit.obstacle_distance - sit.obstacle_r_min)),
@@ -369,8 +372,9 @@ class QPSolver:
         share = sit.blend_base
         lag = float(sit.error[:3] @ sit.error[:3])  # the end effector's lag behind its reference
         fade = LAG_SCALE**2 / (LAG_SCALE**2 + lag)
-        pairs = repulsion_pairs(sit)
-        fade *= 1.0 - yaw_rest(sit, pairs)
+        gains = ee_gains(sit)
+        pairs = repulsion_pairs(sit, gains)
+        fade *= 1.0 - yaw_rest(sit, pairs, gains)
         self.calm.set_cost(self._yaw_mask * (self._yaw_cost * (1.0 - share) * fade))
         costs: tuple[mink.Task, ...] = (
             *self._repulsion_tasks(pairs),
@@ -387,7 +391,7 @@ class QPSolver:
             costs = (self.zone1, self.arm_rest, *costs)
         if share == 1.0:
             return [Attempt(Status.OK, costs, hard, limits)]
-        target = clik_target(sit.xdot_d, p.gains, sit.error, ee_repulsion(sit, p.v_rep))
+        target = clik_target(sit.xdot_d, p.gains, sit.error, ee_repulsion(sit, p.v_rep, gains))
         self.ee.set_velocity(target)
         damping = arm_damping(sit.jac_ee)
         if damping > 0.0:
