@@ -5,7 +5,10 @@ target 1–1.8 m ahead, duration 4–6 s, dt = 2 ms) with 1–6 obstacles: the f
 obstacles, aimed at a robot part at the time the nominal motion brings that part there, and
 static or slowly moving clutter at least 1.5 m from the path. Moving obstacles keep their
 velocity for the whole run (T and the settling time after it): they pass by rather than stop
-beside the robot's target; one lowered onto the deck is lifted off again. The nominal motion
+beside the robot's target; one lowered onto the deck is lifted off again. A run ends
+:data:`SETTLE` after T, or :data:`PASSED_SETTLE` after its last obstacle has left the robot's
+corridor if that is later (within :data:`PASS_WAIT`): one along the robot's lane pushes it
+back until it has passed, a load over the deck holds the base off its target until lifted. The nominal motion
 is the start configuration carried along the end-effector reference (the base drives straight
 at its heading, the arm keeps its posture); the scene is built from it, never from a
 controller run.
@@ -58,6 +61,23 @@ _DT = 0.002  # control period [s]
 #: (k_ep = 1/s by default): a detour of 0.3 m needs ln(30)/k_ep = 3.4 s to come within the 1 cm
 #: tolerance, and the obstacle ~1 s to clear, hence five time constants.
 SETTLE = 5.0
+#: Time every run goes on after its last obstacle has left the robot's corridor [s]
+#: (:meth:`_Builder.pass_time`): an obstacle along the robot's lane (base front, head-on)
+#: pushes the robot back until it has gone by, up to the whole transfer; from an error of 3 m
+#: the tool's error decays within its 1 cm tolerance in ln(300)/k_ep = 5.7 s, once the base
+#: has turned back towards it (up to half a turn at its yaw-rate limit, ~2 s) and accelerated.
+#: Before this, a run ended at T + SETTLE with the obstacle still in the robot's
+#: lane, or parked where the base stands at its target: 37 of 42 base_front scenes (seed 0)
+#: missed their target, most of them by 0.4–1.6 m.
+PASSED_SETTLE = 10.0
+#: Latest time after T [s] up to which a run waits for its obstacles to pass (an obstacle
+#: still in the corridor then is left where it is: the robot must go around it, as around a
+#: static one).
+PASS_WAIT = 20.0
+#: Speed [m/s] below which an obstacle is not waited for: waiting does not clear it.
+PASS_SPEED = 0.02
+_PASS_STEP = 0.05  # sampling of the obstacles' motion when looking for their pass [s]
+_CORRIDOR_STAGES = 9  # nominal configurations sampled along the transfer
 _PART_LABELS = {
     "cp_tool": "tool",
     "cp_elbow": "elbow",
@@ -75,7 +95,8 @@ class Scene:
         scenario: The scenario (name ``<family>-<index:04d>``).
         family: One of :data:`FAMILIES`.
         avoidable: Whether escape is physically possible for every obstacle (module docstring).
-        target_blocked: Whether an obstacle sits within r_sup of the target for good.
+        target_blocked: Whether an obstacle ends the run within r_sup of the target or of the
+            nominal robot at the target (its base included).
         why: The labels' reasons with figures (closing and escape speeds in [m/s]).
     """
 
@@ -106,20 +127,24 @@ class _Nominal:
 
     def distance(self, t: float, p: np.ndarray) -> float:
         """Distance in [m] of point p to the arm's segments and the base prism at t."""
+        return float(self.distances(t, p[None, :])[0])
+
+    def distances(self, t: float, points: np.ndarray) -> np.ndarray:
+        """(m,) distances in [m] of points (m, 3) to the arm's segments and the base prism at t."""
         q = self.q(t)
         sites = self.robot.site_positions(q)
         ends = sites[self.robot.segment_sites]  # (n_seg, 2, 3)
-        a, b = ends[:, 0], ends[:, 1]
-        ab = b - a
-        s = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.sum(ab**2, 1), 1e-12), 0, 1)
-        arm = float(np.min(np.linalg.norm(a + s[:, None] * ab - p, axis=1)))
+        a, ab = ends[None, :, 0], ends[None, :, 1] - ends[None, :, 0]  # (1, n_seg, 3)
+        rel = points[:, None, :] - a
+        s = np.clip(np.sum(rel * ab, 2) / np.maximum(np.sum(ab**2, 2), 1e-12), 0.0, 1.0)
+        arm = np.min(np.linalg.norm(rel - s[..., None] * ab, axis=2), axis=1)
         c, si = np.cos(q[2]), np.sin(q[2])
-        local = np.array([[c, si], [-si, c]]) @ (p[:2] - q[:2])
+        dx, dy = points[:, 0] - q[0], points[:, 1] - q[1]
+        local = np.stack([c * dx + si * dy, -si * dx + c * dy], axis=1)
         geo = self.robot.base
-        half = np.array([geo.length / 2, geo.width / 2])
-        out_xy = np.maximum(np.abs(local) - half, 0.0)
-        out_z = max(p[2] - geo.height, -p[2], 0.0)
-        return min(arm, float(np.hypot(np.linalg.norm(out_xy), out_z)))
+        out_xy = np.maximum(np.abs(local) - [geo.length / 2, geo.width / 2], 0.0)
+        out_z = np.maximum(np.maximum(points[:, 2] - geo.height, -points[:, 2]), 0.0)
+        return np.minimum(arm, np.hypot(np.linalg.norm(out_xy, axis=1), out_z))
 
     def escape_speed(self, t: float, body_id: int, p: np.ndarray, normal: np.ndarray) -> float:
         """Best escape speed in [m/s] of point p on body_id along the unit normal at t."""
@@ -254,12 +279,65 @@ class _Builder:
         ok = t_need < t_free and d0 > r_sup
         return ok, f"deck: drive out {need:.2f} m in {t_need:.1f} s, {t_free:.1f} s available"
 
+    # ------------------------------------------------------------------ the run's end
+    def pass_time(self, obstacle: Obstacle) -> float:
+        """Time [s] after which the obstacle (moving on at its last velocity if its motion
+        lasts the run) stays r_sup clear of the robot's corridor: the nominal robot at
+        :data:`_CORRIDOR_STAGES` stages of the transfer, the target's included. 0 for one never
+        in it, or in it for good and slower than :data:`PASS_SPEED` then (waiting does not
+        clear it); T + :data:`PASS_WAIT` for one still moving in it then."""
+        T = self.base.duration
+        times = np.arange(0.0, T + PASS_WAIT + _PASS_STEP / 2, _PASS_STEP)
+        moving_on = self.extended(obstacle, float(times[-1]))
+        points = np.array([moving_on.position(t) for t in times])
+        near = np.zeros(len(times), dtype=bool)
+        for stage in np.linspace(0.0, T, _CORRIDOR_STAGES):
+            near |= self.nominal.distances(float(stage), points) < self.params.r_sup
+        inside = np.flatnonzero(near)
+        if not len(inside):
+            return 0.0
+        if inside[-1] < len(times) - 1:
+            return float(times[inside[-1]])
+        speed = np.linalg.norm(moving_on.velocity(float(times[-1]) - 1e-9))
+        return T + PASS_WAIT if speed >= PASS_SPEED else 0.0
+
+    def extended(self, obstacle: Obstacle, end: float) -> Obstacle:
+        """The obstacle moving on at its last velocity from the old end of the run to ``end``
+        [s], as it was before then; one that reaches the height bounds (0.05–1.8 m) goes on
+        horizontally from there."""
+        last = obstacle.times[-1]
+        if end <= self.end or last < self.end or len(obstacle.times) < 2:
+            return obstacle
+        p, velocity = obstacle.waypoints[-1], obstacle.velocity(last - 1e-9)
+        points, times = [obstacle.waypoints], [obstacle.times]
+        if velocity[2] != 0.0:
+            bound = 0.05 if velocity[2] < 0.0 else 1.8
+            t_bound = last + (bound - p[2]) / velocity[2]
+            if last < t_bound < end:
+                p = p + (t_bound - last) * velocity
+                points.append(p[None, :])
+                times.append(np.array([t_bound]))
+                last, velocity = t_bound, velocity * [1.0, 1.0, 0.0]
+        points.append((p + (end - last) * velocity)[None, :])
+        times.append(np.array([end]))
+        return Obstacle(np.vstack(points), np.concatenate(times), obstacle.name)
+
     def scene(self) -> Scene:
-        scenario = dataclasses.replace(self.base, obstacles=tuple(self.obstacles))
+        T = self.base.duration
+        passed = max((self.pass_time(o) for o in self.obstacles), default=0.0)
+        end = max(self.end, passed + PASSED_SETTLE)
+        self.obstacles = [self.extended(o, end) for o in self.obstacles]
+        self.end = end
+        scenario = dataclasses.replace(
+            self.base, settle=round(end - T, 2), obstacles=tuple(self.obstacles)
+        )
         labels = [self.label(o, *aim) for o, aim in zip(self.obstacles, self.aims, strict=True)]
         target = scenario.ee_target[:3]
+        # Blocked: an obstacle that ends the run at the tool's target, or in the way of the
+        # robot there (within r_sup of the nominal robot at the target, its base included).
         blocked = any(
-            np.linalg.norm(o.position(self.end) - target) < self.params.r_sup
+            np.linalg.norm(o.position(end) - target) < self.params.r_sup
+            or self.nominal.distance(T, o.position(end)) < self.params.r_sup
             for o in self.obstacles
         )
         avoidable = all(ok for ok, _ in labels)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import mmqp
+from mmqp import scenes as scenes_module
 from mmqp.errors import InvalidInputError, UnknownNameError
-from mmqp.scenes import FAMILIES, _Nominal, generate, generate_suite, to_toml
+from mmqp.scenes import FAMILIES, _Builder, _Nominal, generate, generate_suite, to_toml
 
 
 @pytest.fixture(scope="module")
@@ -108,8 +109,69 @@ def test_moving_obstacles_pass_by_instead_of_stopping_beside_the_target(suite):
         assert s.settle > 0.0
         if scene.family in passing:
             early, late = obstacle.velocity(0.1), obstacle.velocity(end - 1e-3)
-            np.testing.assert_allclose(late, early, rtol=0, atol=1e-12, err_msg=s.name)
+            np.testing.assert_allclose(late[:2], early[:2], rtol=0, atol=1e-12, err_msg=s.name)
+            at_bound = min(abs(obstacle.position(end)[2] - z) for z in (0.05, 1.8)) < 1e-9
+            assert late[2] == pytest.approx(0.0 if at_bound else early[2], abs=1e-12), s.name
         if scene.family == "down_onto_deck":
             low, t_low = obstacle.waypoints[1], obstacle.times[1]
             assert obstacle.position(end)[2] == pytest.approx(obstacle.waypoints[0][2])
             assert obstacle.position(end)[2] > low[2] and 0.0 < t_low < s.duration
+
+
+def test_every_run_lasts_until_its_obstacles_have_passed_the_robots_corridor(robot, suite):
+    """An obstacle along the robot's lane pushes it back until it has gone by, a load over the
+    deck holds the base off until lifted: the run goes on PASSED_SETTLE after every obstacle
+    is r_sup clear of the nominal robot at every stage of its transfer (checked on the
+    scenario's own obstacle motion), unless the wait reached PASS_WAIT or the obstacle rests
+    in the corridor for good."""
+    waited = 0
+    for scene in suite:
+        s = scene.scenario
+        end = s.duration + s.settle
+        assert s.settle >= scenes_module.SETTLE - 1e-9, s.name
+        if s.settle > scenes_module.SETTLE + 1e-9:
+            waited += 1
+        if end >= s.duration + scenes_module.PASS_WAIT + scenes_module.PASSED_SETTLE - 0.01:
+            continue  # the wait reached its cap: the obstacle is left where it is
+        nominal = _Nominal(robot, s)
+        times = np.arange(end - scenes_module.PASSED_SETTLE + 0.06, end, 0.05)
+        stages = np.linspace(0.0, s.duration, 9)
+        for o in s.obstacles:
+            points = np.array([o.position(t) for t in times])
+            gap = np.min([nominal.distances(float(stage), points) for stage in stages], axis=0)
+            resting = np.linalg.norm(o.velocity(end - 1e-3)) < scenes_module.PASS_SPEED
+            if resting and gap[-1] < s.params.r_sup:
+                continue  # in the corridor for good: the robot goes around it, or is blocked
+            assert np.all(gap >= s.params.r_sup), (s.name, o.name, float(np.min(gap)))
+    assert waited >= 4  # the lane families wait (measured: 16 of the 24 scenes)
+
+
+def test_a_longer_run_leaves_the_obstacles_motion_before_it_unchanged(monkeypatch, suite):
+    """The wait only adds time at the end: over T + SETTLE every obstacle is where it was when
+    the run ended there."""
+    monkeypatch.setattr(_Builder, "pass_time", lambda self, obstacle: 0.0)
+    monkeypatch.setattr(scenes_module, "PASSED_SETTLE", 0.0)
+    for family in ("base_front", "head_on", "pinch", "two_equidistant"):
+        short = generate(family, 2, seed=3)
+        long_ = [s for s in suite if s.family == family]
+        for a, b in zip(short, long_, strict=True):
+            assert a.scenario.settle == scenes_module.SETTLE
+            assert (a.avoidable, a.why) == (b.avoidable, b.why)
+            for t in np.linspace(0.0, a.scenario.duration + a.scenario.settle, 23):
+                np.testing.assert_allclose(
+                    b.scenario.obstacle_state(t)[0], a.scenario.obstacle_state(t)[0], atol=1e-12
+                )
+
+
+def test_an_obstacle_where_the_base_stands_at_the_target_blocks_it(robot):
+    """Blocked is not only an obstacle at the tool's target: one left where the nominal base
+    stands at the target (> r_sup from the tool) blocks it too; one 1 m beside it does not."""
+    builder = _Builder(robot, "target_blocked", 0, np.random.default_rng(0))
+    base = builder.nominal.q(builder.base.duration)[:3].copy()
+    base[2] = 0.3  # below the deck, at the base's centre
+    assert np.linalg.norm(base - builder.base.ee_target[:3]) > builder.params.r_sup
+    for offset, blocked in ((0.0, True), (1.0, False)):
+        b = _Builder(robot, "target_blocked", 0, np.random.default_rng(0))
+        p = base + np.array([0.0, offset, 0.0])
+        b.add(scenes_module.Obstacle(p[None, :], np.array([0.0])), "base_center", 0.0, p)
+        assert b.scene().target_blocked is blocked
