@@ -493,6 +493,21 @@ def test_a_crossing_exit_that_needs_nothing_holds_and_stays_feasible(y, turn, mo
     assert command.status is Status.OK, command.reason
 
 
+def test_a_slow_obstacle_walking_into_the_parked_base_is_given_way() -> None:
+    """The stress suite's base_front-0033 (seed 0): the base is at its target when an obstacle
+    at 0.18 m/s comes along its lane, 0.2 m off its centre line. The base could outrun it, so
+    it had no crossing exit: the nearest-point repulsion on its pointed front turned it, the
+    way that made backing carry it into the obstacle's line, and the obstacle ended 140 mm
+    inside r_min of the base's side, where neither v nor ω could open the distance any more.
+    With the exits of slow obstacles too, the base backs out of the lane (to t = 11 s)."""
+    scene = scenes.generate("base_front", 34, 0, ROBOT)[33]
+    scenario = dataclasses.replace(scene.scenario, settle=11.0 - scene.scenario.duration)
+    result = mmqp.simulate(scenario, solver="qp", robot=ROBOT)
+    assert scene.avoidable and "closing 0.18 m/s" in scene.why
+    assert result.metrics["min_margin_to_r_min"] > 0.0
+    assert result.metrics["chatter_ticks"] == 0
+
+
 def test_the_reverse_allowance_never_costs_a_damper_its_hold(monkeypatch) -> None:
     """An obstacle head-on at the base's front at 0.55 m/s while the base drives towards it
     (the stress suite's base_front-0000, to the reference's end): the run keeps the margin of

@@ -231,6 +231,13 @@ def _base_exit(
 TURN_EXITS = True
 #: Exit time [s] of an exit pair that holds its gap (need 0: gap/HOLD_TIME is 0 to 1e-300).
 HOLD_TIME = sys.float_info.max
+#: Whether obstacles the base could outrun get crossing exits too (:func:`crossing_exits`):
+#: outrunning one that keeps coming along the base's lane only postpones it. Without them, a
+#: base parked at its target before an obstacle walking into it at 0.05–0.23 m/s was turned by
+#: the nearest-point repulsion on its pointed front the way that made backing carry it into
+#: the obstacle's line, until the obstacle pressed on its side, where neither v nor ω opens
+#: the distance (7 of 42 base_front scenes entered r_min by 7–140 mm).
+SLOW_EXITS = True
 #: Horizontal speed [m/s] below which an obstacle gets no crossing exit (:func:`crossing_exits`).
 CROSSING_SPEED = 0.02
 #: Angle between the heading and an obstacle's path [rad] from which its crossing exit is at
@@ -261,11 +268,11 @@ def crossing_exits(
     within r, ṡ ≥ (r_min − s)/τ, cleared by r_min by the time τ the obstacle needs to reach
     the outline (as :func:`exit_pairs`: at least (r − r_min)/ξ and dt, faded out towards
     :data:`EXIT_HORIZON`). The side is the one nearer across the line. The exit rate fades
-    in by smooth steps (1/τ scaled by them; at 0 the pair only holds the clearance): from
-    c = v_max·abs(ŵ·ĥ)/2 to c = v_max·abs(ŵ·ĥ), so that an obstacle the base can comfortably
-    outrun keeps to the nearest-point dampers, and from a heading along the line
-    (abs(n̂·ĥ) = 0: no drive clears it, nor, to first order, a turn) to one
-    :data:`CROSSING_ANGLE` off it. The need is at most ``braking_share`` of what the vertex
+    in by a smooth step (1/τ scaled by it; at 0 the pair only holds the clearance) from a
+    heading along the line (abs(n̂·ĥ) = 0: no drive clears it, nor, to first order, a turn) to
+    one :data:`CROSSING_ANGLE` off it; with :data:`SLOW_EXITS` off, also from c =
+    v_max·abs(ŵ·ĥ)/2 to c = v_max·abs(ŵ·ĥ) (an obstacle the base can outrun then keeps to the
+    nearest-point dampers). The need is at most ``braking_share`` of what the vertex
     can do along the normal at the velocity limits, and at most its rate under the previous
     command plus half a tick's acceleration (at least 0: the clearance held), so that an
     exit asks the base to accelerate out of the path, not for a rate it cannot reach this
@@ -282,7 +289,9 @@ def crossing_exits(
     to it with a leeway of (1 − angle fade) times their largest rate on their approach, so
     that the turn is not pinned; past the angle they drive the base out of the lane. Meanwhile
     the base's centre is kept from driving into the obstacle: it moves away along ŵ at up to
-    ``braking_share`` of its outrun v_max·abs(ŵ·ĥ), faded in by the time left and out by the
+    ``braking_share`` of its outrun v_max·abs(ŵ·ĥ) (with :data:`SLOW_EXITS`, at most at the
+    obstacle's own speed c along ŵ, min(braking_share·v_max, c)·abs(ŵ·ĥ): a base giving way
+    to a slow obstacle backs at its pace), faded in by the time left and out by the
     angle, its rate changed from the previous command's by at most half what the jerk window
     allows (``jerk_time`` [s], the qp mode's) and never beyond v's acceleration limit (a
     braking within the limits, never a jump).
@@ -314,6 +323,8 @@ def crossing_exits(
         wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
         outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
         fade_run = 1.0 if outrun <= 0.0 else smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
+        if SLOW_EXITS:
+            fade_run = 1.0
         fade_angle = smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
         fade = fade_run * fade_angle
         if fade_run <= 0.0 or (fade <= 0.0 and not TURN_EXITS):
@@ -343,6 +354,8 @@ def crossing_exits(
             # most half what the jerk window allows (a braking within the limits, no jump).
             row_v = wx  # ḋ along ŵ per unit v
             target = share * v_max * abs(wx) * fade_run * horizon_fade * (1.0 - fade_angle)
+            if SLOW_EXITS:
+                target = min(share * v_max, speed) * abs(wx) * horizon_fade * (1.0 - fade_angle)
             # The next v within the jerk window: v0 + (a0 ± v̇_max·dt/jerk_time)·dt (half of it),
             # the acceleration along ŵ never beyond its limit v̇_max (already braking at it).
             swing = 0.5 * v_dot * min(dt / jerk_time, 1.0)
