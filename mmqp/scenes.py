@@ -8,10 +8,10 @@ velocity for the whole run (T and the settling time after it): they pass by rath
 beside the robot's target; one lowered onto the deck is lifted off again. A run ends
 :data:`SETTLE` after T, or :data:`PASSED_SETTLE` after its last obstacle has left the robot's
 corridor if that is later (within :data:`PASS_WAIT`): one along the robot's lane pushes it
-back until it has passed, a load over the deck holds the base off its target until lifted. The nominal motion
-is the start configuration carried along the end-effector reference (the base drives straight
-at its heading, the arm keeps its posture); the scene is built from it, never from a
-controller run.
+back until it has passed, a load over the deck holds the base off its target until lifted.
+The nominal motion is the start configuration carried along the end-effector reference (the
+base drives straight at its heading, the arm keeps its posture); the scene is built from it,
+never from a controller run.
 
 **Avoidability.** An obstacle is *unavoidable* when its closing speed along the contact
 normal n̂ (obstacle → robot point P) exceeds the robot's best escape speed there,
@@ -66,9 +66,9 @@ SETTLE = 5.0
 #: pushes the robot back until it has gone by, up to the whole transfer; from an error of 3 m
 #: the tool's error decays within its 1 cm tolerance in ln(300)/k_ep = 5.7 s, once the base
 #: has turned back towards it (up to half a turn at its yaw-rate limit, ~2 s) and accelerated.
-#: Before this, a run ended at T + SETTLE with the obstacle still in the robot's
-#: lane, or parked where the base stands at its target: 37 of 42 base_front scenes (seed 0)
-#: missed their target, most of them by 0.4–1.6 m.
+#: Before this, a run ended at T + SETTLE with the obstacle still in the robot's lane, or
+#: parked where the base stands at its target: 37 of 42 base_front scenes (seed 0) missed
+#: their target, most of them by 0.4–1.6 m.
 PASSED_SETTLE = 10.0
 #: Latest time after T [s] up to which a run waits for its obstacles to pass (an obstacle
 #: still in the corridor then is left where it is: the robot must go around it, as around a
