@@ -289,7 +289,10 @@ class _Builder:
         T = self.base.duration
         times = np.arange(0.0, T + PASS_WAIT + _PASS_STEP / 2, _PASS_STEP)
         moving_on = self.extended(obstacle, float(times[-1]))
-        points = np.array([moving_on.position(t) for t in times])
+        # Piecewise linear, held at the ends: Obstacle.position at every sample, in one go.
+        points = np.stack(
+            [np.interp(times, moving_on.times, moving_on.waypoints[:, k]) for k in range(3)], 1
+        )
         near = np.zeros(len(times), dtype=bool)
         for stage in np.linspace(0.0, T, _CORRIDOR_STAGES):
             near |= self.nominal.distances(float(stage), points) < self.params.r_sup

@@ -322,9 +322,10 @@ def crossing_exits(
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
         wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
         outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
-        fade_run = 1.0 if outrun <= 0.0 else smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
-        if SLOW_EXITS:
+        if SLOW_EXITS or outrun <= 0.0:
             fade_run = 1.0
+        else:
+            fade_run = smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
         fade_angle = smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
         fade = fade_run * fade_angle
         if fade_run <= 0.0 or (fade <= 0.0 and not TURN_EXITS):
@@ -353,9 +354,8 @@ def crossing_exits(
             # outrun and out by the angle, its rate changed from the previous command's by at
             # most half what the jerk window allows (a braking within the limits, no jump).
             row_v = wx  # ḋ along ŵ per unit v
-            target = share * v_max * abs(wx) * fade_run * horizon_fade * (1.0 - fade_angle)
-            if SLOW_EXITS:
-                target = min(share * v_max, speed) * abs(wx) * horizon_fade * (1.0 - fade_angle)
+            pace = min(share * v_max, speed) if SLOW_EXITS else share * v_max * fade_run
+            target = pace * abs(wx) * horizon_fade * (1.0 - fade_angle)
             # The next v within the jerk window: v0 + (a0 ± v̇_max·dt/jerk_time)·dt (half of it),
             # the acceleration along ŵ never beyond its limit v̇_max (already braking at it).
             swing = 0.5 * v_dot * min(dt / jerk_time, 1.0)
