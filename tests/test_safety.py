@@ -117,6 +117,7 @@ def test_the_compiled_pair_summaries_are_their_definitions() -> None:
     rng = np.random.default_rng(11)
     params = Params()
     u_max, u_dot_max = params.u_max(ROBOT.n_arm), params.u_dot_max(ROBOT.n_arm)
+    shared = 0  # pairs whose plan gave a joint up to another pair's claim
     for _ in range(30):
         q = ROBOT.home.copy()
         q[:3] = rng.uniform([-1, -1, -np.pi], [1, 1, np.pi])
@@ -143,22 +144,42 @@ def test_the_compiled_pair_summaries_are_their_definitions() -> None:
             np.testing.assert_allclose(radii[o], expected, atol=1e-15)
         # The braking-aware dampers.
         dt, xi, share = 0.002, 0.5, params.braking_share
-        bounds = damper_bounds(prox, velocities, xi, share, u_prev, u_max, dt, u_dot_max)
+        bounds = damper_bounds(prox, velocities, xi, share, u_prev, u_max, dt, u_dot_max, True)
         r_min = prox.r_min + DAMPER_BUFFER
         gap = prox.distance - r_min
+        linear = xi * gap / (prox.r - prox.r_min)
+        feed = np.einsum("nmi,ni->nm", prox.normal, velocities)
+        # Each pair's claim: how close its closing speed is to its allowed approach alone.
+        claim = np.where(gap <= 0, 1.0, 0.0)
+        for o, j in zip(*np.nonzero(gap > 0), strict=True):
+            alone = _brake(gap[o, j], prox.rows[o, j], u_prev, u_max, u_dot_max, share)
+            far = np.sqrt(2 * share * prox.deceleration[o, j] * max(gap[o, j] - BRAKING_REACH, 0))
+            allowed = min(linear[o, j], max(alone, far, np.sqrt(2 * BRAKING_FLOOR * gap[o, j])))
+            x = np.clip(2 * (feed[o, j] - prox.rows[o, j] @ u_prev) / allowed - 1, 0, 1)
+            claim[o, j] = x * x * (3 - 2 * x)
+        claim[prox.deceleration <= MOVABLE] = 0.0
+        total = np.where(prox.deceleration > 0, prox.deceleration, 1.0)[..., None]
+        reliance = np.abs(prox.rows) * u_dot_max / total
         brake = np.zeros_like(gap)
         for o, j in zip(*np.nonzero(gap > 0), strict=True):
-            speed = _brake(gap[o, j], prox.rows[o, j], u_prev, u_max, u_dot_max, share)
-            far = np.sqrt(2 * share * prox.deceleration[o, j] * max(gap[o, j] - BRAKING_REACH, 0))
+            # Its share of each arm joint: less the largest claim on it the other way.
+            opposed = prox.rows * prox.rows[o, j] < 0  # (n, m, nu)
+            opposed[..., :2] = False  # the base's v and ω keep their share
+            taken = np.where(opposed, claim[..., None] * reliance, 0.0)
+            taken[o, j] = 0.0
+            shares = share * (1 - taken.reshape(-1, ROBOT.nu).max(axis=0))
+            shared += bool(np.any(shares < share - 1e-12))
+            speed = _brake(gap[o, j], prox.rows[o, j], u_prev, u_max, u_dot_max, shares)
+            capacity = shares @ (np.abs(prox.rows[o, j]) * u_dot_max)
+            far = np.sqrt(2 * capacity * max(gap[o, j] - BRAKING_REACH, 0))
             brake[o, j] = max(speed, far, np.sqrt(2 * BRAKING_FLOOR * gap[o, j]))
         decel = np.where(
             gap > 0,
             brake**2 / (2 * np.where(gap > 0, gap, 1.0)),
             np.maximum(share * prox.deceleration, BRAKING_FLOOR),
         )
-        linear = xi * gap / (prox.r - prox.r_min)
         allowed = np.where(gap > 0, np.minimum(linear, brake), linear)
-        bound = allowed - np.einsum("nmi,ni->nm", prox.normal, velocities)
+        bound = allowed - feed
         reach = -(prox.rows @ u_prev) + prox.deceleration * dt
         np.testing.assert_allclose(bounds.r_min, r_min, atol=1e-15)
         np.testing.assert_allclose(bounds.deceleration, decel, rtol=1e-12, atol=1e-15)
@@ -166,10 +187,11 @@ def test_the_compiled_pair_summaries_are_their_definitions() -> None:
         decided = np.abs(reach - (bound - 1e-9)) > 1e-12  # away from the threshold
         binds = (prox.deceleration > MOVABLE) & (reach >= bound - 1e-9)
         np.testing.assert_array_equal(bounds.binds[decided], binds[decided])
+    assert shared >= 10  # the states exercise the shared plan
 
 
 def _brake(gap, rows, u_prev, u_max, u_dot_max, share):
-    """The damper kernel's braking speed, with its work array."""
+    """The damper kernel's braking speed, every component at ``share`` (a scalar or (nu,))."""
     from mmqp.control.dampers import _braking_speed
 
     return _braking_speed(
@@ -178,7 +200,7 @@ def _brake(gap, rows, u_prev, u_max, u_dot_max, share):
         u_prev,
         u_max,
         u_dot_max,
-        share,
+        np.broadcast_to(np.asarray(share, float), rows.shape).copy(),
         np.empty((2, rows.size)),
         np.empty(rows.size, np.int64),
     )
@@ -504,6 +526,20 @@ def test_a_slow_obstacle_walking_into_the_parked_base_is_given_way() -> None:
     scenario = dataclasses.replace(scene.scenario, settle=11.0 - scene.scenario.duration)
     result = mmqp.simulate(scenario, solver="qp", robot=ROBOT)
     assert scene.avoidable and "closing 0.18 m/s" in scene.why
+    assert result.metrics["min_margin_to_r_min"] > 0.0
+    assert result.metrics["chatter_ticks"] == 0
+
+
+def test_two_parts_that_pull_a_joint_apart_share_it_in_their_braking_plans() -> None:
+    """The stress suite's crossing_elbow-0017 (seed 0, to T = 4 s): an obstacle crossing at
+    0.78 m/s closes on the upper arm and the elbow at once, whose escapes pull the shoulder
+    lift joint opposite ways. Each planned alone with half of every joint's acceleration, the
+    two dampers together asked more than the limits give, were relaxed, and the elbow entered
+    r_min by 4.4 mm; each leaving the other the joints it needs, neither does."""
+    scene = scenes.generate("crossing_elbow", 18, 0, ROBOT)[17]
+    scenario = dataclasses.replace(scene.scenario, settle=0.0)
+    result = mmqp.simulate(scenario, solver="qp", robot=ROBOT)
+    assert scene.avoidable and "closing 0.78 m/s" in scene.why
     assert result.metrics["min_margin_to_r_min"] > 0.0
     assert result.metrics["chatter_ticks"] == 0
 

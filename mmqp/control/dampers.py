@@ -124,14 +124,20 @@ def damper_bounds(
     u_max: np.ndarray,
     dt: float,
     u_dot_max: np.ndarray,
+    shared: bool = False,
 ) -> DamperBounds:
     """Every pair's braking-aware damper: the band ξ·gap/(r − r_min) of the pair, outside
     r_min also the braking speed of :func:`_braking_speed` (each command component
-    accelerating from ``u_prev`` at ``share`` of its limit ``u_dot_max`` (nu,) until its
+    accelerating from ``u_prev`` at its share of its limit ``u_dot_max`` (nu,) until its
     velocity limit ``u_max`` (nu,); at least the curve √(2·a·gap) at a =
-    :data:`BRAKING_FLOOR`, and beyond :data:`BRAKING_REACH` the curve at a = ``share`` of
-    the point's deceleration from that gap on), less the obstacle's approach; whether it can bind from ``u_prev``
-    within one period dt [s]; and the reverse need (:func:`reverse_allowance`). ξ in [m/s]."""
+    :data:`BRAKING_FLOOR`, and beyond :data:`BRAKING_REACH` the curve at the pair's capacity
+    from that gap on), less the obstacle's approach; whether it can bind from ``u_prev``
+    within one period dt [s]; and the reverse need (:func:`reverse_allowance`). ξ in [m/s].
+
+    Each pair's share of an arm joint is ``share``, unless, with ``shared``, other pairs
+    closing in need that joint the other way: then less their reliance on it, weighted by
+    how close each is to its own braking speed (:func:`_claims`, :func:`_shares`), so that
+    the pairs' plans can be carried out together."""
     return DamperBounds(
         *_damper_bounds(
             prox.distance,
@@ -147,6 +153,7 @@ def damper_bounds(
             xi,
             share,
             dt,
+            shared,
         )
     )
 
@@ -632,21 +639,21 @@ def _braking_speed(
     u_prev: np.ndarray,
     u_max: np.ndarray,
     u_dot_max: np.ndarray,
-    share: float,
+    share: np.ndarray,
     scratch: np.ndarray,
     order: np.ndarray,
 ) -> float:  # pragma: no cover (compiled)
     """The fastest approach [m/s] of a pair's point, relative to its obstacle, from which the
     robot can still come to a relative stop within ``gap`` [m], each command component k
-    accelerating from its previous value at ``share`` of its limit until it reaches its
+    accelerating from its previous value at ``share[k]`` of its limit until it reaches its
     velocity limit.
 
-    Component k adds |rows_k|·share·u̇_max,k a second to the point's speed away from the
+    Component k adds |rows_k|·share_k·u̇_max,k a second to the point's speed away from the
     obstacle until it has added all its room Δ_k = |rows_k|·u_max,k − rows_k·u_prev,k: the
     relative approach w falls at a rate that drops as the components saturate, piecewise
     constant, and the distance it covers before w = 0 is a piecewise quadratic in the time
-    taken. With every component unsaturated throughout this is √(2·a·gap), a = share·
-    Σ|rows_k|·u̇_max,k; a component already at its limit (an arm joint escaping at full speed)
+    taken. With every component unsaturated throughout this is √(2·a·gap), a =
+    Σ share_k·|rows_k|·u̇_max,k; a component already at its limit (an arm joint escaping at full speed)
     adds nothing, and one far from it (a base still driving the other way) adds slowly.
     ``scratch`` (2, nu) and ``order`` (nu,) are work arrays (their contents are overwritten:
     no allocation per pair).
@@ -655,7 +662,7 @@ def _braking_speed(
     rate, ends = scratch[0], scratch[1]
     total, first = 0.0, math.inf
     for k in range(nu):
-        rate[k] = share * abs(rows[k]) * u_dot_max[k]
+        rate[k] = share[k] * abs(rows[k]) * u_dot_max[k]
         room = max(abs(rows[k]) * u_max[k] - rows[k] * u_prev[k], 0.0)
         ends[k] = room / rate[k] if rate[k] > 0.0 else 0.0
         if ends[k] > 0.0:
@@ -686,6 +693,100 @@ def _braking_speed(
     return added  # every component at its limit: the approach it can take away
 
 
+@numba.njit(cache=True, nogil=True)
+def _claims(
+    distance: np.ndarray,
+    pair_r_min: np.ndarray,
+    pair_r: np.ndarray,
+    normal: np.ndarray,
+    rows: np.ndarray,
+    deceleration: np.ndarray,
+    velocities: np.ndarray,
+    u_prev: np.ndarray,
+    u_max: np.ndarray,
+    u_dot_max: np.ndarray,
+    xi: float,
+    share: float,
+    scratch: np.ndarray,
+    order: np.ndarray,
+    shared: bool,
+    brakes: np.ndarray,
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """(n, m) each pair's claim on the command in [0, 1] (:func:`damper_bounds`): a smooth step
+    of its closing speed from half its allowed approach (planned alone, every component at
+    ``share``) to all of it; 1 inside r_min, 0 for a pair no command moves; all 0 without
+    ``shared``. ``brakes`` (n, m) gets each pair's braking speed alone (−1 where none was
+    computed), which its plan keeps when no other pair claims a joint from it."""
+    n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
+    claims = np.zeros((n, m))
+    if not shared:
+        return claims
+    alone = np.full(nu, share)
+    brakes.fill(-1.0)
+    for o in range(n):
+        for j in range(m):
+            if deceleration[o, j] <= MOVABLE:
+                continue
+            gap = distance[o, j] - pair_r_min[o, j] - DAMPER_BUFFER
+            if gap <= 0.0:
+                claims[o, j] = 1.0
+                continue
+            allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])
+            brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, alone, scratch, order)
+            brakes[o, j] = brake
+            far = max(gap - BRAKING_REACH, 0.0)
+            brake = max(brake, math.sqrt(2.0 * share * deceleration[o, j] * far))
+            allowed = min(allowed, max(brake, math.sqrt(2.0 * BRAKING_FLOOR * gap)))
+            closing = 0.0
+            for i in range(3):
+                closing += normal[o, j, i] * velocities[o, i]
+            for k in range(nu):
+                closing -= rows[o, j, k] * u_prev[k]
+            x = min(max(2.0 * closing / allowed - 1.0, 0.0), 1.0)
+            claims[o, j] = x * x * (3.0 - 2.0 * x)
+    return claims
+
+
+@numba.njit(cache=True, nogil=True)
+def _shares(
+    o: int,
+    j: int,
+    rows: np.ndarray,
+    deceleration: np.ndarray,
+    u_dot_max: np.ndarray,
+    share: float,
+    claims: np.ndarray,
+    claiming: np.ndarray,
+    out: np.ndarray,
+) -> tuple[float, bool]:  # pragma: no cover (compiled)
+    """Pair (o, j)'s share of each command component in ``out`` (nu,), the deceleration
+    along its normal they give [m/s²] and whether it gave any joint up: for each arm joint, ``share`` times 1 less the largest
+    reliance on that joint, in the opposite direction, of another pair with a claim (its
+    claim times the part of its capacity Σ|rows|·u̇_max that joint gives; ``claiming`` (c, 2)
+    lists the pairs with a claim). A joint two pairs pull the same way serves both; one they
+    pull apart serves neither fully. The base's v and ω keep ``share``: every pair of every
+    part leans on them, one way or the other, and shared they turned the bound of a pair far
+    out (the base against a person 0.7 m away) into an escape the base could not make; its
+    motion against obstacles is planned by the exits."""
+    nu = rows.shape[2]
+    for k in range(nu):
+        out[k] = 1.0
+    for i in range(claiming.shape[0]):
+        a, b = claiming[i, 0], claiming[i, 1]
+        if a == o and b == j:
+            continue
+        c, total = claims[a, b], deceleration[a, b]
+        for k in range(2, nu):  # the arm's joints
+            if rows[a, b, k] * rows[o, j, k] < 0.0:
+                out[k] = min(out[k], 1.0 - c * abs(rows[a, b, k]) * u_dot_max[k] / total)
+    capacity, given = 0.0, False
+    for k in range(nu):
+        given = given or out[k] < 1.0
+        out[k] *= share
+        capacity += out[k] * abs(rows[o, j, k]) * u_dot_max[k]
+    return capacity, given
+
+
 @kernel(
     numba.types.Tuple(
         (
@@ -709,6 +810,7 @@ def _braking_speed(
         numba.float64,
         numba.float64,
         numba.float64,
+        numba.boolean,
     ),
 )
 def _damper_bounds(
@@ -725,12 +827,19 @@ def _damper_bounds(
     xi: float,
     share: float,
     dt: float,
+    shared: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:  # pragma: no cover
     """The fields of :class:`DamperBounds`."""
     n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
     r_min, decel, bound = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
     binds = np.zeros((n, m), np.bool_)
     scratch, order = np.empty((2, nu)), np.empty(nu, np.int64)
+    shares = np.full(nu, share)
+    brakes = np.empty((n, m))
+    claims = _claims(distance, pair_r_min, pair_r, normal, rows, deceleration, velocities,
+                     u_prev, u_max, u_dot_max, xi, share, scratch, order, shared,
+                     brakes)  # fmt: skip
+    claiming = np.argwhere(claims > 0.0)
     reverse = 0.0
     for o in range(n):
         for j in range(m):
@@ -739,11 +848,17 @@ def _damper_bounds(
             decel[o, j] = max(share * deceleration[o, j], BRAKING_FLOOR)
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])  # the band r − r_min
             if gap > 0.0:
-                brake = _braking_speed(
-                    gap, rows[o, j], u_prev, u_max, u_dot_max, share, scratch, order
+                capacity, given = _shares(
+                    o, j, rows, deceleration, u_dot_max, share, claims, claiming, shares
                 )
-                far = max(gap - BRAKING_REACH, 0.0)  # beyond it: the curve at share·decel
-                brake = max(brake, math.sqrt(2.0 * share * deceleration[o, j] * far))
+                if shared and not given and brakes[o, j] >= 0.0:  # as planned alone
+                    brake = brakes[o, j]
+                else:
+                    brake = _braking_speed(
+                        gap, rows[o, j], u_prev, u_max, u_dot_max, shares, scratch, order
+                    )
+                far = max(gap - BRAKING_REACH, 0.0)  # beyond it: the curve at the capacity
+                brake = max(brake, math.sqrt(2.0 * capacity * far))
                 brake = max(brake, math.sqrt(2.0 * BRAKING_FLOOR * gap))
                 decel[o, j] = brake * brake / (2.0 * gap)  # the constant one braking so
                 allowed = min(allowed, brake)

@@ -66,6 +66,12 @@ EXACT_BACKENDS = ("daqp", "quadprog")
 #: limit to the other's); if that is still infeasible the dampers are relaxed within that
 #: window, and only if even that fails is it released; each is reported.
 JERK_TIME = 0.02
+#: Whether each pair's braking plan leaves to the other pairs closing in the arm joints they
+#: need the other way (:func:`~mmqp.control.dampers.damper_bounds`). Planned alone, every pair
+#: counts on ``braking_share`` of every joint; two pairs that pull a joint apart (the upper
+#: arm and the elbow against one crossing obstacle) each counted on it, together asked more
+#: than the acceleration limits give, were relaxed, and the elbow entered r_min.
+SHARED_BRAKING = True
 #: Share of its limit by which an acceleration may swing in the one-tick jerk window: below 1,
 #: so that no fallback tick reverses an acceleration from above half its limit on one side to
 #: above half on the other (a chatter tick, :func:`~mmqp.motion.chatter_mask`).
@@ -349,6 +355,7 @@ class QPSolver:
                 self.motion.u_max,
                 self.dt,
                 self.motion.u_dot_max,
+                SHARED_BRAKING,
             )
         )
         pairs = [] if bounds is None else braking_pairs(sit, bounds)
