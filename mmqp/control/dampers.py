@@ -653,8 +653,9 @@ def _braking_speed(
     relative approach w falls at a rate that drops as the components saturate, piecewise
     constant, and the distance it covers before w = 0 is a piecewise quadratic in the time
     taken. With every component unsaturated throughout this is √(2·a·gap), a =
-    Σ share_k·|rows_k|·u̇_max,k; a component already at its limit (an arm joint escaping at full speed)
-    adds nothing, and one far from it (a base still driving the other way) adds slowly.
+    Σ share_k·|rows_k|·u̇_max,k; a component already at its limit (an arm joint escaping at
+    full speed) adds nothing, and one far from it (a base still driving the other way) adds
+    slowly.
     ``scratch`` (2, nu) and ``order`` (nu,) are work arrays (their contents are overwritten:
     no allocation per pair).
     """
@@ -691,6 +692,15 @@ def _braking_speed(
         t = max(t, ends[k])
         total -= rate[k]
     return added  # every component at its limit: the approach it can take away
+
+
+@numba.njit(cache=True, nogil=True)
+def _with_floors(brake: float, gap: float, capacity: float) -> float:  # pragma: no cover
+    """A braking speed [m/s] at a gap [m] raised to its floors: beyond :data:`BRAKING_REACH`
+    the curve at the pair's ``capacity`` [m/s²] from there, √(2·capacity·(gap − reach)), and
+    everywhere the curve at :data:`BRAKING_FLOOR`."""
+    far = math.sqrt(2.0 * capacity * max(gap - BRAKING_REACH, 0.0))
+    return max(max(brake, far), math.sqrt(2.0 * BRAKING_FLOOR * gap))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -734,9 +744,7 @@ def _claims(
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])
             brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, alone, scratch, order)
             brakes[o, j] = brake
-            far = max(gap - BRAKING_REACH, 0.0)
-            brake = max(brake, math.sqrt(2.0 * share * deceleration[o, j] * far))
-            allowed = min(allowed, max(brake, math.sqrt(2.0 * BRAKING_FLOOR * gap)))
+            allowed = min(allowed, _with_floors(brake, gap, share * deceleration[o, j]))
             closing = 0.0
             for i in range(3):
                 closing += normal[o, j, i] * velocities[o, i]
@@ -760,14 +768,14 @@ def _shares(
     out: np.ndarray,
 ) -> tuple[float, bool]:  # pragma: no cover (compiled)
     """Pair (o, j)'s share of each command component in ``out`` (nu,), the deceleration
-    along its normal they give [m/s²] and whether it gave any joint up: for each arm joint, ``share`` times 1 less the largest
-    reliance on that joint, in the opposite direction, of another pair with a claim (its
-    claim times the part of its capacity Σ|rows|·u̇_max that joint gives; ``claiming`` (c, 2)
-    lists the pairs with a claim). A joint two pairs pull the same way serves both; one they
-    pull apart serves neither fully. The base's v and ω keep ``share``: every pair of every
-    part leans on them, one way or the other, and shared they turned the bound of a pair far
-    out (the base against a person 0.7 m away) into an escape the base could not make; its
-    motion against obstacles is planned by the exits."""
+    along its normal they give [m/s²] and whether it gave any joint up. For each arm joint:
+    ``share`` times 1 less the largest reliance on that joint, in the opposite direction, of
+    another pair with a claim (its claim times the part of its capacity Σ|rows|·u̇_max that
+    joint gives; ``claiming`` (c, 2) lists the pairs with a claim). A joint two pairs pull
+    the same way serves both; one they pull apart serves neither fully. The base's v and ω
+    keep ``share``: every pair of every part leans on them, one way or the other, and shared
+    they turned the bound of a pair far out (the base against a person 0.7 m away) into an
+    escape the base could not make; its motion against obstacles is planned by the exits."""
     nu = rows.shape[2]
     for k in range(nu):
         out[k] = 1.0
@@ -857,9 +865,7 @@ def _damper_bounds(
                     brake = _braking_speed(
                         gap, rows[o, j], u_prev, u_max, u_dot_max, shares, scratch, order
                     )
-                far = max(gap - BRAKING_REACH, 0.0)  # beyond it: the curve at the capacity
-                brake = max(brake, math.sqrt(2.0 * capacity * far))
-                brake = max(brake, math.sqrt(2.0 * BRAKING_FLOOR * gap))
+                brake = _with_floors(brake, gap, capacity)
                 decel[o, j] = brake * brake / (2.0 * gap)  # the constant one braking so
                 allowed = min(allowed, brake)
             feed = 0.0
