@@ -146,6 +146,7 @@ def damper_bounds(
             prox.normal,
             prox.rows,
             prox.deceleration,
+            prox.closing,
             velocities,
             u_prev,
             u_max,
@@ -708,49 +709,39 @@ def _claims(
     distance: np.ndarray,
     pair_r_min: np.ndarray,
     pair_r: np.ndarray,
-    normal: np.ndarray,
+    closing: np.ndarray,
     rows: np.ndarray,
     deceleration: np.ndarray,
-    velocities: np.ndarray,
     u_prev: np.ndarray,
     u_max: np.ndarray,
     u_dot_max: np.ndarray,
     xi: float,
-    share: float,
+    alone: np.ndarray,
     scratch: np.ndarray,
     order: np.ndarray,
-    shared: bool,
     brakes: np.ndarray,
 ) -> np.ndarray:  # pragma: no cover (compiled)
     """(n, m) each pair's claim on the command in [0, 1] (:func:`damper_bounds`): a smooth step
-    of its closing speed from half its allowed approach (planned alone, every component at
-    ``share``) to all of it; 1 inside r_min, 0 for a pair no command moves; all 0 without
-    ``shared``. ``brakes`` (n, m) gets each pair's braking speed alone (−1 where none was
-    computed), which its plan keeps when no other pair claims a joint from it."""
-    n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
+    of its closing speed (``closing``, the proximity's) from half its allowed approach
+    (planned alone, every component at its share in ``alone`` (nu,)) to all of it; 1 inside
+    r_min, 0 for a pair no command moves. ``brakes`` (n, m) gets each pair's braking speed
+    alone where it computes one (left as it is elsewhere), which its plan keeps when no other
+    pair claims a joint from it."""
+    n, m = rows.shape[0], rows.shape[1]
     claims = np.zeros((n, m))
-    if not shared:
-        return claims
-    alone = np.full(nu, share)
-    brakes.fill(-1.0)
     for o in range(n):
         for j in range(m):
             if deceleration[o, j] <= MOVABLE:
                 continue
-            gap = distance[o, j] - pair_r_min[o, j] - DAMPER_BUFFER
+            gap = distance[o, j] - (pair_r_min[o, j] + DAMPER_BUFFER)  # as the plan's
             if gap <= 0.0:
                 claims[o, j] = 1.0
                 continue
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])
             brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, alone, scratch, order)
             brakes[o, j] = brake
-            allowed = min(allowed, _with_floors(brake, gap, share * deceleration[o, j]))
-            closing = 0.0
-            for i in range(3):
-                closing += normal[o, j, i] * velocities[o, i]
-            for k in range(nu):
-                closing -= rows[o, j, k] * u_prev[k]
-            x = min(max(2.0 * closing / allowed - 1.0, 0.0), 1.0)
+            allowed = min(allowed, _with_floors(brake, gap, alone[0] * deceleration[o, j]))
+            x = min(max(2.0 * closing[o, j] / allowed - 1.0, 0.0), 1.0)
             claims[o, j] = x * x * (3.0 - 2.0 * x)
     return claims
 
@@ -792,6 +783,8 @@ def _shares(
         given = given or out[k] < 1.0
         out[k] *= share
         capacity += out[k] * abs(rows[o, j, k]) * u_dot_max[k]
+    if not given:  # every component at share: the pair's own capacity, as computed
+        capacity = share * deceleration[o, j]
     return capacity, given
 
 
@@ -812,6 +805,7 @@ def _shares(
         array_in(3),
         array_in(2),
         array_in(2),
+        array_in(2),
         array_in(1),
         array_in(1),
         array_in(1),
@@ -828,6 +822,7 @@ def _damper_bounds(
     normal: np.ndarray,
     rows: np.ndarray,
     deceleration: np.ndarray,
+    closing: np.ndarray,
     velocities: np.ndarray,
     u_prev: np.ndarray,
     u_max: np.ndarray,
@@ -842,12 +837,13 @@ def _damper_bounds(
     r_min, decel, bound = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
     binds = np.zeros((n, m), np.bool_)
     scratch, order = np.empty((2, nu)), np.empty(nu, np.int64)
-    shares = np.full(nu, share)
-    brakes = np.empty((n, m))
-    claims = _claims(distance, pair_r_min, pair_r, normal, rows, deceleration, velocities,
-                     u_prev, u_max, u_dot_max, xi, share, scratch, order, shared,
-                     brakes)  # fmt: skip
-    claiming = np.argwhere(claims > 0.0)
+    shares, brakes = np.full(nu, share), np.full((n, m), -1.0)
+    if shared:
+        claims = _claims(distance, pair_r_min, pair_r, closing, rows, deceleration, u_prev,
+                         u_max, u_dot_max, xi, shares, scratch, order, brakes)  # fmt: skip
+        claiming = np.argwhere(claims > 0.0)
+    else:
+        claims, claiming = np.zeros((n, m)), np.zeros((0, 2), np.int64)
     reverse = 0.0
     for o in range(n):
         for j in range(m):
@@ -859,7 +855,7 @@ def _damper_bounds(
                 capacity, given = _shares(
                     o, j, rows, deceleration, u_dot_max, share, claims, claiming, shares
                 )
-                if shared and not given and brakes[o, j] >= 0.0:  # as planned alone
+                if not given and brakes[o, j] >= 0.0:  # as planned alone
                     brake = brakes[o, j]
                 else:
                     brake = _braking_speed(
