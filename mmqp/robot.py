@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from ._buffers import ReadOnlyViews, read_only
 from .errors import InvalidInputError, MmqpError, as_vector, unknown_name
 from .geometry.distances import polygon_edges
 from .geometry.footprint import BaseGeometry
@@ -58,12 +59,15 @@ def _names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
     return [mujoco.mj_id2name(model, obj, i) or "" for i in range(count)]
 
 
-class Robot:
+class Robot(ReadOnlyViews):
     """A kinematic mobile manipulator: differential-drive base + n-joint arm.
 
     The configuration is ``q = [x, y, θ, q_1 … q_n]`` (world-frame base pose, then the arm
     joints) and the paper's velocity is ``u = [v, ω, q̇_1 … q̇_n]`` with q̇ = S(q)·u (Eq. 2).
     """
+
+    #: Read-only views and the buffers they show (:class:`~mmqp._buffers.ReadOnlyViews`).
+    VIEWS = (("_map", "_map_buffer"), ("_sites_view", "data.site_xpos"))
 
     def __init__(
         self,
@@ -152,8 +156,9 @@ class Robot:
         self._jacp = np.zeros((3, model.nv))
         self._jac6 = np.zeros((6, model.nv))
         self._jac_lin, self._jac_ang = self._jac6[:3], self._jac6[3:]  # MuJoCo fills these
-        self._map = base_map(0.0, self.n_arm)
-        self._map.setflags(write=False)
+        self._map_buffer = base_map(0.0, self.n_arm)  # written in place
+        self._map = read_only(self._map_buffer)
+        self._sites_view = read_only(self.data.site_xpos)  # MuJoCo's own buffer
         self._map_theta = 0.0
         self._T_template = np.eye(4)
         #: The inverse of Eq. (3) as plain floats (the guard's wheel check, every tick).
@@ -317,9 +322,7 @@ class Robot:
     def map_at(self, theta: float) -> np.ndarray:
         """S(θ) of Eq. (2) (:meth:`base_map`), one buffer updated when θ changes (read-only)."""
         if theta != self._map_theta:
-            self._map.setflags(write=True)
-            self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
-            self._map.setflags(write=False)
+            self._map_buffer[0, 0], self._map_buffer[1, 0] = math.cos(theta), math.sin(theta)
             self._map_theta = theta
         return self._map
 
@@ -332,9 +335,7 @@ class Robot:
         """:meth:`site_positions` without the copy: MuJoCo's own (read-only) array, valid
         until the next query at another q (for the hot loop)."""
         self.update(q)
-        view = self.data.site_xpos.view()
-        view.setflags(write=False)
-        return view
+        return self._sites_view
 
     def segments(self, q: npt.ArrayLike) -> np.ndarray:
         """(n_seg, 2, 3) world endpoints of the arm segments; ``segment_bodies`` tags them."""

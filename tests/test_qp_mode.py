@@ -623,3 +623,26 @@ def test_a_base_turned_away_during_an_escape_closes_the_last_centimetres() -> No
     result = mmqp.simulate(scene.scenario, solver="qp")
     assert result.metrics["final_position_error"] <= scene.scenario.goal_tolerance
     assert result.metrics["min_margin_to_r_min"] > 0.0
+
+
+@pytest.mark.parametrize("copy_of", ["deepcopy", "pickle"])
+def test_a_copied_controller_commands_what_the_original_does(copy_of):
+    """The tick hands out read-only views of buffers it rewrites at every heading; a copy's views
+    must show the copy's own buffers (a stale view would keep the heading it was copied at)."""
+    import copy
+    import pickle
+
+    scenario = mmqp.load_scenario("example3_zones")
+    controller = mmqp.Controller.from_scenario(scenario, solver="qp")
+    q, dt = initial_configuration(controller.robot, scenario), controller.dt
+    controller.step(q, 0.0, *scenario.obstacle_state(0.0))
+    twin = (
+        copy.deepcopy(controller)
+        if copy_of == "deepcopy"
+        else pickle.loads(pickle.dumps(controller))
+    )
+    for k in range(1, 200):  # the base turned by hand, ±0.5 rad: every heading's buffers
+        q = q.copy()
+        q[2] = 0.5 * np.sin(k / 20.0)
+        state = (q, k * dt, *scenario.obstacle_state(k * dt))
+        np.testing.assert_array_equal(twin.step(*state).u, controller.step(*state).u)

@@ -69,7 +69,8 @@ def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
         return []
     pairs: list[DamperPair] = []
     seen: list[tuple[int, list[float]]] = []  # each pair's obstacle and point, as plain floats
-    for o, part in zip(*np.nonzero(bounds.binds), strict=True):
+    m = bounds.binds.shape[1]
+    for o, part in (divmod(k, m) for k, b in enumerate(bounds.binds.ravel().tolist()) if b):
         point = prox.point[o, part]
         xyz = point.tolist()
         if any(k == o and _close(other, xyz) for k, other in seen):
@@ -178,7 +179,8 @@ def exit_pairs(
     constant of the plain damper (ξ [m/s] the damper speed), and dt [s].
     """
     prox = sit.proximity
-    if prox is None:
+    descending = [o for o, vz in enumerate(sit.velocities[:, 2].tolist()) if vz < 0.0]
+    if prox is None or not descending:
         return []
     x, y, theta = q[:3].tolist()
     c, s = math.cos(theta), math.sin(theta)
@@ -186,7 +188,7 @@ def exit_pairs(
     edges = robot.outline_edges(params.pointed, params.alpha_mp)
     pairs = []
     radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
-    for o in np.flatnonzero(sit.velocities[:, 2] < 0.0).tolist():  # the descending ones
+    for o in descending:
         (ox, oy, oz), vz = sit.obstacles[o].tolist(), float(sit.velocities[o, 2])
         h = oz - deck - float(radius[o])  # a sphere's underside
         if h <= 0.0:
@@ -305,7 +307,12 @@ def crossing_exits(
     braking within the limits, never a jump).
     """
     prox = sit.proximity
-    if prox is None:
+    moving = [
+        (o, vx, vy, speed)
+        for o, (vx, vy, _) in enumerate(sit.velocities.tolist())
+        if (speed := math.hypot(vx, vy)) >= CROSSING_SPEED
+    ]
+    if prox is None or not moving:
         return []
     x, y, theta = q[:3].tolist()
     c, s = math.cos(theta), math.sin(theta)
@@ -316,14 +323,14 @@ def crossing_exits(
     v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
     v0, w0 = sit.u_prev[:2].tolist()
     a0 = float(sit.a_prev[0])
-    radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
+    radii = (
+        [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
+    )
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
-    moving = np.flatnonzero(np.hypot(sit.velocities[:, 0], sit.velocities[:, 1]) >= CROSSING_SPEED)
-    for o in moving.tolist():
-        (ox, oy, oz), (vx, vy, _) = sit.obstacles[o].tolist(), sit.velocities[o].tolist()
-        rho = float(radius[o])
-        speed = math.hypot(vx, vy)  # ≥ CROSSING_SPEED (``moving``)
+    for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED
+        ox, oy, oz = sit.obstacles[o].tolist()
+        rho = radii[o]
         if oz - rho >= deck or oz + rho <= 0.0:
             continue
         dx, dy = ox - x, oy - y
@@ -501,7 +508,7 @@ def squeeze_pairs(
         SQUEEZE_COS,
         SQUEEZE_HORIZON,
     )  # (m, 3): per part the squeezing pair (a, b) whose gap closes first and τ; a = −1: none
-    parts = np.flatnonzero(found[:, 0] >= 0.0).tolist()
+    parts = [part for part, a in enumerate(found[:, 0].tolist()) if a >= 0.0]
     if not parts:
         return []
     exits = []

@@ -7,8 +7,10 @@ import math
 import mink
 import numpy as np
 
+from .._buffers import ReadOnlyViews, read_only
 
-class NonholonomicTask(mink.Task):
+
+class NonholonomicTask(ReadOnlyViews, mink.Task):
     r"""Pfaffian constraint of a differential-drive base: zero lateral velocity.
 
     :math:`A(q)\,\Delta q = 0` with :math:`A = [-\sin\theta,\ \cos\theta,\ 0, \dots, 0]`; meant
@@ -22,13 +24,16 @@ class NonholonomicTask(mink.Task):
             chain of 1-DoF joints).
     """
 
+    #: Read-only views and the buffers they show (:class:`~mmqp._buffers.ReadOnlyViews`).
+    VIEWS = (("_jac", "_jac_buffer"),)
+
     def __init__(self, nv: int, x_dof: int = 0, y_dof: int = 1, yaw_dof: int = 2) -> None:
         super().__init__(cost=np.ones(1), gain=1.0)
         self.nv = nv
         self.x_dof, self.y_dof, self.yaw_dof = x_dof, y_dof, yaw_dof
-        self._jac = np.zeros((1, nv))
-        self._jac[0, y_dof] = 1.0  # θ = 0
-        self._jac.setflags(write=False)
+        self._jac_buffer = np.zeros((1, nv))  # written in place
+        self._jac_buffer[0, y_dof] = 1.0  # θ = 0
+        self._jac = read_only(self._jac_buffer)
         self._theta = 0.0
         self._error = np.zeros(1)
         self._error.setflags(write=False)
@@ -41,9 +46,7 @@ class NonholonomicTask(mink.Task):
         """(1, nv) Pfaffian row at the current heading (read-only; valid until the next call)."""
         theta = float(configuration.data.qpos[self.yaw_dof])
         if theta != self._theta:  # one read-only buffer, rewritten when the heading changes
-            self._jac.setflags(write=True)
-            self._jac[0, self.x_dof] = -math.sin(theta)
-            self._jac[0, self.y_dof] = math.cos(theta)
-            self._jac.setflags(write=False)
+            self._jac_buffer[0, self.x_dof] = -math.sin(theta)
+            self._jac_buffer[0, self.y_dof] = math.cos(theta)
             self._theta = theta
         return self._jac

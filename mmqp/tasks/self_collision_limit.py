@@ -161,7 +161,7 @@ class SelfCollisionLimit(mink.Limit):
         (``reachable_only``; every such pair otherwise): the pairs to measure and the rows are
         one compiled call each, the distances MuJoCo's; inactive when there is none."""
         model, data = configuration.model, configuration.data
-        theta = float(configuration.q[2])
+        theta = float(configuration.data.qpos[2])
         self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
         near = _near_pairs(
             data.geom_xpos,

@@ -9,6 +9,7 @@ import mink
 import numpy as np
 import numpy.typing as npt
 
+from .._buffers import ReadOnlyViews, read_only
 from ..geometry.unicycle import wheel_speed_matrix
 
 if TYPE_CHECKING:
@@ -16,7 +17,7 @@ if TYPE_CHECKING:
     from ..robot import Robot
 
 
-class UnicycleVelocityLimit(mink.Limit):
+class UnicycleVelocityLimit(ReadOnlyViews, mink.Limit):
     r"""Box limits on u = S(q)ᵀΔq/dt and on the drive-wheel speeds, as QP inequalities.
 
     .. math::
@@ -37,6 +38,9 @@ class UnicycleVelocityLimit(mink.Limit):
         wheel_separation: D in [m].
         wheel_speed_max: ``|ω_l|``, ``|ω_r|`` limit in [rad/s].
     """
+
+    #: Read-only views and the buffers they show (:class:`~mmqp._buffers.ReadOnlyViews`).
+    VIEWS = (("_G", "_rows"),)
 
     def __init__(
         self,
@@ -62,7 +66,9 @@ class UnicycleVelocityLimit(mink.Limit):
         self._P[2:nu, 3:] = np.eye(n_arm)
         self._P[nu:, 2] = self.wheel_inv[:, 1]
         self._theta = math.nan
-        self._G = np.zeros((2 * (nu + 2), nu + 1))
+        self._rows = np.zeros((2 * (nu + 2), nu + 1))  # [P; −P], written in place
+        self._G = read_only(self._rows)
+        self._wheel_v = self.wheel_inv[:, 0].tolist()  # the wheels' rates per unit v
         self._h: tuple[float, bytes, np.ndarray] | None = None
 
     @classmethod
@@ -82,14 +88,18 @@ class UnicycleVelocityLimit(mink.Limit):
     def _update(self, theta: float) -> None:
         """The matrix and the stacked rows [P; −P] at heading θ (recomputed when θ changes)."""
         if theta != self._theta:
+            if math.isnan(self._theta):  # the first heading: every row
+                np.concatenate([self._P, -self._P], out=self._rows)
             c, s = math.cos(theta), math.sin(theta)
             nu = self.n_arm + 2
-            self._P[0, 0], self._P[0, 1] = c, s
-            self._P[nu:, 0] = self.wheel_inv[:, 0] * c
-            self._P[nu:, 1] = self.wheel_inv[:, 0] * s
-            self._G.setflags(write=True)
-            np.concatenate([self._P, -self._P], out=self._G)
-            self._G.setflags(write=False)
+            P, rows = self._P, self._rows
+            # Only the v-rows' (x, y) entries depend on θ: scalar writes (both halves).
+            for i, (x, y) in zip(
+                (0, nu, nu + 1), ((c, s), *((w * c, w * s) for w in self._wheel_v)), strict=True
+            ):
+                P[i, 0], P[i, 1] = x, y
+                rows[i, 0], rows[i, 1] = x, y
+                rows[nu + 2 + i, 0], rows[nu + 2 + i, 1] = -x, -y
             self._theta = theta
 
     def compute_qp_inequalities(

@@ -174,7 +174,8 @@ def ee_gains(sit: Situation) -> dict[int, float]:
     0): computed once a tick for the end-effector repulsion, the link repulsion's a_h and the
     yaw's rest fade."""
     gains = {}
-    for o in np.flatnonzero(sit.ee_distance < sit.ee_radii[:, 2]).tolist():  # a_e > 0 there
+    inside = (sit.ee_distance < sit.ee_radii[:, 2]).tolist()
+    for o in [o for o, near in enumerate(inside) if near]:  # a_e > 0 there
         _, r_m, r = sit.ee_radii[o].tolist()
         gains[o] = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r))
     return gains
@@ -201,7 +202,9 @@ def repulsion_pairs(
     if prox is None:
         return []
     out = []
-    for o, part in zip(*np.nonzero(prox.distance < prox.r), strict=True):
+    m = prox.distance.shape[1]
+    inside = (prox.distance < prox.r).ravel().tolist()
+    for o, part in (divmod(k, m) for k, near in enumerate(inside) if near):
         d = float(prox.distance[o, part])
         radii = Radii(float(prox.r_min[o, part]), float(prox.r_m[o, part]), float(prox.r[o, part]))
         a_h = (1.0 - gains.get(int(o), 0.0)) * gain_end_effector(d, radii)
@@ -226,9 +229,10 @@ def yaw_rest(
     active = max([a_h for *_, a_h in pairs], default=0.0)
     clear = 1.0 - max(active, max(gains.values(), default=0.0))
     if len(sit.obstacles):  # every obstacle's least margin, the tool's included
+        # (plain floats: numpy's reductions cost µs on a handful of obstacles)
         margin = min(
-            float(np.min(sit.obstacle_distance - sit.obstacle_r_min)),
-            float(np.min(sit.ee_distance - sit.ee_radii[:, 0])),
+            min((sit.obstacle_distance - sit.obstacle_r_min).tolist()),
+            min((sit.ee_distance - sit.ee_radii[:, 0]).tolist()),
         )
         clear *= smooth_step(margin / YAW_CLEAR_MARGIN)
     return rest * clear
