@@ -78,6 +78,10 @@ def _as_float_array(value: npt.ArrayLike, name: str, expected: str) -> np.ndarra
     return array.astype(float, copy=False)
 
 
+#: ``ndarray.sum`` without its Python wrapper (the same reduction): a µs a call in the hot loop.
+_SUM = np.add.reduce
+
+
 def as_vector(value: npt.ArrayLike, size: int | None, name: str) -> np.ndarray:
     """Return ``value`` as a finite float vector of length ``size`` (any length if None)."""
     expected = f"({size},)" if size is not None else "(n,)"
@@ -86,7 +90,7 @@ def as_vector(value: npt.ArrayLike, size: int | None, name: str) -> np.ndarray:
         raise InvalidInputError(f"{name} must have shape {expected}, got {array.shape}")
     # A finite sum means every element is finite (NaN and inf propagate); only when the sum
     # is not finite (or overflowed) is the element-wise check needed. Cheap in the hot loop.
-    if not math.isfinite(float(array.sum())) and not np.all(np.isfinite(array)):
+    if not math.isfinite(float(_SUM(array, axis=None))) and not np.all(np.isfinite(array)):
         raise InvalidInputError(f"{name} must be finite, got {array}")
     return array
 
@@ -102,7 +106,7 @@ def as_points(value: npt.ArrayLike, name: str, dim: int = 3) -> np.ndarray:
         array = array.reshape(-1, dim)
     if array.ndim != 2 or array.shape[1] != dim:
         raise InvalidInputError(f"{name} must have shape (n, {dim}), got {array.shape}")
-    if not math.isfinite(float(array.sum())) and not np.all(np.isfinite(array)):
+    if not math.isfinite(float(_SUM(array, axis=None))) and not np.all(np.isfinite(array)):
         raise InvalidInputError(f"{name} must be finite, got {array}")
     return array
 

@@ -78,6 +78,14 @@ class Surroundings:
         self.cutoff = check_positive(cutoff, "cutoff", " m")
         self._scene = None if scene is None else SceneDistances(scene, robot, params)
         self._outline = robot.outline_edges(params.pointed, params.alpha_mp)
+        self._keys = np.zeros(0, dtype=np.int64)
+
+    def _given_keys(self, n: int) -> np.ndarray:
+        """(n,) the caller's obstacles' keys 0 … n − 1 (read-only, made again when n changes)."""
+        if self._keys.size != n:
+            self._keys = np.arange(n, dtype=np.int64)
+            self._keys.setflags(write=False)
+        return self._keys
 
     def cloud(
         self, q: np.ndarray, points: np.ndarray, velocity: np.ndarray | None
@@ -127,7 +135,10 @@ class Surroundings:
             points_velocity: (3,) the cloud's velocity or (p, 3) its points' in [m/s], or
                 None: at rest.
         """
-        parts = [Witnesses(obstacles, np.arange(len(obstacles), dtype=np.int64))]
+        keys = self._given_keys(len(obstacles))
+        if self._scene is None and (points is None or not len(points)):  # the caller's alone
+            return TickObstacles(obstacles, velocity, radius, keys, len(obstacles))
+        parts = [Witnesses(obstacles, keys)]
         speeds = [velocity]
         if self._scene is not None:
             found = self._scene.witnesses(q, self.cutoff)

@@ -17,8 +17,10 @@ def check_cost(cost: npt.ArrayLike, rows: int, name: str) -> np.ndarray:
         return np.full(rows, float(cost))
     if type(cost) is np.ndarray and cost.shape == (rows,) and cost.dtype == np.float64:
         # A vector of the right shape (the other common case): finite and ≥ 0 iff its least
-        # entry is ≥ 0 and its sum finite (NaN fails both comparisons).
-        if rows == 0 or (float(cost.min()) >= 0.0 and math.isfinite(float(cost.sum()))):
+        # entry is ≥ 0 and its sum finite (a NaN makes the sum NaN); plain floats, as numpy's
+        # reductions cost µs on a handful of entries.
+        values = cost.tolist()
+        if rows == 0 or (min(values) >= 0.0 and math.isfinite(sum(values))):
             return cost.copy()
     try:
         array = np.array(np.broadcast_to(np.asarray(cost, dtype=float), (rows,)))
@@ -72,8 +74,8 @@ class VelocityTask(mink.Task):
             target = velocity.copy()  # the caller keeps its own
         else:
             target = np.array(velocity, dtype=float).reshape(-1)
-        # (a sum of squares is finite iff every entry is, short of 1e154 m/s)
-        if target.shape != (self.rows,) or not math.isfinite(float(target @ target)):
+        # (a sum is finite iff every entry is, short of 1e308 in the task's units)
+        if target.shape != (self.rows,) or not math.isfinite(sum(target.tolist())):
             raise TaskDefinitionError(
                 f"{type(self).__name__} target must be a finite ({self.rows},) vector, "
                 f"got {velocity!r}"
