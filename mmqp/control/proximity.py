@@ -34,7 +34,7 @@ class Proximity(NamedTuple):
         distance: (n, m) distance in [m] (signed for the base: negative inside it).
         point: (n, m, 3) the closest point P on each part in [m].
         normal: (n, m, 3) unit vector along which moving P increases the distance.
-        body: (m,) MuJoCo body id each part moves with.
+        body: (m,) MuJoCo body id each part moves with (the robot's own read-only array).
         rows: (n, m, nu) ``n̂ᵀ J_P S``: the rate of each distance per unit of u = [v, ω, q̇].
         r_min, r_m, r: (n, m) each pair's radii in [m].
         closing: (n, m) how fast P approaches the obstacle under the previous command in
@@ -101,31 +101,33 @@ def proximity(
     """
     x, y, theta = q[:3].tolist()
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
-    pairs = Proximity(
-        *_proximity(
-            obstacles,
-            velocities,
-            robot.site_positions_view(q),
-            robot.segment_sites,
-            robot.outline_edges(params.pointed, params.alpha_mp),
-            x,
-            y,
-            theta,
-            robot.base.height,
-            robot.part_body_ids,
-            robot.data.cdof,
-            robot.data.subtree_com[robot.part_roots],
-            robot.part_dofs,
-            S,
-            u_prev,
-            params.u_dot_max(robot.n_arm),
-            params.r_inf,
-            params.r_sup,
-            params.v_inf,
-            params.v_sup,
-            floor,
-        )
+    fields, vectors, rows, rows_q, worst = _proximity(
+        obstacles,
+        velocities,
+        robot.site_positions_view(q),
+        robot.segment_sites,
+        robot.outline_edges(params.pointed, params.alpha_mp),
+        x,
+        y,
+        theta,
+        robot.base.height,
+        robot.data.cdof,
+        robot.data.subtree_com[robot.part_roots],
+        robot.part_dofs,
+        S,
+        u_prev,
+        params.u_dot_max(robot.n_arm),
+        params.r_inf,
+        params.r_sup,
+        params.v_inf,
+        params.v_sup,
+        floor,
     )
+    distance, r_min, r_m, r, closing, deceleration = fields
+    pairs = Proximity(
+        distance, vectors[0], vectors[1], robot.part_body_ids, rows, r_min, r_m, r, closing,
+        deceleration, worst[0], worst[1], rows_q,
+    )  # fmt: skip
     if radius is None:
         return pairs
     # A sphere: its row's distances less its radius (the part of least margin is the same).
@@ -281,19 +283,11 @@ def _pair_rows(
 @kernel(
     numba.types.Tuple(
         (
-            numba.float64[:, :],
+            numba.float64[:, :, ::1],
+            numba.float64[:, :, :, ::1],
             numba.float64[:, :, :],
             numba.float64[:, :, :],
-            numba.int64[:],
-            numba.float64[:, :, :],
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.float64[:],
-            numba.float64[:],
-            numba.float64[:, :, :],
+            numba.float64[:, ::1],
         )
     )(
         array_in(2),
@@ -305,7 +299,6 @@ def _pair_rows(
         numba.float64,
         numba.float64,
         numba.float64,
-        array_in(1, numba.int64),
         array_in(2),
         array_in(2),
         array_in(2, numba.boolean),
@@ -329,7 +322,6 @@ def _proximity(
     y: float,
     theta: float,
     height: float,
-    body: np.ndarray,
     cdof: np.ndarray,
     root_com: np.ndarray,
     dofs: np.ndarray,
@@ -344,7 +336,9 @@ def _proximity(
 ) -> tuple[np.ndarray, ...]:  # pragma: no cover (compiled)
     """The fields of :class:`Proximity` in one call: the segments' and the base's distances,
     each pair's rows (:func:`_pair_rows`) and its radii, r_min no lower than ``floor`` where
-    ``floor`` has the pairs' shape."""
+    ``floor`` has the pairs' shape. Packed in five arrays (each array a compiled kernel returns
+    costs half a µs): (6, n, m) distance, r_min, r_m, r, closing, deceleration; (2, n, m, 3)
+    point, normal; rows; rows_q; (2, n) worst_distance, worst_r_min."""
     n = obstacles.shape[0]
     seg = _part_distances(
         obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_)
@@ -382,30 +376,21 @@ def _proximity(
         for o in range(n):
             for j in range(m):
                 r_min[o, j] = max(r_min[o, j], floor[o, j])
-    r = r_min * (4.0 / 3.0)
-    r_m = 0.5 * (r_min + r)
-    worst_distance, worst_r_min = np.empty(n), np.empty(n)
+    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
     for o in range(n):
         k = 0
-        for j in range(1, m):  # the first of the least margins, as np.argmin
-            if distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
+        for j in range(m):
+            r = r_min[o, j] * (4.0 / 3.0)
+            fields[0, o, j], fields[1, o, j] = distance[o, j], r_min[o, j]
+            fields[2, o, j], fields[3, o, j] = 0.5 * (r_min[o, j] + r), r
+            fields[4, o, j], fields[5, o, j] = closing[o, j], decel[o, j]
+            for i in range(3):
+                vectors[0, o, j, i], vectors[1, o, j, i] = point[o, j, i], normal[o, j, i]
+            # the first of the least margins, as np.argmin
+            if j > 0 and distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
                 k = j
-        worst_distance[o], worst_r_min[o] = distance[o, k], r_min[o, k]
-    return (
-        distance,
-        point,
-        normal,
-        body.copy(),
-        rows,
-        r_min,
-        r_m,
-        r,
-        closing,
-        decel,
-        worst_distance,
-        worst_r_min,
-        rows_q,
-    )
+        worst[0, o], worst[1, o] = distance[o, k], r_min[o, k]
+    return fields, vectors, rows, rows_q, worst
 
 
 @kernel(
