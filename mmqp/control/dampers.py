@@ -70,7 +70,7 @@ def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
     pairs: list[DamperPair] = []
     seen: list[tuple[int, list[float]]] = []  # each pair's obstacle and point, as plain floats
     m = bounds.binds.shape[1]
-    for o, part in (divmod(k, m) for k, b in enumerate(bounds.binds.ravel().tolist()) if b):
+    for o, part in [divmod(k, m) for k in bounds.binds.ravel().nonzero()[0].tolist()]:
         point = prox.point[o, part]
         xyz = point.tolist()
         if any(k == o and _close(other, xyz) for k, other in seen):
@@ -508,7 +508,7 @@ def squeeze_pairs(
         SQUEEZE_COS,
         SQUEEZE_HORIZON,
     )  # (m, 3): per part the squeezing pair (a, b) whose gap closes first and τ; a = −1: none
-    parts = [part for part, a in enumerate(found[:, 0].tolist()) if a >= 0.0]
+    parts = (found[:, 0] >= 0.0).nonzero()[0].tolist()
     if not parts:
         return []
     exits = []
@@ -640,7 +640,7 @@ def _close(a: list[float], b: list[float]) -> bool:
     return all(abs(x - y) <= 1e-9 + 1e-5 * abs(y) for x, y in zip(a, b, strict=True))
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _braking_speed(
     gap: float,
     rows: np.ndarray,
@@ -702,7 +702,7 @@ def _braking_speed(
     return added  # every component at its limit: the approach it can take away
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _with_floors(brake: float, gap: float, capacity: float) -> float:  # pragma: no cover
     """A braking speed [m/s] at a gap [m] raised to its floors: beyond :data:`BRAKING_REACH`
     the curve at the pair's ``capacity`` [m/s²] from there, √(2·capacity·(gap − reach)), and
@@ -711,7 +711,7 @@ def _with_floors(brake: float, gap: float, capacity: float) -> float:  # pragma:
     return max(max(brake, far), math.sqrt(2.0 * BRAKING_FLOOR * gap))
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _claims(
     distance: np.ndarray,
     pair_r_min: np.ndarray,
@@ -753,7 +753,7 @@ def _claims(
     return claims
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _shares(
     o: int,
     j: int,

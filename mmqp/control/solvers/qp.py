@@ -174,8 +174,7 @@ def ee_gains(sit: Situation) -> dict[int, float]:
     0): computed once a tick for the end-effector repulsion, the link repulsion's a_h and the
     yaw's rest fade."""
     gains = {}
-    inside = (sit.ee_distance < sit.ee_radii[:, 2]).tolist()
-    for o in [o for o, near in enumerate(inside) if near]:  # a_e > 0 there
+    for o in (sit.ee_distance < sit.ee_radii[:, 2]).nonzero()[0].tolist():  # a_e > 0 there
         _, r_m, r = sit.ee_radii[o].tolist()
         gains[o] = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r))
     return gains
@@ -203,8 +202,7 @@ def repulsion_pairs(
         return []
     out = []
     m = prox.distance.shape[1]
-    inside = (prox.distance < prox.r).ravel().tolist()
-    for o, part in (divmod(k, m) for k, near in enumerate(inside) if near):
+    for o, part in [divmod(k, m) for k in (prox.distance < prox.r).ravel().nonzero()[0].tolist()]:
         d = float(prox.distance[o, part])
         radii = Radii(float(prox.r_min[o, part]), float(prox.r_m[o, part]), float(prox.r[o, part]))
         a_h = (1.0 - gains.get(int(o), 0.0)) * gain_end_effector(d, radii)
