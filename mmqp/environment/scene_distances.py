@@ -95,7 +95,7 @@ class SceneDistances:
         self._geom_ids = [int(g) for g in scene.geom_ids]  # the same ids in this model
         self._moving = scene.moving_geoms
         self._moving_ids = scene.geom_ids[self._moving]
-        self._fromto = np.zeros(6)
+        self._fromto = np.zeros((0, 6))  # each measured pair's witness segment, grown as needed
         self._xpos, self._xmat = self.data.geom_xpos, self.data.geom_xmat  # views, written per tick
         self._size = self.model.geom_size
         if self._probes != list(range(self._probes[0], self._probes[0] + len(self._probes))):
@@ -158,24 +158,51 @@ class SceneDistances:
             scene.box_half,
             scene.is_plane,
         )  # (n_parts, G)
-        near = np.flatnonzero(gaps < cutoff).tolist()  # part·G + geom, part-major
+        near = (gaps < cutoff).ravel().nonzero()[0].tolist()  # part·G + geom, part-major
         if not near:
             return NO_WITNESS
-        model, data, fromto, probes, geoms = self.model, self.data, self._fromto, *self._pairs
-        distance = mujoco.mj_geomDistance
-        points, keys, seen = [], [], set()
-        for key in near:
-            if distance(model, data, probes[key], geoms[key], cutoff, fromto) >= cutoff:
-                continue
-            xyz = tuple(fromto[3:].tolist())
-            if xyz in seen:  # a point two parts share (a corner): once
-                continue
-            seen.add(xyz)
-            points.append(xyz)
-            keys.append(key)
-        if not points:
+        model, data, probes, geoms = self.model, self.data, *self._pairs
+        if len(near) > len(self._fromto):
+            self._fromto = np.zeros((len(near), 6))
+        fromto, measure = self._fromto[: len(near)], mujoco.mj_geomDistance
+        found = np.array(
+            [
+                measure(model, data, probes[k], geoms[k], cutoff, fromto[i])
+                for i, k in enumerate(near)
+            ]
+        )
+        rows = _first_witnesses(found, fromto, cutoff)
+        if not rows.size:
             return NO_WITNESS
-        return Witnesses(np.array(points), np.array(keys, dtype=np.int64))
+        return Witnesses(fromto[rows, 3:], np.array(near, dtype=np.int64)[rows])
+
+
+@kernel(numba.int64[:](array_in(1), array_in(2), numba.float64))
+def _first_witnesses(
+    distance: np.ndarray, fromto: np.ndarray, cutoff: float
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """The rows of the measured pairs nearer than ``cutoff`` [m], each witness point (the
+    second half of its ``fromto`` row) once: the first row where it appears (a corner two
+    parts share), in order."""
+    out = np.empty(distance.size, np.int64)
+    n = 0
+    for i in range(distance.size):
+        if distance[i] >= cutoff:
+            continue
+        seen = False
+        for k in range(n):
+            j = out[k]
+            if (
+                fromto[j, 3] == fromto[i, 3]
+                and fromto[j, 4] == fromto[i, 4]
+                and fromto[j, 5] == fromto[i, 5]
+            ):
+                seen = True
+                break
+        if not seen:
+            out[n] = i
+            n += 1
+    return out[:n]
 
 
 @kernel(
