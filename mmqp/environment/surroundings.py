@@ -142,9 +142,17 @@ class Surroundings:
         speeds = [velocity]
         if self._scene is not None:
             found = self._scene.witnesses(q, self.cutoff)
-            parts.append(Witnesses(found.xyz, SCENE_KEYS + found.keys))
             scene = self._scene.scene
-            moving = scene.velocity[found.keys % max(len(scene), 1)]  # its geom's (mocap) body
+            if self._scene.moving.size:  # its geom's (mocap) body's velocity
+                moving = scene.velocity[found.keys % max(len(scene), 1)]
+            else:
+                moving = np.zeros((len(found.keys), 3))
+            if not len(obstacles) and (points is None or not len(points)):  # the scene's alone
+                if not len(found.keys):
+                    return TickObstacles(obstacles, velocity, radius, keys, 0)
+                zeros = None if radius is None else np.zeros(len(found.keys))  # points: radius 0
+                return TickObstacles(found.xyz, moving, zeros, SCENE_KEYS + found.keys, 0)
+            parts.append(Witnesses(found.xyz, SCENE_KEYS + found.keys))
             speeds.append(moving)
         if points is not None and len(points):
             found, found_v = self.cloud(q, points, points_velocity)
