@@ -859,9 +859,12 @@ def _damper_bounds(
             decel[o, j] = max(share * deceleration[o, j], BRAKING_FLOOR)
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])  # the band r − r_min
             if gap > 0.0:
-                capacity, given = _shares(
-                    o, j, rows, deceleration, u_dot_max, share, claims, claiming, shares
-                )
+                if claiming.shape[0] == 0:  # no claims: every pair at ``share`` (shares as set)
+                    capacity, given = share * deceleration[o, j], False
+                else:
+                    capacity, given = _shares(
+                        o, j, rows, deceleration, u_dot_max, share, claims, claiming, shares
+                    )
                 if not given and brakes[o, j] >= 0.0:  # as planned alone
                     brake = brakes[o, j]
                 else:

@@ -232,6 +232,15 @@ def _pair_rows(
     nrm = np.empty(3)
     cr = np.empty(3)
     per_dof = np.empty(nv)
+    # S's non-zero entries per column: a product with a zero entry adds an exact zero, which
+    # leaves every sum as it is (the same rows to the bit, a ninth of the products).
+    count = np.zeros(nu, np.int64)
+    where = np.empty((nu, nv), np.int64)
+    for k in range(nu):
+        for d in range(nv):
+            if S[d, k] != 0.0:
+                where[k, count[k]] = d
+                count[k] += 1
     for o in range(n):
         for j in range(m):
             if j == m - 1:
@@ -266,7 +275,8 @@ def _pair_rows(
             rate, dec = 0.0, 0.0
             for k in range(nu):
                 row = 0.0
-                for d in range(nv):
+                for i in range(count[k]):
+                    d = where[k, i]
                     row += per_dof[d] * S[d, k]
                 rows[o, j, k] = row
                 rate += row * u_prev[k]
