@@ -20,9 +20,8 @@ class ReadOnlyViews:
     """Mixin for objects that hand out read-only views of buffers they rewrite.
 
     :attr:`VIEWS` pairs each view's attribute with its buffer's (a dotted path: an attribute
-    of an attribute). A copy or a pickle of a view
-    would be an array of its own, no longer rewritten with the buffer; the views are made
-    again from the buffers instead.
+    of an attribute). A copy or a pickle of a view would be an array of its own, no longer
+    rewritten with the buffer; the views are made again from the buffers instead.
     """
 
     VIEWS: ClassVar[tuple[tuple[str, str], ...]] = ()
