@@ -656,3 +656,25 @@ def test_the_compiled_least_singular_value_is_numpys() -> None:
     deficient = rng.normal(size=(6, 2)) @ rng.normal(size=(2, 6))
     assert least_singular_sq(deficient) == pytest.approx(0.0, abs=1e-12)
     assert least_singular_sq(matrix[:, ::2]) >= 0.0  # a strided view, as the tick passes
+
+
+def test_the_pseudo_inverses_svd_is_numpys_to_the_bit_and_fails_as_it_does():
+    """pinv's SVD calls numpy's LAPACK gufuncs directly (no dispatch, no error state): the same
+    factors bit for bit, full or thin, and a matrix numpy cannot factor raises as numpy does."""
+    from mmqp.geometry.pinv import _singular_values, _svd
+
+    rng = np.random.default_rng(3)
+    for shape in [(6, 8), (3, 8), (1, 8), (8, 8), (6, 6)]:
+        a = rng.normal(size=shape) * rng.choice([1e-6, 1.0, 1e5], size=shape)
+        for full in (False, True):
+            for ours, theirs in zip(_svd(a, full), np.linalg.svd(a, full_matrices=full), strict=True):
+                np.testing.assert_array_equal(ours, theirs)
+        np.testing.assert_array_equal(_singular_values(a), np.linalg.svd(a, compute_uv=False))
+        np.testing.assert_array_equal(_svd(a[:, ::2])[1], np.linalg.svd(a[:, ::2])[1])  # strided
+    bad = np.full((6, 8), np.nan)
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.svd(bad)
+    with pytest.raises(np.linalg.LinAlgError):
+        _svd(bad)
+    with pytest.raises(np.linalg.LinAlgError):
+        _singular_values(bad)

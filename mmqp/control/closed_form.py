@@ -6,7 +6,13 @@ import math
 
 import numpy as np
 
-from ..geometry.pinv import dls_pinv, weighted_dls_null_projector, weighted_dls_pinv
+from ..geometry.pinv import (
+    dls_damping_sq,
+    dls_pinv,
+    smallest_singular_value,
+    weighted_dls_null_projector,
+    weighted_dls_pinv,
+)
 from ..geometry.unicycle import kanayama
 from ..params import Params
 from .situation import Situation
@@ -96,7 +102,8 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
     eps, lam = params.epsilon, params.lambda_max
     w = sit.weights
     J = sit.jac_ee
-    J_star = weighted_dls_pinv(J, w, eps, lam)
+    lam_sq = dls_damping_sq(smallest_singular_value(J), eps, lam)  # J's λ², computed once
+    J_star = weighted_dls_pinv(J, w, eps, lam, lam_sq)
     u = J_star @ (sit.xdot_d + params.gains * sit.error)
     if sit.a_e > 0.0:
         J_p_star = weighted_dls_pinv(J[:3], w, eps, lam)
@@ -105,7 +112,7 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
         x0 = sit.repulsion
         J_0p = sit.jac_pr
         if params.avoidance == "null_space":
-            JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam)
+            JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam, lam_sq, J_star)
             u += sit.a_h * weighted_dls_pinv(JN, w, eps, lam) @ (x0 - J_0p @ J_star @ sit.xdot_d)
         else:
             u += sit.a_h * weighted_dls_pinv(J_0p, w, eps, lam) @ x0

@@ -2,10 +2,43 @@
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+
+try:  # numpy's own LAPACK gufuncs behind np.linalg.svd: the same routines, the same bits
+    from numpy.linalg import _umath_linalg
+except ImportError:  # pragma: no cover (a numpy without them: np.linalg.svd throughout)
+    _umath_linalg = None  # type: ignore[assignment]
+
+
+def _finite(a: np.ndarray) -> bool:
+    """Whether every entry of ``a`` is finite (a finite sum: NaN and inf propagate)."""
+    return math.isfinite(float(np.add.reduce(a, axis=None)))
+
+
+def _svd(a: np.ndarray, full: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.linalg.svd(a, full_matrices=full)`` of a float64 matrix without its dispatch,
+    type checks and error state (~5 µs of ~17 a call on 6 × 8); a matrix that is not finite,
+    or one LAPACK does not factor, goes through np.linalg.svd and raises as it does."""
+    if _umath_linalg is not None and a.dtype == np.float64 and _finite(a):
+        gufunc = _umath_linalg.svd_f if full else _umath_linalg.svd_s
+        U, sigma, Vt = gufunc(a, signature="d->ddd")
+        if math.isfinite(float(np.add.reduce(sigma))):
+            return U, sigma, Vt
+    return np.linalg.svd(a, full_matrices=full)
+
+
+def _singular_values(a: np.ndarray) -> np.ndarray:
+    """``np.linalg.svd(a, compute_uv=False)`` as :func:`_svd` does it."""
+    if _umath_linalg is not None and a.dtype == np.float64 and _finite(a):
+        sigma = _umath_linalg.svd(a, signature="d->d")
+        if math.isfinite(float(np.add.reduce(sigma))):
+            return sigma
+    return np.linalg.svd(a, compute_uv=False)
 
 
 def dls_damping_sq(sigma_min: float, epsilon: float, lambda_max: float) -> float:
@@ -30,7 +63,11 @@ def dls_pinv(jac: np.ndarray, epsilon: float, lambda_max: float) -> np.ndarray:
 
 
 def weighted_dls_pinv(
-    jac: np.ndarray, weights: np.ndarray, epsilon: float, lambda_max: float
+    jac: np.ndarray,
+    weights: np.ndarray,
+    epsilon: float,
+    lambda_max: float,
+    lam_sq: float | None = None,
 ) -> np.ndarray:
     r"""Eq. (20): :math:`J_W^* = W^{-1} J^T (J W^{-1} J^T + \lambda^2 I)^{-1}`.
 
@@ -45,33 +82,32 @@ def weighted_dls_pinv(
         weights: (m,) positive diagonal of W.
         epsilon: Singular-value threshold ε.
         lambda_max: Largest damping factor λ_max.
+        lam_sq: λ² of ``jac`` if already known (:func:`dls_damping_sq` of its σ_min).
 
     Returns:
         The (m, k) weighted damped pseudo-inverse.
     """
-    lam_sq = dls_damping_sq(smallest_singular_value(jac), epsilon, lambda_max)
+    if lam_sq is None:
+        lam_sq = dls_damping_sq(smallest_singular_value(jac), epsilon, lambda_max)
     # Computed through the SVD of J·W^{-1/2} = U Σ Vᵀ, J_W* = W^{-1/2} V Σ(Σ² + λ²)⁻¹ Uᵀ: the
     # same matrix as the normal-equation form, without squaring the condition number (which
     # matters with weights of 1e±5).
     w_inv_sqrt = 1.0 / np.sqrt(weights)
-    U, sigma, Vt = np.linalg.svd(jac * w_inv_sqrt[None, :], full_matrices=False)
+    U, sigma, Vt = _svd(jac * w_inv_sqrt[None, :])
     gain = sigma / (sigma**2 + lam_sq) if lam_sq > 0.0 else _safe_inverse(sigma)
     return (w_inv_sqrt[:, None] * Vt.T) @ (gain[:, None] * U.T)
 
 
 def _safe_inverse(sigma: np.ndarray) -> np.ndarray:
     """1/σ, with exact zeros mapped to 0 (undamped and rank-deficient: the pseudo-inverse)."""
-    out = np.zeros_like(sigma)
-    nonzero = sigma > 0.0
-    out[nonzero] = 1.0 / sigma[nonzero]
-    return out
+    return np.divide(1.0, sigma, out=np.zeros_like(sigma), where=sigma > 0.0)
 
 
 def smallest_singular_value(jac: np.ndarray) -> float:
     """σ_min of a (k, m) matrix, k ≤ m (0 when k > m, i.e. rank-deficient by shape)."""
     if jac.shape[0] > jac.shape[1]:
         return 0.0
-    return float(np.linalg.svd(jac, compute_uv=False)[-1])
+    return float(_singular_values(jac)[-1])
 
 
 @kernel(numba.float64(array_in(2)))
@@ -88,7 +124,12 @@ def least_singular_sq(matrix: np.ndarray) -> float:  # pragma: no cover (compile
 
 
 def weighted_dls_null_projector(
-    jac: np.ndarray, weights: np.ndarray, epsilon: float, lambda_max: float
+    jac: np.ndarray,
+    weights: np.ndarray,
+    epsilon: float,
+    lambda_max: float,
+    lam_sq: float | None = None,
+    pinv: np.ndarray | None = None,
 ) -> np.ndarray:
     r"""N = I − J_W*·J of Eq. (19), accurate in the weighted frame where (J_0p N)_W* acts.
 
@@ -108,15 +149,21 @@ def weighted_dls_null_projector(
         weights: (m,) positive diagonal of W.
         epsilon: Singular-value threshold ε of Eq. (12).
         lambda_max: Largest damping factor λ_max.
+        lam_sq: λ² of ``jac`` if already known (:func:`dls_damping_sq` of its σ_min).
+        pinv: :func:`weighted_dls_pinv` of the same arguments if already known (used
+            undamped).
 
     Returns:
         The (m, m) matrix N, with J_W* as in :func:`weighted_dls_pinv`.
     """
-    lam_sq = dls_damping_sq(smallest_singular_value(jac), epsilon, lambda_max)
+    if lam_sq is None:
+        lam_sq = dls_damping_sq(smallest_singular_value(jac), epsilon, lambda_max)
     if lam_sq == 0.0:
-        return np.eye(weights.size) - weighted_dls_pinv(jac, weights, epsilon, lambda_max) @ jac
+        if pinv is None:
+            pinv = weighted_dls_pinv(jac, weights, epsilon, lambda_max, lam_sq)
+        return np.eye(weights.size) - pinv @ jac
     w_sqrt = np.sqrt(weights)
-    _, sigma, Vt = np.linalg.svd(jac / w_sqrt[None, :], full_matrices=True)
+    _, sigma, Vt = _svd(jac / w_sqrt[None, :], full=True)
     kept = np.ones(weights.size)  # the part of each right-singular direction N keeps
     kept[: sigma.size] = lam_sq / (sigma**2 + lam_sq)
     return ((Vt.T * kept[None, :]) / w_sqrt[:, None]) @ (Vt * w_sqrt[None, :])
