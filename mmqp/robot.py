@@ -365,16 +365,20 @@ class Robot(ReadOnlyViews):
             self._outlines[key] = edges
         return self._outlines[key]
 
-    def integrate(self, q: npt.ArrayLike, u: npt.ArrayLike, dt: float) -> np.ndarray:
+    def integrate(
+        self, q: npt.ArrayLike, u: npt.ArrayLike, dt: float, check: bool = True
+    ) -> np.ndarray:
         """Exact step: the base on an arc (straight line as ω → 0), the arm joints linearly.
 
         Args:
             q: (nq,) configuration.
             u: (nu,) velocity ``[v, ω, q̇_1 … q̇_n]`` in [m/s, rad/s, rad/s …].
             dt: Step in [s] (negative integrates backwards).
+            check: Validate q and u (False: they are finite float arrays of the right sizes
+                already, as in the simulator's loop, which integrates its own state with the
+                controller's guarded command).
         """
-        q = self.check_q(q)
-        u = self.check_u(u)
+        q, u = (self.check_q(q), self.check_u(u)) if check else (np.asarray(q), np.asarray(u))
         out = np.empty_like(q)
         out[:3] = integrate_base(q[:3], u[0], u[1], float(dt))
         out[3:] = q[3:] + u[2:] * dt

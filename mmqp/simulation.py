@@ -248,7 +248,7 @@ def simulate(
             damper_slack=cmd.info.get("damper_slack", 0.0),
         )
         if k < n:
-            q = robot.integrate(q, cmd.u, scenario.dt)
+            q = robot.integrate(q, cmd.u, scenario.dt, check=False)  # both checked already
     arrays = log.arrays
     n_obstacles = len(scenario.obstacles) + scenario.has_surroundings
     for key in ("margin", "obstacle_r_min"):  # (ticks, n_obstacles), also without obstacles
@@ -284,11 +284,7 @@ def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
         pairs = SelfCollisionLimit(robot.model, np.ones(robot.nu), UR10_SELF_PAIRS, 0.05, 1e3)
     except KeyError:  # UnknownNameError: another robot
         return float("inf")
-    least = np.inf
-    for q in q_log:
-        robot.update(q)
-        least = min(least, float(pairs.distances(robot.model, robot.data).min()))
-    return float(least)
+    return pairs.least_distance(robot, q_log)
 
 
 def segment_deviation(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:

@@ -667,7 +667,9 @@ def test_the_pseudo_inverses_svd_is_numpys_to_the_bit_and_fails_as_it_does():
     for shape in [(6, 8), (3, 8), (1, 8), (8, 8), (6, 6)]:
         a = rng.normal(size=shape) * rng.choice([1e-6, 1.0, 1e5], size=shape)
         for full in (False, True):
-            for ours, theirs in zip(_svd(a, full), np.linalg.svd(a, full_matrices=full), strict=True):
+            for ours, theirs in zip(
+                _svd(a, full), np.linalg.svd(a, full_matrices=full), strict=True
+            ):
                 np.testing.assert_array_equal(ours, theirs)
         np.testing.assert_array_equal(_singular_values(a), np.linalg.svd(a, compute_uv=False))
         np.testing.assert_array_equal(_svd(a[:, ::2])[1], np.linalg.svd(a[:, ::2])[1])  # strided

@@ -53,7 +53,7 @@ def integrate_base(pose: np.ndarray, v: float, omega: float, dt: float) -> np.nd
         omega: Yaw rate in [rad/s].
         dt: Step in [s] (negative integrates backwards).
     """
-    x, y, theta = pose
+    x, y, theta = pose.tolist() if isinstance(pose, np.ndarray) else pose  # plain floats
     dtheta = omega * dt
     # sin(Δθ/2)/(Δθ/2) is the chord factor; its series keeps the ω → 0 limit exact.
     half = 0.5 * dtheta
