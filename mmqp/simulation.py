@@ -284,7 +284,11 @@ def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
         pairs = SelfCollisionLimit(robot.model, np.ones(robot.nu), UR10_SELF_PAIRS, 0.05, 1e3)
     except KeyError:  # UnknownNameError: another robot
         return float("inf")
-    return pairs.least_distance(robot, q_log)
+    least = np.inf
+    for q in q_log:
+        robot.update(q)
+        least = min(least, float(pairs.distances(robot.model, robot.data).min()))
+    return float(least)
 
 
 def segment_deviation(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:

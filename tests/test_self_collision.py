@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import mink
 import numpy as np
@@ -173,20 +172,3 @@ def test_pairs_left_unmeasured_could_not_have_come_within_the_cutoff(robot):
             np.testing.assert_array_equal(a.G, b.G)
             np.testing.assert_array_equal(a.h, b.h)
     assert skipped > 0  # the skip did happen
-
-
-def test_the_least_distance_over_a_run_is_every_pairs_at_every_tick(robot):
-    """The run's ``min_self_distance`` skips the pairs whose bounding spheres are farther
-    than the least so far: the same least as measuring every pair at every configuration,
-    the overlapping ones (negative) included."""
-    pairs = SelfCollisionLimit(robot.model, np.ones(robot.nu), UR10_SELF_PAIRS, 0.05, 1e3)
-    rng = np.random.default_rng(7)
-    low, high = robot.joint_range.T
-    for _ in range(5):
-        qs = np.tile(robot.home, (60, 1))
-        qs[:, 3:] = rng.uniform(np.maximum(low, -3.0), np.minimum(high, 3.0), size=(60, 6))
-        brute = math.inf
-        for q in qs:
-            robot.update(q)
-            brute = min(brute, float(pairs.distances(robot.model, robot.data).min()))
-        assert pairs.least_distance(robot, qs) == brute

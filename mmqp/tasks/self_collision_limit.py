@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import mink
 import mujoco
@@ -19,9 +18,6 @@ import numpy as np
 from .._jit import array_in, kernel
 from ..errors import unknown_name
 from ..params import Params
-
-if TYPE_CHECKING:
-    from ..robot import Robot
 
 #: The paper robot's pairs (geom names of ``models/mir100_ur10.xml``): the forearm and the
 #: wrist against the chassis and the mount column, the wrist against the upper arm.
@@ -157,25 +153,6 @@ class SelfCollisionLimit(mink.Limit):
         return np.array(
             [mujoco.mj_geomDistance(model, data, a, b, self.r, None) for a, b in self._ids]
         )
-
-    def least_distance(self, robot: Robot, q_log: np.ndarray) -> float:
-        """The least surface distance in [m] over the pairs and the configurations ``q_log``
-        (k, nq) (r where every pair is farther than r). A pair is measured only where its
-        bounding spheres could be nearer than the least so far (their centres' distance less
-        both radii is a lower bound of its distance): the same least as measuring every pair
-        at every q."""
-        model, data = robot.model, robot.data
-        reach = self._reach.tolist()
-        least = math.inf
-        for q in q_log:
-            robot.update(q)
-            xpos = data.geom_xpos.tolist()
-            for k, (a, b) in enumerate(self._ids):
-                # (1e-9 m of room for the bound's own rounding: never skip a nearer pair)
-                if math.dist(xpos[a], xpos[b]) - reach[k] >= least + 1e-9:
-                    continue
-                least = min(least, mujoco.mj_geomDistance(model, data, a, b, self.r, None))
-        return float(least)
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
