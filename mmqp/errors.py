@@ -78,8 +78,11 @@ def _as_float_array(value: npt.ArrayLike, name: str, expected: str) -> np.ndarra
     return array.astype(float, copy=False)
 
 
-#: ``ndarray.sum`` without its Python wrapper (the same reduction): a µs a call in the hot loop.
-_SUM = np.add.reduce
+def all_finite(array: np.ndarray) -> bool:
+    """Whether every entry of a float array is finite. A finite sum means every entry is (NaN
+    and inf propagate); only a sum that is not finite (or overflowed) needs the entry-wise
+    check. ``np.add.reduce`` is ``ndarray.sum`` without its Python wrapper: cheap in the tick."""
+    return math.isfinite(float(np.add.reduce(array, axis=None))) or bool(np.all(np.isfinite(array)))
 
 
 def as_vector(value: npt.ArrayLike, size: int | None, name: str) -> np.ndarray:
@@ -88,9 +91,7 @@ def as_vector(value: npt.ArrayLike, size: int | None, name: str) -> np.ndarray:
     array = _as_float_array(value, name, f"an array of shape {expected}")
     if array.ndim != 1 or (size is not None and array.shape[0] != size):
         raise InvalidInputError(f"{name} must have shape {expected}, got {array.shape}")
-    # A finite sum means every element is finite (NaN and inf propagate); only when the sum
-    # is not finite (or overflowed) is the element-wise check needed. Cheap in the hot loop.
-    if not math.isfinite(float(_SUM(array, axis=None))) and not np.all(np.isfinite(array)):
+    if not all_finite(array):
         raise InvalidInputError(f"{name} must be finite, got {array}")
     return array
 
@@ -106,7 +107,7 @@ def as_points(value: npt.ArrayLike, name: str, dim: int = 3) -> np.ndarray:
         array = array.reshape(-1, dim)
     if array.ndim != 2 or array.shape[1] != dim:
         raise InvalidInputError(f"{name} must have shape (n, {dim}), got {array.shape}")
-    if not math.isfinite(float(_SUM(array, axis=None))) and not np.all(np.isfinite(array)):
+    if not all_finite(array):
         raise InvalidInputError(f"{name} must be finite, got {array}")
     return array
 

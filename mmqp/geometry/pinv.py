@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+from ..errors import all_finite
 
 try:  # numpy's own LAPACK gufuncs behind np.linalg.svd: the same routines, the same bits
     from numpy.linalg import _umath_linalg
@@ -15,28 +14,23 @@ except ImportError:  # pragma: no cover (a numpy without them: np.linalg.svd thr
     _umath_linalg = None  # type: ignore[assignment]
 
 
-def _finite(a: np.ndarray) -> bool:
-    """Whether every entry of ``a`` is finite (a finite sum: NaN and inf propagate)."""
-    return math.isfinite(float(np.add.reduce(a, axis=None)))
-
-
 def _svd(a: np.ndarray, full: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``np.linalg.svd(a, full_matrices=full)`` of a float64 matrix without its dispatch,
     type checks and error state (~5 µs of ~17 a call on 6 × 8); a matrix that is not finite,
     or one LAPACK does not factor, goes through np.linalg.svd and raises as it does."""
-    if _umath_linalg is not None and a.dtype == np.float64 and _finite(a):
+    if _umath_linalg is not None and a.dtype == np.float64 and all_finite(a):
         gufunc = _umath_linalg.svd_f if full else _umath_linalg.svd_s
         U, sigma, Vt = gufunc(a, signature="d->ddd")
-        if math.isfinite(float(np.add.reduce(sigma))):
+        if all_finite(sigma):
             return U, sigma, Vt
     return np.linalg.svd(a, full_matrices=full)
 
 
 def _singular_values(a: np.ndarray) -> np.ndarray:
     """``np.linalg.svd(a, compute_uv=False)`` as :func:`_svd` does it."""
-    if _umath_linalg is not None and a.dtype == np.float64 and _finite(a):
+    if _umath_linalg is not None and a.dtype == np.float64 and all_finite(a):
         sigma = _umath_linalg.svd(a, signature="d->d")
-        if math.isfinite(float(np.add.reduce(sigma))):
+        if all_finite(sigma):
             return sigma
     return np.linalg.svd(a, compute_uv=False)
 
