@@ -13,7 +13,7 @@ from .._jit import array_in, kernel
 from ..params import Params
 from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
-from .proximity import Proximity
+from .proximity import Proximity, pairs_where
 from .situation import Situation, smooth_step
 
 #: Least deceleration a braking damper plans with [m/s²]. Where a point can barely move along
@@ -69,13 +69,12 @@ def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
         return []
     pairs: list[DamperPair] = []
     seen: list[tuple[int, list[float]]] = []  # each pair's obstacle and point, as plain floats
-    m = bounds.binds.shape[1]
-    for o, part in [divmod(k, m) for k in bounds.binds.ravel().nonzero()[0].tolist()]:
+    for o, part in pairs_where(bounds.binds):
         point = prox.point[o, part]
         xyz = point.tolist()
         if any(k == o and _close(other, xyz) for k, other in seen):
             continue
-        seen.append((int(o), xyz))
+        seen.append((o, xyz))
         pairs.append(
             DamperPair(
                 int(prox.body[part]),
@@ -85,9 +84,9 @@ def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
                 sit.velocities[o],
                 float(bounds.r_min[o, part]),
                 float(prox.r[o, part] + DAMPER_BUFFER),
-                int(o),
+                o,
                 float(bounds.deceleration[o, part]),
-                int(part),
+                part,
                 row=prox.rows_q[o, part],
             )
         )

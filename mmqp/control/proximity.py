@@ -68,6 +68,13 @@ class Proximity(NamedTuple):
         return self.distance - self.r_min
 
 
+def pairs_where(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The (obstacle, part) index pairs where the (n, m) ``mask`` is true, in row order (as
+    ``zip(*np.nonzero(mask))``, as plain ints and several µs cheaper for a tick's pairs)."""
+    m = mask.shape[1]
+    return [divmod(k, m) for k in mask.ravel().nonzero()[0].tolist()]
+
+
 def released(r_min: np.ndarray, elapsed: float, params: Params) -> np.ndarray:
     """The floor of next tick's r_min: ``r_min`` less the fall allowed in ``elapsed`` [s]."""
     return r_min - (params.r_sup - params.r_inf) * max(elapsed, 0.0) / R_MIN_RELEASE
@@ -358,8 +365,8 @@ def _proximity(
     )
     n_seg = segment_sites.shape[0]
     m = n_seg + 1
-    distance = np.empty((n, m))
-    point = np.empty((n, m, 3))
+    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
+    distance, point = fields[0], vectors[0]  # written in place, returned packed
     for o in range(n):
         for j in range(n_seg):
             distance[o, j] = seg[0][o, j]
@@ -386,16 +393,15 @@ def _proximity(
         for o in range(n):
             for j in range(m):
                 r_min[o, j] = max(r_min[o, j], floor[o, j])
-    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
     for o in range(n):
         k = 0
         for j in range(m):
             r = r_min[o, j] * (4.0 / 3.0)
-            fields[0, o, j], fields[1, o, j] = distance[o, j], r_min[o, j]
-            fields[2, o, j], fields[3, o, j] = 0.5 * (r_min[o, j] + r), r
+            fields[1, o, j], fields[3, o, j] = r_min[o, j], r
+            fields[2, o, j] = 0.5 * (r_min[o, j] + r)
             fields[4, o, j], fields[5, o, j] = closing[o, j], decel[o, j]
             for i in range(3):
-                vectors[0, o, j, i], vectors[1, o, j, i] = point[o, j, i], normal[o, j, i]
+                vectors[1, o, j, i] = normal[o, j, i]
             # the first of the least margins, as np.argmin
             if j > 0 and distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
                 k = j

@@ -38,6 +38,7 @@ from ..dampers import (
     reverse_allowance,
     squeeze_pairs,
 )
+from ..proximity import pairs_where
 from ..situation import Situation, smooth_step, zone_weights
 from ..solution import Residuals, Solution, Status
 
@@ -201,11 +202,10 @@ def repulsion_pairs(
     if prox is None:
         return []
     out = []
-    m = prox.distance.shape[1]
-    for o, part in [divmod(k, m) for k in (prox.distance < prox.r).ravel().nonzero()[0].tolist()]:
+    for o, part in pairs_where(prox.distance < prox.r):
         d = float(prox.distance[o, part])
         radii = Radii(float(prox.r_min[o, part]), float(prox.r_m[o, part]), float(prox.r[o, part]))
-        a_h = (1.0 - gains.get(int(o), 0.0)) * gain_end_effector(d, radii)
+        a_h = (1.0 - gains.get(o, 0.0)) * gain_end_effector(d, radii)
         if a_h > 0.0:
             point, normal = prox.point[o, part], prox.normal[o, part]
             out.append((int(prox.body[part]), point, normal, gain_repulsion(d, radii), a_h))
