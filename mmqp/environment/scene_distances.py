@@ -94,8 +94,6 @@ class SceneDistances:
         self._mesh_mat = self.data.geom_xmat[base_id].reshape(3, 3).copy()
         self._geom_ids = [int(g) for g in scene.geom_ids]  # the same ids in this model
         self._moving = scene.moving_geoms
-        #: (k,) the scene's geoms that move with a mocap body (indices into its geoms).
-        self.moving = self._moving
         self._moving_ids = scene.geom_ids[self._moving]
         self._fromto = np.zeros((0, 6))  # each measured pair's witness segment, grown as needed
         self._xpos, self._xmat = self.data.geom_xpos, self.data.geom_xmat  # views, written per tick

@@ -135,40 +135,33 @@ class Surroundings:
             points_velocity: (3,) the cloud's velocity or (p, 3) its points' in [m/s], or
                 None: at rest.
         """
-        keys = self._given_keys(len(obstacles))
-        if self._scene is None and (points is None or not len(points)):  # the caller's alone
-            return TickObstacles(obstacles, velocity, radius, keys, len(obstacles))
-        parts = [Witnesses(obstacles, keys)]
-        speeds = [velocity]
+        n = len(obstacles)
+        keys = self._given_keys(n)
+        found: list[tuple[Witnesses, np.ndarray]] = []  # each source's witnesses and velocities
         if self._scene is not None:
-            found = self._scene.witnesses(q, self.cutoff)
+            near = self._scene.witnesses(q, self.cutoff)
             scene = self._scene.scene
-            if self._scene.moving.size:  # its geom's (mocap) body's velocity
-                moving = scene.velocity[found.keys % max(len(scene), 1)]
-            else:
-                moving = np.zeros((len(found.keys), 3))
-            if not len(obstacles) and (points is None or not len(points)):  # the scene's alone
-                if not len(found.keys):
-                    return TickObstacles(obstacles, velocity, radius, keys, 0)
-                zeros = None if radius is None else np.zeros(len(found.keys))  # points: radius 0
-                return TickObstacles(found.xyz, moving, zeros, SCENE_KEYS + found.keys, 0)
-            parts.append(Witnesses(found.xyz, SCENE_KEYS + found.keys))
-            speeds.append(moving)
+            moving = scene.velocity[near.keys % max(len(scene), 1)]  # its geom's (mocap) body
+            found.append((Witnesses(near.xyz, SCENE_KEYS + near.keys), moving))
         if points is not None and len(points):
-            found, found_v = self.cloud(q, points, points_velocity)
-            parts.append(found)
-            speeds.append(found_v)
-        if len(parts) == 1:
-            return TickObstacles(obstacles, velocity, radius, parts[0].keys, len(obstacles))
+            found.append(self.cloud(q, points, points_velocity))
+        found = [(w, v) for w, v in found if len(w.keys)]
+        if not found:  # the caller's obstacles alone, as they are
+            return TickObstacles(obstacles, velocity, radius, keys, n)
+        if not n and len(found) == 1:  # one source's witnesses alone, as they are
+            witnesses, speeds = found[0]
+            radius = None if radius is None else np.zeros(len(witnesses.keys))  # points: 0
+            return TickObstacles(witnesses.xyz, speeds, radius, witnesses.keys, 0)
+        parts = [Witnesses(obstacles, keys), *(w for w, _ in found)]
         xyz = np.concatenate([p.xyz for p in parts])
         if radius is not None:
-            radius = np.concatenate([radius, np.zeros(len(xyz) - len(radius))])
+            radius = np.concatenate([radius, np.zeros(len(xyz) - n)])
         return TickObstacles(
             xyz,
-            np.concatenate(speeds),
+            np.concatenate([velocity, *(v for _, v in found)]),
             radius,
             np.concatenate([p.keys for p in parts]),
-            len(obstacles),
+            n,
         )
 
 
