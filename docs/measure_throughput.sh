@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sweep throughput (docs/sweeps.md, "Measured here"): the example spec as a serial loop of
 # mmqp.simulate, then `mmqp sweep` on 1 and 2 local workers and 1 and 2 Ray workers; prints
-# each command's wall time and the sum of its runs' wall_s. Run it on free cores:
+# each command's wall time, the sum of its runs' wall_s and the sweep's throughput (runs per
+# minute while runs were in flight, the summary's). Run it on free cores:
 #   bash docs/measure_throughput.sh [PYTHON] [SPEC]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,7 +26,9 @@ for options in "--workers 1" "--workers 2" "--engine ray --workers 1" "--engine 
   /usr/bin/time -f "  wall %e s" "$PY" -m mmqp sweep "$SPEC" --out "$OUT/sweep" --quiet $options >/dev/null
   "$PY" -c "
 import pyarrow.parquet as pq
+from mmqp.sweeps import summarize
 table = pq.read_table('$OUT/sweep/results.parquet')
 print(f'  {table.num_rows} rows, sum of wall_s {sum(table.column(\"wall_s\").to_pylist()):.1f} s')
+print('  ' + summarize(table.to_pylist()).throughput.to_text())
 "
 done

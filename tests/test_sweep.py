@@ -17,7 +17,7 @@ from mmqp import scenes
 from mmqp.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
 from mmqp.errors import InvalidInputError, UnknownNameError
 from mmqp.simulation import METRIC_UNITS
-from mmqp.sweeps import expand, load_spec, results, run_task, summarize
+from mmqp.sweeps import engines, expand, load_spec, results, run_task, runner, summarize
 from mmqp.sweeps.engines import run_local
 from mmqp.sweeps.results import TIMING_COLUMNS
 from mmqp.sweeps.spec import RunTask
@@ -130,7 +130,9 @@ def test_two_scenes_with_one_name_are_refused(tmp_path: Path) -> None:
 def test_sweep_rows_are_the_runs_and_a_rerun_resumes(tmp_path: Path) -> None:
     out = tmp_path / "out"
     one = write_spec(tmp_path, FAST_SPEC.format(solvers='["closed_form"]'), "one.toml")
+    before = time.time()
     first = mmqp.sweep(one, out, workers=2, keep_logs=True, summary=False)
+    after = time.time()
     assert first.num_rows == 2
     rows = {r["scene"]: r for r in first.to_pylist()}
     for scene, row in rows.items():
@@ -138,6 +140,7 @@ def test_sweep_rows_are_the_runs_and_a_rerun_resumes(tmp_path: Path) -> None:
         assert {k: row[k] for k in EXACT} == {k: float(direct.metrics[k]) for k in EXACT}
         assert row["ok"] == direct.ok and row["failures"] == "; ".join(direct.failures)
         assert row["error"] == "" and row["wall_s"] > 0
+        assert before <= row["started_at"] <= row["started_at"] + row["wall_s"] <= after
         assert row["run_key"] == f"{scene}/closed_form/daqp/dt=0.01"
         saved = json.loads(
             (out / "logs" / row["run_key"].replace("/", "__") / "metrics.json").read_text()
@@ -153,6 +156,26 @@ def test_sweep_rows_are_the_runs_and_a_rerun_resumes(tmp_path: Path) -> None:
     assert second.num_rows == 4
     assert second.slice(0, 2).equals(first)  # wall_s included: these were not rerun
     assert sorted(second["solver"].to_pylist()[2:]) == ["qp", "qp"]
+
+
+def test_the_engine_gets_the_longest_runs_first_and_the_table_keeps_the_spec_order(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """Longest first, so that two workers finish together: a long run handed out last keeps
+    one worker busy alone at the end."""
+    for name, duration in (("a_short", 0.2), ("b_long", 0.6), ("c_mid", 0.4)):
+        short_scene(tmp_path, name, duration)
+    spec = write_spec(tmp_path, 'scenes = ["a_short.toml", "b_long.toml", "c_mid.toml"]')
+    handed: list[str] = []
+
+    def recording(tasks, *args, **kwargs):
+        handed.extend(t.labels["scene"] for t in tasks)
+        return engines.run(tasks, *args, **kwargs)
+
+    monkeypatch.setattr(runner, "run", recording)
+    table = mmqp.sweep(spec, tmp_path / "out", workers=1, summary=False)
+    assert handed == ["b_long", "c_mid", "a_short"]
+    assert table["scene"].to_pylist() == ["a_short", "b_long", "c_mid"]
 
 
 def test_run_that_raises_becomes_a_row_with_its_error() -> None:
@@ -256,6 +279,30 @@ def test_summary_counts_success_and_entries_into_r_min_per_group() -> None:
     text = summary.to_text()
     assert "### By family and solver" in text and "| qp/daqp | 4 | 25.0 % | 1 | 2 |" in text
     json.dumps(summary.to_dict())  # JSON-ready
+
+
+def test_throughput_counts_the_time_runs_were_in_flight_not_the_pauses() -> None:
+    def rows(*spans: tuple[float, float]) -> list[dict]:
+        return [_row("qp", 0.1, True, started_at=a, wall_s=b - a) for a, b in spans]
+
+    two_workers = rows((100, 110), (100, 108), (108, 116), (110, 120), (116.5, 119))
+    speed = summarize(two_workers).throughput
+    assert speed is not None and (speed.runs, speed.sweep_s) == (5, 20.0)
+    assert speed.runs_s == pytest.approx(10 + 8 + 8 + 10 + 2.5)
+    assert speed.runs_per_min == pytest.approx(15.0) and speed.in_flight == pytest.approx(1.925)
+    # A gap with nothing in flight shorter than the median run (8 s) is the engine's, counted;
+    # a longer one is a pause (the sweep resumed later), not counted.
+    engine_gap = summarize(rows((0, 8), (8.5, 16.5), (17, 25))).throughput
+    assert engine_gap is not None and engine_gap.sweep_s == 25.0
+    resumed = summarize(rows((0, 8), (8, 16), (500, 508))).throughput
+    assert resumed is not None and resumed.sweep_s == 24.0 and resumed.runs == 3
+    text = summarize(two_workers).to_text()
+    assert "Throughput: 5 runs in 20.0 s of runs in flight, 15.0 runs/min" in text
+    assert summarize(two_workers).to_dict()["throughput"]["in_flight"] == pytest.approx(1.925)
+    # Tables written before runs had a start time: no throughput, said as such.
+    old = summarize([_row("qp", 0.1, True)])
+    assert old.throughput is None and "Throughput" not in old.to_text()
+    assert old.to_dict()["throughput"] is None
 
 
 def test_summary_figure_draws_the_success_rates() -> None:

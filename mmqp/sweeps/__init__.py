@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from .engines import ENGINES, run, run_task
 from .runner import sweep
 from .spec import RunTask, SweepSpec, expand, load_spec
-from .summary import SweepSummary, load_summary, summarize
+from .summary import SweepSummary, Throughput, load_summary, summarize
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -31,6 +31,7 @@ __all__ = [
     "RunTask",
     "SweepSpec",
     "SweepSummary",
+    "Throughput",
     "expand",
     "load_spec",
     "load_summary",

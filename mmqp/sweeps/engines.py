@@ -18,7 +18,9 @@ from .spec import RunTask
 
 ENGINES = ("local", "ray")
 
-#: What a run returns: its metrics (None when it has none), ok, failures, wall_s, error.
+#: What a run returns: its metrics (None when it has none), ok, failures, wall_s, error, and
+#: started_at (when it started, in [s] since the epoch, UTC, on the clock of the machine that
+#: ran it).
 Outcome = dict[str, Any]
 RunFunction = Callable[[RunTask], Outcome]
 
@@ -29,7 +31,7 @@ def run_task(task: RunTask) -> Outcome:
     Never raises: an exception becomes the outcome's ``error`` (type, message and the last
     traceback line). With ``task.log_dir`` the run's ``Result.save`` goes there.
     """
-    start = time.perf_counter()
+    started_at, start = time.time(), time.perf_counter()
     try:
         result = simulate(task.scenario, solver=task.solver, backend=task.backend)
         if task.log_dir is not None:
@@ -44,17 +46,20 @@ def run_task(task: RunTask) -> Outcome:
         "failures": "; ".join(result.failures),
         "wall_s": time.perf_counter() - start,
         "error": "",
+        "started_at": started_at,
     }
 
 
 def failed(error: str, wall_s: float) -> Outcome:
-    """The outcome of a run that raised, died or ran out of time: no metrics, not ok."""
+    """The outcome of a run that raised, died or ran out of time ``wall_s`` [s] after it
+    started (now): no metrics, not ok."""
     return {
         "metrics": dict.fromkeys(METRIC_UNITS),
         "ok": False,
         "failures": "",
         "wall_s": wall_s,
         "error": error,
+        "started_at": time.time() - wall_s,
     }
 
 

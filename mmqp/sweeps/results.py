@@ -15,9 +15,9 @@ from .spec import RunTask
 PARQUET, CSV = "results.parquet", "results.csv"
 #: The naming columns, before the grid columns, the metrics and the verdict.
 NAME_COLUMNS = ("run_key", "scene", "family", "avoidable", "target_blocked", "solver", "backend")
-VERDICT_COLUMNS = ("ok", "failures", "wall_s", "error")
+VERDICT_COLUMNS = ("ok", "failures", "wall_s", "error", "started_at")
 #: Wall-clock columns: they differ from run to run; every other column is reproducible.
-TIMING_COLUMNS = ("tick_us_median", "tick_us_p99", "wall_s")
+TIMING_COLUMNS = ("tick_us_median", "tick_us_p99", "wall_s", "started_at")
 
 
 def pyarrow() -> Any:
@@ -30,7 +30,8 @@ def pyarrow() -> Any:
 
 
 def row(task: RunTask, outcome: Outcome) -> dict[str, Any]:
-    """The table row of a run: run key, its labels, every metric, ok, failures, wall_s, error."""
+    """The table row of a run: run key, its labels, every metric, ok, failures, wall_s, error
+    and started_at."""
     return {
         "run_key": task.key,
         **task.labels,
@@ -57,6 +58,7 @@ def schema(grid_types: dict[str, type]) -> Any:
         ("failures", pa.string()),
         ("wall_s", pa.float64()),
         ("error", pa.string()),
+        ("started_at", pa.float64()),  # [s] since the epoch, UTC, on the worker's clock
     ]
     return pa.schema(fields)
 

@@ -33,8 +33,9 @@ def sweep(
 
     Rows are written to ``out``/results.parquet and ``out``/results.csv as runs finish (the
     files are rewritten at most every few seconds, and at the end); a rerun with the same
-    ``out`` skips the run keys already there. ``table.to_pandas()`` gives a DataFrame where
-    pandas is installed.
+    ``out`` skips the run keys already there. The runs go to the engine longest first (by
+    ticks), so that the last ones are short and the workers finish together; the table keeps
+    the spec's order. ``table.to_pandas()`` gives a DataFrame where pandas is installed.
 
     Args:
         spec: A spec TOML path (see docs/sweeps.md) or a :class:`SweepSpec`.
@@ -63,7 +64,9 @@ def sweep(
 
         previous = previous.filter(pc.equal(pc.fill_null(previous["error"], ""), ""))
     done = set(previous["run_key"].to_pylist()) if previous is not None else set()
-    todo = [task for task in tasks if task.key not in done]
+    # Longest first (by ticks; ties in the spec's order), so that the runs left at the end
+    # are short and the workers finish together.
+    todo = sorted((task for task in tasks if task.key not in done), key=lambda t: -t.scenario.ticks)
     rows: list[dict[str, Any]] = []
     last = time.perf_counter()
     bar = tqdm(total=len(todo), disable=not (progress and todo), desc="sweep", unit="run")

@@ -57,11 +57,71 @@ class Group:
 
 
 @dataclass(frozen=True)
+class Throughput:
+    """How fast a sweep's runs went, from their start times and wall times.
+
+    The sweep's time is the time during which runs were in flight, from the first run's
+    start to the last one's end: the engine's own start and stop (Ray's ~6 s a sweep) are
+    outside it. A time with no run in flight longer than the median run (a sweep resumed
+    later) is a pause and not counted; shorter ones (the engine between two runs) are.
+
+    Attributes:
+        runs: Runs with a start time.
+        sweep_s: The sweep's time in [s].
+        runs_s: The runs' wall times summed, in [s].
+    """
+
+    runs: int
+    sweep_s: float
+    runs_s: float
+
+    @property
+    def runs_per_min(self) -> float:
+        """Runs per minute of the sweep's time."""
+        return 60.0 * self.runs / self.sweep_s if self.sweep_s > 0 else float("nan")
+
+    @property
+    def in_flight(self) -> float:
+        """Runs in flight on average: the runs' time over the sweep's."""
+        return self.runs_s / self.sweep_s if self.sweep_s > 0 else float("nan")
+
+    def to_text(self) -> str:
+        return (
+            f"Throughput: {self.runs} runs in {self.sweep_s:.1f} s of runs in flight, "
+            f"{self.runs_per_min:.1f} runs/min, {self.in_flight:.2f} in flight on average "
+            "(the engine's start and stop excluded)."
+        )
+
+
+def throughput(rows: Sequence[dict[str, Any]]) -> Throughput | None:
+    """The :class:`Throughput` of the rows that have ``started_at`` and ``wall_s``; None if
+    none has (a table written before the column existed)."""
+    spans = sorted(
+        (float(r["started_at"]), float(r["started_at"]) + float(r["wall_s"]))
+        for r in rows
+        if r.get("started_at") is not None and r.get("wall_s") is not None
+    )
+    if not spans:
+        return None
+    pause = float(np.median([end - start for start, end in spans]))
+    sweep_s, (first, last) = 0.0, spans[0]
+    for start, end in spans[1:]:
+        if start > last + pause:  # nothing in flight for longer than a run: a pause
+            sweep_s += last - first
+            first = start
+        last = max(last, end)
+    sweep_s += last - first
+    return Throughput(len(spans), sweep_s, sum(end - start for start, end in spans))
+
+
+@dataclass(frozen=True)
 class SweepSummary:
-    """The summary of a results table: groups per grouping column, the margins per method."""
+    """The summary of a results table: groups per grouping column, the margins per method,
+    and the throughput (None without start times)."""
 
     groups: tuple[Group, ...]
     margins: dict[str, np.ndarray]  #: method → finite min_margin_to_r_min values [m]
+    throughput: Throughput | None = None
 
     def groupings(self) -> list[str]:
         """The grouping columns present, in order ("" first: by solver alone)."""
@@ -85,6 +145,8 @@ class SweepSummary:
                     cells.append(f"{format_value(median)} / {format_value(tail)}")
                 lines.append("| " + " | ".join(cells) + " |")
             parts.append("\n".join(lines))
+        if self.throughput is not None:
+            parts.append(self.throughput.to_text())
         return "\n\n".join(parts) + "\n"
 
     def to_dict(self) -> dict[str, Any]:
@@ -109,7 +171,19 @@ class SweepSummary:
                     **stats,
                 }
             )
-        return {"groups": out}
+        speed = self.throughput
+        return {
+            "groups": out,
+            "throughput": None
+            if speed is None
+            else {
+                "runs": speed.runs,
+                "sweep_s": speed.sweep_s,
+                "runs_s": speed.runs_s,
+                "runs_per_min": _finite(speed.runs_per_min),
+                "in_flight": _finite(speed.in_flight),
+            },
+        }
 
 
 def _label(value: Any) -> str:
@@ -152,7 +226,8 @@ def summarize(rows: Sequence[dict[str, Any]]) -> SweepSummary:
         margin = r.get("min_margin_to_r_min")
         if margin is not None and np.isfinite(margin):
             margins.setdefault(_method(r), []).append(float(margin))
-    return SweepSummary(tuple(groups), {k: np.array(v) for k, v in margins.items()})
+    margin_arrays = {k: np.array(v) for k, v in margins.items()}
+    return SweepSummary(tuple(groups), margin_arrays, throughput(rows))
 
 
 def _method(row: dict[str, Any]) -> str:
