@@ -66,7 +66,7 @@ def test_witnesses_are_each_parts_nearest_surface_point(robot, scene_file):
     q = robot.home.copy()
     q[3:] += np.array([0.3, -0.2, 0.4, 0.1, -0.3, 0.2])
     robot.update(q)
-    found = distances.witnesses(q, 0.5)
+    found, _ = distances.witnesses(q, 0.5)
     segments = robot.segments(q)
     n_seg, n_geom = len(segments), len(scene)
     checked = 0
@@ -119,7 +119,7 @@ def test_no_witness_beyond_the_cut_off(robot, scene_file):
     distances = SceneDistances(Scene(scene_file), robot, mmqp.Params())
     q = robot.home.copy()
     q[0] = -5.0  # the robot 5 m away from every geom
-    assert distances.witnesses(robot.update(q), 0.5).xyz.shape == (0, 3)
+    assert distances.witnesses(robot.update(q), 0.5)[0].xyz.shape == (0, 3)
 
 
 def test_a_scene_body_with_a_joint_is_refused(tmp_path):
@@ -216,12 +216,14 @@ def test_a_moved_mocap_body_is_the_static_scene_at_its_new_place(robot, tmp_path
     assert scene.movers == ["cart"]
     scene.move("cart", np.array([1.1, 0.3, 0.9]), np.array([-0.4, 0.0, 0.0]))
     q = robot.update(robot.home)
-    found = SceneDistances(scene, robot, mmqp.Params()).witnesses(q, 0.5)
-    expected = SceneDistances(Scene(static), robot, mmqp.Params()).witnesses(q, 0.5)
+    found, velocity = SceneDistances(scene, robot, mmqp.Params()).witnesses(q, 0.5)
+    expected, at_rest = SceneDistances(Scene(static), robot, mmqp.Params()).witnesses(q, 0.5)
     assert len(found.keys) >= 2
     np.testing.assert_array_equal(found.keys, expected.keys)
     np.testing.assert_allclose(found.xyz, expected.xyz, atol=1e-9)
     np.testing.assert_array_equal(scene.velocity[scene.moving_geoms], [[-0.4, 0.0, 0.0]] * 2)
+    np.testing.assert_array_equal(velocity, scene.velocity[found.keys % len(scene)])
+    np.testing.assert_array_equal(at_rest, np.zeros_like(found.xyz))
 
 
 def test_witnesses_on_a_moving_body_carry_its_velocity(robot, tmp_path):

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from ..geometry.boxes import part_box_gaps, segment_frames
+from ..geometry.boxes import box_gaps, segment_frames
 from ..params import Params
 from ..robot import Robot
 from .scene import Scene, load_spec
@@ -35,6 +35,7 @@ class Witnesses(NamedTuple):
 
 
 NO_WITNESS = Witnesses(np.zeros((0, 3)), np.zeros(0, dtype=np.int64))
+NO_VELOCITY = np.zeros((0, 3))
 
 
 class SceneDistances:
@@ -96,6 +97,7 @@ class SceneDistances:
         self._moving = scene.moving_geoms
         self._moving_ids = scene.geom_ids[self._moving]
         self._fromto = np.zeros((0, 6))  # each measured pair's witness segment, grown as needed
+        self._fromto_rows: list[np.ndarray] = []  # its rows, the views made once
         self._xpos, self._xmat = self.data.geom_xpos, self.data.geom_xmat  # views, written per tick
         self._size = self.model.geom_size
         if self._probes != list(range(self._probes[0], self._probes[0] + len(self._probes))):
@@ -106,9 +108,12 @@ class SceneDistances:
         self._counts = np.array([2] * n_seg + [len(base_vertices), 1], dtype=np.int64)
         self._base_vertices = base_vertices
         #: Each (part, geom) pair by its key part·G + geom: the part's probe, the geom's id.
-        self._pairs = (
-            np.repeat(self._probes, self._n_geom).tolist(),
-            (self._geom_ids * n_parts) if self._n_geom else [],
+        self._pairs = list(
+            zip(
+                np.repeat(self._probes, self._n_geom).tolist(),
+                (self._geom_ids * n_parts) if self._n_geom else [],
+                strict=True,
+            )
         )
 
     @property
@@ -140,58 +145,103 @@ class SceneDistances:
             self._vertices,
         )
 
-    def witnesses(self, q: np.ndarray, cutoff: float) -> Witnesses:
+    def witnesses(
+        self, q: np.ndarray, cutoff: float, key_base: int = 0
+    ) -> tuple[Witnesses, np.ndarray]:
         """Each (part, geom) pair's nearest point on the geom, for the pairs nearer than
-        ``cutoff`` [m]; key ``part·G + geom``. A compiled box test skips the pairs whose
-        bounding boxes are already farther apart; a point two parts share is given once."""
+        ``cutoff`` [m], with key ``key_base + part·G + geom``, and (k, 3) each point's velocity
+        in [m/s] (its geom's, :attr:`Scene.velocity`). A compiled box test skips the pairs
+        whose bounding boxes are already farther apart; a point two parts share is given
+        once."""
         if not self._n_geom:
-            return NO_WITNESS
+            return NO_WITNESS, NO_VELOCITY
         self._place(q)
         scene = self.scene
         if self._moving.size:  # the mocap bodies' geoms where the scene has them now
             self._xpos[self._moving_ids] = scene.xpos[self._moving]
-        gaps = part_box_gaps(
+        keys = _near_pairs(
             self._vertices,
             self._counts,
             scene.box_centre,
             scene.xmat,
             scene.box_half,
             scene.is_plane,
-        )  # (n_parts, G)
-        near = (gaps < cutoff).ravel().nonzero()[0].tolist()  # part·G + geom, part-major
-        if not near:
-            return NO_WITNESS
-        model, data, probes, geoms = self.model, self.data, *self._pairs
+            cutoff,
+        )  # part·G + geom, part-major
+        if not keys.size:
+            return NO_WITNESS, NO_VELOCITY
+        near = keys.tolist()
         if len(near) > len(self._fromto):
             self._fromto = np.zeros((len(near), 6))
-        fromto, measure = self._fromto[: len(near)], mujoco.mj_geomDistance
-        found = np.array(
-            [
-                measure(model, data, probes[k], geoms[k], cutoff, fromto[i])
-                for i, k in enumerate(near)
-            ]
+            self._fromto_rows = list(self._fromto)
+        model, data, pairs, measure = self.model, self.data, self._pairs, mujoco.mj_geomDistance
+        found = [
+            measure(model, data, *pairs[k], cutoff, row)
+            for k, row in zip(near, self._fromto_rows, strict=False)
+        ]
+        xyz, kept, velocity = _first_witnesses(
+            np.array(found), self._fromto, keys, cutoff, scene.velocity, key_base
         )
-        rows = _first_witnesses(found, fromto, cutoff)
-        if not rows.size:
-            return NO_WITNESS
-        return Witnesses(fromto[rows, 3:], np.array(near, dtype=np.int64)[rows])
+        return (Witnesses(xyz, kept), velocity) if kept.size else (NO_WITNESS, NO_VELOCITY)
 
 
-@kernel(numba.int64[:](array_in(1), array_in(2), numba.float64))
-def _first_witnesses(
-    distance: np.ndarray, fromto: np.ndarray, cutoff: float
+@kernel(
+    numba.int64[:](
+        array_in(3),
+        array_in(1, numba.int64),
+        array_in(2),
+        array_in(3),
+        array_in(2),
+        array_in(1, numba.boolean),
+        numba.float64,
+    )
+)
+def _near_pairs(
+    vertices: np.ndarray,
+    counts: np.ndarray,
+    centres: np.ndarray,
+    rotations: np.ndarray,
+    half: np.ndarray,
+    planes: np.ndarray,
+    cutoff: float,
 ) -> np.ndarray:  # pragma: no cover (compiled)
-    """The rows of the measured pairs nearer than ``cutoff`` [m], each witness point (the
-    second half of its ``fromto`` row) once: the first row where it appears (a corner two
-    parts share), in order."""
-    out = np.empty(distance.size, np.int64)
+    """The keys part·G + geom, part-major, of the (part, geom) pairs whose lower bound
+    (:func:`~mmqp.geometry.boxes.box_gaps`) is below ``cutoff`` [m]."""
+    gaps = box_gaps(vertices, counts, centres, rotations, half, planes).ravel()
+    out = np.empty(gaps.size, np.int64)
+    n = 0
+    for k in range(gaps.size):
+        if gaps[k] < cutoff:
+            out[n] = k
+            n += 1
+    return out[:n]
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:, ::1], numba.int64[::1], numba.float64[:, ::1]))(
+        array_in(1), array_in(2), array_in(1, numba.int64), numba.float64, array_in(2), numba.int64
+    )
+)
+def _first_witnesses(
+    distance: np.ndarray,
+    fromto: np.ndarray,
+    keys: np.ndarray,
+    cutoff: float,
+    velocity: np.ndarray,
+    key_base: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    """(k, 3) the witness points (the second half of each ``fromto`` row) of the measured
+    pairs (keys part·G + geom) nearer than ``cutoff`` [m], (k,) their keys plus ``key_base``
+    and (k, 3) their geoms' velocities (``velocity`` (G, 3)), each point once: the first row
+    where it appears (a corner two parts share), in order."""
+    rows = np.empty(distance.size, np.int64)
     n = 0
     for i in range(distance.size):
         if distance[i] >= cutoff:
             continue
         seen = False
         for k in range(n):
-            j = out[k]
+            j = rows[k]
             if (
                 fromto[j, 3] == fromto[i, 3]
                 and fromto[j, 4] == fromto[i, 4]
@@ -200,9 +250,17 @@ def _first_witnesses(
                 seen = True
                 break
         if not seen:
-            out[n] = i
+            rows[n] = i
             n += 1
-    return out[:n]
+    xyz = np.empty((n, 3))
+    kept = np.empty(n, np.int64)
+    moving = np.empty((n, 3))
+    n_geom = max(velocity.shape[0], 1)
+    for k in range(n):
+        xyz[k] = fromto[rows[k], 3:]
+        kept[k] = key_base + keys[rows[k]]
+        moving[k] = velocity[keys[rows[k]] % n_geom]
+    return xyz, kept, moving
 
 
 @kernel(

@@ -139,10 +139,7 @@ class Surroundings:
         keys = self._given_keys(n)
         found: list[tuple[Witnesses, np.ndarray]] = []  # each source's witnesses and velocities
         if self._scene is not None:
-            near = self._scene.witnesses(q, self.cutoff)
-            scene = self._scene.scene
-            moving = scene.velocity[near.keys % max(len(scene), 1)]  # its geom's (mocap) body
-            found.append((Witnesses(near.xyz, SCENE_KEYS + near.keys), moving))
+            found.append(self._scene.witnesses(q, self.cutoff, SCENE_KEYS))
         if points is not None and len(points):
             found.append(self.cloud(q, points, points_velocity))
         found = [(w, v) for w, v in found if len(w.keys)]

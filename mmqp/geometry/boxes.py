@@ -31,7 +31,7 @@ def part_box_gaps(
         half: (G, 3) each box's half extents in [m].
         planes: (G,) bool whether each entry is a plane.
     """
-    return _gaps(vertices, counts, centres, rotations, half, planes)
+    return box_gaps(vertices, counts, centres, rotations, half, planes)
 
 
 @kernel(
@@ -44,7 +44,7 @@ def part_box_gaps(
         array_in(1, numba.boolean),
     )
 )
-def _gaps(
+def box_gaps(
     vertices: np.ndarray,
     counts: np.ndarray,
     centres: np.ndarray,
@@ -52,6 +52,7 @@ def _gaps(
     half: np.ndarray,
     planes: np.ndarray,
 ) -> np.ndarray:  # pragma: no cover (compiled)
+    """:func:`part_box_gaps`, compiled (for the kernels that call it)."""
     n_part, n_box = vertices.shape[0], centres.shape[0]
     out = np.empty((n_part, n_box))
     lo = np.empty(3)
