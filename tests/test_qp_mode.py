@@ -117,7 +117,13 @@ def test_qp_runs_meet_every_bound_and_r_min(robot, qp_runs, name):
     # Example 2 relaxes its base damper on a few ticks where the crossing obstacle's normal
     # speed grows faster than the base can turn away (measured: 6 ticks, 1.5e-4 m/s).
     assert statuses <= {"ok", "exits_relaxed", "dampers_relaxed"}, f"{name}: statuses {statuses}"
-    assert result.metrics["damper_slack_max"] <= 1e-3
+    # Braking dampers relaxed by at most 1 mm/s; an exit (which anticipates, every braking
+    # damper held: head_on_arm's forearm path exit on one tick, 3.9 mm/s) by at most 1 cm/s.
+    slack, status = log["damper_slack"], log["status"]
+    relaxed = status == Status.DAMPERS_RELAXED.code
+    assert np.max(slack[relaxed], initial=0.0) <= 1e-3
+    assert np.max(slack[status == Status.EXITS_RELAXED.code], initial=0.0) <= 1e-2
+    assert result.metrics["damper_slack_max"] == np.max(slack, initial=0.0)
     assert np.all(np.abs(log["lateral_residual"]) <= LATERAL_ATOL)
 
 
@@ -272,6 +278,48 @@ def test_an_exit_the_limits_cannot_meet_gives_way_before_any_braking_damper(monk
     brake_row, exit_row = problem.G[term.rows] @ cmd.u - problem.h[term.rows]
     assert brake_row <= 1e-9, brake_row  # held
     assert exit_row > 1.0, exit_row  # given way: about 10 m/s short
+
+
+def _impossible_brake(brake):
+    """``brake`` 1 m inside a raised r_min: its damper asks the point away at ξ·1 m/(r − r_min),
+    metres a second, which no joint can."""
+    return dataclasses.replace(brake, r_min=brake.distance + 1.0, r=brake.distance + 1.1)
+
+
+@pytest.mark.parametrize("exit_cost", ["cheap", "as_a_brake"])
+def test_when_every_damper_is_relaxed_the_exits_give_way_first(monkeypatch, exit_cost):
+    """A braking damper no command can meet relaxes every damper (``dampers_relaxed``); an
+    impossible exit beside it then takes the violation before the braking damper: with the
+    exits' slack cheaper (:data:`EXIT_SLACK_COST`), the braking damper's violation is what it
+    is without the exit; with one cost for both, the exit pulls it further off."""
+    solver = mmqp.control.solvers.qp
+    if exit_cost == "as_a_brake":
+        monkeypatch.setattr(solver, "EXIT_SLACK_COST", solver.SLACK_COST)
+    controller, q = controller_at("example1_equal")
+    obstacles, velocity, _ = approaching(controller, q)
+    real = solver.braking_pairs
+    violations = {}
+    for with_exit in (False, True):
+
+        def pairs(sit, bounds, with_exit=with_exit):
+            brake = real(sit, bounds)[0]
+            return [_impossible_brake(brake), *([_impossible_exit(brake)] if with_exit else [])]
+
+        monkeypatch.setattr(solver, "braking_pairs", pairs)
+        controller.reset()
+        problem = controller.build_problem(q, 0.5, obstacles, velocity)
+        controller.reset()
+        cmd = controller.step(q, 0.5, obstacles, velocity)
+        assert cmd.status == "dampers_relaxed", cmd.reason
+        check_command(controller.robot, controller.params, cmd)
+        rows = problem.term("ObstacleDamperLimit").rows
+        assert problem.G is not None and problem.h is not None and rows is not None
+        violations[with_exit] = float(problem.G[rows.start] @ cmd.u - problem.h[rows.start])
+    assert violations[False] > 0.1  # the braking damper cannot hold
+    if exit_cost == "cheap":
+        assert violations[True] == pytest.approx(violations[False], rel=1e-3, abs=1e-4)
+    else:
+        assert violations[True] > violations[False] + 1e-3
 
 
 def test_a_tick_whose_only_dampers_are_exits_reports_its_exits_relaxed(monkeypatch):

@@ -774,16 +774,87 @@ def test_a_part_squeezed_between_two_obstacles_gets_a_lateral_exit() -> None:
 
 def test_the_shipped_pinch_is_escaped_across_the_squeeze_and_not_without_it(monkeypatch) -> None:
     """stress_pinch (two obstacles closing on the forearm from both sides at 0.75 m/s each):
-    no entry into r_min with the lateral exits; without them the forearm is squeezed in."""
+    no entry into r_min with the lateral exits, the squeeze's or the paths' (each obstacle's
+    path runs through the forearm: either way out is across both); without both the forearm
+    is squeezed in."""
     import mmqp.control.solvers.qp as qp_solver
 
     scenario = mmqp.load_scenario("stress_pinch")
     result = mmqp.simulate(scenario, solver="qp")
     assert not [f for f in result.failures if f.startswith("entered r_min")], result.failures
     assert result.metrics["min_margin_to_r_min"] > 0.0
+    monkeypatch.setattr(qp_solver, "PATH_EXITS", False)
+    assert mmqp.simulate(scenario, solver="qp").metrics["min_margin_to_r_min"] > 0.0
     monkeypatch.setattr(qp_solver, "squeeze_pairs", lambda *args: [])
     squeezed = mmqp.simulate(scenario, solver="qp")
     assert squeezed.metrics["min_margin_to_r_min"] < 0.0
+
+
+def test_an_obstacle_coming_along_a_line_at_the_forearm_gets_path_exits() -> None:
+    """An obstacle coming at the forearm along a line 3 cm beside it: exit pairs across that
+    line (never along it), away from it on the part's side, their distance the part's offset
+    from the line, timed by when the obstacle is r_min short of the part and faded in over
+    the horizon, the need capped by what half a tick's acceleration reaches (from rest, what
+    binds here); moving away, at rest or beyond the horizon: none."""
+    from mmqp.control.dampers import PATH_HORIZON, path_exits
+
+    params = Params()
+    controller = Controller(ROBOT, params, solver="qp")
+    q = ROBOT.home.copy()
+    segment = ROBOT.segment_sites[4]  # the forearm: elbow offset to wrist 1
+    sites = ROBOT.site_positions(q)
+    forearm = 0.5 * (sites[segment[0]] + sites[segment[1]])
+    along = sites[segment[1]] - sites[segment[0]]
+    w = np.cross(along, [0.0, 0.0, 1.0])
+    w /= np.linalg.norm(w)  # horizontal, across the forearm
+    side = np.cross(w, along)
+    side /= np.linalg.norm(side)
+    start = forearm - 0.6 * w + 0.03 * side  # its line passes 3 cm from the forearm's middle
+    velocity = 0.4 * w[None]
+    _, sit, _, _ = controller._observe(q, 0.0, start[None], velocity)
+    u_max, u_dot_max = params.u_max(ROBOT.n_arm), params.u_dot_max(ROBOT.n_arm)
+    share = params.braking_share
+    pairs = path_exits(sit, q, ROBOT, u_max, u_dot_max, share, 0.5, 0.002)
+    assert 4 in {p.part for p in pairs}
+    prox = sit.proximity
+    for pair in pairs:
+        delta = pair.point - start
+        offset = delta - (delta @ w) * w
+        assert abs(pair.normal @ w) < 1e-12  # across the line
+        assert pair.normal @ offset > 0.0  # away from it, on the part's side
+        assert pair.distance == pytest.approx(np.linalg.norm(offset), abs=1e-12)
+        assert pair.distance < prox.r[0, pair.part] + 1e-3
+        r_lat = prox.r_min[0, pair.part] + 1e-3
+        tau = max((delta @ w - r_lat) / 0.4, (prox.r[0, pair.part] + 1e-3 - r_lat) / 0.5, 0.002)
+        assert pair.r_min == pytest.approx(r_lat)
+        if pair.distance <= pair.r_min:  # in the path's band: the need fades in from 0
+            row = pair.normal @ ROBOT.jacobian_u(q, pair.body_id, pair.point)
+            faded = (r_lat - pair.distance) * (1.0 / tau - 1.0 / PATH_HORIZON)
+            reach = 0.5 * 0.002 * np.abs(row) @ u_dot_max  # from rest
+            need = min(faded, share * np.abs(row) @ u_max, reach)
+            assert need == reach < faded  # the cap binds: the arm accelerates out
+            assert pair.exit_time == pytest.approx((r_lat - pair.distance) / need)
+        else:  # beside it: the allowed approach fades in from unbounded
+            rate = 1.0 / tau + 1.0 / (PATH_HORIZON - tau)
+            assert 1.0 / pair.exit_time == pytest.approx(rate)
+    assert any(p.part == 4 and p.distance <= p.r_min for p in pairs)  # the forearm is in it
+    for xyz, v in ((start, -velocity), (start, 0.0 * velocity), (forearm - 3.0 * w, velocity)):
+        _, other, _, _ = controller._observe(q, 0.0, np.array([xyz]), v)
+        assert path_exits(other, q, ROBOT, u_max, u_dot_max, share, 0.5, 0.002) == []
+
+
+def test_a_forearm_leaves_the_path_of_an_obstacle_it_cannot_outrun(monkeypatch) -> None:
+    """crossing_elbow-0037 of the stress suite (an obstacle crossing at the elbow at 0.39 m/s):
+    with the path exits no part enters r_min; without them the forearm races the obstacle
+    along its path, its best escape there shrinking 0.95 → 0.42 m/s, and is caught."""
+    import mmqp.control.solvers.qp as qp_solver
+
+    scenario = scenes.generate("crossing_elbow", 38, 0)[37].scenario
+    result = mmqp.simulate(scenario, solver="qp")
+    assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
+    monkeypatch.setattr(qp_solver, "PATH_EXITS", False)
+    caught = mmqp.simulate(scenario, solver="qp")
+    assert caught.metrics["min_margin_to_r_min"] < 0.0
 
 
 def test_an_obstacle_crossing_into_the_side_of_the_base_gets_crossing_exits() -> None:

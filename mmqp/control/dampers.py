@@ -556,6 +556,167 @@ def squeeze_pairs(
     return exits
 
 
+#: Time before a moving obstacle reaches a part along its path beyond which the part gets no
+#: path exit [s]; the exit rate fades in from 0 there, as a squeeze's does.
+PATH_HORIZON = 2.0
+
+
+def path_exits(
+    sit: Situation,
+    q: np.ndarray,
+    robot: Robot,
+    u_max: np.ndarray,
+    u_dot_max: np.ndarray,
+    share: float,
+    xi: float,
+    dt: float,
+) -> list[DamperPair]:
+    """Path exits: each arm part gets out of the path of a moving obstacle before it arrives.
+
+    A nearest-point damper asks a part to move away along its normal, which for an obstacle
+    coming along a line at the part is the line itself: the part races the obstacle along
+    its path, and the arm's escape there shrinks as it goes (the forearm's best escape
+    1.6 → 0.4 m/s before the entries of docs/stress.md, "The five entries seen from the
+    pair") — the arm cannot outrun an obstacle for long; only leaving its path lasts. For an
+    obstacle o moving at c ≥ :data:`CROSSING_SPEED` along ŵ and an arm part whose nearest
+    point P is ahead of it (a = (P − P_o)·ŵ > 0) with an offset l from the path within r,
+    the exit asks for l̇ ≥ (r_lat − l)/τ, r_lat the pair's r_min: P is r_lat from the path by
+    the time τ = (a − r_lat)/c the obstacle is r_lat short of it (at least the plain
+    damper's time constant (r − r_lat)/ξ and dt). It fades in over :data:`PATH_HORIZON` H as
+    :func:`squeeze_pairs` does (inside the band the need (r_lat − l)·(1/τ − 1/H), 0 at the
+    horizon; outside, the allowed approach (l − r_lat)·(1/τ + 1/(H − τ))), its normal the
+    offset's direction leaning within :data:`SQUEEZE_LEAN` on the part's best escape across
+    the path (Σᵢ|êᵀJ_P,i|·u_max,i, signed as the offset). As the base's crossing exits, the
+    need is at most ``share`` of that best escape and at most P's rate along ê under the
+    previous command plus half a tick's acceleration (Σᵢ|êᵀJ_P,i|·u̇_max,i·dt/2): an exit
+    asks the arm to accelerate out of the path, never for a rate it cannot reach this tick
+    (uncapped, an exit met late by a slow obstacle head-on asked up to 1.5 m/s, and its
+    relaxation pulled the arm at its acceleration limits into its braking dampers). An exit
+    is relaxed before any braking damper when the dampers cannot all hold
+    (``exits_relaxed``). The base has its own (:func:`crossing_exits`, :func:`exit_pairs`).
+
+    Args:
+        sit: The tick's situation (with :attr:`~Situation.proximity`).
+        q: Configuration.
+        robot: The robot (P's Jacobian in u).
+        u_max: (nu,) velocity limits in [m/s, rad/s, …].
+        u_dot_max: (nu,) acceleration limits in [m/s², rad/s², …].
+        share: The braking share (``Params.braking_share``) of the best escape an exit may ask.
+        xi: Damper speed ξ in [m/s].
+        dt: Control period in [s].
+    """
+    prox = sit.proximity
+    if prox is None:
+        return []
+    found = _path_candidates(
+        sit.obstacles,
+        sit.velocities,
+        prox.point,
+        prox.r_min,
+        prox.r,
+        xi,
+        dt,
+        CROSSING_SPEED,
+        PATH_HORIZON,
+        DAMPER_BUFFER,
+    )  # (k, 9): o, part, lateral, τ, r_lat, r, the offset from the path
+    exits = []
+    for o_, part_, lateral, tau, r_lat, r, *across in found.tolist():
+        o, part = int(o_), int(part_)
+        vx, vy, vz = sit.velocities[o].tolist()
+        w = sit.velocities[o] / math.sqrt(vx * vx + vy * vy + vz * vz)
+        offset = np.array(across)
+        point = prox.point[o, part]
+        body = int(prox.body[part])
+        jac = robot.jacobian_u(q, body, point)
+        lean = _best_across(jac, w, u_max, offset)
+        direction = offset + SQUEEZE_LEAN * lean
+        normal = direction / math.sqrt(float(direction @ direction))
+        if lateral > r_lat:
+            time = 1.0 / (1.0 / tau + 1.0 / (PATH_HORIZON - tau))
+        else:
+            row = np.abs(normal @ jac)
+            need = min(
+                (r_lat - lateral) * (1.0 / tau - 1.0 / PATH_HORIZON),  # > 0: τ < H
+                share * float(row @ u_max),
+                float(normal @ jac @ sit.u_prev) + 0.5 * dt * float(row @ u_dot_max),
+            )
+            time = (r_lat - lateral) / need if need > MOVABLE else HOLD_TIME
+        exits.append(
+            DamperPair(
+                body, point, normal, lateral, _AT_REST, r_lat, max(r, r_lat + 1e-3), o,
+                math.inf, part, time,
+            )
+        )  # fmt: skip
+    return exits
+
+
+@kernel(
+    numba.float64[:, :](
+        array_in(2),
+        array_in(2),
+        array_in(3),
+        array_in(2),
+        array_in(2),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+    )
+)
+def _path_candidates(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    point: np.ndarray,
+    r_min: np.ndarray,
+    r: np.ndarray,
+    xi: float,
+    dt: float,
+    min_speed: float,
+    horizon: float,
+    buffer: float,
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """The (obstacle, arm part) pairs that get a path exit (:func:`path_exits`), a row each:
+    o, part, the offset l of the part's nearest point from the obstacle's path [m], τ [s],
+    r_lat = r_min + ``buffer`` and r + ``buffer`` [m], and the offset (3,) [m]. The obstacle
+    moves at ≥ ``min_speed`` [m/s], the point is ahead of it, within r of its path, and it
+    arrives within ``horizon`` [s]. The base (the last column) is left out."""
+    n, m = r_min.shape
+    out = np.empty((n * (m - 1), 9))
+    k = 0
+    for o in range(n):
+        vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if speed < min_speed:
+            continue
+        wx, wy, wz = vx / speed, vy / speed, vz / speed
+        for j in range(m - 1):
+            r_lat = r_min[o, j] + buffer
+            reach = r[o, j] + buffer
+            dx = point[o, j, 0] - obstacles[o, 0]
+            dy = point[o, j, 1] - obstacles[o, 1]
+            dz = point[o, j, 2] - obstacles[o, 2]
+            ahead = dx * wx + dy * wy + dz * wz
+            if ahead <= 0.0:
+                continue
+            ox, oy, oz = dx - ahead * wx, dy - ahead * wy, dz - ahead * wz
+            lateral = math.sqrt(ox * ox + oy * oy + oz * oz)
+            if lateral >= reach:
+                continue
+            tau = max((ahead - r_lat) / speed, (reach - r_lat) / xi, dt)
+            if tau >= horizon:
+                continue
+            out[k, 0], out[k, 1], out[k, 2], out[k, 3] = o, j, lateral, tau
+            out[k, 4], out[k, 5], out[k, 6], out[k, 7], out[k, 8] = r_lat, reach, ox, oy, oz
+            k += 1
+    return out[:k]
+
+
+_AT_REST = np.zeros(3)
+_AT_REST.setflags(write=False)
+
+
 def _best_across(
     jac: np.ndarray, w: np.ndarray, u_max: np.ndarray, offset: np.ndarray
 ) -> np.ndarray:

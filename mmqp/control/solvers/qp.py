@@ -35,6 +35,7 @@ from ..dampers import (
     crossing_exits,
     damper_bounds,
     exit_pairs,
+    path_exits,
     reverse_allowance,
     squeeze_pairs,
 )
@@ -56,6 +57,12 @@ HOLD_BLEND_COST = 1e3
 ARM_REST_COST = 30.0
 #: Cost of each damper's slack: a slack of 1 mm/s costs as much as 1 m/s of task error.
 SLACK_COST = 1e3
+#: Cost of an exit damper's slack when every damper is relaxed (``dampers_relaxed``): a
+#: hundredth of a braking damper's, so that the least violation goes to the exits (which
+#: anticipate) before the braking dampers (which keep their pairs out of r_min). With one cost
+#: for both, an arm exit met late by a slow obstacle head-on took a braking damper's slack
+#: to 0.43 m/s (`head_on-0003` of the stress suite, 21 mm into r_min).
+EXIT_SLACK_COST = SLACK_COST / 100.0
 #: Backend of the relaxed QP when the tick's own backend fails on it, and the exact backend
 #: that checks an iterative backend's "no solution" before the tick falls back further.
 RELAXED_BACKEND = "quadprog"
@@ -128,6 +135,8 @@ def arm_damping(jac_ee: np.ndarray) -> float:
 
 #: Whether the base gets crossing exits (:func:`~mmqp.control.dampers.crossing_exits`).
 CROSSING_EXITS = True
+#: Whether the arm's parts get path exits (:func:`~mmqp.control.dampers.path_exits`).
+PATH_EXITS = True
 #: The limits whose rows are dampers, given a slack each when the tick's QP fails: against
 #: the obstacles and between the robot's own parts.
 DAMPER_LIMITS = ("ObstacleDamperLimit", "SelfCollisionLimit")
@@ -367,6 +376,17 @@ class QPSolver:
                 sit, q, self.robot, self.params, self.motion.u_max, xi, self.dt, JERK_TIME
             )
         squeezes = squeeze_pairs(sit, q, self.robot, self.motion.u_max, xi, self.dt)
+        if PATH_EXITS:
+            squeezes += path_exits(
+                sit,
+                q,
+                self.robot,
+                self.motion.u_max,
+                self.motion.u_dot_max,
+                self.params.braking_share,
+                xi,
+                self.dt,
+            )
         self.dampers.set_pairs(pairs + exits + squeezes)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
@@ -592,7 +612,7 @@ class QPSolver:
             solution = self._relaxed(problem, exits, reasons, Status.EXITS_RELAXED)
             if solution is not None or exits.size == rows.size:
                 return solution  # every row an exit: nothing else to relax
-        return self._relaxed(problem, rows, reasons)
+        return self._relaxed(problem, rows, reasons, cheap=exits)
 
     def _exit_rows(self, problem: TickProblem) -> np.ndarray:
         """The rows of G of the tick's exit pairs (one row per pair of :attr:`dampers`)."""
@@ -609,14 +629,19 @@ class QPSolver:
         rows: np.ndarray,
         reasons: list[str],
         status: Status = Status.DAMPERS_RELAXED,
+        cheap: np.ndarray | None = None,
     ) -> Solution | None:
         """The problem with one slack s_i ≥ 0 per damper row of G (``rows``, G_i u − s_i ≤ h_i),
-        each costing :data:`SLACK_COST`; None if even that fails."""
+        each costing :data:`SLACK_COST`, those of the rows in ``cheap`` (exits)
+        :data:`EXIT_SLACK_COST`; None if even that fails."""
         assert problem.G is not None and problem.h is not None
         n, k = problem.P.shape[0], rows.size
+        costs = np.full(k, SLACK_COST)
+        if cheap is not None and cheap.size:
+            costs[np.isin(rows, cheap)] = EXIT_SLACK_COST
         P = np.zeros((n + k, n + k))
         P[:n, :n] = problem.P
-        P[n:, n:] = np.eye(k) * SLACK_COST**2
+        P[n:, n:] = np.diag(costs**2)
         c = np.concatenate([problem.q, np.zeros(k)])
         m = problem.G.shape[0]
         G = np.zeros((m + k, n + k))
@@ -626,7 +651,7 @@ class QPSolver:
         h = np.concatenate([problem.h, np.zeros(k)])
         A = None if problem.A is None else np.hstack([problem.A, np.zeros((problem.A.shape[0], k))])
         relaxed = qpsolvers.Problem(P, c, G, h, A, problem.b)
-        scale = np.concatenate([problem.scale, np.full(k, 1.0 / SLACK_COST)])
+        scale = np.concatenate([problem.scale, 1.0 / costs])
         # Checked for every backend: daqp was seen to declare these problems infeasible (slacks
         # of order 1 m/s with the metric at 1e-8 in the Hessian) where quadprog solves them.
         x, note = self._checked(relaxed, scale, check=True)
