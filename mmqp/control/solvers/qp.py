@@ -262,16 +262,18 @@ class QPSolver:
       limits around the previous command (:class:`~mmqp.tasks.AccelerationLimit`), the joint
       positions with room to brake (:class:`~mmqp.tasks.BrakingJointLimit`), and a
       braking-aware damper for every (part, obstacle) pair that can bind
-      (:func:`~mmqp.control.dampers.braking_pairs`), and an exit damper that drives the base
-      out from under an obstacle coming down onto its deck
-      (:func:`~mmqp.control.dampers.exit_pairs`);
+      (:func:`~mmqp.control.dampers.braking_pairs`), and the exit dampers: the base out from
+      under an obstacle coming down onto its deck (:func:`~mmqp.control.dampers.exit_pairs`)
+      and out of a moving obstacle's path (:func:`~mmqp.control.dampers.crossing_exits`), a
+      part out of a squeeze (:func:`~mmqp.control.dampers.squeeze_pairs`) and an arm part
+      out of a moving obstacle's path (:func:`~mmqp.control.dampers.path_exits`);
     - the user's extra tasks, constraints and limits, in every tick.
 
     They are assembled in u by :func:`~mmqp.control.assemble.assemble` for every backend. If
     the primary QP fails: the hold relaxed (null_space), then the exit dampers alone relaxed by
     their own heavily weighted slacks, every braking damper held (``exits_relaxed``), then
-    every damper relaxed (``dampers_relaxed``), then a braking stop at the acceleration
-    limits; each is reported.
+    every damper relaxed (``dampers_relaxed``, an exit's slack at :data:`EXIT_SLACK_COST`),
+    then a braking stop at the acceleration limits; each is reported.
 
     Args:
         robot: The robot.
@@ -375,9 +377,9 @@ class QPSolver:
             exits += crossing_exits(
                 sit, q, self.robot, self.params, self.motion.u_max, xi, self.dt, JERK_TIME
             )
-        squeezes = squeeze_pairs(sit, q, self.robot, self.motion.u_max, xi, self.dt)
+        lateral = squeeze_pairs(sit, q, self.robot, self.motion.u_max, xi, self.dt)
         if PATH_EXITS:
-            squeezes += path_exits(
+            lateral += path_exits(
                 sit,
                 q,
                 self.robot,
@@ -387,7 +389,7 @@ class QPSolver:
                 xi,
                 self.dt,
             )
-        self.dampers.set_pairs(pairs + exits + squeezes)
+        self.dampers.set_pairs(pairs + exits + lateral)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
         self.allowance = reverse_allowance(sit, bounds, xi, self.motion.u_max, exits, (x, y, theta))
