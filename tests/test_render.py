@@ -154,7 +154,14 @@ def test_frames_carry_the_caption(gl, robot, ex1):
         for o in (False, True)
     )
     expected = draw_caption(plain, caption(result.log, 0, "closed_form", "daqp"))
-    np.testing.assert_array_equal(text, expected)
+    # The caption's pixels exactly; the scene's are two renders of one frame, which Mesa's
+    # threaded rasteriser has given a few values apart under load (4 of 57 600 by up to 7 in
+    # one CI run): at most 0.1 % of them, by at most 16.
+    drawn = np.any(expected != plain, axis=2)
+    assert drawn.any()
+    np.testing.assert_array_equal(text[drawn], expected[drawn])
+    scene = np.abs(text.astype(int) - expected.astype(int))[~drawn]
+    assert np.mean(scene > 0) <= 1e-3 and scene.max(initial=0) <= 16
 
 
 def test_auto_camera_tracks_only_long_base_travel(ex1, ex3):
