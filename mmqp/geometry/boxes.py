@@ -8,32 +8,6 @@ import numpy as np
 from .._jit import array_in, kernel
 
 
-def part_box_gaps(
-    vertices: np.ndarray,
-    counts: np.ndarray,
-    centres: np.ndarray,
-    rotations: np.ndarray,
-    half: np.ndarray,
-    planes: np.ndarray,
-) -> np.ndarray:
-    """(P, G) a lower bound in [m] on the distance from each part to each box or plane.
-
-    A part is the convex hull of its vertices. Against a box, the bound is the distance
-    between the part's bounding box in the box's frame and the box (≤ the true distance: each
-    contains its set); against a plane, the least height of a vertex above it (the exact
-    signed distance of a convex hull).
-
-    Args:
-        vertices: (P, V, 3) each part's vertices in [m] (the first ``counts[p]`` used).
-        counts: (P,) int64 how many vertices each part has (≥ 1).
-        centres: (G, 3) each box's centre (a plane's origin) in [m].
-        rotations: (G, 3, 3) each box's rotation, world from box (a plane's normal: its z).
-        half: (G, 3) each box's half extents in [m].
-        planes: (G,) bool whether each entry is a plane.
-    """
-    return box_gaps(vertices, counts, centres, rotations, half, planes)
-
-
 @kernel(
     numba.float64[:, :](
         array_in(3),
@@ -52,7 +26,21 @@ def box_gaps(
     half: np.ndarray,
     planes: np.ndarray,
 ) -> np.ndarray:  # pragma: no cover (compiled)
-    """:func:`part_box_gaps`, compiled (for the kernels that call it)."""
+    """(P, G) a lower bound in [m] on the distance from each part to each box or plane.
+
+    A part is the convex hull of its vertices. Against a box, the bound is the distance
+    between the part's bounding box in the box's frame and the box (≤ the true distance: each
+    contains its set); against a plane, the least height of a vertex above it (the exact
+    signed distance of a convex hull).
+
+    Args:
+        vertices: (P, V, 3) each part's vertices in [m] (the first ``counts[p]`` used).
+        counts: (P,) int64 how many vertices each part has (≥ 1).
+        centres: (G, 3) each box's centre (a plane's origin) in [m].
+        rotations: (G, 3, 3) each box's rotation, world from box (a plane's normal: its z).
+        half: (G, 3) each box's half extents in [m].
+        planes: (G,) bool whether each entry is a plane.
+    """
     n_part, n_box = vertices.shape[0], centres.shape[0]
     out = np.empty((n_part, n_box))
     lo = np.empty(3)
