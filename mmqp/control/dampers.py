@@ -619,13 +619,12 @@ def path_exits(
         CROSSING_SPEED,
         PATH_HORIZON,
         DAMPER_BUFFER,
-    )  # (k, 9): o, part, lateral, τ, r_lat, r, the offset from the path
+    )  # (k, 12): o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
     exits = []
-    for o_, part_, lateral, tau, r_lat, r, *across in found.tolist():
-        o, part = int(o_), int(part_)
-        vx, vy, vz = sit.velocities[o].tolist()
-        w = sit.velocities[o] / math.sqrt(vx * vx + vy * vy + vz * vz)
-        offset = np.array(across)
+    for candidate in found:
+        o, part = int(candidate[0]), int(candidate[1])
+        lateral, tau, r_lat, r = candidate[2:6].tolist()
+        offset, w = candidate[6:9], candidate[9:]
         point = prox.point[o, part]
         body = int(prox.body[part])
         jac = robot.jacobian_u(q, body, point)
@@ -679,11 +678,12 @@ def _path_candidates(
 ) -> np.ndarray:  # pragma: no cover (compiled)
     """The (obstacle, arm part) pairs that get a path exit (:func:`path_exits`), a row each:
     o, part, the offset l of the part's nearest point from the obstacle's path [m], τ [s],
-    r_lat = r_min + ``buffer`` and r + ``buffer`` [m], and the offset (3,) [m]. The obstacle
+    r_lat = r_min + ``buffer`` and r + ``buffer`` [m], the offset (3,) [m] and the path's
+    direction ŵ (3,). The obstacle
     moves at ≥ ``min_speed`` [m/s], the point is ahead of it, within r of its path, and it
     arrives within ``horizon`` [s]. The base (the last column) is left out."""
     n, m = r_min.shape
-    out = np.empty((n * (m - 1), 9))
+    out = np.empty((n * (m - 1), 12))
     k = 0
     for o in range(n):
         vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
@@ -709,6 +709,7 @@ def _path_candidates(
                 continue
             out[k, 0], out[k, 1], out[k, 2], out[k, 3] = o, j, lateral, tau
             out[k, 4], out[k, 5], out[k, 6], out[k, 7], out[k, 8] = r_lat, reach, ox, oy, oz
+            out[k, 9], out[k, 10], out[k, 11] = wx, wy, wz
             k += 1
     return out[:k]
 
