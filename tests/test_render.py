@@ -153,15 +153,20 @@ def test_frames_carry_the_caption(gl, robot, ex1):
         next(render_frames(result, scenario, robot, 5, W, H, "fixed", False, overlay_text=o))
         for o in (False, True)
     )
-    expected = draw_caption(plain, caption(result.log, 0, "closed_form", "daqp"))
-    # The caption's pixels exactly; the scene's are two renders of one frame, which Mesa's
-    # threaded rasteriser has given a few values apart under load (4 of 57 600 by up to 7 in
-    # one CI run): at most 0.1 % of them, by at most 16.
-    drawn = np.any(expected != plain, axis=2)
-    assert drawn.any()
-    np.testing.assert_array_equal(text[drawn], expected[drawn])
-    scene = np.abs(text.astype(int) - expected.astype(int))[~drawn]
-    assert np.mean(scene > 0) <= 1e-3 and scene.max(initial=0) <= 16
+    # plain and text are two renders of one frame, which Mesa's threaded rasteriser has given
+    # apart under load (0.4 % of the values, in one CI run): compared as mean differences.
+    words = caption(result.log, 0, "closed_form", "daqp")
+    band = np.any(draw_caption(np.full_like(plain, 255), words) != 255, axis=2)  # box, text
+    assert band[: H // 4].all(axis=1).any() and not band[H // 2 :].any()
+
+    def off(a, b, where):
+        return np.abs(a.astype(int) - b.astype(int))[where].mean()
+
+    expected = draw_caption(plain, words)
+    other = draw_caption(plain, caption(result.log, len(result.log["t"]) - 1, "qp", "daqp"))
+    assert off(text, expected, band) <= 0.5 and off(text, plain, ~band) <= 0.5
+    assert off(expected, plain, band) > 20  # the caption shows
+    assert off(text, other, band) > 10 * max(off(text, expected, band), 0.1)  # and says this
 
 
 def test_auto_camera_tracks_only_long_base_travel(ex1, ex3):
