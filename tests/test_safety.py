@@ -857,6 +857,79 @@ def test_a_forearm_leaves_the_path_of_an_obstacle_it_cannot_outrun(monkeypatch) 
     assert caught.metrics["min_margin_to_r_min"] < 0.0
 
 
+def test_the_base_brakes_alone_for_what_it_adds_to_an_arm_parts_approach() -> None:
+    """The base driving at 0.5 m/s towards an obstacle 45 cm ahead of the forearm's middle: a base
+    braking pair on the forearm, its row the base's columns of n̂ᵀJ_P alone, its bound
+    √(2·a_b·gap) with a_b the braking share of the base's own deceleration along n̂ where
+    the box reaches it (a box of 0.1 s of acceleration here), else the least approach the
+    box reaches (this tick's: the base brakes as hard as it may); the command's base share
+    of the approach within it; at rest, or with the obstacle a metre away, none (the box
+    cannot reach the bound)."""
+    from mmqp.control.dampers import DAMPER_BUFFER, MOVABLE, base_braking_pairs
+
+    params = Params()
+    controller = Controller(ROBOT, params, solver="qp")
+    q = ROBOT.home.copy()
+    dt, share = 0.002, params.braking_share
+    u_dot_max, n_seg = params.u_dot_max(ROBOT.n_arm), len(ROBOT.segment_specs)
+    segment = ROBOT.segment_sites[4]
+    sites = ROBOT.site_positions(q)
+    forearm = 0.5 * (sites[segment[0]] + sites[segment[1]])
+    ahead = forearm + 0.45 * np.array([np.cos(q[2]), np.sin(q[2]), 0.0])
+    u_prev = np.zeros(ROBOT.nu)
+    u_prev[0] = 0.5
+
+    def forearm_pairs(obstacle, u, window):
+        controller.reset(u)
+        _, sit, _, _ = controller._observe(q, 0.0, obstacle[None], np.zeros((1, 3)))
+        box = (u - u_dot_max * window, u + u_dot_max * window)
+        pairs = base_braking_pairs(sit, n_seg, share, u_dot_max, box)
+        return sit.proximity, box, [p for p in pairs if p.part == 4]
+
+    for window in (0.1, dt):
+        prox, box, pairs = forearm_pairs(ahead, u_prev, window)
+        assert len(pairs) == 1
+        pair = pairs[0]
+        assert pair.exit_time < np.inf  # relaxed as the exits are
+        np.testing.assert_array_equal(pair.row[3:], 0.0)
+        np.testing.assert_array_equal(pair.row[:3], prox.rows_q[0, 4, :3])
+        rv, rw = prox.rows[0, 4, :2]
+        gap = prox.distance[0, 4] - prox.r_min[0, 4] - DAMPER_BUFFER
+        curve = np.sqrt(2.0 * share * (abs(rv) * u_dot_max[0] + abs(rw) * u_dot_max[1]) * gap)
+        least = -(max(rv * box[0][0], rv * box[1][0]) + max(rw * box[0][1], rw * box[1][1]))
+        bound = pair.allowed_approach(controller._solver.dampers.xi)
+        assert bound == pytest.approx(max(curve, least + MOVABLE), rel=1e-12, abs=1e-15)
+        assert bound < -(rv * u_prev[0] + rw * u_prev[1])  # it binds
+        assert (curve > least) == (window == 0.1)
+    controller.reset(u_prev)  # in the QP: the base's share of the approach within its bound
+    cmd = controller.step(q, 0.0, ahead[None], np.zeros((1, 3)))
+    (held,) = [
+        p
+        for p in controller._solver.dampers.pairs
+        if p.part == 4 and p.row is not None and not p.row[3:].any()
+    ]
+    tick_bound = held.allowed_approach(controller._solver.dampers.xi)
+    assert bound <= tick_bound < -(rv * u_prev[0] + rw * u_prev[1])  # its box: the jerk's too
+    assert -(rv * cmd.u[0] + rw * cmd.u[1]) <= tick_bound + 1e-9
+    for obstacle, u in ((ahead, np.zeros(ROBOT.nu)), (forearm + np.r_[1.0, 0.0, 0.0], u_prev)):
+        assert forearm_pairs(obstacle, u, dt)[2] == []
+
+
+def test_a_base_that_brakes_alone_keeps_a_racing_forearm_out(monkeypatch) -> None:
+    """two_equidistant-0012 of the stress suite (two obstacles crossing at the forearm): with
+    the base braking dampers no part enters r_min; without them the base drove on at
+    0.3–0.5 m/s while the forearm raced the first obstacle with its joints at their limits,
+    and the second caught it (25 mm inside r_min)."""
+    import mmqp.control.solvers.qp as qp_solver
+
+    scenario = scenes.generate("two_equidistant", 13, 0)[12].scenario
+    result = mmqp.simulate(scenario, solver="qp")
+    assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
+    monkeypatch.setattr(qp_solver, "BASE_BRAKING", False)
+    caught = mmqp.simulate(scenario, solver="qp")
+    assert caught.metrics["min_margin_to_r_min"] < 0.0
+
+
 def test_an_obstacle_crossing_into_the_side_of_the_base_gets_crossing_exits() -> None:
     """From the side at deck height: one exit pair per outline vertex within r, pushing along
     ±the heading (the only way out of its path), their clearance from its line of motion

@@ -650,6 +650,115 @@ def path_exits(
     return exits
 
 
+def base_braking_pairs(
+    sit: Situation,
+    n_segments: int,
+    share: float,
+    u_dot_max: np.ndarray,
+    box: tuple[np.ndarray, np.ndarray],
+) -> list[DamperPair]:
+    """Base braking dampers: the base alone can stop what it adds to an arm part's approach.
+
+    A part's braking damper plans its stop with every input, the arm's joints included, and
+    the arm's share of an escape does not last: its joints reach their velocity limits and its
+    Jacobian turns as it races an obstacle (docs/stress.md, "The five entries seen from the
+    pair"), while the base, still driving towards its target, carries the part on into the
+    obstacle; by then the base takes half a second to brake. So each (obstacle, arm part) pair
+    also bounds the base's own share of the part's approach: with row_v, row_ω the pair's
+    rows n̂ᵀJ_P S for v and ω and gap = d − r_min (less :data:`DAMPER_BUFFER`),
+
+        −(row_v·v + row_ω·ω) ≤ √(2·a_b·max(gap, 0)),  a_b = share·(|row_v|·v̇_max + |row_ω|·ω̇_max),
+
+    the speed from which the base, braking at its share of its own deceleration along n̂,
+    stops before the part is at r_min (the obstacle's own motion is the arm's and the
+    braking dampers' to meet). The bound is never below the least approach the acceleration
+    box ``box`` (this tick's (nu,) lower and upper bounds of u) reaches, and a pair whose
+    bound the box cannot reach is left out: the rows appear only where they are slack, so the
+    command stays continuous. Each row has the base's columns of n̂ᵀJ_P alone and is an exit
+    pair (a finite :attr:`~mmqp.tasks.damper_limit.DamperPair.exit_time`): it anticipates,
+    and gives way before any braking damper when the dampers cannot all hold.
+
+    Args:
+        sit: The tick's situation (with :attr:`~Situation.proximity`).
+        n_segments: The number of arm parts (the proximity's first columns).
+        share: The braking share (``Params.braking_share``).
+        u_dot_max: (nu,) acceleration limits in [m/s², rad/s², …].
+        box: This tick's bounds of u from the acceleration limits (lower, upper), (nu,) each.
+    """
+    prox = sit.proximity
+    if prox is None:
+        return []
+    lower, upper = box
+    found = _base_braking_candidates(
+        prox.distance, prox.r_min, prox.rows, n_segments, share, u_dot_max, lower, upper
+    )  # (k, 4): obstacle, part, gap, bound
+    pairs = []
+    for candidate in found:
+        o, part = int(candidate[0]), int(candidate[1])
+        g, bound = float(candidate[2]), float(candidate[3])
+        row = prox.rows_q[o, part].copy()
+        row[3:] = 0.0  # the base's columns (x, y, θ): q̇ = S·u moves them by v and ω alone
+        r_min = float(prox.r_min[o, part]) + DAMPER_BUFFER
+        if g > 0.0:
+            time, leeway = g / bound, 0.0  # allowed approach gap/time = bound
+        else:
+            time, leeway = HOLD_TIME, bound - g / HOLD_TIME
+        pairs.append(
+            DamperPair(
+                int(prox.body[part]), prox.point[o, part], prox.normal[o, part], g + r_min,
+                _AT_REST, r_min, max(float(prox.r[o, part]) + DAMPER_BUFFER, r_min + 1e-3), o,
+                math.inf, part, time, row, leeway,
+            )
+        )  # fmt: skip
+    return pairs
+
+
+@kernel(
+    numba.float64[:, :](
+        array_in(2),
+        array_in(2),
+        array_in(3),
+        numba.int64,
+        numba.float64,
+        array_in(1),
+        array_in(1),
+        array_in(1),
+    )
+)
+def _base_braking_candidates(
+    distance: np.ndarray,
+    r_min: np.ndarray,
+    rows: np.ndarray,
+    n_segments: int,
+    share: float,
+    u_dot_max: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """The pairs of :func:`base_braking_pairs` whose bound the box [lower, upper] can reach,
+    in row order: (k, 4) obstacle, part, gap, bound."""
+    n = distance.shape[0]
+    out = np.empty((n * n_segments, 4))
+    k = 0
+    v_low, v_high, omega_low, omega_high = lower[0], upper[0], lower[1], upper[1]
+    for o in range(n):
+        for j in range(n_segments):
+            rv, rw = rows[o, j, 0], rows[o, j, 1]
+            a_b = share * (abs(rv) * u_dot_max[0] + abs(rw) * u_dot_max[1])
+            if a_b <= MOVABLE:
+                continue
+            gap = distance[o, j] - r_min[o, j] - DAMPER_BUFFER
+            allowed = math.sqrt(2.0 * a_b * max(gap, 0.0))
+            most = -(min(rv * v_low, rv * v_high) + min(rw * omega_low, rw * omega_high))
+            if most <= allowed:
+                continue  # the box cannot reach the bound
+            least = -(max(rv * v_low, rv * v_high) + max(rw * omega_low, rw * omega_high))
+            out[k, 0], out[k, 1], out[k, 2] = o, j, gap
+            out[k, 3] = max(allowed, least + MOVABLE)
+            k += 1
+    return out[:k]
+
+
 @kernel(
     numba.float64[:, :](
         array_in(2),

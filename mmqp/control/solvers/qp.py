@@ -31,6 +31,7 @@ from ..assemble import TickProblem, assemble
 from ..backends import solve
 from ..closed_form import zone1_velocity
 from ..dampers import (
+    base_braking_pairs,
     braking_pairs,
     crossing_exits,
     damper_bounds,
@@ -137,6 +138,9 @@ def arm_damping(jac_ee: np.ndarray) -> float:
 CROSSING_EXITS = True
 #: Whether the arm's parts get path exits (:func:`~mmqp.control.dampers.path_exits`).
 PATH_EXITS = True
+#: Whether the base brakes alone for what it adds to an arm part's approach
+#: (:func:`~mmqp.control.dampers.base_braking_pairs`).
+BASE_BRAKING = True
 #: The limits whose rows are dampers, given a slack each when the tick's QP fails: against
 #: the obstacles and between the robot's own parts.
 DAMPER_LIMITS = ("ObstacleDamperLimit", "SelfCollisionLimit")
@@ -265,8 +269,10 @@ class QPSolver:
       (:func:`~mmqp.control.dampers.braking_pairs`), and the exit dampers: the base out from
       under an obstacle coming down onto its deck (:func:`~mmqp.control.dampers.exit_pairs`)
       and out of a moving obstacle's path (:func:`~mmqp.control.dampers.crossing_exits`), a
-      part out of a squeeze (:func:`~mmqp.control.dampers.squeeze_pairs`) and an arm part
-      out of a moving obstacle's path (:func:`~mmqp.control.dampers.path_exits`);
+      part out of a squeeze (:func:`~mmqp.control.dampers.squeeze_pairs`), an arm part
+      out of a moving obstacle's path (:func:`~mmqp.control.dampers.path_exits`), and the
+      base's own share of an arm part's approach within what the base alone can brake
+      (:func:`~mmqp.control.dampers.base_braking_pairs`, relaxed as the exits are);
     - the user's extra tasks, constraints and limits, in every tick.
 
     They are assembled in u by :func:`~mmqp.control.assemble.assemble` for every backend. If
@@ -389,11 +395,22 @@ class QPSolver:
                 xi,
                 self.dt,
             )
-        self.dampers.set_pairs(pairs + exits + lateral)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
         self.allowance = reverse_allowance(sit, bounds, xi, self.motion.u_max, exits, (x, y, theta))
         self.motion.reverse_max = self.allowance
+        base = (
+            base_braking_pairs(
+                sit,
+                len(self.robot.segment_specs),
+                self.params.braking_share,
+                self.motion.u_dot_max,
+                self.motion.bounds(self.dt),  # the box of this tick, the allowance in it
+            )
+            if BASE_BRAKING
+            else []
+        )
+        self.dampers.set_pairs(pairs + exits + lateral + base)
 
     def primary(self, q: np.ndarray, sit: Situation) -> list[Attempt]:
         """The tick's QP (with null_space, also the relaxed hold), its terms set for ``sit``."""
