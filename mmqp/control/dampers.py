@@ -667,9 +667,9 @@ def base_braking_pairs(
     also bounds the base's own share of the part's approach: with row_v, row_ω the pair's
     rows n̂ᵀJ_P S for v and ω and gap = d − r_min (less :data:`DAMPER_BUFFER`),
     ``−(row_v·v + row_ω·ω) ≤ √(2·a_b·max(gap, 0))`` with
-    ``a_b = share·(abs(row_v)·v̇_max + abs(row_ω)·ω̇_max)``: the speed from which the base, braking at its share of its own deceleration along n̂,
-    stops before the part is at r_min (the obstacle's own motion is the arm's and the
-    braking dampers' to meet). The bound is never below the least approach the acceleration
+    ``a_b = share·(abs(row_v)·v̇_max + abs(row_ω)·ω̇_max)``: the speed from which the base,
+    braking at its share of its own deceleration along n̂, stops before the part is at r_min
+    (the obstacle's own motion is the arm's and the braking dampers' to meet). The bound is never below the least approach the acceleration
     box ``box`` (this tick's (nu,) lower and upper bounds of u) reaches, and a pair whose
     bound the box cannot reach is left out: the rows appear only where they are slack, so the
     command stays continuous. Each row has the base's columns of n̂ᵀJ_P alone and is an exit
