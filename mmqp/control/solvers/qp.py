@@ -407,7 +407,7 @@ class QPSolver:
                 self.motion.u_dot_max,
                 self.motion.bounds(self.dt),  # the box of this tick, the allowance in it
             )
-            if BASE_BRAKING
+            if BASE_BRAKING and sit.proximity is not None  # (no box to compute without pairs)
             else []
         )
         self.dampers.set_pairs(pairs + exits + lateral + base)
