@@ -846,24 +846,28 @@ def test_an_obstacle_coming_along_a_line_at_the_forearm_gets_path_exits() -> Non
 def test_a_forearm_leaves_the_path_of_an_obstacle_it_cannot_outrun(monkeypatch) -> None:
     """crossing_elbow-0037 of the stress suite (an obstacle crossing at the elbow at 0.39 m/s):
     with the path exits no part enters r_min; without them the forearm races the obstacle
-    along its path, its best escape there shrinking 0.95 → 0.42 m/s, and is caught."""
+    along its path, its best escape there shrinking 0.95 → 0.42 m/s, and is caught (with the
+    base braking's v and ω summed: split, they alone keep it 1.3 mm out)."""
+    import mmqp.control.dampers as dampers
     import mmqp.control.solvers.qp as qp_solver
 
     scenario = scenes.generate("crossing_elbow", 38, 0)[37].scenario
     result = mmqp.simulate(scenario, solver="qp")
     assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
     monkeypatch.setattr(qp_solver, "PATH_EXITS", False)
+    monkeypatch.setattr(dampers, "BASE_BRAKING_SPLIT", False)
     caught = mmqp.simulate(scenario, solver="qp")
     assert caught.metrics["min_margin_to_r_min"] < 0.0
 
 
 def test_the_base_brakes_alone_for_what_it_adds_to_an_arm_parts_approach() -> None:
-    """The base driving at 0.5 m/s towards an obstacle 45 cm ahead of the forearm's middle: a base
-    braking pair on the forearm, its row the base's columns of n̂ᵀJ_P alone, its bound
-    √(2·a_b·gap) with a_b the braking share of the base's own deceleration along n̂ where
-    the box reaches it (a box of 0.1 s of acceleration here), else the least approach the
-    box reaches (this tick's: the base brakes as hard as it may); the command's base share
-    of the approach within it; at rest, or with the obstacle a metre away, none (the box
+    """The base driving at 0.5 m/s and turning at −1.5 rad/s with an obstacle 45 cm ahead of
+    the forearm's middle: base braking pairs on the forearm, one per base input (v, ω) whose
+    bound the box reaches, each row that input's columns of n̂ᵀJ_P alone (v: x and y, ω: θ)
+    and its bound √(2·a·gap) with a the braking share of that input's own deceleration along
+    n̂ where the box reaches it (v in a box of 0.2 s of acceleration here), else the least approach
+    the box reaches (this tick's: the input brakes as hard as it may); the command's share of
+    the approach of each within it; at rest, or with the obstacle a metre away, none (the box
     cannot reach the bound)."""
     from mmqp.control.dampers import DAMPER_BUFFER, MOVABLE, base_braking_pairs
 
@@ -877,7 +881,7 @@ def test_the_base_brakes_alone_for_what_it_adds_to_an_arm_parts_approach() -> No
     forearm = 0.5 * (sites[segment[0]] + sites[segment[1]])
     ahead = forearm + 0.45 * np.array([np.cos(q[2]), np.sin(q[2]), 0.0])
     u_prev = np.zeros(ROBOT.nu)
-    u_prev[0] = 0.5
+    u_prev[:2] = 0.5, -1.5  # both drive the forearm towards the obstacle
 
     def forearm_pairs(obstacle, u, window):
         controller.reset(u)
@@ -886,31 +890,41 @@ def test_the_base_brakes_alone_for_what_it_adds_to_an_arm_parts_approach() -> No
         pairs = base_braking_pairs(sit, n_seg, share, u_dot_max, box)
         return sit.proximity, box, [p for p in pairs if p.part == 4]
 
-    for window in (0.1, dt):
+    columns = {0: [0, 1], 1: [2]}  # the base's columns in q of v and ω
+    for window in (0.2, dt):
         prox, box, pairs = forearm_pairs(ahead, u_prev, window)
-        assert len(pairs) == 1
-        pair = pairs[0]
-        assert pair.exit_time < np.inf  # relaxed as the exits are
-        np.testing.assert_array_equal(pair.row[3:], 0.0)
-        np.testing.assert_array_equal(pair.row[:3], prox.rows_q[0, 4, :3])
-        rv, rw = prox.rows[0, 4, :2]
         gap = prox.distance[0, 4] - prox.r_min[0, 4] - DAMPER_BUFFER
-        curve = np.sqrt(2.0 * share * (abs(rv) * u_dot_max[0] + abs(rw) * u_dot_max[1]) * gap)
-        least = -(max(rv * box[0][0], rv * box[1][0]) + max(rw * box[0][1], rw * box[1][1]))
-        bound = pair.allowed_approach(controller._solver.dampers.xi)
-        assert bound == pytest.approx(max(curve, least + MOVABLE), rel=1e-12, abs=1e-15)
-        assert bound < -(rv * u_prev[0] + rw * u_prev[1])  # it binds
-        assert (curve > least) == (window == 0.1)
-    controller.reset(u_prev)  # in the QP: the base's share of the approach within its bound
+        expected = []
+        for c in (0, 1):
+            rc = prox.rows[0, 4, c]
+            curve = np.sqrt(2.0 * share * abs(rc) * u_dot_max[c] * gap)
+            most, least = -min(rc * box[0][c], rc * box[1][c]), -max(rc * box[0][c], rc * box[1][c])
+            if most > curve:
+                expected.append((c, max(curve, least + MOVABLE), curve > least))
+        assert [c for c, _, _ in expected] == [0, 1]
+        assert len(pairs) == len(expected)
+        for pair, (c, bound, _) in zip(pairs, expected, strict=True):
+            assert pair.exit_time < np.inf  # relaxed as the exits are
+            row = np.zeros(ROBOT.model.nv)
+            row[columns[c]] = prox.rows_q[0, 4, columns[c]]
+            np.testing.assert_array_equal(pair.row, row)
+            assert pair.allowed_approach(controller._solver.dampers.xi) == pytest.approx(
+                bound, rel=1e-12, abs=1e-15
+            )
+            assert bound < -prox.rows[0, 4, c] * u_prev[c]  # it binds
+        assert expected[0][2] == (window == 0.2)  # v: on its curve in the wide box alone
+    rv = prox.rows[0, 4, 0]
+    v_bound = expected[0][1]
+    controller.reset(u_prev)  # in the QP: v's share of the approach within its bound
     cmd = controller.step(q, 0.0, ahead[None], np.zeros((1, 3)))
     (held,) = [
         p
         for p in controller._solver.dampers.pairs
-        if p.part == 4 and p.row is not None and not p.row[3:].any()
+        if p.part == 4 and p.row is not None and not p.row[2:].any()
     ]
     tick_bound = held.allowed_approach(controller._solver.dampers.xi)
-    assert bound <= tick_bound < -(rv * u_prev[0] + rw * u_prev[1])  # its box: the jerk's too
-    assert -(rv * cmd.u[0] + rw * cmd.u[1]) <= tick_bound + 1e-9
+    assert v_bound <= tick_bound < -rv * u_prev[0]  # its box: the jerk's too
+    assert -rv * cmd.u[0] <= tick_bound + 1e-9
     for obstacle, u in ((ahead, np.zeros(ROBOT.nu)), (forearm + np.r_[1.0, 0.0, 0.0], u_prev)):
         assert forearm_pairs(obstacle, u, dt)[2] == []
 
@@ -926,6 +940,22 @@ def test_a_base_that_brakes_alone_keeps_a_racing_forearm_out(monkeypatch) -> Non
     result = mmqp.simulate(scenario, solver="qp")
     assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
     monkeypatch.setattr(qp_solver, "BASE_BRAKING", False)
+    caught = mmqp.simulate(scenario, solver="qp")
+    assert caught.metrics["min_margin_to_r_min"] < 0.0
+
+
+def test_a_turn_that_opens_the_gap_does_not_pay_for_driving_on(monkeypatch) -> None:
+    """head_on-0018 of the stress suite (an obstacle at 0.92 m/s meets the forearm head-on):
+    with v and ω each braking alone for its own share of the approach no part enters r_min;
+    with their sum bounded, the turn (ω at 1 rad/s) that first took the forearm away let v
+    drive on at 0.4 m/s, then the turn's lever changed sign and the forearm was caught
+    (10 mm inside r_min)."""
+    import mmqp.control.dampers as dampers
+
+    scenario = scenes.generate("head_on", 19, 0)[18].scenario
+    result = mmqp.simulate(scenario, solver="qp")
+    assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
+    monkeypatch.setattr(dampers, "BASE_BRAKING_SPLIT", False)
     caught = mmqp.simulate(scenario, solver="qp")
     assert caught.metrics["min_margin_to_r_min"] < 0.0
 

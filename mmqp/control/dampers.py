@@ -664,15 +664,20 @@ def base_braking_pairs(
     Jacobian turns as it races an obstacle (docs/stress.md, "The five entries seen from the
     pair"), while the base, still driving towards its target, carries the part on into the
     obstacle; by then the base takes half a second to brake. So each (obstacle, arm part) pair
-    also bounds the base's own share of the part's approach: with row_v, row_ω the pair's
-    rows n̂ᵀJ_P S for v and ω and gap = d − r_min (less :data:`DAMPER_BUFFER`),
-    ``−(row_v·v + row_ω·ω) ≤ √(2·a_b·max(gap, 0))`` with
-    ``a_b = share·(abs(row_v)·v̇_max + abs(row_ω)·ω̇_max)``: the speed from which the base,
-    braking at its share of its own deceleration along n̂, stops before the part is at r_min
-    (the obstacle's own motion is the arm's and the braking dampers' to meet). The bound is never below the least approach the acceleration
-    box ``box`` (this tick's (nu,) lower and upper bounds of u) reaches, and a pair whose
-    bound the box cannot reach is left out: the rows appear only where they are slack, so the
-    command stays continuous. Each row has the base's columns of n̂ᵀJ_P alone and is an exit
+    also bounds each base input's own share of the part's approach: with row_v, row_ω the
+    pair's rows n̂ᵀJ_P S for v and ω and gap = d − r_min (less :data:`DAMPER_BUFFER`),
+    ``−row_v·v ≤ √(2·a_v·max(gap, 0))`` with ``a_v = share·abs(row_v)·v̇_max`` and likewise
+    for ω: the speed from which that input, braking at its share of its own deceleration
+    along n̂, stops before the part is at r_min (the obstacle's own motion is the arm's and
+    the braking dampers' to meet). Each input on its own (:data:`BASE_BRAKING_SPLIT`; their
+    sum with a_b the sum of the two, without): a turn that takes the part away now must not
+    pay for driving on into the obstacle, since the lever of ω turns as the part goes round
+    (``head_on-0018`` of the stress suite: ω at 1 rad/s first opened the gap, then closed
+    it, while v drove on at 0.4 m/s). The bound is never below the least approach the
+    acceleration box ``box`` (this tick's (nu,) lower and upper bounds of u) reaches, and a
+    row whose bound the box cannot reach is left out: the rows appear only where they are
+    slack, so the command stays continuous. Each row has its input's columns of n̂ᵀJ_P alone
+    (v: x and y; ω: θ) and is an exit
     pair (a finite :attr:`~mmqp.tasks.damper_limit.DamperPair.exit_time`): it anticipates,
     and gives way before any braking damper when the dampers cannot all hold.
 
@@ -688,14 +693,19 @@ def base_braking_pairs(
         return []
     lower, upper = box
     found = _base_braking_candidates(
-        prox.distance, prox.r_min, prox.rows, n_segments, share, u_dot_max, lower, upper
-    )  # (k, 4): obstacle, part, gap, bound
+        prox.distance, prox.r_min, prox.rows, n_segments, share, u_dot_max, lower, upper,
+        BASE_BRAKING_SPLIT,
+    )  # fmt: skip  # (k, 5): obstacle, part, gap, bound, input
     pairs = []
     for candidate in found:
         o, part = int(candidate[0]), int(candidate[1])
         g, bound = float(candidate[2]), float(candidate[3])
         row = prox.rows_q[o, part].copy()
         row[3:] = 0.0  # the base's columns (x, y, θ): q̇ = S·u moves them by v and ω alone
+        if candidate[4] == 0.0:
+            row[2] = 0.0  # v alone moves x, y
+        elif candidate[4] == 1.0:
+            row[:2] = 0.0  # ω alone moves θ
         r_min = float(prox.r_min[o, part]) + DAMPER_BUFFER
         if g > 0.0:
             time, leeway = g / bound, 0.0  # allowed approach gap/time = bound
@@ -711,6 +721,11 @@ def base_braking_pairs(
     return pairs
 
 
+#: Whether the base braking bounds v's and ω's shares of an approach each by what that input
+#: alone can brake (:func:`base_braking_pairs`), instead of their sum.
+BASE_BRAKING_SPLIT = True
+
+
 @kernel(
     numba.float64[:, :](
         array_in(2),
@@ -721,6 +736,7 @@ def base_braking_pairs(
         array_in(1),
         array_in(1),
         array_in(1),
+        numba.boolean,
     )
 )
 def _base_braking_candidates(
@@ -732,28 +748,33 @@ def _base_braking_candidates(
     u_dot_max: np.ndarray,
     lower: np.ndarray,
     upper: np.ndarray,
+    split: bool,
 ) -> np.ndarray:  # pragma: no cover (compiled)
     """The pairs of :func:`base_braking_pairs` whose bound the box [lower, upper] can reach,
-    in row order: (k, 4) obstacle, part, gap, bound."""
+    in row order: (k, 5) obstacle, part, gap, bound, input (−1: v and ω together; with
+    ``split``, 0: v alone, 1: ω alone)."""
     n = distance.shape[0]
-    out = np.empty((n * n_segments, 4))
+    out = np.empty((2 * n * n_segments, 5))
     k = 0
-    v_low, v_high, omega_low, omega_high = lower[0], upper[0], lower[1], upper[1]
     for o in range(n):
         for j in range(n_segments):
-            rv, rw = rows[o, j, 0], rows[o, j, 1]
-            a_b = share * (abs(rv) * u_dot_max[0] + abs(rw) * u_dot_max[1])
-            if a_b <= MOVABLE:
-                continue
             gap = distance[o, j] - r_min[o, j] - DAMPER_BUFFER
-            allowed = math.sqrt(2.0 * a_b * max(gap, 0.0))
-            most = -(min(rv * v_low, rv * v_high) + min(rw * omega_low, rw * omega_high))
-            if most <= allowed:
-                continue  # the box cannot reach the bound
-            least = -(max(rv * v_low, rv * v_high) + max(rw * omega_low, rw * omega_high))
-            out[k, 0], out[k, 1], out[k, 2] = o, j, gap
-            out[k, 3] = max(allowed, least + MOVABLE)
-            k += 1
+            for c in range(-1, 2):
+                if (c < 0) == split:
+                    continue
+                rv = rows[o, j, 0] if c != 1 else 0.0
+                rw = rows[o, j, 1] if c != 0 else 0.0
+                a_b = share * (abs(rv) * u_dot_max[0] + abs(rw) * u_dot_max[1])
+                if a_b <= MOVABLE:
+                    continue
+                allowed = math.sqrt(2.0 * a_b * max(gap, 0.0))
+                most = -(min(rv * lower[0], rv * upper[0]) + min(rw * lower[1], rw * upper[1]))
+                if most <= allowed:
+                    continue  # the box cannot reach the bound
+                least = -(max(rv * lower[0], rv * upper[0]) + max(rw * lower[1], rw * upper[1]))
+                out[k, 0], out[k, 1], out[k, 2], out[k, 4] = o, j, gap, c
+                out[k, 3] = max(allowed, least + MOVABLE)
+                k += 1
     return out[:k]
 
 
