@@ -694,3 +694,19 @@ def test_a_copied_controller_commands_what_the_original_does(copy_of):
         q[2] = 0.5 * np.sin(k / 20.0)
         state = (q, k * dt, *scenario.obstacle_state(k * dt))
         np.testing.assert_array_equal(twin.step(*state).u, controller.step(*state).u)
+
+
+def test_example3_in_qp_mode_resolves_its_redundancy_calmly() -> None:
+    """Example 3 at its 2 ms in `qp` mode: the base neither spins nor reverses — heading range
+    at most 45° (measured 23°; the paper's hard-switched law turned it 161° before the
+    acceleration limits and the yaw cost), v never below zero beyond round-off (no base
+    damper asks for a reverse in this run) — its effective path within 3 % of the paper's
+    4.728 m, no part inside any obstacle's r_min, no chatter tick, and the target reached."""
+    result = mmqp.simulate(mmqp.load_scenario("example3_zones"), solver="qp")
+    metrics = result.metrics
+    assert metrics["heading_range"] <= 45.0
+    assert np.min(result.log["u"][:, 0]) >= -1e-12
+    assert metrics["L_effective"] == pytest.approx(4.728, rel=0.03)
+    assert metrics["min_margin_to_r_min"] > 0.0
+    assert metrics["chatter_ticks"] == 0
+    assert result.ok, result.failures
