@@ -412,16 +412,18 @@ def test_ray_engine_gives_the_pool_metrics_bit_for_bit_and_records_lost_runs(tmp
         if task.key == "die":
             os._exit(3)
         if task.key == "hang":
-            time.sleep(120)
+            time.sleep(300)
         return run_task(task)
 
     tasks = expand(load_spec(spec))
-    outcomes = mmqp.sweeps.run([*lost, *tasks], "ray", 2, 10.0, function=dies_or_hangs)
+    # The time limit leaves the real runs room on a loaded machine (a Ray worker's first run
+    # imports mmqp and loads its kernels: over 10 s when both cores run other work).
+    outcomes = mmqp.sweeps.run([*lost, *tasks], "ray", 2, 30.0, function=dies_or_hangs)
     by_key = {task.key: outcome for task, outcome in outcomes}
     assert not ray.is_initialized()
     assert by_key["die"]["error"].startswith("worker died") and not by_key["die"]["ok"]
-    assert by_key["hang"]["error"] == "time limit 10 s exceeded: run stopped"  # by its worker
-    assert 10.0 <= by_key["hang"]["wall_s"] < 15.0  # counted from the run's start there
+    assert by_key["hang"]["error"] == "time limit 30 s exceeded: run stopped"  # by its worker
+    assert 30.0 <= by_key["hang"]["wall_s"] < 40.0  # counted from the run's start there
     remote = results.table(None, [results.row(t, by_key[t.key]) for t in tasks], local.schema)
     assert remote.num_rows == local.num_rows == 2
     timing = list(TIMING_COLUMNS)
