@@ -2,7 +2,9 @@
 
 For each named scene (``family-index`` of the stress generator, seed 0 unless ``--seed``), the
 `qp` run is simulated; at the first tick where a part is inside an obstacle's r_min, and 0.1,
-0.3 and 0.5 s before it, the pair with the least margin is printed: its margin, how fast the
+0.3 and 0.5 s before it, the pair with the least margin is printed, as the run's own
+controller saw it (a second run records those ticks' pairs: a tick replayed from the log
+would lack the r_min floors the controller carries from tick to tick): its margin, how fast the
 obstacle approaches the part along the contact normal, how fast the part moves away along it
 (the previous command), its best escape speed there (Σ_i |row_i|·u_max,i: every input at its
 velocity limit in the escape's direction) and its deceleration capacity along the normal
@@ -33,15 +35,29 @@ def entry_escape(name: str, seed: int = 0) -> list[str]:
         ]
     first = int(np.argmax(inside))
     obstacle = int(np.argmin(log["margin"][first]))
-    controller = mmqp.Controller.from_scenario(scenario, solver="qp")
-    u_max = scenario.params.u_max(controller.robot.n_arm)
+    ticks = {max(1, first - round(before / scenario.dt)) for before in BEFORE_S}
+    seen: dict[int, tuple] = {}
+    step = mmqp.Controller.step
+
+    def recording(self, q, t, obstacles_xyz, obstacles_velocity=None, *args, **kwargs):
+        # the run itself, its controller's state included (the r_min floors it carries)
+        u_prev = self.state.u
+        command = step(self, q, t, obstacles_xyz, obstacles_velocity, *args, **kwargs)
+        k = round(t / scenario.dt)
+        if k in ticks:
+            prox = command.info["situation"].proximity
+            seen[k] = (t, prox, np.array(obstacles_velocity), u_prev)
+        return command
+
+    mmqp.Controller.step = recording
+    try:
+        mmqp.simulate(scenario, solver="qp")
+    finally:
+        mmqp.Controller.step = step
+    u_max = scenario.params.u_max(mmqp.Controller.from_scenario(scenario).robot.n_arm)
     lines = []
-    for before in BEFORE_S:
-        k = max(1, first - round(before / scenario.dt))
-        q, t, u_prev = log["q"][k], float(log["t"][k]), log["u"][k - 1]
-        controller.reset(u=u_prev)
-        xyz, velocity = scenario.obstacle_state(t)
-        pairs = controller.step(q, t, xyz, velocity).info["situation"].proximity
+    for k in sorted(ticks):
+        t, pairs, velocity, u_prev = seen[k]
         part = int(np.argmin(pairs.distance[obstacle] - pairs.r_min[obstacle]))
         normal, row = pairs.normal[obstacle, part], pairs.rows[obstacle, part]
         margin = pairs.distance[obstacle, part] - pairs.r_min[obstacle, part]
