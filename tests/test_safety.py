@@ -843,6 +843,18 @@ def test_an_obstacle_coming_along_a_line_at_the_forearm_gets_path_exits() -> Non
         assert path_exits(other, q, ROBOT, u_max, u_dot_max, share, 0.5, 0.002) == []
 
 
+def _kept_out_only_with(monkeypatch, family: str, index: int, *switches: tuple) -> None:
+    """Stress scene ``family-index`` (seed 0): its `qp` run keeps every part out of every
+    r_min, and with each ``(module, flag)`` of ``switches`` turned off a part is caught."""
+    scenario = scenes.generate(family, index + 1, 0)[index].scenario
+    result = mmqp.simulate(scenario, solver="qp")
+    assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
+    for module, flag in switches:
+        monkeypatch.setattr(module, flag, False)
+    caught = mmqp.simulate(scenario, solver="qp")
+    assert caught.metrics["min_margin_to_r_min"] < 0.0
+
+
 def test_a_forearm_leaves_the_path_of_an_obstacle_it_cannot_outrun(monkeypatch) -> None:
     """crossing_elbow-0037 of the stress suite (an obstacle crossing at the elbow at 0.39 m/s):
     with the path exits no part enters r_min; without them the forearm races the obstacle
@@ -851,13 +863,13 @@ def test_a_forearm_leaves_the_path_of_an_obstacle_it_cannot_outrun(monkeypatch) 
     import mmqp.control.dampers as dampers
     import mmqp.control.solvers.qp as qp_solver
 
-    scenario = scenes.generate("crossing_elbow", 38, 0)[37].scenario
-    result = mmqp.simulate(scenario, solver="qp")
-    assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
-    monkeypatch.setattr(qp_solver, "PATH_EXITS", False)
-    monkeypatch.setattr(dampers, "BASE_BRAKING_SPLIT", False)
-    caught = mmqp.simulate(scenario, solver="qp")
-    assert caught.metrics["min_margin_to_r_min"] < 0.0
+    _kept_out_only_with(
+        monkeypatch,
+        "crossing_elbow",
+        37,
+        (qp_solver, "PATH_EXITS"),
+        (dampers, "BASE_BRAKING_SPLIT"),
+    )
 
 
 def test_the_base_brakes_alone_for_what_it_adds_to_an_arm_parts_approach() -> None:
@@ -936,12 +948,7 @@ def test_a_base_that_brakes_alone_keeps_a_racing_forearm_out(monkeypatch) -> Non
     and the second caught it (25 mm inside r_min)."""
     import mmqp.control.solvers.qp as qp_solver
 
-    scenario = scenes.generate("two_equidistant", 13, 0)[12].scenario
-    result = mmqp.simulate(scenario, solver="qp")
-    assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
-    monkeypatch.setattr(qp_solver, "BASE_BRAKING", False)
-    caught = mmqp.simulate(scenario, solver="qp")
-    assert caught.metrics["min_margin_to_r_min"] < 0.0
+    _kept_out_only_with(monkeypatch, "two_equidistant", 12, (qp_solver, "BASE_BRAKING"))
 
 
 def test_a_turn_that_opens_the_gap_does_not_pay_for_driving_on(monkeypatch) -> None:
@@ -952,12 +959,7 @@ def test_a_turn_that_opens_the_gap_does_not_pay_for_driving_on(monkeypatch) -> N
     (10 mm inside r_min)."""
     import mmqp.control.dampers as dampers
 
-    scenario = scenes.generate("head_on", 19, 0)[18].scenario
-    result = mmqp.simulate(scenario, solver="qp")
-    assert result.metrics["min_margin_to_r_min"] > 0.0, result.failures
-    monkeypatch.setattr(dampers, "BASE_BRAKING_SPLIT", False)
-    caught = mmqp.simulate(scenario, solver="qp")
-    assert caught.metrics["min_margin_to_r_min"] < 0.0
+    _kept_out_only_with(monkeypatch, "head_on", 18, (dampers, "BASE_BRAKING_SPLIT"))
 
 
 def test_an_obstacle_crossing_into_the_side_of_the_base_gets_crossing_exits() -> None:

@@ -677,9 +677,9 @@ def base_braking_pairs(
     acceleration box ``box`` (this tick's (nu,) lower and upper bounds of u) reaches, and a
     row whose bound the box cannot reach is left out: the rows appear only where they are
     slack, so the command stays continuous. Each row has its input's columns of n̂ᵀJ_P alone
-    (v: x and y; ω: θ) and is an exit
-    pair (a finite :attr:`~mmqp.tasks.damper_limit.DamperPair.exit_time`): it anticipates,
-    and gives way before any braking damper when the dampers cannot all hold.
+    (v: x and y; ω: θ) and is an exit pair (a finite
+    :attr:`~mmqp.tasks.damper_limit.DamperPair.exit_time`): it anticipates, and gives way
+    before any braking damper when the dampers cannot all hold.
 
     Args:
         sit: The tick's situation (with :attr:`~Situation.proximity`).
