@@ -630,12 +630,22 @@ def test_a_stretched_arm_comes_to_rest_instead_of_swinging_its_elbow(monkeypatch
     assert np.abs(undamped[-500:, 2:]).max() > 1.0  # the swing the damping removes
 
 
-def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot) -> None:
+@pytest.mark.parametrize("speed", [0.0, 0.05, 0.1])
+def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot, speed) -> None:
     """yaw_rest is 1 for a reference at rest with nothing within YAW_CLEAR_MARGIN, ½ at
-    YAW_REST_SPEED; an obstacle nearer scales it by the smooth step of its margin, one inside
-    the tool's influence distance also by 1 − a_e, a link repulsion at full gain to 0."""
+    YAW_REST_SPEED; an obstacle nearer, moving across at ``speed`` [m/s], scales it by the
+    smooth step of its margin over YAW_CLEAR_MARGIN times the smooth step of its speed over
+    YAW_CLEAR_SPEED (at rest: over YAW_CLEAR_LEAST), one inside the tool's influence
+    distance also by 1 − a_e, a link repulsion at full gain to 0."""
     from mmqp.control.situation import smooth_step
-    from mmqp.control.solvers.qp import YAW_CLEAR_MARGIN, YAW_REST_SPEED, ee_gains, yaw_rest
+    from mmqp.control.solvers.qp import (
+        YAW_CLEAR_LEAST,
+        YAW_CLEAR_MARGIN,
+        YAW_CLEAR_SPEED,
+        YAW_REST_SPEED,
+        ee_gains,
+        yaw_rest,
+    )
 
     controller = mmqp.Controller(robot, solver="qp")
     q = robot.home.copy()
@@ -644,10 +654,11 @@ def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot) -
     moving = dataclasses.replace(sit, xdot_d=np.r_[YAW_REST_SPEED, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert yaw_rest(moving, [], ee_gains(moving)) == pytest.approx(0.5, rel=1e-12)
     p_ee = sit.T_ee[:3, 3]
-    far = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, 2.0])], [[0.0, 0.0, 0.0]])[1]
+    velocity = [[0.0, speed, 0.0]]
+    far = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, 2.0])], velocity)[1]
     assert yaw_rest(far, [], ee_gains(far)) == 1.0
     # below the tool (above it, the wrist is nearer)
-    near = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, -0.125])], [[0.0, 0.0, 0.0]])[1]
+    near = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, -0.125])], velocity)[1]
     r_min, r_m, r = near.ee_radii[0].tolist()
     a_e = gain_end_effector(float(near.ee_distance[0]), Radii(0.0, r_m, r))
     assert 0.0 < a_e < 1.0
@@ -655,7 +666,11 @@ def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot) -
         float(np.min(near.obstacle_distance - near.obstacle_r_min)),
         float(near.ee_distance[0]) - r_min,
     )
-    expected = (1.0 - a_e) * smooth_step(margin / YAW_CLEAR_MARGIN)
+    width = max(YAW_CLEAR_MARGIN * smooth_step(speed / YAW_CLEAR_SPEED), YAW_CLEAR_LEAST)
+    assert (
+        width == {0.0: YAW_CLEAR_LEAST, 0.05: 0.5 * YAW_CLEAR_MARGIN, 0.1: YAW_CLEAR_MARGIN}[speed]
+    )
+    expected = (1.0 - a_e) * smooth_step(margin / width)
     assert 0.0 < expected < 1.0
     assert yaw_rest(near, [], ee_gains(near)) == pytest.approx(expected, rel=1e-12)
     assert (

@@ -488,6 +488,88 @@ def test_the_base_may_reverse_as_far_as_the_tools_error_lies_behind_it(shift, ex
     assert controller._solver.allowance == pytest.approx(expected * Params().v_max, abs=1e-3)
 
 
+@pytest.mark.parametrize("beyond_turn", [False, True])
+@pytest.mark.parametrize("shift", [(0.0, 0.05), (0.0, -0.05), (0.0, 0.012)])
+def test_the_base_may_reverse_as_far_as_its_own_two_inputs_need(shift, beyond_turn, monkeypatch):
+    """The arm's pan turned 0.6 rad, so the tool stands ahead and to the left of the base; its
+    target held from a first tick, then the base moved across its heading by ``shift`` [m].
+    The base alone moves the tool by v along its heading and by ω about its centre; the (v, ω)
+    that closes the error — found here from the tool's positions with the base driven and
+    turned by 1e-6 — backs the base while it turns when the base was moved to the left. The
+    allowance is v_max times the smooth step of that reverse over REVERSE_LAG; the bare
+    heading (``beyond_turn`` off, the rule before) reads no lag across it."""
+    from mmqp.control import dampers
+
+    monkeypatch.setattr(dampers, "REVERSE_LAG_BEYOND_TURN", beyond_turn)
+    q = ROBOT.home.copy()
+    q[3] += 0.6
+    controller = Controller(ROBOT, Params(), solver="qp")
+    controller.step(q, 0.0, np.zeros((0, 3)))
+    moved = q.copy()
+    moved[:2] += shift
+    controller.reset()
+    controller.step(moved, 0.002, np.zeros((0, 3)))
+    tool = ROBOT.ee_pose(moved)[:2, 3]
+    error = ROBOT.ee_pose(q)[:2, 3] - tool
+    eps = 1e-6
+    driven, turned = moved.copy(), moved.copy()
+    driven[0] += eps  # heading 0: v moves the base along x
+    turned[2] += eps  # ω turns it about its centre
+    columns = np.column_stack(
+        [(ROBOT.ee_pose(driven)[:2, 3] - tool) / eps, (ROBOT.ee_pose(turned)[:2, 3] - tool) / eps]
+    )
+    sine = abs(np.linalg.det(columns)) / np.prod(np.linalg.norm(columns, axis=0))
+    assert sine > dampers.REVERSE_LAG_SIN  # the two move the tool apart: the exact reverse
+    v, _ = np.linalg.solve(columns, error)
+    lag = -v if beyond_turn else -float(error @ [1.0, 0.0])
+    expected = Params().v_max * smooth_step(lag / dampers.REVERSE_LAG)
+    assert controller._solver.allowance == pytest.approx(expected, abs=1e-4)
+    assert (controller._solver.allowance > 0.0) == (beyond_turn and shift[1] > 0.0)
+
+
+def test_an_edge_ahead_in_its_lane_keeps_an_obstacle_from_having_passed() -> None:
+    """A triangle beside an obstacle's line (along ŵ from its centre, clearance from its line,
+    in metres): its one vertex in the lane (clearance below r = 0.2) is behind the obstacle,
+    and the edge from it to a vertex ahead of the obstacle but out of the lane leaves the lane
+    behind the obstacle (along −0.07 at clearance r) or ahead of it (+0.4)."""
+    from mmqp.control.dampers import _lane_passed
+
+    assert _lane_passed([-1.0, 1.0, -1.0], [-0.5, 1.0, 1.0], 0.0, 0.2)
+    assert not _lane_passed([-1.0, 2.0, -1.0], [-0.5, 1.0, 1.0], 0.0, 0.2)
+    assert not _lane_passed([-1.0, 2.0, -1.0], [-0.5, 1.0, 1.0], 0.5, 0.2)  # ρ: its front
+    assert not _lane_passed([-1.0, -1.0, 0.1], [-0.5, 1.0, 0.1], 0.0, 0.2)  # a vertex ahead
+
+
+@pytest.mark.parametrize("in_lane", [False, True])
+@pytest.mark.parametrize("away", [False, True])
+def test_an_obstacle_that_has_passed_the_bases_lane_gives_no_crossing_exit(
+    away, in_lane, monkeypatch
+) -> None:
+    """The stress suite's start_inside-0004 (seed 0) at 8 s, in the base's frame: a point
+    obstacle 0.30 m off the base's left side at 0.09 m/s along a line 6 cm from the rear-left
+    corner, which it has passed; the front corners are still ahead of it along the line but
+    0.5–0.9 m off it. Moving away it gets no crossing exit; the rule before (``in_lane``
+    off: passed once every vertex is behind it) gave three, which held the base still for
+    5 s while the obstacle went and the tool waited 0.9 m from its target. Coming the other
+    way, the same three exits either way."""
+    from mmqp.control import dampers
+    from mmqp.control.solvers import qp as qp_solver
+
+    monkeypatch.setattr(dampers, "CROSSING_PASSED_IN_LANE", in_lane)
+    seen: list[list] = []
+
+    def spy(*args, **kwargs):
+        seen.append(dampers.crossing_exits(*args, **kwargs))
+        return seen[-1]
+
+    monkeypatch.setattr(qp_solver, "crossing_exits", spy)
+    path = np.array([0.87, 0.49]) / np.hypot(0.87, 0.49) * (1.0 if away else -1.0)
+    obstacle, velocity = np.array([[-0.04, 0.59, 0.317]]), np.array([[*(0.091 * path), -0.103]])
+    command = Controller(ROBOT, Params(), solver="qp").step(ROBOT.home, 0.0, obstacle, velocity)
+    assert command.status is Status.OK, command.reason
+    assert len(seen) == 1 and len(seen[0]) == (0 if away and in_lane else 3)
+
+
 @pytest.mark.parametrize("turn", [False, True])
 @pytest.mark.parametrize("y", [0.30, 0.311, 0.33])
 def test_a_crossing_exit_that_needs_nothing_holds_and_stays_feasible(y, turn, monkeypatch) -> None:
@@ -870,6 +952,30 @@ def test_a_forearm_leaves_the_path_of_an_obstacle_it_cannot_outrun(monkeypatch) 
         (qp_solver, "PATH_EXITS"),
         (dampers, "BASE_BRAKING_SPLIT"),
     )
+
+
+def test_a_base_turned_sideways_past_a_hanging_load_closes_its_last_centimetres(
+    monkeypatch,
+) -> None:
+    """down_onto_deck-0011 of the stress suite: a load lowered towards the deck and lifted off
+    again stops 0.5 m above it, between the base and the tool's target; going round it the
+    base turns 110–125° away from its target, the arm stretched across. The tool's last
+    centimetres then need the base to back while it turns: with the reverse its two inputs
+    need (``REVERSE_LAG_BEYOND_TURN``) and the yaw cost fading near a load at rest
+    (``YAW_CLEAR_BY_SPEED``) it reaches its target (measured 4.7 mm); with both rules as
+    before it ends 7.3 cm short (4.4 cm with the first alone, 2.0 cm with the second)."""
+    import mmqp.control.dampers as dampers
+    import mmqp.control.solvers.qp as qp_solver
+
+    scenario = scenes.generate("down_onto_deck", 12, 0)[11].scenario
+    result = mmqp.simulate(scenario, solver="qp")
+    assert result.metrics["final_position_error"] < scenario.goal_tolerance, result.failures
+    assert result.metrics["min_margin_to_r_min"] > 0.0
+    assert result.metrics["chatter_ticks"] == 0
+    monkeypatch.setattr(dampers, "REVERSE_LAG_BEYOND_TURN", False)
+    monkeypatch.setattr(qp_solver, "YAW_CLEAR_BY_SPEED", False)
+    short = mmqp.simulate(scenario, solver="qp")
+    assert short.metrics["final_position_error"] > 3.0 * scenario.goal_tolerance
 
 
 def test_the_base_brakes_alone_for_what_it_adds_to_an_arm_parts_approach() -> None:

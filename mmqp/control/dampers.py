@@ -39,6 +39,16 @@ MOVABLE = 1e-9
 #: an escape backs towards it instead of stretching the arm. A tool that lags along the
 #: heading (around an obstacle) or beside it gives no allowance.
 REVERSE_LAG = 0.05
+#: Whether the lag is the reverse the base's own two inputs need for the tool's error: the v
+#: of the (v, ω) that moves the tool by it in the plane, −ĥ⊥·e/|ĥ⊥|² (ĥ⊥ v's column of the
+#: tool's Jacobian with ω's projected out; −ĥ·e when the tool is straight ahead of the base).
+#: A base turned sideways to its target, arm stretched, closes the last centimetres only by
+#: backing while it turns; the bare heading read a third of that lag or none, and the base
+#: stood with the tool 5–7 cm short (stress suite down_onto_deck-0011, seed 0).
+REVERSE_LAG_BEYOND_TURN = True
+#: Sine of the angle between v's and ω's motions of the tool below which that reverse is
+#: taken as at this angle: near 0 the two move the tool alike and v alone is not needed.
+REVERSE_LAG_SIN = 0.5
 #: Time to come down beyond which an obstacle over the deck gets no exit damper [s] (a slow
 #: descent may stop). The exit rate 1/τ − 1/EXIT_HORIZON vanishes there and still closes the
 #: gap by the time the obstacle is down.
@@ -247,6 +257,12 @@ HOLD_TIME = sys.float_info.max
 #: the obstacle's line, until the obstacle pressed on its side, where neither v nor ω opens
 #: the distance (7 of 42 base_front scenes entered r_min by 7–140 mm).
 SLOW_EXITS = True
+#: Whether an obstacle stops giving crossing exits once it has passed every point of the
+#: outline within r of its line (:func:`_lane_passed`), not only once it has passed every
+#: vertex: a base left behind beside an obstacle's line, a far corner still ahead of it but
+#: out of its lane, was held still for 5 s while the obstacle moved away (stress suite
+#: start_inside-0004, seed 0).
+CROSSING_PASSED_IN_LANE = True
 #: Horizontal speed [m/s] below which an obstacle gets no crossing exit (:func:`crossing_exits`).
 CROSSING_SPEED = 0.02
 #: Angle between the heading and an obstacle's path [rad] from which its crossing exit is at
@@ -356,6 +372,10 @@ def crossing_exits(
         if max(plus, minus) >= r:
             continue  # the line passes r beyond the outline: nothing to clear
         sign = 1.0 if plus >= minus else -1.0  # the side nearer across: cleared first
+        if CROSSING_PASSED_IN_LANE and _lane_passed(
+            along, [sign * a - rho for a in across], rho, r
+        ):
+            continue
         arrival = max(min(along) - rho - r_min, 0.0) / speed
         tau = max(arrival, (r - r_min) / xi, dt)
         if tau >= EXIT_HORIZON:
@@ -437,6 +457,22 @@ def crossing_exits(
                 _base_exit(robot, sit, o, point, normal, clearance, r_min, r, time, leeway)
             )
     return pairs
+
+
+def _lane_passed(along: list[float], clear: list[float], rho: float, r: float) -> bool:
+    """Whether an obstacle has passed every point of the outline in its lane: each point of
+    the polygon (vertices ``along`` ŵ from its centre and ``clear`` of its line on the side
+    cleared, in order [m]) whose clearance is below r lies behind it (along < −ρ). Along and
+    clearance are linear on each edge, so an edge's farthest point ahead within the lane is
+    a vertex or where the edge crosses the lane's border."""
+    n = len(along)
+    for i in range(n):
+        a0, c0, a1, c1 = along[i], clear[i], along[(i + 1) % n], clear[(i + 1) % n]
+        if c0 < r and a0 >= -rho:
+            return False
+        if (c0 < r) != (c1 < r) and a0 + (r - c0) / (c1 - c0) * (a1 - a0) >= -rho:
+            return False
+    return True
 
 
 #: Cosine between two pairs' normals below which their obstacles may squeeze the part between
@@ -908,7 +944,16 @@ def reverse_allowance(
     x, y, theta = base_pose
     c, s = math.cos(theta), math.sin(theta)
     ex, ey, _ = sit.error[:3].tolist()
-    allowance = smooth_step(-(ex * c + ey * s) / REVERSE_LAG)  # the lag that reversing reduces
+    hx, hy = c, s  # what v does at the tool in the plane: ĥ
+    if REVERSE_LAG_BEYOND_TURN:  # the base's own (v, ω) for the error: v = ĥ⊥·e/|ĥ⊥|²
+        wx, wy = float(sit.jac_ee[0, 1]), float(sit.jac_ee[1, 1])  # ω's: ẑ × (p_ee − x_b)
+        ww = wx * wx + wy * wy
+        if ww > 1e-12:
+            k = (hx * wx + hy * wy) / ww
+            hx, hy = hx - k * wx, hy - k * wy  # ĥ⊥: ĥ with ω's column projected out
+            scale = 1.0 / max(hx * hx + hy * hy, REVERSE_LAG_SIN**2)
+            hx, hy = scale * hx, scale * hy
+    allowance = smooth_step(-(ex * hx + ey * hy) / REVERSE_LAG)  # the lag reversing reduces
     if bounds is not None:
         allowance = max(allowance, bounds.reverse)
     for pair in exits or ():

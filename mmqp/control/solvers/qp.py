@@ -111,6 +111,17 @@ YAW_REST_SPEED = 0.05
 #: while the reference rests (a smooth step from 0 there): within it the braking dampers plan
 #: with the base as it turns, and the cost keeps its turning calm.
 YAW_CLEAR_MARGIN = 0.5
+#: Whether that margin is each obstacle's own, scaled by a smooth step of its speed over
+#: :data:`YAW_CLEAR_SPEED` (at least :data:`YAW_CLEAR_LEAST`): what the base's turn changes
+#: is each part's lever against an obstacle's approach, which for an obstacle at rest is
+#: the robot's own motion, the dampers' to hold. A load hanging 0.3 m from a stretched arm
+#: kept the yaw cost at half its weight, the base turned at a third of what the tool's error
+#: asked, and the tool ended 4–7 cm short (stress suite down_onto_deck-0011, seed 0).
+YAW_CLEAR_BY_SPEED = True
+#: Obstacle speed [m/s] from which its whole :data:`YAW_CLEAR_MARGIN` counts.
+YAW_CLEAR_SPEED = 0.1
+#: Least margin [m] over which the yaw cost fades near an obstacle at rest.
+YAW_CLEAR_LEAST = 0.01
 
 
 #: Singular value of the arm's (6 × n_arm) end-effector Jacobian below which its joint
@@ -241,11 +252,23 @@ def yaw_rest(
     clear = 1.0 - max(active, max(gains.values(), default=0.0))
     if len(sit.obstacles):  # every obstacle's least margin, the tool's included
         # (plain floats: numpy's reductions cost µs on a handful of obstacles)
-        margin = min(
-            min((sit.obstacle_distance - sit.obstacle_r_min).tolist()),
-            min((sit.ee_distance - sit.ee_radii[:, 0]).tolist()),
-        )
-        clear *= smooth_step(margin / YAW_CLEAR_MARGIN)
+        margins = [
+            min(a, b)
+            for a, b in zip(
+                (sit.obstacle_distance - sit.obstacle_r_min).tolist(),
+                (sit.ee_distance - sit.ee_radii[:, 0]).tolist(),
+                strict=True,
+            )
+        ]
+        if YAW_CLEAR_BY_SPEED:
+            widths = [
+                max(YAW_CLEAR_MARGIN * smooth_step(math.sqrt(vx * vx + vy * vy + vz * vz)
+                                                   / YAW_CLEAR_SPEED), YAW_CLEAR_LEAST)
+                for vx, vy, vz in sit.velocities.tolist()
+            ]  # fmt: skip
+        else:
+            widths = [YAW_CLEAR_MARGIN] * len(margins)
+        clear *= min(smooth_step(m / w) for m, w in zip(margins, widths, strict=True))
     return rest * clear
 
 
