@@ -40,7 +40,7 @@ MOVABLE = 1e-9
 #: heading (around an obstacle) or beside it gives no allowance.
 REVERSE_LAG = 0.05
 #: Whether the lag is the reverse the base's own two inputs need for the tool's error: the v
-#: of the (v, ω) that moves the tool by it in the plane, −ĥ⊥·e/|ĥ⊥|² (ĥ⊥ v's column of the
+#: of the (v, ω) that moves the tool by it in the plane, −ĥ⊥·e/‖ĥ⊥‖² (ĥ⊥ v's column of the
 #: tool's Jacobian with ω's projected out; −ĥ·e when the tool is straight ahead of the base).
 #: A base turned sideways to its target, arm stretched, closes the last centimetres only by
 #: backing while it turns; the bare heading read a third of that lag or none, and the base
@@ -301,7 +301,8 @@ def crossing_exits(
     can do along the normal at the velocity limits, and at most its rate under the previous
     command plus half a tick's acceleration (at least 0: the clearance held), so that an
     exit asks the base to accelerate out of the path, not for a rate it cannot reach this
-    tick. Only obstacles whose underside is below the deck get exits.
+    tick. Only obstacles whose underside is below the deck get exits, and none once it has
+    passed every point of the outline in its lane (:data:`CROSSING_PASSED_IN_LANE`).
 
     *Turn first* (:data:`TURN_EXITS`). Along the line (abs(n̂·ĥ) small) the vertex exits can
     only hold, and holding every vertex pins ω: the base could only back away, which an
@@ -936,9 +937,11 @@ def reverse_allowance(
     reversing is e = Σ_{i>0} abs(row_i)·u_max,i + max(row_v, 0)·v_max. The allowance is v_max
     times the largest, over the pairs, of how much a reverse helps (−row_v, up to 1) times a
     smooth step of the need, from 0 at −bound = e/2 to 1 at −bound = e (over at least
-    :data:`REVERSE_WIDTH`; :attr:`DamperBounds.reverse`); and v_max times a smooth step of
-    the end effector's lag behind its reference against the base's heading (−ĥ·e) over
-    :data:`REVERSE_LAG`. The exit pairs (:func:`exit_pairs`; ``base_pose`` is the base's
+    :data:`REVERSE_WIDTH`; :attr:`DamperBounds.reverse`); and v_max times a smooth step over
+    :data:`REVERSE_LAG` of the reverse the base's own two inputs need for the end effector's
+    lag behind its reference (:data:`REVERSE_LAG_BEYOND_TURN`: −ĥ⊥·e/‖ĥ⊥‖², ĥ⊥ the column of
+    v in the tool's planar Jacobian less its part along ω's; −ĥ·e, against the heading,
+    with the flag off or the tool straight ahead). The exit pairs (:func:`exit_pairs`; ``base_pose`` is the base's
     (x, y, θ)) count the same way. It does not depend on the previous command (no feedback within a tick).
     """
     x, y, theta = base_pose

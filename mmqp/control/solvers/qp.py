@@ -244,8 +244,10 @@ def yaw_rest(
     """rest·clear in [0, 1]: the share of the yaw cost that fades while the end effector's
     reference is at rest (:data:`YAW_REST_SPEED`) and nothing is near: clear = (1 − the largest
     a_e and a_h; ``pairs`` the tick's :func:`repulsion_pairs`, ``gains`` its :func:`ee_gains`)
-    times the smooth step of the nearest obstacle's margin over :data:`YAW_CLEAR_MARGIN`.
-    Continuous: a_e and a_h vanish at each pair's r, the step at 0 margin."""
+    times the least, over the obstacles, of the smooth step of its margin over
+    :data:`YAW_CLEAR_MARGIN` (with :data:`YAW_CLEAR_BY_SPEED`, times the smooth step of its
+    speed over :data:`YAW_CLEAR_SPEED`, at least :data:`YAW_CLEAR_LEAST`). Continuous: a_e
+    and a_h vanish at each pair's r, the steps at 0 margin and 0 speed."""
     speed = float(sit.xdot_d[:3] @ sit.xdot_d[:3])  # squared [m²/s²]
     rest = YAW_REST_SPEED**2 / (YAW_REST_SPEED**2 + speed)
     active = max([a_h for *_, a_h in pairs], default=0.0)
