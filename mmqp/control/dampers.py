@@ -43,7 +43,7 @@ REVERSE_LAG = 0.05
 #: of the (v, ω) that moves the tool by it in the plane, −ĥ⊥·e/‖ĥ⊥‖² (ĥ⊥ v's column of the
 #: tool's Jacobian with ω's projected out; −ĥ·e when the tool is straight ahead of the base).
 #: A base turned sideways to its target, arm stretched, closes the last centimetres only by
-#: backing while it turns; the bare heading read a third of that lag or none, and the base
+#: backing while it turns; the bare heading read a tenth of that lag or none, and the base
 #: stood with the tool 5–7 cm short (stress suite down_onto_deck-0011, seed 0).
 REVERSE_LAG_BEYOND_TURN = True
 #: Sine of the angle between v's and ω's motions of the tool below which that reverse is
