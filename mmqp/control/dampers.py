@@ -948,7 +948,7 @@ def reverse_allowance(
     c, s = math.cos(theta), math.sin(theta)
     ex, ey, _ = sit.error[:3].tolist()
     hx, hy = c, s  # what v does at the tool in the plane: ĥ
-    if REVERSE_LAG_BEYOND_TURN:  # the base's own (v, ω) for the error: v = ĥ⊥·e/|ĥ⊥|²
+    if REVERSE_LAG_BEYOND_TURN:  # the base's own (v, ω) for the tool's error e: v = ĥ⊥·e/‖ĥ⊥‖²
         wx, wy = float(sit.jac_ee[0, 1]), float(sit.jac_ee[1, 1])  # ω's: ẑ × (p_ee − x_b)
         ww = wx * wx + wy * wy
         if ww > 1e-12:
