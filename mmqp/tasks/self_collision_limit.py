@@ -140,8 +140,8 @@ class SelfCollisionLimit(mink.Limit):
         self._distance = np.zeros(len(ids))  # and their distances [m]
         self._found = np.zeros(len(ids), dtype=np.int64)  # and their indices
         self.previous = np.zeros(self.u_dot_max.size)
-        self._jac1 = np.zeros((3, model.nv))
-        self._jac2 = np.zeros((3, model.nv))
+        self._data: mujoco.MjData | None = None  # the MjData of the views below
+        self._views: tuple[np.ndarray, ...] = ()
 
     def set_previous(self, u_prev: np.ndarray) -> None:
         """The previous command u (nu,) in [m/s, rad/s …]: which pairs' bounds can bind."""
@@ -161,31 +161,37 @@ class SelfCollisionLimit(mink.Limit):
         (``reachable_only``; every such pair otherwise): the pairs to measure and the rows are
         one compiled call each, the distances MuJoCo's; inactive when there is none."""
         model, data = configuration.model, configuration.data
-        theta = float(configuration.data.qpos[2])
+        if data is not self._data:  # MuJoCo builds a new view on every attribute access
+            self._data = data
+            self._views = (data.geom_xpos, data.qpos, data.subtree_com, data.cdof)
+        geom_xpos, qpos, subtree_com, cdof = self._views
+        theta = float(qpos[2])
         self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
         near = _near_pairs(
-            data.geom_xpos,
+            geom_xpos,
             self._first,
             self._second,
             self._reach,
-            data.qpos,
+            qpos,
             self._far_q,
             self._far_d,
             self._moving,
             self._lever,
             self._skip,
         )
-        points, distance, found = self._points, self._distance, self._found
+        points, distance, found, ids, far_d = (
+            self._points, self._distance, self._found, self._ids, self._far_d
+        )  # fmt: skip
         n = 0
         for k in near.tolist():
-            a, b = self._ids[k]
+            a, b = ids[k]
             d = mujoco.mj_geomDistance(model, data, a, b, FAR, points[n])
             if d < CUTOFF:
                 distance[n], found[n] = d, k
-                self._far_d[k] = 0.0
+                far_d[k] = 0.0
                 n += 1
             else:
-                self._far_d[k], self._far_q[k] = d, data.qpos
+                far_d[k], self._far_q[k] = d, qpos
         if n == 0:
             return mink.Constraint()
         G, h = _self_rows(
@@ -194,8 +200,8 @@ class SelfCollisionLimit(mink.Limit):
             found[:n],
             self._dofs,
             self._roots,
-            data.subtree_com,
-            data.cdof,
+            subtree_com,
+            cdof,
             self._map,
             self.u_dot_max,
             self.previous,
