@@ -42,6 +42,8 @@ class BrakingJointLimit(JointRoomLimit):
                 f"deceleration must be > 0, got {deceleration!r}"
             )
         self.deceleration = decel[self.indices] if self.projection_matrix is not None else decel
+        if self.projection_matrix is not None:  # the limited joints' bounds, as the rows take them
+            self._upper, self._lower = self.upper[self.indices], self.lower[self.indices]
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
@@ -53,8 +55,8 @@ class BrakingJointLimit(JointRoomLimit):
                 q,
                 self._g_upper,
                 self._g_lower,
-                self.upper[self.indices],
-                self.lower[self.indices],
+                self._upper,
+                self._lower,
                 self.gain,
                 self.deceleration,
                 float(dt),

@@ -6,10 +6,12 @@ import math
 from typing import TYPE_CHECKING
 
 import mink
+import numba
 import numpy as np
 import numpy.typing as npt
 
 from .._buffers import ReadOnlyViews, read_only
+from .._jit import array_in, kernel
 from ..geometry.unicycle import wheel_speed_matrix
 
 if TYPE_CHECKING:
@@ -68,7 +70,7 @@ class UnicycleVelocityLimit(ReadOnlyViews, mink.Limit):
         self._theta = math.nan
         self._rows = np.zeros((2 * (nu + 2), nu + 1))  # [P; −P], written in place
         self._G = read_only(self._rows)
-        self._wheel_v = self.wheel_inv[:, 0].tolist()  # the wheels' rates per unit v
+        self._wheel_v = self.wheel_inv[:, 0].copy()  # the wheels' rates per unit v
         self._h: tuple[float, bytes, np.ndarray] | None = None
 
     @classmethod
@@ -90,16 +92,8 @@ class UnicycleVelocityLimit(ReadOnlyViews, mink.Limit):
         if theta != self._theta:
             if math.isnan(self._theta):  # the first heading: every row
                 np.concatenate([self._P, -self._P], out=self._rows)
-            c, s = math.cos(theta), math.sin(theta)
-            nu = self.n_arm + 2
-            P, rows = self._P, self._rows
-            # Only the v-rows' (x, y) entries depend on θ: scalar writes (both halves).
-            for i, (x, y) in zip(
-                (0, nu, nu + 1), ((c, s), *((w * c, w * s) for w in self._wheel_v)), strict=True
-            ):
-                P[i, 0], P[i, 1] = x, y
-                rows[i, 0], rows[i, 1] = x, y
-                rows[nu + 2 + i, 0], rows[nu + 2 + i, 1] = -x, -y
+            # Only the v-rows' (x, y) entries depend on θ: one compiled call writes them.
+            _write_heading(self._P, self._rows, math.cos(theta), math.sin(theta), self._wheel_v)
             self._theta = theta
 
     def compute_qp_inequalities(
@@ -134,3 +128,22 @@ def limit_arguments(
         robot.base.wheel_separation,
         params.wheel_speed_max,
     )
+
+
+@kernel(
+    numba.void(numba.float64[:, :], numba.float64[:, :], numba.float64, numba.float64, array_in(1))
+)
+def _write_heading(
+    P: np.ndarray, rows: np.ndarray, c: float, s: float, wheel_v: np.ndarray
+) -> None:  # pragma: no cover (compiled)
+    """The θ-dependent entries of :class:`UnicycleVelocityLimit`'s matrix ``P`` (nu + 2, nv)
+    and of its rows [P; −P], in place: v's row (cos θ, sin θ) and each wheel's, ``wheel_v``
+    (2,) its rate per unit v, times that, in the (x, y) columns."""
+    nu = P.shape[0] - 2
+    for k in range(3):
+        i = 0 if k == 0 else nu + k - 1
+        w = 1.0 if k == 0 else wheel_v[k - 1]
+        x, y = (c, s) if k == 0 else (w * c, w * s)
+        P[i, 0], P[i, 1] = x, y
+        rows[i, 0], rows[i, 1] = x, y
+        rows[nu + 2 + i, 0], rows[nu + 2 + i, 1] = -x, -y
