@@ -8,9 +8,11 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import mink
+import numba
 import numpy as np
 import qpsolvers
 
+from ..._jit import array_in, kernel
 from ...geometry.gains import Radii, gain_end_effector, gain_repulsion
 from ...geometry.pinv import dls_damping_sq, least_singular_sq
 from ...params import Params
@@ -41,7 +43,7 @@ from ..dampers import (
     squeeze_pairs,
 )
 from ..proximity import pairs_where
-from ..situation import Situation, smooth_step, zone_weights
+from ..situation import Situation, zone_weights
 from ..solution import Residuals, Solution, Status
 
 #: Cost of the W metric relative to the tasks: small, so that it only resolves the redundancy
@@ -253,25 +255,53 @@ def yaw_rest(
     active = max([a_h for *_, a_h in pairs], default=0.0)
     clear = 1.0 - max(active, max(gains.values(), default=0.0))
     if len(sit.obstacles):  # every obstacle's least margin, the tool's included
-        # (plain floats: numpy's reductions cost µs on a handful of obstacles)
-        margins = [
-            min(a, b)
-            for a, b in zip(
-                (sit.obstacle_distance - sit.obstacle_r_min).tolist(),
-                (sit.ee_distance - sit.ee_radii[:, 0]).tolist(),
-                strict=True,
-            )
-        ]
-        if YAW_CLEAR_BY_SPEED:
-            widths = [
-                max(YAW_CLEAR_MARGIN * smooth_step(math.sqrt(vx * vx + vy * vy + vz * vz)
-                                                   / YAW_CLEAR_SPEED), YAW_CLEAR_LEAST)
-                for vx, vy, vz in sit.velocities.tolist()
-            ]  # fmt: skip
-        else:
-            widths = [YAW_CLEAR_MARGIN] * len(margins)
-        clear *= min(smooth_step(m / w) for m, w in zip(margins, widths, strict=True))
+        clear *= _least_clear_step(
+            sit.obstacle_distance,
+            sit.obstacle_r_min,
+            sit.ee_distance,
+            sit.ee_radii,
+            sit.velocities,
+            YAW_CLEAR_BY_SPEED,
+        )
     return rest * clear
+
+
+@kernel(
+    numba.float64(array_in(1), array_in(1), array_in(1), array_in(2), array_in(2), numba.boolean)
+)
+def _least_clear_step(
+    distance: np.ndarray,
+    r_min: np.ndarray,
+    ee_distance: np.ndarray,
+    ee_radii: np.ndarray,
+    velocities: np.ndarray,
+    by_speed: bool,
+) -> float:  # pragma: no cover (compiled)
+    """:func:`yaw_rest`'s least, over the n (≥ 1) obstacles, of the smooth step of each one's
+    margin [m] (the least of its part's, ``distance`` − ``r_min``, and the tool's,
+    ``ee_distance`` − ``ee_radii[:, 0]``) over its width: :data:`YAW_CLEAR_MARGIN`, with
+    ``by_speed`` times the smooth step of its speed (``velocities`` (n, 3) [m/s]) over
+    :data:`YAW_CLEAR_SPEED`, at least :data:`YAW_CLEAR_LEAST`. Python's min, max and
+    :func:`~mmqp.control.situation.smooth_step`, written out (the same bits)."""
+    least = 0.0
+    for o in range(distance.shape[0]):
+        a, b = distance[o] - r_min[o], ee_distance[o] - ee_radii[o, 0]
+        margin = b if b < a else a
+        width = YAW_CLEAR_MARGIN
+        if by_speed:
+            vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
+            x = math.sqrt(vx * vx + vy * vy + vz * vz) / YAW_CLEAR_SPEED
+            x = 0.0 if 0.0 > x else x
+            x = 1.0 if 1.0 < x else x
+            width = YAW_CLEAR_MARGIN * (x * x * (3.0 - 2.0 * x))
+            width = YAW_CLEAR_LEAST if YAW_CLEAR_LEAST > width else width
+        x = margin / width
+        x = 0.0 if 0.0 > x else x
+        x = 1.0 if 1.0 < x else x
+        step = x * x * (3.0 - 2.0 * x)
+        if o == 0 or step < least:
+            least = step
+    return least
 
 
 class QPSolver:
