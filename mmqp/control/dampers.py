@@ -323,32 +323,35 @@ def crossing_exits(
     braking within the limits, never a jump).
     """
     prox = sit.proximity
-    moving = [
+    if prox is None:
+        return []
+    deck = robot.base.height
+    radii = (
+        [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
+    )
+    moving = [  # fast enough, and at the base's height (its underside below the deck)
         (o, vx, vy, speed)
-        for o, (vx, vy, _) in enumerate(sit.velocities.tolist())
+        for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
+            zip(sit.velocities.tolist(), sit.obstacles.tolist(), radii, strict=True)
+        )
         if (speed := math.hypot(vx, vy)) >= CROSSING_SPEED
+        and not (oz - rho >= deck or oz + rho <= 0.0)
     ]
-    if prox is None or not moving:
+    if not moving:
         return []
     x, y, theta = q[:3].tolist()
     c, s = math.cos(theta), math.sin(theta)
-    deck = robot.base.height
     vertices = robot.outline_edges(params.pointed, params.alpha_mp)[:, 0].tolist()
     arm = max(px for px, _ in vertices)  # the outline's front end on its centre line [m]
     v_max, omega_max, share = float(u_max[0]), float(u_max[1]), params.braking_share
     v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
     v0, w0 = sit.u_prev[:2].tolist()
     a0 = float(sit.a_prev[0])
-    radii = (
-        [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
-    )
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
     for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED
-        ox, oy, oz = sit.obstacles[o].tolist()
+        ox, oy, _ = sit.obstacles[o].tolist()
         rho = radii[o]
-        if oz - rho >= deck or oz + rho <= 0.0:
-            continue
         dx, dy = ox - x, oy - y
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
         wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
@@ -543,16 +546,14 @@ def squeeze_pairs(
         SQUEEZE_REACH,
         SQUEEZE_COS,
         SQUEEZE_HORIZON,
-    )  # (m, 3): per part the squeezing pair (a, b) whose gap closes first and τ; a = −1: none
-    parts = (found[:, 0] >= 0.0).nonzero()[0].tolist()
-    if not parts:
+    )  # (k, 4): each squeezed part, the pair (a, b) whose gap closes first and τ
+    if not found.shape[0]:
         return []
     exits = []
     margin = prox.distance - prox.r_min
-    for part in parts:
-        a, b = int(found[part, 0]), int(found[part, 1])
+    for row in found.tolist():
+        part, a, b, tau = int(row[0]), int(row[1]), int(row[2]), row[3]
         body = int(prox.body[part])
-        tau = float(found[part, 2])
         line = sit.obstacles[b] - sit.obstacles[a]
         w = line / math.sqrt(float(line @ line))  # np.linalg.norm's own sum, without its call
         nearer = a if margin[a, part] <= margin[b, part] else b
@@ -657,6 +658,8 @@ def path_exits(
         PATH_HORIZON,
         DAMPER_BUFFER,
     )  # (k, 12): o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
+    if not found.shape[0]:
+        return []
     exits = []
     for candidate in found:
         o, part = int(candidate[0]), int(candidate[1])
@@ -733,6 +736,8 @@ def base_braking_pairs(
         prox.distance, prox.r_min, prox.rows, n_segments, share, u_dot_max, lower, upper,
         BASE_BRAKING_SPLIT,
     )  # fmt: skip  # (k, 5): obstacle, part, gap, bound, input
+    if not found.shape[0]:
+        return []
     pairs = []
     for candidate in found:
         o, part = int(candidate[0]), int(candidate[1])
@@ -1251,10 +1256,10 @@ def _squeeze_candidates(
     cos_max: float,
     horizon: float,
 ) -> np.ndarray:
-    """Per part (m, 3): the two obstacles a < b that squeeze it (:func:`squeeze_pairs`) whose
-    gap closes to r_min,a + r_min,b first, and that time τ [s]; −1 in a where none. A pair
-    squeezes a part when both are within ``reach`` of margin, their normals there are further
-    apart than ``cos_max`` and their gap closes within ``horizon`` [s]."""
+    """The squeezed parts (k, 4), in order: the part, the two obstacles a < b that squeeze it
+    (:func:`squeeze_pairs`) whose gap closes to r_min,a + r_min,b first, and that time τ [s].
+    A pair squeezes a part when both are within ``reach`` of margin, their normals there are
+    further apart than ``cos_max`` and their gap closes within ``horizon`` [s]."""
     n, m = distance.shape
     out = np.full((m, 3), -1.0)
     for a in range(n):
@@ -1286,4 +1291,10 @@ def _squeeze_candidates(
                 tau = (g - r_min[a, j] - r_min[b, j]) / closing
                 if tau < horizon and (out[j, 0] < 0.0 or tau < out[j, 2]):
                     out[j, 0], out[j, 1], out[j, 2] = a, b, tau
-    return out
+    found = np.empty((m, 4))
+    k = 0
+    for j in range(m):
+        if out[j, 0] >= 0.0:
+            found[k, 0], found[k, 1], found[k, 2], found[k, 3] = j, out[j, 0], out[j, 1], out[j, 2]
+            k += 1
+    return found[:k]
