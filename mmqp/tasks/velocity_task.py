@@ -13,8 +13,10 @@ from mink.exceptions import IntegrationTimestepNotSet, TargetNotSet, TaskDefinit
 
 def check_cost(cost: npt.ArrayLike, rows: int, name: str) -> np.ndarray:
     """``cost`` broadcast to (rows,), finite and ≥ 0, else mink's ``TaskDefinitionError``."""
-    if isinstance(cost, float | int) and 0.0 <= cost < math.inf:  # the common, cheap case
-        return np.full(rows, float(cost))
+    if isinstance(cost, (float, int)) and 0.0 <= cost < math.inf:  # the common, cheap case
+        array = np.empty(rows)
+        array.fill(cost)  # (np.full's own steps, without its Python layer)
+        return array
     if type(cost) is np.ndarray and cost.shape == (rows,) and cost.dtype == np.float64:
         # A vector of the right shape (the other common case): finite and ≥ 0 iff its least
         # entry is ≥ 0 and its sum finite (a NaN makes the sum NaN); plain floats, as numpy's
@@ -62,6 +64,16 @@ class VelocityTask(mink.Task):
         """Cost per row (validated; 0 disables the task without changing its rows)."""
         self.cost = check_cost(cost, self.rows, type(self).__name__)
 
+    def _assign_cost(self, cost: float | np.ndarray) -> None:
+        """Cost per row as the controller computes it, taken without :func:`check_cost`: a
+        finite float ≥ 0 for every row, or a new (rows,) float64 array of such, kept (not
+        copied). Values from outside mmqp go through :meth:`set_cost`."""
+        if isinstance(cost, float):
+            self.cost = np.empty(self.rows)
+            self.cost.fill(cost)
+        else:
+            self.cost = cost
+
     def set_dt(self, dt: float) -> None:
         """The control period dt in [s] of the QP being built (> 0)."""
         if not dt > 0.0:
@@ -81,6 +93,12 @@ class VelocityTask(mink.Task):
                 f"got {velocity!r}"
             )
         self.target = target
+
+    def _assign_velocity(self, velocity: np.ndarray) -> None:
+        """The target velocity as the controller computes it, taken without the checks of
+        :meth:`set_velocity`: a finite (rows,) float64 array, kept (not copied; the caller
+        does not change it). Values from outside mmqp go through :meth:`set_velocity`."""
+        self.target = velocity
 
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
         """mink's error of a velocity target: e = −v·dt."""

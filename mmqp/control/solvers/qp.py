@@ -415,7 +415,7 @@ class QPSolver:
         for limit in self.self_collision:
             limit.set_previous(sit.u_prev)
         self.motion.jerk_on = True
-        self.smooth.set_velocity(sit.u_prev)
+        self.smooth._assign_velocity(sit.u_prev.copy())
         xi, prox = self.dampers.xi, sit.proximity
         bounds = (
             None
@@ -478,7 +478,7 @@ class QPSolver:
         gains = ee_gains(sit)
         pairs = repulsion_pairs(sit, gains)
         fade *= 1.0 - yaw_rest(sit, pairs, gains)
-        self.calm.set_cost(self._yaw_mask * (self._yaw_cost * (1.0 - share) * fade))
+        self.calm._assign_cost(self._yaw_mask * (self._yaw_cost * (1.0 - share) * fade))
         costs: tuple[mink.Task, ...] = (
             *self._repulsion_tasks(pairs),
             self.metric,
@@ -488,28 +488,30 @@ class QPSolver:
         )
         hard = (self.nonholonomic, *self.user_constraints)
         if share > 0.0:
-            self.zone1.set_velocity(zone1_velocity(q, sit, p, self.robot.n_arm, repulsion=False))
-            self.zone1.set_cost(share)
-            self.arm_rest.set_cost(self._arm_mask * (ARM_REST_COST * share / (1.001 - share)))
+            self.zone1._assign_velocity(
+                zone1_velocity(q, sit, p, self.robot.n_arm, repulsion=False)
+            )
+            self.zone1._assign_cost(share)
+            self.arm_rest._assign_cost(self._arm_mask * (ARM_REST_COST * share / (1.001 - share)))
             costs = (self.zone1, self.arm_rest, *costs)
         if share == 1.0:
             return [Attempt(Status.OK, costs, hard, limits)]
         target = clik_target(sit.xdot_d, p.gains, sit.error, ee_repulsion(sit, p.v_rep, gains))
-        self.ee.set_velocity(target)
+        self.ee._assign_velocity(target)
         damping = arm_damping(sit.jac_ee)
         if damping > 0.0:
-            self.singular.set_cost(self._arm_mask * damping)
+            self.singular._assign_cost(self._arm_mask * damping)
             costs = (*costs, self.singular)
         if p.avoidance == "null_space" and share == 0.0:
-            self.ee_relaxed.set_velocity(target)
+            self.ee_relaxed._assign_velocity(target)
             return [
                 Attempt(Status.OK, costs, (*hard, self.ee), limits),
                 Attempt(Status.HOLD_RELAXED, (self.ee_relaxed, *costs), hard, limits),
             ]
         if p.avoidance == "null_space":
-            self.ee.set_cost(min(HOLD_BLEND_COST, (1.0 - share) / share))
+            self.ee._assign_cost(min(HOLD_BLEND_COST, (1.0 - share) / share))
         else:
-            self.ee.set_cost(1.0 - share)
+            self.ee._assign_cost(1.0 - share)
         return [Attempt(Status.OK, (self.ee, *costs), hard, limits)]
 
     def _repulsion_tasks(
@@ -521,8 +523,8 @@ class QPSolver:
             self._repulsion.append(PointVelocityTask(self.robot.model, along_direction=True))
         for task, (body, point, normal, a_v, a_h) in zip(self._repulsion, pairs, strict=False):
             task.set_point(body, point, normal)
-            task.set_velocity(a_v * self.params.v_rep)
-            task.set_cost(a_h)
+            task._assign_velocity(np.array([a_v * self.params.v_rep]))
+            task._assign_cost(a_h)
         return self._repulsion[: len(pairs)]
 
     # ----------------------------------------------------------------- build and solve
