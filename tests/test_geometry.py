@@ -658,6 +658,29 @@ def test_the_compiled_least_singular_value_is_numpys() -> None:
     assert least_singular_sq(matrix[:, ::2]) >= 0.0  # a strided view, as the tick passes
 
 
+def test_the_least_singular_value_precheck_never_claims_too_much() -> None:
+    """least_singular_sq_above is True only where least_singular_sq reaches the bound, and
+    True for a matrix well clear of it; False for a rank-deficient or non-finite one."""
+    from mmqp.geometry.pinv import least_singular_sq, least_singular_sq_above
+
+    rng = np.random.default_rng(11)
+    bound, claimed = 0.01, 0
+    for _ in range(2000):
+        u, sigma, vt = np.linalg.svd(rng.normal(size=(6, int(rng.integers(3, 9)))), False)
+        sigma[-1] = rng.uniform(0.0, 0.2)  # σ_min on both sides of √bound = 0.1
+        matrix = (u * sigma) @ vt
+        if least_singular_sq_above(matrix, bound):
+            claimed += 1
+            assert least_singular_sq(matrix) >= bound
+        elif sigma[-1] > 0.1001:
+            raise AssertionError(f"σ_min = {sigma[-1]} is clear of 0.1")
+    assert claimed > 0
+    deficient = rng.normal(size=(6, 2)) @ rng.normal(size=(2, 6))
+    assert not least_singular_sq_above(deficient, 0.0)
+    assert not least_singular_sq_above(np.full((6, 6), np.nan), bound)
+    assert least_singular_sq_above(np.eye(6)[:, ::2].T, 0.5)  # a strided view, k < m
+
+
 def test_the_pseudo_inverses_svd_is_numpys_to_the_bit_and_fails_as_it_does():
     """pinv's SVD calls numpy's LAPACK gufuncs directly (no dispatch, no error state): the same
     factors bit for bit, full or thin, and a matrix numpy cannot factor raises as numpy does."""

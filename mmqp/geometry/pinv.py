@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -115,6 +117,46 @@ def least_singular_sq(matrix: np.ndarray) -> float:  # pragma: no cover (compile
     a = np.ascontiguousarray(matrix)
     gram = a @ a.T if a.shape[0] <= a.shape[1] else a.T @ a
     return max(np.linalg.eigvalsh(gram)[0], 0.0)
+
+
+@kernel(numba.boolean(array_in(2), numba.float64))
+def least_singular_sq_above(matrix: np.ndarray, bound: float) -> bool:  # pragma: no cover
+    """Whether σ_min² of a (k, m) matrix is beyond doubt at least ``bound`` (≥ 0): the smaller
+    Gram matrix less (bound + 1e-8·(bound + its trace))·I has a Cholesky factor. That margin
+    is millions of times the rounding of the Gram matrix, of its factor and of
+    :func:`least_singular_sq`'s eigenvalue, so True implies ``least_singular_sq(matrix) ≥
+    bound``; False tells nothing (then compute it). A fraction of least_singular_sq's time
+    (no LAPACK call), for the qp mode's tick, where the arm is rarely near a singularity."""
+    k, m = matrix.shape
+    n = min(k, m)
+    gram = np.empty((n, n))  # its lower triangle, then the factor's
+    trace = 0.0
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            if k <= m:
+                for c in range(m):
+                    acc += matrix[i, c] * matrix[j, c]
+            else:
+                for c in range(k):
+                    acc += matrix[c, i] * matrix[c, j]
+            gram[i, j] = acc
+        trace += gram[i, i]
+    shift = bound + 1e-8 * (bound + trace)
+    for j in range(n):
+        d = gram[j, j] - shift
+        for c in range(j):
+            d -= gram[j, c] * gram[j, c]
+        if not d > 0.0:  # not positive definite (or not finite)
+            return False
+        d = math.sqrt(d)
+        gram[j, j] = d
+        for i in range(j + 1, n):
+            acc = gram[i, j]
+            for c in range(j):
+                acc -= gram[i, c] * gram[j, c]
+            gram[i, j] = acc / d
+    return True
 
 
 def weighted_dls_null_projector(

@@ -14,7 +14,7 @@ import qpsolvers
 
 from ..._jit import array_in, kernel
 from ...geometry.gains import Radii, gain_end_effector, gain_repulsion
-from ...geometry.pinv import dls_damping_sq, least_singular_sq
+from ...geometry.pinv import dls_damping_sq, least_singular_sq, least_singular_sq_above
 from ...params import Params
 from ...robot import Robot
 from ...tasks import (
@@ -142,8 +142,11 @@ ARM_SINGULAR_DAMPING = 0.1
 def arm_damping(jac_ee: np.ndarray) -> float:
     """λ of the arm's singularity damping [m/rad]: √ of Eq. (12)'s λ² with
     :data:`ARM_SINGULAR_EPSILON` and :data:`ARM_SINGULAR_DAMPING`, σ_min that of the arm's
-    columns of ``jac_ee`` (6, nu) (0 when σ_min ≥ ε)."""
-    sigma = math.sqrt(least_singular_sq(jac_ee[:, 2:]))
+    columns of ``jac_ee`` (6, nu) (0 when σ_min ≥ ε, at once where that is beyond doubt)."""
+    arm = jac_ee[:, 2:]
+    if least_singular_sq_above(arm, ARM_SINGULAR_EPSILON**2):
+        return 0.0
+    sigma = math.sqrt(least_singular_sq(arm))
     return math.sqrt(dls_damping_sq(sigma, ARM_SINGULAR_EPSILON, ARM_SINGULAR_DAMPING))
 
 
