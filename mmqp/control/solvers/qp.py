@@ -241,6 +241,14 @@ def repulsion_pairs(
     return out
 
 
+def _norm_sq(vector: np.ndarray) -> float:
+    """‖v‖² of the first three entries of a float64 ``vector``, as plain floats: the terms
+    summed in numpy's order for ``v[:3] @ v[:3]`` (the same bits, checked on 3·10⁵ random
+    vectors), without its slices and call."""
+    x, y, z = vector[:3].tolist()
+    return x * x + y * y + z * z
+
+
 def yaw_rest(
     sit: Situation,
     pairs: list[tuple[int, np.ndarray, np.ndarray, float, float]],
@@ -253,10 +261,11 @@ def yaw_rest(
     :data:`YAW_CLEAR_MARGIN` (with :data:`YAW_CLEAR_BY_SPEED`, times the smooth step of its
     speed over :data:`YAW_CLEAR_SPEED`, at least :data:`YAW_CLEAR_LEAST`). Continuous: a_e
     and a_h vanish at each pair's r, the steps at 0 margin and 0 speed."""
-    speed = float(sit.xdot_d[:3] @ sit.xdot_d[:3])  # squared [m²/s²]
+    speed = _norm_sq(sit.xdot_d)  # squared [m²/s²]
     rest = YAW_REST_SPEED**2 / (YAW_REST_SPEED**2 + speed)
-    active = max([a_h for *_, a_h in pairs], default=0.0)
-    clear = 1.0 - max(active, max(gains.values(), default=0.0))
+    near = [pair[4] for pair in pairs]  # every a_h (> 0) and a_e (≥ 0)
+    near.extend(gains.values())
+    clear = 1.0 - max(near, default=0.0)
     if len(sit.obstacles):  # every obstacle's least margin, the tool's included
         clear *= _least_clear_step(
             sit.obstacle_distance,
@@ -476,7 +485,7 @@ class QPSolver:
         self._set_common(q, sit)
         limits = (self.motion, self.joints, self.dampers, *self.user_limits)
         share = sit.blend_base
-        lag = float(sit.error[:3] @ sit.error[:3])  # the end effector's lag behind its reference
+        lag = _norm_sq(sit.error)  # the end effector's lag behind its reference
         fade = LAG_SCALE**2 / (LAG_SCALE**2 + lag)
         gains = ee_gains(sit)
         pairs = repulsion_pairs(sit, gains)
