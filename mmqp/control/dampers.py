@@ -148,25 +148,24 @@ def damper_bounds(
     closing in need that joint the other way: then less their reliance on it, weighted by
     how close each is to its own braking speed (:func:`_claims`, :func:`_shares`), so that
     the pairs' plans can be carried out together."""
-    return DamperBounds(
-        *_damper_bounds(
-            prox.distance,
-            prox.r_min,
-            prox.r,
-            prox.normal,
-            prox.rows,
-            prox.deceleration,
-            prox.closing,
-            velocities,
-            u_prev,
-            u_max,
-            u_dot_max,
-            xi,
-            share,
-            dt,
-            shared,
-        )
+    fields, binds, reverse = _damper_bounds(
+        prox.distance,
+        prox.r_min,
+        prox.r,
+        prox.normal,
+        prox.rows,
+        prox.deceleration,
+        prox.closing,
+        velocities,
+        u_prev,
+        u_max,
+        u_dot_max,
+        xi,
+        share,
+        dt,
+        shared,
     )
+    return DamperBounds(fields[0], fields[1], fields[2], binds, reverse)
 
 
 def exit_pairs(
@@ -954,7 +953,7 @@ def reverse_allowance(
     ex, ey, _ = sit.error[:3].tolist()
     hx, hy = c, s  # what v does at the tool in the plane: ĥ
     if REVERSE_LAG_BEYOND_TURN:  # the base's own (v, ω) for the tool's error e: v = ĥ⊥·e/‖ĥ⊥‖²
-        wx, wy = float(sit.jac_ee[0, 1]), float(sit.jac_ee[1, 1])  # ω's: ẑ × (p_ee − x_b)
+        wx, wy = sit.jac_ee[:2, 1].tolist()  # ω's: ẑ × (p_ee − x_b)
         ww = wx * wx + wy * wy
         if ww > 1e-12:
             k = (hx * wx + hy * wy) / ww
@@ -1138,15 +1137,7 @@ def _shares(
 
 
 @kernel(
-    numba.types.Tuple(
-        (
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.boolean[:, :],
-            numba.float64,
-        )
-    )(
+    numba.types.Tuple((numba.float64[:, :, :], numba.boolean[:, :], numba.float64))(
         array_in(2),
         array_in(2),
         array_in(2),
@@ -1180,10 +1171,12 @@ def _damper_bounds(
     share: float,
     dt: float,
     shared: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:  # pragma: no cover
-    """The fields of :class:`DamperBounds`."""
+) -> tuple[np.ndarray, np.ndarray, float]:  # pragma: no cover
+    """The fields of :class:`DamperBounds`: r_min, deceleration and bound as one (3, n, m)
+    array (one boxing, not three), binds and reverse."""
     n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
-    r_min, decel, bound = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
+    fields = np.empty((3, n, m))
+    r_min, decel, bound = fields[0], fields[1], fields[2]
     binds = np.zeros((n, m), np.bool_)
     scratch, order = np.empty((2, nu)), np.empty(nu, np.int64)
     shares, brakes = np.full(nu, share), np.full((n, m), -1.0)
@@ -1231,7 +1224,7 @@ def _damper_bounds(
             x = min(max((-bound[o, j] - 0.5 * offer) / half, 0.0), 1.0)
             helps = min(max(-rows[o, j, 0], 0.0), 1.0)
             reverse = max(reverse, x * x * (3.0 - 2.0 * x) * helps)
-    return r_min, decel, bound, binds, reverse
+    return fields, binds, reverse
 
 
 @kernel(

@@ -113,7 +113,8 @@ class AccelerationLimit(UnicycleVelocityLimit):
         eases towards it at :data:`REVERSE_EASE` of v's deceleration limit, its acceleration
         ramping there at the jerk limit, and never past −v_max.
         """
-        return _bounds(*self._state(dt, jerk))
+        box = _bounds(*self._state(dt, jerk))  # one (2, nu) array: one boxing, not two
+        return box[0], box[1]
 
     def _state(
         self, dt: float, jerk: bool
@@ -159,7 +160,7 @@ def brake(u_prev: np.ndarray, u_dot_max: np.ndarray, dt: float) -> np.ndarray:
 
 
 @kernel(
-    numba.types.Tuple((numba.float64[:], numba.float64[:]))(
+    numba.float64[:, :](
         array_in(1),
         array_in(1),
         array_in(1),
@@ -177,10 +178,12 @@ def _bounds(
     reverse_max: float,
     jerk_time: float,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
-    """:meth:`AccelerationLimit.bounds` per component (``jerk_time`` 0: no jerk limit)."""
+) -> np.ndarray:  # pragma: no cover
+    """:meth:`AccelerationLimit.bounds` per component (``jerk_time`` 0: no jerk limit), (2, nu):
+    the lower bounds, then the upper."""
     nu = previous.size
-    lower, upper = np.empty(nu), np.empty(nu)
+    box = np.empty((2, nu))
+    lower, upper = box[0], box[1]
     for i in range(nu):
         u, step = previous[i], u_dot_max[i] * dt
         top, bottom = u_max[i], -u_max[i]
@@ -212,7 +215,7 @@ def _bounds(
             lower[i], upper[i] = lo, min(up, lo + min(2.0 * reach, BOX_END_SHARE * step))
         else:  # above it
             lower[i], upper[i] = max(lo, up - min(2.0 * reach, BOX_END_SHARE * step)), up
-    return lower, upper
+    return box
 
 
 @kernel(
@@ -238,7 +241,8 @@ def _inequalities(
     wheel_speed_max: float,
 ) -> np.ndarray:  # pragma: no cover (compiled)
     """h of :meth:`AccelerationLimit.compute_qp_inequalities`: dt·[upper, wheels, −lower, wheels]."""
-    lower, upper = _bounds(previous, acceleration, u_dot_max, u_max, reverse_max, jerk_time, dt)
+    box = _bounds(previous, acceleration, u_dot_max, u_max, reverse_max, jerk_time, dt)
+    lower, upper = box[0], box[1]
     nu = previous.size
     h = np.empty(2 * (nu + 2))
     for i in range(nu):
