@@ -213,12 +213,18 @@ def ee_gains(sit: Situation) -> dict[int, float]:
 def ee_repulsion(sit: Situation, v_rep: float, gains: dict[int, float]) -> np.ndarray:
     """(3,) Σ_o a_e,o·v_rep·d̂_o over the obstacles, each with its own radii (``gains``:
     :func:`ee_gains`), capped at v_rep in [m/s] (continuous in the obstacles: no
-    nearest-obstacle switch)."""
-    total = np.zeros(3)
+    nearest-obstacle switch). Plain floats, in numpy's order (the sum from 0, then the norm as
+    :func:`_norm_sq`)."""
+    x = y = z = 0.0
     for o, a_e in gains.items():
-        total += (a_e * v_rep) * sit.ee_normal[o]
-    norm = math.sqrt(float(total @ total))
-    return total * (v_rep / norm) if norm > v_rep else total
+        k = a_e * v_rep
+        nx, ny, nz = sit.ee_normal[o].tolist()
+        x, y, z = x + k * nx, y + k * ny, z + k * nz
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm > v_rep:
+        scale = v_rep / norm
+        x, y, z = x * scale, y * scale, z * scale
+    return np.array([x, y, z])
 
 
 def repulsion_pairs(
