@@ -417,9 +417,10 @@ class QPSolver:
     # ----------------------------------------------------------------- the terms
     def _set_metric(self, weights: np.ndarray) -> None:
         """The metric's weights and the preconditioner (set again only when they change)."""
-        if self._weights is None or not np.array_equal(weights, self._weights):
+        # (np.array_equal of two (nu,) float arrays, as plain lists)
+        if self._weights is None or weights.tolist() != self._weights.tolist():
             self.metric.set_weights(weights, METRIC_SCALE)
-            self.smooth.set_cost(SMOOTHING_SCALE * np.sqrt(weights))
+            self.smooth._assign_cost(SMOOTHING_SCALE * np.sqrt(weights))
             self._yaw_cost = ROTATION_COST * min(1.0, yaw_ratio(weights))
             self._scale = weights**PRECONDITIONER
             self._weights = weights
