@@ -341,7 +341,7 @@ def crossing_exits(
     x, y, theta = q[:3].tolist()
     c, s = math.cos(theta), math.sin(theta)
     vertices = robot.outline_edges(params.pointed, params.alpha_mp)[:, 0].tolist()
-    arm = max(px for px, _ in vertices)  # the outline's front end on its centre line [m]
+    arm = max([px for px, _ in vertices])  # the outline's front end on its centre line [m]
     v_max, omega_max, share = float(u_max[0]), float(u_max[1]), params.braking_share
     v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
     v0, w0 = sit.u_prev[:2].tolist()
