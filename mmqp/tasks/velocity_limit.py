@@ -140,10 +140,9 @@ def _write_heading(
     and of its rows [P; −P], in place: v's row (cos θ, sin θ) and each wheel's, ``wheel_v``
     (2,) its rate per unit v, times that, in the (x, y) columns."""
     nu = P.shape[0] - 2
-    for k in range(3):
+    for k in range(3):  # v's row, then the two wheels'
         i = 0 if k == 0 else nu + k - 1
-        w = 1.0 if k == 0 else wheel_v[k - 1]
-        x, y = (c, s) if k == 0 else (w * c, w * s)
+        x, y = (c, s) if k == 0 else (wheel_v[k - 1] * c, wheel_v[k - 1] * s)
         P[i, 0], P[i, 1] = x, y
         rows[i, 0], rows[i, 1] = x, y
         rows[nu + 2 + i, 0], rows[nu + 2 + i, 1] = -x, -y
