@@ -88,9 +88,9 @@ class AccelerationLimit(UnicycleVelocityLimit):
         """The previous command u_prev (nu,) the accelerations are measured from, and the
         acceleration that led to it (nu,) for the jerk limit (zero if omitted)."""
         nu = self.n_arm + 2
-        self.previous = _vector(u_prev, nu)
+        self.previous = np.asarray(u_prev, dtype=float).reshape(nu)
         self.previous_acceleration = (
-            np.zeros(nu) if acceleration is None else _vector(acceleration, nu)
+            np.zeros(nu) if acceleration is None else np.asarray(acceleration, float).reshape(nu)
         )
 
     def brake(self, dt: float) -> np.ndarray:
@@ -139,13 +139,6 @@ class AccelerationLimit(UnicycleVelocityLimit):
         self._update(float(configuration.data.qpos[2]))
         h = _inequalities(*self._state(dt, self.jerk_on), self.wheel_speed_max)
         return mink.Constraint(G=self._G, h=h)
-
-
-def _vector(values: npt.ArrayLike, n: int) -> np.ndarray:
-    """``np.asarray(values, float).reshape(n)``: a float64 (n,) array as it is (the tick's)."""
-    if type(values) is np.ndarray and values.dtype == np.float64 and values.shape == (n,):
-        return values
-    return np.asarray(values, dtype=float).reshape(n)
 
 
 def brake(u_prev: np.ndarray, u_dot_max: np.ndarray, dt: float) -> np.ndarray:
