@@ -148,25 +148,24 @@ def damper_bounds(
     closing in need that joint the other way: then less their reliance on it, weighted by
     how close each is to its own braking speed (:func:`_claims`, :func:`_shares`), so that
     the pairs' plans can be carried out together."""
-    return DamperBounds(
-        *_damper_bounds(
-            prox.distance,
-            prox.r_min,
-            prox.r,
-            prox.normal,
-            prox.rows,
-            prox.deceleration,
-            prox.closing,
-            velocities,
-            u_prev,
-            u_max,
-            u_dot_max,
-            xi,
-            share,
-            dt,
-            shared,
-        )
+    fields, binds, reverse = _damper_bounds(
+        prox.distance,
+        prox.r_min,
+        prox.r,
+        prox.normal,
+        prox.rows,
+        prox.deceleration,
+        prox.closing,
+        velocities,
+        u_prev,
+        u_max,
+        u_dot_max,
+        xi,
+        share,
+        dt,
+        shared,
     )
+    return DamperBounds(fields[0], fields[1], fields[2], binds, reverse)
 
 
 def exit_pairs(
@@ -323,32 +322,35 @@ def crossing_exits(
     braking within the limits, never a jump).
     """
     prox = sit.proximity
-    moving = [
+    if prox is None:
+        return []
+    deck = robot.base.height
+    radii = (
+        [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
+    )
+    moving = [  # fast enough, and at the base's height (its underside below the deck)
         (o, vx, vy, speed)
-        for o, (vx, vy, _) in enumerate(sit.velocities.tolist())
+        for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
+            zip(sit.velocities.tolist(), sit.obstacles.tolist(), radii, strict=True)
+        )
         if (speed := math.hypot(vx, vy)) >= CROSSING_SPEED
+        and not (oz - rho >= deck or oz + rho <= 0.0)
     ]
-    if prox is None or not moving:
+    if not moving:
         return []
     x, y, theta = q[:3].tolist()
     c, s = math.cos(theta), math.sin(theta)
-    deck = robot.base.height
     vertices = robot.outline_edges(params.pointed, params.alpha_mp)[:, 0].tolist()
-    arm = max(px for px, _ in vertices)  # the outline's front end on its centre line [m]
+    arm = max([px for px, _ in vertices])  # the outline's front end on its centre line [m]
     v_max, omega_max, share = float(u_max[0]), float(u_max[1]), params.braking_share
     v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
     v0, w0 = sit.u_prev[:2].tolist()
     a0 = float(sit.a_prev[0])
-    radii = (
-        [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
-    )
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
     for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED
-        ox, oy, oz = sit.obstacles[o].tolist()
+        ox, oy, _ = sit.obstacles[o].tolist()
         rho = radii[o]
-        if oz - rho >= deck or oz + rho <= 0.0:
-            continue
         dx, dy = ox - x, oy - y
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
         wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
@@ -543,16 +545,14 @@ def squeeze_pairs(
         SQUEEZE_REACH,
         SQUEEZE_COS,
         SQUEEZE_HORIZON,
-    )  # (m, 3): per part the squeezing pair (a, b) whose gap closes first and τ; a = −1: none
-    parts = (found[:, 0] >= 0.0).nonzero()[0].tolist()
-    if not parts:
+    )  # (k, 4): each squeezed part, the pair (a, b) whose gap closes first and τ
+    if not found.shape[0]:
         return []
     exits = []
     margin = prox.distance - prox.r_min
-    for part in parts:
-        a, b = int(found[part, 0]), int(found[part, 1])
+    for row in found.tolist():
+        part, a, b, tau = int(row[0]), int(row[1]), int(row[2]), row[3]
         body = int(prox.body[part])
-        tau = float(found[part, 2])
         line = sit.obstacles[b] - sit.obstacles[a]
         w = line / math.sqrt(float(line @ line))  # np.linalg.norm's own sum, without its call
         nearer = a if margin[a, part] <= margin[b, part] else b
@@ -657,6 +657,8 @@ def path_exits(
         PATH_HORIZON,
         DAMPER_BUFFER,
     )  # (k, 12): o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
+    if not found.shape[0]:
+        return []
     exits = []
     for candidate in found:
         o, part = int(candidate[0]), int(candidate[1])
@@ -733,6 +735,8 @@ def base_braking_pairs(
         prox.distance, prox.r_min, prox.rows, n_segments, share, u_dot_max, lower, upper,
         BASE_BRAKING_SPLIT,
     )  # fmt: skip  # (k, 5): obstacle, part, gap, bound, input
+    if not found.shape[0]:
+        return []
     pairs = []
     for candidate in found:
         o, part = int(candidate[0]), int(candidate[1])
@@ -949,7 +953,7 @@ def reverse_allowance(
     ex, ey, _ = sit.error[:3].tolist()
     hx, hy = c, s  # what v does at the tool in the plane: ĥ
     if REVERSE_LAG_BEYOND_TURN:  # the base's own (v, ω) for the tool's error e: v = ĥ⊥·e/‖ĥ⊥‖²
-        wx, wy = float(sit.jac_ee[0, 1]), float(sit.jac_ee[1, 1])  # ω's: ẑ × (p_ee − x_b)
+        wx, wy = sit.jac_ee[:2, 1].tolist()  # ω's: ẑ × (p_ee − x_b)
         ww = wx * wx + wy * wy
         if ww > 1e-12:
             k = (hx * wx + hy * wy) / ww
@@ -1133,15 +1137,7 @@ def _shares(
 
 
 @kernel(
-    numba.types.Tuple(
-        (
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.boolean[:, :],
-            numba.float64,
-        )
-    )(
+    numba.types.Tuple((numba.float64[:, :, :], numba.boolean[:, :], numba.float64))(
         array_in(2),
         array_in(2),
         array_in(2),
@@ -1175,10 +1171,12 @@ def _damper_bounds(
     share: float,
     dt: float,
     shared: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:  # pragma: no cover
-    """The fields of :class:`DamperBounds`."""
+) -> tuple[np.ndarray, np.ndarray, float]:  # pragma: no cover
+    """The fields of :class:`DamperBounds`: r_min, deceleration and bound as one (3, n, m)
+    array (one boxing, not three), binds and reverse."""
     n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
-    r_min, decel, bound = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
+    fields = np.empty((3, n, m))
+    r_min, decel, bound = fields[0], fields[1], fields[2]
     binds = np.zeros((n, m), np.bool_)
     scratch, order = np.empty((2, nu)), np.empty(nu, np.int64)
     shares, brakes = np.full(nu, share), np.full((n, m), -1.0)
@@ -1226,7 +1224,7 @@ def _damper_bounds(
             x = min(max((-bound[o, j] - 0.5 * offer) / half, 0.0), 1.0)
             helps = min(max(-rows[o, j, 0], 0.0), 1.0)
             reverse = max(reverse, x * x * (3.0 - 2.0 * x) * helps)
-    return r_min, decel, bound, binds, reverse
+    return fields, binds, reverse
 
 
 @kernel(
@@ -1251,10 +1249,10 @@ def _squeeze_candidates(
     cos_max: float,
     horizon: float,
 ) -> np.ndarray:
-    """Per part (m, 3): the two obstacles a < b that squeeze it (:func:`squeeze_pairs`) whose
-    gap closes to r_min,a + r_min,b first, and that time τ [s]; −1 in a where none. A pair
-    squeezes a part when both are within ``reach`` of margin, their normals there are further
-    apart than ``cos_max`` and their gap closes within ``horizon`` [s]."""
+    """The squeezed parts (k, 4), in order: the part, the two obstacles a < b that squeeze it
+    (:func:`squeeze_pairs`) whose gap closes to r_min,a + r_min,b first, and that time τ [s].
+    A pair squeezes a part when both are within ``reach`` of margin, their normals there are
+    further apart than ``cos_max`` and their gap closes within ``horizon`` [s]."""
     n, m = distance.shape
     out = np.full((m, 3), -1.0)
     for a in range(n):
@@ -1286,4 +1284,10 @@ def _squeeze_candidates(
                 tau = (g - r_min[a, j] - r_min[b, j]) / closing
                 if tau < horizon and (out[j, 0] < 0.0 or tau < out[j, 2]):
                     out[j, 0], out[j, 1], out[j, 2] = a, b, tau
-    return out
+    found = np.empty((m, 4))
+    k = 0
+    for j in range(m):
+        if out[j, 0] >= 0.0:
+            found[k, 0], found[k, 1], found[k, 2], found[k, 3] = j, out[j, 0], out[j, 1], out[j, 2]
+            k += 1
+    return found[:k]

@@ -8,11 +8,13 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import mink
+import numba
 import numpy as np
 import qpsolvers
 
+from ..._jit import array_in, kernel
 from ...geometry.gains import Radii, gain_end_effector, gain_repulsion
-from ...geometry.pinv import dls_damping_sq, least_singular_sq
+from ...geometry.pinv import dls_damping_sq, least_singular_sq, least_singular_sq_above
 from ...params import Params
 from ...robot import Robot
 from ...tasks import (
@@ -41,7 +43,7 @@ from ..dampers import (
     squeeze_pairs,
 )
 from ..proximity import pairs_where
-from ..situation import Situation, smooth_step, zone_weights
+from ..situation import Situation, zone_weights
 from ..solution import Residuals, Solution, Status
 
 #: Cost of the W metric relative to the tasks: small, so that it only resolves the redundancy
@@ -140,8 +142,11 @@ ARM_SINGULAR_DAMPING = 0.1
 def arm_damping(jac_ee: np.ndarray) -> float:
     """λ of the arm's singularity damping [m/rad]: √ of Eq. (12)'s λ² with
     :data:`ARM_SINGULAR_EPSILON` and :data:`ARM_SINGULAR_DAMPING`, σ_min that of the arm's
-    columns of ``jac_ee`` (6, nu) (0 when σ_min ≥ ε)."""
-    sigma = math.sqrt(least_singular_sq(jac_ee[:, 2:]))
+    columns of ``jac_ee`` (6, nu) (0 when σ_min ≥ ε, at once where that is beyond doubt)."""
+    arm = jac_ee[:, 2:]
+    if least_singular_sq_above(arm, ARM_SINGULAR_EPSILON**2):
+        return 0.0
+    sigma = math.sqrt(least_singular_sq(arm))
     return math.sqrt(dls_damping_sq(sigma, ARM_SINGULAR_EPSILON, ARM_SINGULAR_DAMPING))
 
 
@@ -208,12 +213,18 @@ def ee_gains(sit: Situation) -> dict[int, float]:
 def ee_repulsion(sit: Situation, v_rep: float, gains: dict[int, float]) -> np.ndarray:
     """(3,) Σ_o a_e,o·v_rep·d̂_o over the obstacles, each with its own radii (``gains``:
     :func:`ee_gains`), capped at v_rep in [m/s] (continuous in the obstacles: no
-    nearest-obstacle switch)."""
-    total = np.zeros(3)
+    nearest-obstacle switch). Plain floats, in numpy's order (the sum from 0, then the norm as
+    :func:`_norm_sq`)."""
+    x = y = z = 0.0
     for o, a_e in gains.items():
-        total += (a_e * v_rep) * sit.ee_normal[o]
-    norm = math.sqrt(float(total @ total))
-    return total * (v_rep / norm) if norm > v_rep else total
+        k = a_e * v_rep
+        nx, ny, nz = sit.ee_normal[o].tolist()
+        x, y, z = x + k * nx, y + k * ny, z + k * nz
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm > v_rep:
+        scale = v_rep / norm
+        x, y, z = x * scale, y * scale, z * scale
+    return np.array([x, y, z])
 
 
 def repulsion_pairs(
@@ -236,6 +247,14 @@ def repulsion_pairs(
     return out
 
 
+def _norm_sq(vector: np.ndarray) -> float:
+    """‖v‖² of the first three entries of a float64 ``vector``, as plain floats: the terms
+    summed in numpy's order for ``v[:3] @ v[:3]`` (the same bits, checked on 3·10⁵ random
+    vectors), without its slices and call."""
+    x, y, z = vector[:3].tolist()
+    return x * x + y * y + z * z
+
+
 def yaw_rest(
     sit: Situation,
     pairs: list[tuple[int, np.ndarray, np.ndarray, float, float]],
@@ -248,30 +267,59 @@ def yaw_rest(
     :data:`YAW_CLEAR_MARGIN` (with :data:`YAW_CLEAR_BY_SPEED`, times the smooth step of its
     speed over :data:`YAW_CLEAR_SPEED`, at least :data:`YAW_CLEAR_LEAST`). Continuous: a_e
     and a_h vanish at each pair's r, the steps at 0 margin and 0 speed."""
-    speed = float(sit.xdot_d[:3] @ sit.xdot_d[:3])  # squared [m²/s²]
+    speed = _norm_sq(sit.xdot_d)  # squared [m²/s²]
     rest = YAW_REST_SPEED**2 / (YAW_REST_SPEED**2 + speed)
-    active = max([a_h for *_, a_h in pairs], default=0.0)
-    clear = 1.0 - max(active, max(gains.values(), default=0.0))
+    near = [pair[4] for pair in pairs]  # every a_h (> 0) and a_e (≥ 0)
+    near.extend(gains.values())
+    clear = 1.0 - max(near, default=0.0)
     if len(sit.obstacles):  # every obstacle's least margin, the tool's included
-        # (plain floats: numpy's reductions cost µs on a handful of obstacles)
-        margins = [
-            min(a, b)
-            for a, b in zip(
-                (sit.obstacle_distance - sit.obstacle_r_min).tolist(),
-                (sit.ee_distance - sit.ee_radii[:, 0]).tolist(),
-                strict=True,
-            )
-        ]
-        if YAW_CLEAR_BY_SPEED:
-            widths = [
-                max(YAW_CLEAR_MARGIN * smooth_step(math.sqrt(vx * vx + vy * vy + vz * vz)
-                                                   / YAW_CLEAR_SPEED), YAW_CLEAR_LEAST)
-                for vx, vy, vz in sit.velocities.tolist()
-            ]  # fmt: skip
-        else:
-            widths = [YAW_CLEAR_MARGIN] * len(margins)
-        clear *= min(smooth_step(m / w) for m, w in zip(margins, widths, strict=True))
+        clear *= _least_clear_step(
+            sit.obstacle_distance,
+            sit.obstacle_r_min,
+            sit.ee_distance,
+            sit.ee_radii,
+            sit.velocities,
+            YAW_CLEAR_BY_SPEED,
+        )
     return rest * clear
+
+
+@kernel(
+    numba.float64(array_in(1), array_in(1), array_in(1), array_in(2), array_in(2), numba.boolean)
+)
+def _least_clear_step(
+    distance: np.ndarray,
+    r_min: np.ndarray,
+    ee_distance: np.ndarray,
+    ee_radii: np.ndarray,
+    velocities: np.ndarray,
+    by_speed: bool,
+) -> float:  # pragma: no cover (compiled)
+    """:func:`yaw_rest`'s least, over the n (≥ 1) obstacles, of the smooth step of each one's
+    margin [m] (the least of its part's, ``distance`` − ``r_min``, and the tool's,
+    ``ee_distance`` − ``ee_radii[:, 0]``) over its width: :data:`YAW_CLEAR_MARGIN`, with
+    ``by_speed`` times the smooth step of its speed (``velocities`` (n, 3) [m/s]) over
+    :data:`YAW_CLEAR_SPEED`, at least :data:`YAW_CLEAR_LEAST`. Python's min, max and
+    :func:`~mmqp.control.situation.smooth_step`, written out (the same bits)."""
+    least = 0.0
+    for o in range(distance.shape[0]):
+        a, b = distance[o] - r_min[o], ee_distance[o] - ee_radii[o, 0]
+        margin = b if b < a else a
+        width = YAW_CLEAR_MARGIN
+        if by_speed:
+            vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
+            x = math.sqrt(vx * vx + vy * vy + vz * vz) / YAW_CLEAR_SPEED
+            x = 0.0 if 0.0 > x else x
+            x = 1.0 if 1.0 < x else x
+            width = YAW_CLEAR_MARGIN * (x * x * (3.0 - 2.0 * x))
+            width = YAW_CLEAR_LEAST if YAW_CLEAR_LEAST > width else width
+        x = margin / width
+        x = 0.0 if 0.0 > x else x
+        x = 1.0 if 1.0 < x else x
+        step = x * x * (3.0 - 2.0 * x)
+        if o == 0 or step < least:
+            least = step
+    return least
 
 
 class QPSolver:
@@ -369,9 +417,10 @@ class QPSolver:
     # ----------------------------------------------------------------- the terms
     def _set_metric(self, weights: np.ndarray) -> None:
         """The metric's weights and the preconditioner (set again only when they change)."""
-        if self._weights is None or not np.array_equal(weights, self._weights):
+        # (np.array_equal of two (nu,) float arrays, as plain lists)
+        if self._weights is None or weights.tolist() != self._weights.tolist():
             self.metric.set_weights(weights, METRIC_SCALE)
-            self.smooth.set_cost(SMOOTHING_SCALE * np.sqrt(weights))
+            self.smooth._assign_cost(SMOOTHING_SCALE * np.sqrt(weights))
             self._yaw_cost = ROTATION_COST * min(1.0, yaw_ratio(weights))
             self._scale = weights**PRECONDITIONER
             self._weights = weights
@@ -385,7 +434,7 @@ class QPSolver:
         for limit in self.self_collision:
             limit.set_previous(sit.u_prev)
         self.motion.jerk_on = True
-        self.smooth.set_velocity(sit.u_prev)
+        self.smooth._assign_velocity(sit.u_prev.copy())
         xi, prox = self.dampers.xi, sit.proximity
         bounds = (
             None
@@ -443,12 +492,12 @@ class QPSolver:
         self._set_common(q, sit)
         limits = (self.motion, self.joints, self.dampers, *self.user_limits)
         share = sit.blend_base
-        lag = float(sit.error[:3] @ sit.error[:3])  # the end effector's lag behind its reference
+        lag = _norm_sq(sit.error)  # the end effector's lag behind its reference
         fade = LAG_SCALE**2 / (LAG_SCALE**2 + lag)
         gains = ee_gains(sit)
         pairs = repulsion_pairs(sit, gains)
         fade *= 1.0 - yaw_rest(sit, pairs, gains)
-        self.calm.set_cost(self._yaw_mask * (self._yaw_cost * (1.0 - share) * fade))
+        self.calm._assign_cost(self._yaw_mask * (self._yaw_cost * (1.0 - share) * fade))
         costs: tuple[mink.Task, ...] = (
             *self._repulsion_tasks(pairs),
             self.metric,
@@ -458,28 +507,30 @@ class QPSolver:
         )
         hard = (self.nonholonomic, *self.user_constraints)
         if share > 0.0:
-            self.zone1.set_velocity(zone1_velocity(q, sit, p, self.robot.n_arm, repulsion=False))
-            self.zone1.set_cost(share)
-            self.arm_rest.set_cost(self._arm_mask * (ARM_REST_COST * share / (1.001 - share)))
+            self.zone1._assign_velocity(
+                zone1_velocity(q, sit, p, self.robot.n_arm, repulsion=False)
+            )
+            self.zone1._assign_cost(share)
+            self.arm_rest._assign_cost(self._arm_mask * (ARM_REST_COST * share / (1.001 - share)))
             costs = (self.zone1, self.arm_rest, *costs)
         if share == 1.0:
             return [Attempt(Status.OK, costs, hard, limits)]
         target = clik_target(sit.xdot_d, p.gains, sit.error, ee_repulsion(sit, p.v_rep, gains))
-        self.ee.set_velocity(target)
+        self.ee._assign_velocity(target)
         damping = arm_damping(sit.jac_ee)
         if damping > 0.0:
-            self.singular.set_cost(self._arm_mask * damping)
+            self.singular._assign_cost(self._arm_mask * damping)
             costs = (*costs, self.singular)
         if p.avoidance == "null_space" and share == 0.0:
-            self.ee_relaxed.set_velocity(target)
+            self.ee_relaxed._assign_velocity(target)
             return [
                 Attempt(Status.OK, costs, (*hard, self.ee), limits),
                 Attempt(Status.HOLD_RELAXED, (self.ee_relaxed, *costs), hard, limits),
             ]
         if p.avoidance == "null_space":
-            self.ee.set_cost(min(HOLD_BLEND_COST, (1.0 - share) / share))
+            self.ee._assign_cost(min(HOLD_BLEND_COST, (1.0 - share) / share))
         else:
-            self.ee.set_cost(1.0 - share)
+            self.ee._assign_cost(1.0 - share)
         return [Attempt(Status.OK, (self.ee, *costs), hard, limits)]
 
     def _repulsion_tasks(
@@ -491,8 +542,8 @@ class QPSolver:
             self._repulsion.append(PointVelocityTask(self.robot.model, along_direction=True))
         for task, (body, point, normal, a_v, a_h) in zip(self._repulsion, pairs, strict=False):
             task.set_point(body, point, normal)
-            task.set_velocity(a_v * self.params.v_rep)
-            task.set_cost(a_h)
+            task._assign_velocity(np.array([a_v * self.params.v_rep]))
+            task._assign_cost(a_h)
         return self._repulsion[: len(pairs)]
 
     # ----------------------------------------------------------------- build and solve
