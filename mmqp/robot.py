@@ -67,7 +67,13 @@ class Robot(ReadOnlyViews):
     """
 
     #: Read-only views and the buffers they show (:class:`~mmqp._buffers.ReadOnlyViews`).
-    VIEWS = (("_map", "_map_buffer"), ("_sites_view", "data.site_xpos"))
+    VIEWS = (
+        ("_map", "_map_buffer"),
+        ("_sites_view", "data.site_xpos"),
+        ("_frames_view", "data.site_xmat"),
+        ("_cdof_view", "data.cdof"),
+        ("_com_view", "data.subtree_com"),
+    )
 
     def __init__(
         self,
@@ -158,7 +164,11 @@ class Robot(ReadOnlyViews):
         self._jac_lin, self._jac_ang = self._jac6[:3], self._jac6[3:]  # MuJoCo fills these
         self._map_buffer = base_map(0.0, self.n_arm)  # written in place
         self._map = read_only(self._map_buffer)
-        self._sites_view = read_only(self.data.site_xpos)  # MuJoCo's own buffer
+        # MuJoCo's own buffers (``data.<field>`` makes a new view at each access)
+        self._sites_view = read_only(self.data.site_xpos)
+        self._frames_view = read_only(self.data.site_xmat)
+        self._cdof_view = read_only(self.data.cdof)
+        self._com_view = read_only(self.data.subtree_com)
         self._map_theta = 0.0
         self._T_template = np.eye(4)
         #: The inverse of Eq. (3) as plain floats (the guard's wheel check, every tick).
@@ -336,6 +346,15 @@ class Robot(ReadOnlyViews):
         until the next query at another q (for the hot loop)."""
         self.update(q)
         return self._sites_view
+
+    def kinematics_views(
+        self, q: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """MuJoCo's own (read-only) arrays at q, valid until the next query at another q (for
+        the hot loop): the sites' positions (n_sites, 3) [m] and orientations (n_sites, 9)
+        (row-major), ``cdof`` (nv, 6) and ``subtree_com`` (n_bodies, 3) [m]."""
+        self.update(q)
+        return self._sites_view, self._frames_view, self._cdof_view, self._com_view
 
     def segments(self, q: npt.ArrayLike) -> np.ndarray:
         """(n_seg, 2, 3) world endpoints of the arm segments; ``segment_bodies`` tags them."""

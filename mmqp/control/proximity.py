@@ -108,18 +108,20 @@ def proximity(
     """
     x, y, theta = q[:3].tolist()
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
+    sites, _, cdof, com = robot.kinematics_views(q)
     fields, vectors, rows, rows_q, worst = _proximity(
         obstacles,
         velocities,
-        robot.site_positions_view(q),
+        sites,
         robot.segment_sites,
         robot.outline_edges(params.pointed, params.alpha_mp),
         x,
         y,
         theta,
         robot.base.height,
-        robot.data.cdof,
-        robot.data.subtree_com[robot.part_roots],
+        cdof,
+        com,
+        robot.part_roots,
         robot.part_dofs,
         S,
         u_prev,
@@ -193,6 +195,7 @@ def ee_pairs(
         array_in(2),
         array_in(2),
         array_in(2),
+        array_in(1, numba.int64),
         array_in(2, numba.boolean),
         array_in(2),
         array_in(1),
@@ -209,7 +212,8 @@ def _pair_rows(
     obstacles: np.ndarray,
     base_normal: np.ndarray,
     cdof: np.ndarray,
-    root_com: np.ndarray,
+    com: np.ndarray,
+    roots: np.ndarray,
     dofs: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
@@ -226,7 +230,8 @@ def _pair_rows(
     The last part is the base (its normal given); the others' normals point from the obstacle
     to P (+z where they coincide). J_P as MuJoCo's ``mj_jac`` builds it: column d of a dof
     that moves part j (``dofs[j, d]``) is ``cdof_lin,d + cdof_rot,d × (P − c_j)``, c_j the
-    centre of mass of the part's kinematic tree (``root_com[j]``), from MuJoCo's ``cdof``.
+    centre of mass of the part's kinematic tree (``com[roots[j]]``, MuJoCo's ``subtree_com`` of
+    its root body), from MuJoCo's ``cdof``.
     """
     n, m = point.shape[0], point.shape[1]
     nv, nu = S.shape[0], S.shape[1]
@@ -262,9 +267,10 @@ def _pair_rows(
                     nrm[0], nrm[1], nrm[2] = gx / g, gy / g, gz / g
                 else:
                     nrm[0], nrm[1], nrm[2] = 0.0, 0.0, 1.0
-            lx = point[o, j, 0] - root_com[j, 0]
-            ly = point[o, j, 1] - root_com[j, 1]
-            lz = point[o, j, 2] - root_com[j, 2]
+            root = roots[j]
+            lx = point[o, j, 0] - com[root, 0]
+            ly = point[o, j, 1] - com[root, 1]
+            lz = point[o, j, 2] - com[root, 2]
             for i in range(3):
                 normal[o, j, i] = nrm[i]
             cr[0] = ly * nrm[2] - lz * nrm[1]  # (P − c_j) × n̂
@@ -318,6 +324,7 @@ def _pair_rows(
         numba.float64,
         array_in(2),
         array_in(2),
+        array_in(1, numba.int64),
         array_in(2, numba.boolean),
         array_in(2),
         array_in(1),
@@ -340,7 +347,8 @@ def _proximity(
     theta: float,
     height: float,
     cdof: np.ndarray,
-    root_com: np.ndarray,
+    com: np.ndarray,
+    roots: np.ndarray,
     dofs: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
@@ -378,7 +386,8 @@ def _proximity(
         obstacles,
         base_normal,
         cdof,
-        root_com,
+        com,
+        roots,
         dofs,
         S,
         u_prev,
