@@ -8,8 +8,10 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
+from .._jit import array_in, kernel
 from ..geometry.distances import PartDistances, distances_to_parts, nearest_to_point
 from ..geometry.gains import (
     Radii,
@@ -18,9 +20,16 @@ from ..geometry.gains import (
     gain_repulsion,
     safety_radii,
 )
-from ..geometry.rotations import orientation_error_rows
+from ..geometry.rotations import orientation_error_of
 from ..geometry.spheres import with_radius
-from ..geometry.trajectories import BaseReference, EEReference, base_reference, ee_reference
+from ..geometry.trajectories import (
+    BaseReference,
+    EEReference,
+    base_reference,
+    ee_reference,
+    ee_reference_into,
+    quintic,
+)
 from ..params import Params
 from ..robot import Robot
 from .proximity import Proximity, ee_pairs, proximity
@@ -381,17 +390,27 @@ def observe(
             points if omitted.
     """
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
-    T_ee = robot.ee_pose(q)
+    sites, frames, _, _ = robot.kinematics_views(q)
+    s, s_dot = quintic(t, reference.duration)
+    T_ee, error, xdot_d = np.empty((4, 4)), np.empty(6), np.empty(6)
+    _ee_terms(
+        sites,
+        frames,
+        robot.ee_site_id,
+        reference.ee_start,
+        reference.ee_target,
+        s,
+        s_dot,
+        T_ee,
+        error,
+        xdot_d,
+    )
     p_ee = T_ee[:3, 3]
-    ref = reference.ee(t)
-    x, y, z = p_ee.tolist()  # the handful of scalars below: plain floats are cheaper
+    x, y = p_ee[:2].tolist()  # the handful of scalars below: plain floats are cheaper
     x_t, y_t = reference.ee_target[:2].tolist()
     planar = math.hypot(x_t - x, y_t - y)
     zone = zone_of(planar, params)
     blend_base, blend_priority = zone_blend(planar, params)
-    x_d, y_d, z_d = ref.position.tolist()
-    rotation_error = orientation_error_rows(T_ee[:3, :3].tolist(), ref.rotation.tolist())
-    error = np.array([x_d - x, y_d - y, z_d - z, *rotation_error])
     jac_ee = robot.ee_jacobian(q)
     if len(obstacles):
         pairs = proximity(
@@ -424,7 +443,7 @@ def observe(
         zone=zone,
         weights=zone_weights(zone, robot.n_arm, params),
         T_ee=T_ee,
-        xdot_d=ref.velocity,
+        xdot_d=xdot_d,
         error=error,
         jac_ee=jac_ee,
         base_ref=(
@@ -448,6 +467,48 @@ def observe(
         obstacle_radius=radius,
         critical_inputs=(robot, params, q.copy(), p_ee.copy()),
     )
+
+
+@kernel(
+    numba.void(
+        array_in(2),
+        array_in(2),
+        numba.int64,
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64[:, ::1],
+        numba.float64[::1],
+        numba.float64[::1],
+    )
+)
+def _ee_terms(
+    sites: np.ndarray,
+    frames: np.ndarray,
+    ee: int,
+    x_start: np.ndarray,
+    x_goal: np.ndarray,
+    s: float,
+    s_dot: float,
+    T_ee: np.ndarray,
+    error: np.ndarray,
+    xdot_d: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """The end effector's share of a tick, written in place: its pose ``T_ee`` (4, 4) (row
+    ``ee`` of MuJoCo's ``site_xpos`` and ``site_xmat``), the reference twist ``xdot_d`` (6,)
+    (:func:`~mmqp.geometry.trajectories.ee_reference` at the time law's s, ṡ) and the pose
+    error ``error`` (6,) of Eq. (18) in [m, rad]."""
+    position, rotation = np.empty(3), np.empty((3, 3))
+    ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, xdot_d)
+    for i in range(3):
+        for j in range(3):
+            T_ee[i, j] = frames[ee, 3 * i + j]
+        T_ee[i, 3] = sites[ee, i]
+        T_ee[3, i] = 0.0
+        error[i] = position[i] - sites[ee, i]
+    T_ee[3, 3] = 1.0
+    error[3], error[4], error[5] = orientation_error_of(T_ee[:3, :3], rotation)
 
 
 def critical_pair(

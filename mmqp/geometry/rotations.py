@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import numpy.typing as npt
+
+from .._jit import array_in, kernel
 
 
 def rot_z(angle: float) -> np.ndarray:
@@ -33,17 +36,17 @@ def zyz_to_matrix(angles: npt.ArrayLike) -> np.ndarray:
     )
 
 
+@kernel(numba.float64[:, ::1](*[numba.float64] * 6))
 def zyz_matrix_from_trig(
     ca: float, sa: float, cb: float, sb: float, cg: float, sg: float
-) -> np.ndarray:
-    """:func:`zyz_to_matrix` from the cosines and sines of α, β, γ (for callers that need them too)."""
-    return np.array(
-        [
-            [ca * cb * cg - sa * sg, -ca * cb * sg - sa * cg, ca * sb],
-            [sa * cb * cg + ca * sg, -sa * cb * sg + ca * cg, sa * sb],
-            [-sb * cg, sb * sg, cb],
-        ]
-    )
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """:func:`zyz_to_matrix` from the cosines and sines of α, β, γ (for callers that need them
+    too; compiled, also called from the kernels)."""
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = ca * cb * cg - sa * sg, -ca * cb * sg - sa * cg, ca * sb
+    R[1, 0], R[1, 1], R[1, 2] = sa * cb * cg + ca * sg, -sa * cb * sg + ca * cg, sa * sb
+    R[2, 0], R[2, 1], R[2, 2] = -sb * cg, sb * sg, cb
+    return R
 
 
 def matrix_to_zyz(rotation: npt.ArrayLike) -> np.ndarray:
@@ -115,4 +118,21 @@ def orientation_error_rows(
         0.5 * (dot(d2, r1) - dot(d1, r2)),
         0.5 * (dot(d0, r2) - dot(d2, r0)),
         0.5 * (dot(d1, r0) - dot(d0, r1)),
+    )
+
+
+@kernel(numba.types.UniTuple(numba.float64, 3)(array_in(2), array_in(2)))
+def orientation_error_of(
+    R: np.ndarray, R_d: np.ndarray
+) -> tuple[float, float, float]:  # pragma: no cover (compiled)
+    """:func:`orientation_error_rows` of two (3, 3) arrays, compiled (the same expressions:
+    the same bits), for the kernels."""
+
+    def dot(i: int, j: int) -> float:  # (row i of R_d)·(row j of R)
+        return R_d[i, 0] * R[j, 0] + R_d[i, 1] * R[j, 1] + R_d[i, 2] * R[j, 2]
+
+    return (
+        0.5 * (dot(2, 1) - dot(1, 2)),
+        0.5 * (dot(0, 2) - dot(2, 0)),
+        0.5 * (dot(1, 0) - dot(0, 1)),
     )

@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
+from .._jit import array_in, kernel
 from .rotations import zyz_matrix_from_trig
 
 
@@ -52,24 +54,48 @@ def ee_reference(x_start: np.ndarray, x_goal: np.ndarray, t: float, duration: fl
         duration: Duration T in [s].
     """
     s, s_dot = quintic(t, duration)
-    x0, y0, z0, a0, b0, g0 = x_start.tolist()  # six scalars: plain floats are faster
-    x1, y1, z1, a1, b1, g1 = x_goal.tolist()
+    position, rotation, velocity = np.empty(3), np.empty((3, 3)), np.empty(6)
+    ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, velocity)
+    return EEReference(position, rotation, velocity)
+
+
+@kernel(
+    numba.void(
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64[::1],
+        numba.float64[:, ::1],
+        numba.float64[::1],
+    )
+)
+def ee_reference_into(
+    x_start: np.ndarray,
+    x_goal: np.ndarray,
+    s: float,
+    s_dot: float,
+    position: np.ndarray,
+    rotation: np.ndarray,
+    velocity: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """:func:`ee_reference` at the time law's s and ṡ [1/s] (:func:`quintic`), written into
+    ``position`` (3,), ``rotation`` (3, 3) and ``velocity`` (6,) (compiled: also called from
+    the tick's kernels)."""
+    for i in range(3):
+        position[i] = x_start[i] + s * (x_goal[i] - x_start[i])
+        velocity[i] = s_dot * (x_goal[i] - x_start[i])
+    a0, b0, g0 = x_start[3], x_start[4], x_start[5]
+    a1, b1, g1 = x_goal[3], x_goal[4], x_goal[5]
     rate_a, rate_b, rate_g = s_dot * (a1 - a0), s_dot * (b1 - b0), s_dot * (g1 - g0)
     alpha, beta, gamma = a0 + s * (a1 - a0), b0 + s * (b1 - b0), g0 + s * (g1 - g0)
     ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
     cg, sg = math.cos(gamma), math.sin(gamma)
-    rotation = zyz_matrix_from_trig(ca, sa, cb, sb, cg, sg)
+    rotation[:, :] = zyz_matrix_from_trig(ca, sa, cb, sb, cg, sg)
     # Angular velocity ω = E·[α̇, β̇, γ̇] (zyz_rate_matrix), not the angle rates.
-    velocity = [
-        s_dot * (x1 - x0),
-        s_dot * (y1 - y0),
-        s_dot * (z1 - z0),
-        -sa * rate_b + ca * sb * rate_g,
-        ca * rate_b + sa * sb * rate_g,
-        rate_a + cb * rate_g,
-    ]
-    position = [x0 + s * (x1 - x0), y0 + s * (y1 - y0), z0 + s * (z1 - z0)]
-    return EEReference(np.array(position), rotation, np.array(velocity))
+    velocity[3] = -sa * rate_b + ca * sb * rate_g
+    velocity[4] = ca * rate_b + sa * sb * rate_g
+    velocity[5] = rate_a + cb * rate_g
 
 
 class BaseReference(NamedTuple):
