@@ -54,16 +54,20 @@ def matrix_to_zyz(rotation: npt.ArrayLike) -> np.ndarray:
 
     At the singularities β = 0 and β = π only α ± γ is defined; γ is then set to 0.
     """
-    R = np.asarray(rotation, dtype=float)
-    beta = float(np.arctan2(np.hypot(R[0, 2], R[1, 2]), R[2, 2]))
-    if np.hypot(R[0, 2], R[1, 2]) > 1e-9:
-        alpha = float(np.arctan2(R[1, 2], R[0, 2]))
-        gamma = float(np.arctan2(R[2, 1], -R[2, 0]))
-    elif R[2, 2] > 0:  # β = 0: R = Rz(α + γ)
-        alpha, gamma = float(np.arctan2(R[1, 0], R[0, 0])), 0.0
-    else:  # β = π: R = Rz(α − γ)·diag(-1, 1, -1)
-        alpha, gamma = float(np.arctan2(-R[1, 0], -R[0, 0])), 0.0
-    return np.array([alpha, beta, gamma])
+    return np.array(zyz_angles(np.asarray(rotation, dtype=float)))
+
+
+@kernel(numba.types.UniTuple(numba.float64, 3)(array_in(2)))
+def zyz_angles(R: np.ndarray) -> tuple[float, float, float]:  # pragma: no cover (compiled)
+    """:func:`matrix_to_zyz` of a (3, 3) float array as three floats (compiled: libm's atan2
+    and hypot, as numpy's)."""
+    planar = math.hypot(R[0, 2], R[1, 2])
+    beta = math.atan2(planar, R[2, 2])
+    if planar > 1e-9:
+        return math.atan2(R[1, 2], R[0, 2]), beta, math.atan2(R[2, 1], -R[2, 0])
+    if R[2, 2] > 0:  # β = 0: R = Rz(α + γ)
+        return math.atan2(R[1, 0], R[0, 0]), beta, 0.0
+    return math.atan2(-R[1, 0], -R[0, 0]), beta, 0.0  # β = π: R = Rz(α − γ)·diag(-1, 1, -1)
 
 
 def zyz_rate_matrix(angles: npt.ArrayLike) -> np.ndarray:
@@ -75,8 +79,16 @@ def zyz_rate_matrix(angles: npt.ArrayLike) -> np.ndarray:
 
 def pose_to_vector(T_world_frame: npt.ArrayLike) -> np.ndarray:
     """``[x, y, z, α, β, γ]`` (m, rad; ZYZ) of a 4×4 homogeneous transform."""
-    T = np.asarray(T_world_frame, dtype=float)
-    return np.concatenate([T[:3, 3], matrix_to_zyz(T[:3, :3])])
+    return _pose_to_vector(np.asarray(T_world_frame, dtype=float))
+
+
+@kernel(numba.float64[::1](array_in(2)))
+def _pose_to_vector(T: np.ndarray) -> np.ndarray:  # pragma: no cover (compiled)
+    """:func:`pose_to_vector` of a float array, in one compiled call."""
+    vector = np.empty(6)
+    vector[0], vector[1], vector[2] = T[0, 3], T[1, 3], T[2, 3]
+    vector[3], vector[4], vector[5] = zyz_angles(T[:3, :3])
+    return vector
 
 
 def vector_to_pose(x: npt.ArrayLike) -> np.ndarray:
