@@ -12,7 +12,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from ..geometry.distances import PartDistances, distances_to_parts, nearest_to_point
+from ..geometry.distances import PartDistances, _part_distances, nearest_to_point
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -317,14 +317,69 @@ def obstacle_distances(
     radius: np.ndarray | None = None,
 ) -> PartDistances:
     """The distances of one tick, computed once for the critical pair and the dampers (to the
-    obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off)."""
-    sees = footprint_sees(obstacles, robot.base.height, zone, radius)
-    outline = robot.outline_edges(params.pointed, params.alpha_mp)
-    if not sees.any():
-        outline = outline[:0]  # no footprint columns at all
+    obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off): the
+    footprint's columns for the obstacles it sees (:func:`footprint_sees`), none if it sees
+    none (one compiled call)."""
     x, y, theta = q[:3].tolist()
-    sites = robot.site_positions_view(q)
-    return distances_to_parts(obstacles, sites, robot.segment_sites, outline, x, y, theta, sees)
+    distance, closest, inside, nearest, nearest_distance = _obstacle_distances(
+        obstacles,
+        _NO_RADIUS if radius is None else radius,
+        robot.site_positions_view(q),
+        robot.segment_sites,
+        robot.outline_edges(params.pointed, params.alpha_mp),
+        x,
+        y,
+        theta,
+        robot.base.height,
+        zone == 1,
+    )
+    n_seg = len(robot.segment_sites)
+    return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
+
+
+_NO_RADIUS = np.zeros(0)  # points
+_NO_RADIUS.setflags(write=False)
+
+
+@kernel(
+    numba.types.Tuple(
+        (numba.float64[:, :], numba.float64[:, :, :], numba.boolean[:], numba.int64, numba.float64)
+    )(
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2, numba.int64),
+        array_in(3),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.boolean,
+    ),
+)
+def _obstacle_distances(
+    obstacles: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    height: float,
+    zone1: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
+    """:func:`obstacle_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty:
+    points) and :func:`~mmqp.geometry.distances.distances_to_parts`, compiled."""
+    n = obstacles.shape[0]
+    sees = np.empty(n, np.bool_)
+    seen = False
+    for o in range(n):
+        bottom = obstacles[o, 2] if radius.size == 0 else obstacles[o, 2] - radius[o]
+        sees[o] = zone1 or bottom < height
+        seen = seen or sees[o]
+    edges = outline if seen else outline[:0]  # no footprint columns at all
+    return _part_distances(obstacles, sites, segment_sites, edges, x, y, theta, sees)
 
 
 def nearest_obstacle(
