@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 from tqdm import tqdm
 
@@ -220,6 +221,7 @@ def simulate(
         cmd = controller.step(q, t, obstacles, velocities, points, radius, points_velocity)
         tick_us = (time.perf_counter() - start) * 1e6
         sit = cmd.info["situation"]
+        critical = sit.critical  # the closed form's critical pair, logged for every solver
         margins, r_mins = surroundings_columns(sit, n_given, scenario.has_surroundings)
         log.record(
             k,
@@ -228,18 +230,18 @@ def simulate(
             u=cmd.u,
             ee_pose=pose_to_vector(sit.T_ee),
             base_pose=q[:3],
-            min_distance=sit.distance,
-            ee_distance=sit.distance_ee,
-            r_min=sit.radii.r_min,
-            r=sit.radii.r,
-            r_m=sit.radii.r_m,
-            a_v=sit.a_v,
-            a_h=sit.a_h,
-            a_e=sit.a_e,
+            min_distance=critical.distance,
+            ee_distance=critical.distance_ee,
+            r_min=critical.radii.r_min,
+            r=critical.radii.r,
+            r_m=critical.radii.r_m,
+            a_v=critical.a_v,
+            a_h=critical.a_h,
+            a_e=critical.a_e,
             zone=sit.zone,
             status=cmd.status.code,
             obstacles=obstacles,
-            p_r=sit.p_r,
+            p_r=critical.p_r,
             ee_velocity=sit.jac_ee @ cmd.u,
             tick_us=tick_us,
             lateral_residual=cmd.residuals.lateral,
@@ -284,10 +286,14 @@ def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
         pairs = SelfCollisionLimit(robot.model, np.ones(robot.nu), UR10_SELF_PAIRS, 0.05, 1e3)
     except KeyError:  # UnknownNameError: another robot
         return float("inf")
+    # The geoms' poses alone (mj_kinematics), in an MjData of its own: the log's q are the
+    # run's own, finite, and the robot's kinematics stay where the run left them.
+    model, data = robot.model, mujoco.MjData(robot.model)
     least = np.inf
     for q in q_log:
-        robot.update(q)
-        least = min(least, float(pairs.distances(robot.model, robot.data).min()))
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        least = min(least, float(pairs.distances(model, data).min()))
     return float(least)
 
 
