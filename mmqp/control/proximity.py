@@ -165,7 +165,9 @@ def ee_pairs(
     [m], r_min from the speed at which the obstacle closes in on the end effector under
     ``u_prev`` (``jac_ee`` (6, nu) its Jacobian in u), no lower than ``r_min_floor`` (n,)."""
     floor = _NO_EE_FLOOR if r_min_floor is None else r_min_floor
-    return _ee_pairs(
+    n = len(obstacles)
+    distance, normal, radii = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+    _ee_pairs(
         p_ee,
         jac_ee,
         u_prev,
@@ -176,7 +178,11 @@ def ee_pairs(
         params.v_inf,
         params.v_sup,
         floor,
+        distance,
+        normal,
+        radii,
     )
+    return distance, normal, radii
 
 
 @kernel(
@@ -419,7 +425,7 @@ def _proximity(
 
 
 @kernel(
-    numba.types.Tuple((numba.float64[:], numba.float64[:, :], numba.float64[:, :]))(
+    numba.void(
         array_in(1),
         array_in(2),
         array_in(1),
@@ -430,6 +436,9 @@ def _proximity(
         numba.float64,
         numba.float64,
         array_in(1),
+        numba.float64[::1],
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
     ),
 )
 def _ee_pairs(
@@ -443,14 +452,17 @@ def _ee_pairs(
     v_inf: float,
     v_sup: float,
     floor: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
-    """:func:`ee_pairs`."""
+    distance: np.ndarray,
+    normal: np.ndarray,
+    radii: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """:func:`ee_pairs`, written into ``distance`` (n,), ``normal`` and ``radii`` (n, 3) (a
+    kernel's returned array costs more than one made before the call)."""
     n, nu = obstacles.shape[0], u_prev.shape[0]
     velocity = np.zeros(3)  # the end effector's under u_prev
     for i in range(3):
         for k in range(nu):
             velocity[i] += jac_ee[i, k] * u_prev[k]
-    distance, normal, radii = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
     for o in range(n):
         gx, gy, gz = p_ee[0] - obstacles[o, 0], p_ee[1] - obstacles[o, 1], p_ee[2] - obstacles[o, 2]
         d = np.sqrt(gx * gx + gy * gy + gz * gz)
@@ -468,4 +480,3 @@ def _ee_pairs(
             r_min = max(r_min, floor[o])
         r = r_min * (4.0 / 3.0)
         radii[o, 0], radii[o, 1], radii[o, 2] = r_min, 0.5 * (r_min + r), r
-    return distance, normal, radii
