@@ -377,12 +377,12 @@ class Robot(ReadOnlyViews):
 
     def outline_edges(self, pointed: bool = True, alpha_mp: float = 40.0 * _DEG) -> np.ndarray:
         """(4 or 5, 2, 2) the safety polygon's edges in the base frame (read-only, cached)."""
-        key = (bool(pointed), float(alpha_mp))
-        if key not in self._outlines:  # validated once per shape, then reused every tick
+        edges = self._outlines.get((pointed, alpha_mp))  # (True, 0.7) is (1, np.float64(0.7))
+        if edges is None:  # validated once per shape, then reused every tick
             edges = polygon_edges(self.base.outline(pointed, alpha_mp))
             edges.setflags(write=False)
-            self._outlines[key] = edges
-        return self._outlines[key]
+            self._outlines[(bool(pointed), float(alpha_mp))] = edges
+        return edges
 
     def integrate(
         self, q: npt.ArrayLike, u: npt.ArrayLike, dt: float, check: bool = True
