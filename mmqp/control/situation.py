@@ -12,7 +12,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from ..geometry.distances import PartDistances, _part_distances, nearest_to_point
+from ..geometry.distances import PartDistances, _part_distances
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -570,7 +570,8 @@ def critical_pair(
     robot: Robot, params: Params, q: np.ndarray, p_ee: np.ndarray, sit: Situation
 ) -> CriticalPair:
     """The closed form's :class:`CriticalPair` of a tick at ``q`` (end effector at ``p_ee``)
-    with ``sit``'s zone, obstacles, their velocities and radii, and the end effector's pairs."""
+    with ``sit``'s zone, obstacles, their velocities and radii, and the end effector's pairs
+    (``ee_distance``, ``ee_normal``: its nearest obstacle)."""
     obstacles, radius = sit.obstacles, sit.obstacle_radius
     if not len(obstacles):
         radii = safety_radii(0.0, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
@@ -587,11 +588,10 @@ def critical_pair(
     )
     velocity = sit.velocities[index]
     v_obs = math.sqrt(float(velocity @ velocity))
-    if radius is None:
-        d_ee, d_hat_ee = nearest_to_point(p_ee, obstacles)
-    else:
-        k = int(np.argmin(sit.ee_distance))
-        d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
+    # The end effector's nearest obstacle, from the tick's pairs (the first on a tie; the
+    # distances to the centres or, for spheres, to the surfaces).
+    k = int(np.argmin(sit.ee_distance))
+    d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
         d, p_r, unit(p_r - p_o), on_base, body_id, d_ee, d_hat_ee, radii,
