@@ -109,7 +109,10 @@ def proximity(
     x, y, theta = q[:3].tolist()
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
     sites, _, cdof, com = robot.kinematics_views(q)
-    fields, vectors, rows, rows_q, worst = _proximity(
+    n, m, (nv, nu) = len(obstacles), len(robot.part_body_ids), S.shape
+    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
+    rows, rows_q = np.empty((n, m, nu)), np.empty((n, m, nv))
+    _proximity(
         obstacles,
         velocities,
         sites,
@@ -131,6 +134,11 @@ def proximity(
         params.v_inf,
         params.v_sup,
         floor,
+        fields,
+        vectors,
+        rows,
+        rows_q,
+        worst,
     )
     distance, r_min, r_m, r, closing, deceleration = fields
     pairs = Proximity(
@@ -189,11 +197,9 @@ def ee_pairs(
     numba.types.Tuple(
         (
             numba.float64[:, :, :],
-            numba.float64[:, :, :],
             numba.float64[:, :],
             numba.float64[:, :],
             numba.float64[:, :],
-            numba.float64[:, :, :],
         )
     )(
         array_in(3),
@@ -211,6 +217,8 @@ def ee_pairs(
         numba.float64,
         numba.float64,
         numba.float64,
+        numba.float64[:, :, ::1],
+        numba.float64[:, :, ::1],
     ),
 )
 def _pair_rows(
@@ -229,9 +237,11 @@ def _pair_rows(
     r_sup: float,
     v_inf: float,
     v_sup: float,
+    rows: np.ndarray,
+    rows_q: np.ndarray,
 ) -> tuple[np.ndarray, ...]:  # pragma: no cover
-    """Per pair: the rows n̂ᵀJ_P S, the normal, r_min, the closing speed, the deceleration and
-    the rows n̂ᵀJ_P in q̇.
+    """Per pair: the normal, r_min, the closing speed and the deceleration; the rows n̂ᵀJ_P S
+    and n̂ᵀJ_P in q̇ written into ``rows`` (n, m, nu) and ``rows_q`` (n, m, nv).
 
     The last part is the base (its normal given); the others' normals point from the obstacle
     to P (+z where they coincide). J_P as MuJoCo's ``mj_jac`` builds it: column d of a dof
@@ -241,8 +251,6 @@ def _pair_rows(
     """
     n, m = point.shape[0], point.shape[1]
     nv, nu = S.shape[0], S.shape[1]
-    rows = np.empty((n, m, nu))
-    rows_q = np.empty((n, m, nv))
     normal = np.empty((n, m, 3))
     r_min = np.empty((n, m))
     closing = np.empty((n, m))
@@ -306,19 +314,11 @@ def _pair_rows(
             r_min[o, j] = r_inf + ratio * (r_sup - r_inf)
             closing[o, j] = feed - rate
             decel[o, j] = dec
-    return rows, normal, r_min, closing, decel, rows_q
+    return normal, r_min, closing, decel
 
 
 @kernel(
-    numba.types.Tuple(
-        (
-            numba.float64[:, :, ::1],
-            numba.float64[:, :, :, ::1],
-            numba.float64[:, :, :],
-            numba.float64[:, :, :],
-            numba.float64[:, ::1],
-        )
-    )(
+    numba.void(
         array_in(2),
         array_in(2),
         array_in(2),
@@ -340,6 +340,11 @@ def _pair_rows(
         numba.float64,
         numba.float64,
         array_in(2),
+        numba.float64[:, :, ::1],
+        numba.float64[:, :, :, ::1],
+        numba.float64[:, :, ::1],
+        numba.float64[:, :, ::1],
+        numba.float64[:, ::1],
     ),
 )
 def _proximity(
@@ -364,12 +369,18 @@ def _proximity(
     v_inf: float,
     v_sup: float,
     floor: np.ndarray,
-) -> tuple[np.ndarray, ...]:  # pragma: no cover (compiled)
+    fields: np.ndarray,
+    vectors: np.ndarray,
+    rows: np.ndarray,
+    rows_q: np.ndarray,
+    worst: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
     """The fields of :class:`Proximity` in one call: the segments' and the base's distances,
     each pair's rows (:func:`_pair_rows`) and its radii, r_min no lower than ``floor`` where
-    ``floor`` has the pairs' shape. Packed in five arrays (each array a compiled kernel returns
-    costs half a µs): (6, n, m) distance, r_min, r_m, r, closing, deceleration; (2, n, m, 3)
-    point, normal; rows; rows_q; (2, n) worst_distance, worst_r_min."""
+    ``floor`` has the pairs' shape. Written, packed, into five arrays made before the call (an
+    array a compiled kernel returns costs more): (6, n, m) ``fields`` distance, r_min, r_m, r,
+    closing, deceleration; (2, n, m, 3) ``vectors`` point, normal; ``rows``; ``rows_q``;
+    (2, n) ``worst`` worst_distance, worst_r_min."""
     n = obstacles.shape[0]
     seg = _part_distances(
         obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_)
@@ -379,15 +390,14 @@ def _proximity(
     )
     n_seg = segment_sites.shape[0]
     m = n_seg + 1
-    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
-    distance, point = fields[0], vectors[0]  # written in place, returned packed
+    distance, point = fields[0], vectors[0]  # written in place
     for o in range(n):
         for j in range(n_seg):
             distance[o, j] = seg[0][o, j]
             point[o, j] = seg[1][o, j]
         distance[o, n_seg] = base_distance[o]
         point[o, n_seg] = base_closest[o]
-    rows, normal, r_min, closing, decel, rows_q = _pair_rows(
+    normal, r_min, closing, decel = _pair_rows(
         point,
         obstacles,
         base_normal,
@@ -403,6 +413,8 @@ def _proximity(
         r_sup,
         v_inf,
         v_sup,
+        rows,
+        rows_q,
     )
     if floor.shape[0] == n and floor.shape[1] == m:
         for o in range(n):
@@ -421,7 +433,6 @@ def _proximity(
             if j > 0 and distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
                 k = j
         worst[0, o], worst[1, o] = distance[o, k], r_min[o, k]
-    return fields, vectors, rows, rows_q, worst
 
 
 @kernel(
