@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .._jit import array_in, kernel
-from ..errors import InvalidInputError, as_points, check_positive
+from ..errors import InvalidInputError, all_finite, as_points, check_positive
 from ..geometry.cloud import nearest_cloud_points, voxel_downsample
 from ..params import Params
 from ..robot import Robot
@@ -171,7 +171,7 @@ def check_radius(radius: npt.ArrayLike, n: int) -> np.ndarray:
         raise InvalidInputError(
             f"obstacles_radius must have one radius per obstacle ({n}), got shape {array.shape}"
         )
-    if not np.all(np.isfinite(array)) or np.any(array < 0.0):
+    if not all_finite(array) or (array < 0.0).any():
         raise InvalidInputError(f"obstacles_radius must be finite and >= 0 m, got {array}")
     return array
 
