@@ -377,7 +377,8 @@ class Robot(ReadOnlyViews):
 
     def outline_edges(self, pointed: bool = True, alpha_mp: float = 40.0 * _DEG) -> np.ndarray:
         """(4 or 5, 2, 2) the safety polygon's edges in the base frame (read-only, cached)."""
-        edges = self._outlines.get((pointed, alpha_mp))  # (True, 0.7) is (1, np.float64(0.7))
+        # Equal keys find each other: (1, np.float64(0.7)) finds the (True, 0.7) stored.
+        edges = self._outlines.get((pointed, alpha_mp))
         if edges is None:  # validated once per shape, then reused every tick
             edges = polygon_edges(self.base.outline(pointed, alpha_mp))
             edges.setflags(write=False)

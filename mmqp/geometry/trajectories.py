@@ -54,6 +54,7 @@ def ee_reference(x_start: np.ndarray, x_goal: np.ndarray, t: float, duration: fl
         duration: Duration T in [s].
     """
     s, s_dot = quintic(t, duration)
+    x_start, x_goal = np.asarray(x_start, dtype=float), np.asarray(x_goal, dtype=float)
     position, rotation, velocity = np.empty(3), np.empty((3, 3)), np.empty(6)
     ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, velocity)
     return EEReference(position, rotation, velocity)
@@ -81,7 +82,13 @@ def ee_reference_into(
 ) -> None:  # pragma: no cover (compiled)
     """:func:`ee_reference` at the time law's s and ṡ [1/s] (:func:`quintic`), written into
     ``position`` (3,), ``rotation`` (3, 3) and ``velocity`` (6,) (compiled: also called from
-    the tick's kernels)."""
+    the tick's kernels).
+
+    Raises:
+        ValueError: a pose that is not of shape (6,).
+    """
+    if x_start.shape[0] != 6 or x_goal.shape[0] != 6:
+        raise ValueError("the start and goal poses must have shape (6,)")
     for i in range(3):
         position[i] = x_start[i] + s * (x_goal[i] - x_start[i])
         velocity[i] = s_dot * (x_goal[i] - x_start[i])
