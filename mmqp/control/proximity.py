@@ -108,18 +108,23 @@ def proximity(
     """
     x, y, theta = q[:3].tolist()
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
-    fields, vectors, rows, rows_q, worst = _proximity(
+    sites, _, cdof, com = robot.kinematics_views(q)
+    n, m, (nv, nu) = len(obstacles), len(robot.part_body_ids), S.shape
+    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
+    rows, rows_q = np.empty((n, m, nu)), np.empty((n, m, nv))
+    _proximity(
         obstacles,
         velocities,
-        robot.site_positions_view(q),
+        sites,
         robot.segment_sites,
         robot.outline_edges(params.pointed, params.alpha_mp),
         x,
         y,
         theta,
         robot.base.height,
-        robot.data.cdof,
-        robot.data.subtree_com[robot.part_roots],
+        cdof,
+        com,
+        robot.part_roots,
         robot.part_dofs,
         S,
         u_prev,
@@ -129,6 +134,11 @@ def proximity(
         params.v_inf,
         params.v_sup,
         floor,
+        fields,
+        vectors,
+        rows,
+        rows_q,
+        worst,
     )
     distance, r_min, r_m, r, closing, deceleration = fields
     pairs = Proximity(
@@ -163,7 +173,9 @@ def ee_pairs(
     [m], r_min from the speed at which the obstacle closes in on the end effector under
     ``u_prev`` (``jac_ee`` (6, nu) its Jacobian in u), no lower than ``r_min_floor`` (n,)."""
     floor = _NO_EE_FLOOR if r_min_floor is None else r_min_floor
-    return _ee_pairs(
+    n = len(obstacles)
+    distance, normal, radii = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+    _ee_pairs(
         p_ee,
         jac_ee,
         u_prev,
@@ -174,18 +186,20 @@ def ee_pairs(
         params.v_inf,
         params.v_sup,
         floor,
+        distance,
+        normal,
+        radii,
     )
+    return distance, normal, radii
 
 
 @kernel(
     numba.types.Tuple(
         (
             numba.float64[:, :, :],
-            numba.float64[:, :, :],
             numba.float64[:, :],
             numba.float64[:, :],
             numba.float64[:, :],
-            numba.float64[:, :, :],
         )
     )(
         array_in(3),
@@ -193,6 +207,7 @@ def ee_pairs(
         array_in(2),
         array_in(2),
         array_in(2),
+        array_in(1, numba.int64),
         array_in(2, numba.boolean),
         array_in(2),
         array_in(1),
@@ -202,6 +217,8 @@ def ee_pairs(
         numba.float64,
         numba.float64,
         numba.float64,
+        numba.float64[:, :, ::1],
+        numba.float64[:, :, ::1],
     ),
 )
 def _pair_rows(
@@ -209,7 +226,8 @@ def _pair_rows(
     obstacles: np.ndarray,
     base_normal: np.ndarray,
     cdof: np.ndarray,
-    root_com: np.ndarray,
+    com: np.ndarray,
+    roots: np.ndarray,
     dofs: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
@@ -219,19 +237,20 @@ def _pair_rows(
     r_sup: float,
     v_inf: float,
     v_sup: float,
+    rows: np.ndarray,
+    rows_q: np.ndarray,
 ) -> tuple[np.ndarray, ...]:  # pragma: no cover
-    """Per pair: the rows n̂ᵀJ_P S, the normal, r_min, the closing speed, the deceleration and
-    the rows n̂ᵀJ_P in q̇.
+    """Per pair: the normal, r_min, the closing speed and the deceleration; the rows n̂ᵀJ_P S
+    and n̂ᵀJ_P in q̇ written into ``rows`` (n, m, nu) and ``rows_q`` (n, m, nv).
 
     The last part is the base (its normal given); the others' normals point from the obstacle
     to P (+z where they coincide). J_P as MuJoCo's ``mj_jac`` builds it: column d of a dof
     that moves part j (``dofs[j, d]``) is ``cdof_lin,d + cdof_rot,d × (P − c_j)``, c_j the
-    centre of mass of the part's kinematic tree (``root_com[j]``), from MuJoCo's ``cdof``.
+    centre of mass of the part's kinematic tree (``com[roots[j]]``, MuJoCo's ``subtree_com`` of
+    its root body), from MuJoCo's ``cdof``.
     """
     n, m = point.shape[0], point.shape[1]
     nv, nu = S.shape[0], S.shape[1]
-    rows = np.empty((n, m, nu))
-    rows_q = np.empty((n, m, nv))
     normal = np.empty((n, m, 3))
     r_min = np.empty((n, m))
     closing = np.empty((n, m))
@@ -262,9 +281,10 @@ def _pair_rows(
                     nrm[0], nrm[1], nrm[2] = gx / g, gy / g, gz / g
                 else:
                     nrm[0], nrm[1], nrm[2] = 0.0, 0.0, 1.0
-            lx = point[o, j, 0] - root_com[j, 0]
-            ly = point[o, j, 1] - root_com[j, 1]
-            lz = point[o, j, 2] - root_com[j, 2]
+            root = roots[j]
+            lx = point[o, j, 0] - com[root, 0]
+            ly = point[o, j, 1] - com[root, 1]
+            lz = point[o, j, 2] - com[root, 2]
             for i in range(3):
                 normal[o, j, i] = nrm[i]
             cr[0] = ly * nrm[2] - lz * nrm[1]  # (P − c_j) × n̂
@@ -294,19 +314,11 @@ def _pair_rows(
             r_min[o, j] = r_inf + ratio * (r_sup - r_inf)
             closing[o, j] = feed - rate
             decel[o, j] = dec
-    return rows, normal, r_min, closing, decel, rows_q
+    return normal, r_min, closing, decel
 
 
 @kernel(
-    numba.types.Tuple(
-        (
-            numba.float64[:, :, ::1],
-            numba.float64[:, :, :, ::1],
-            numba.float64[:, :, :],
-            numba.float64[:, :, :],
-            numba.float64[:, ::1],
-        )
-    )(
+    numba.void(
         array_in(2),
         array_in(2),
         array_in(2),
@@ -318,6 +330,7 @@ def _pair_rows(
         numba.float64,
         array_in(2),
         array_in(2),
+        array_in(1, numba.int64),
         array_in(2, numba.boolean),
         array_in(2),
         array_in(1),
@@ -327,6 +340,11 @@ def _pair_rows(
         numba.float64,
         numba.float64,
         array_in(2),
+        numba.float64[:, :, ::1],
+        numba.float64[:, :, :, ::1],
+        numba.float64[:, :, ::1],
+        numba.float64[:, :, ::1],
+        numba.float64[:, ::1],
     ),
 )
 def _proximity(
@@ -340,7 +358,8 @@ def _proximity(
     theta: float,
     height: float,
     cdof: np.ndarray,
-    root_com: np.ndarray,
+    com: np.ndarray,
+    roots: np.ndarray,
     dofs: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
@@ -350,12 +369,18 @@ def _proximity(
     v_inf: float,
     v_sup: float,
     floor: np.ndarray,
-) -> tuple[np.ndarray, ...]:  # pragma: no cover (compiled)
+    fields: np.ndarray,
+    vectors: np.ndarray,
+    rows: np.ndarray,
+    rows_q: np.ndarray,
+    worst: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
     """The fields of :class:`Proximity` in one call: the segments' and the base's distances,
     each pair's rows (:func:`_pair_rows`) and its radii, r_min no lower than ``floor`` where
-    ``floor`` has the pairs' shape. Packed in five arrays (each array a compiled kernel returns
-    costs half a µs): (6, n, m) distance, r_min, r_m, r, closing, deceleration; (2, n, m, 3)
-    point, normal; rows; rows_q; (2, n) worst_distance, worst_r_min."""
+    ``floor`` has the pairs' shape. Written, packed, into five arrays made before the call (an
+    array a compiled kernel returns costs more): (6, n, m) ``fields`` distance, r_min, r_m, r,
+    closing, deceleration; (2, n, m, 3) ``vectors`` point, normal; ``rows``; ``rows_q``;
+    (2, n) ``worst`` worst_distance, worst_r_min."""
     n = obstacles.shape[0]
     seg = _part_distances(
         obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_)
@@ -365,20 +390,20 @@ def _proximity(
     )
     n_seg = segment_sites.shape[0]
     m = n_seg + 1
-    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
-    distance, point = fields[0], vectors[0]  # written in place, returned packed
+    distance, point = fields[0], vectors[0]  # written in place
     for o in range(n):
         for j in range(n_seg):
             distance[o, j] = seg[0][o, j]
             point[o, j] = seg[1][o, j]
         distance[o, n_seg] = base_distance[o]
         point[o, n_seg] = base_closest[o]
-    rows, normal, r_min, closing, decel, rows_q = _pair_rows(
+    normal, r_min, closing, decel = _pair_rows(
         point,
         obstacles,
         base_normal,
         cdof,
-        root_com,
+        com,
+        roots,
         dofs,
         S,
         u_prev,
@@ -388,6 +413,8 @@ def _proximity(
         r_sup,
         v_inf,
         v_sup,
+        rows,
+        rows_q,
     )
     if floor.shape[0] == n and floor.shape[1] == m:
         for o in range(n):
@@ -406,11 +433,10 @@ def _proximity(
             if j > 0 and distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
                 k = j
         worst[0, o], worst[1, o] = distance[o, k], r_min[o, k]
-    return fields, vectors, rows, rows_q, worst
 
 
 @kernel(
-    numba.types.Tuple((numba.float64[:], numba.float64[:, :], numba.float64[:, :]))(
+    numba.void(
         array_in(1),
         array_in(2),
         array_in(1),
@@ -421,6 +447,9 @@ def _proximity(
         numba.float64,
         numba.float64,
         array_in(1),
+        numba.float64[::1],
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
     ),
 )
 def _ee_pairs(
@@ -434,14 +463,17 @@ def _ee_pairs(
     v_inf: float,
     v_sup: float,
     floor: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
-    """:func:`ee_pairs`."""
+    distance: np.ndarray,
+    normal: np.ndarray,
+    radii: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """:func:`ee_pairs`, written into ``distance`` (n,), ``normal`` and ``radii`` (n, 3) (a
+    kernel's returned array costs more than one made before the call)."""
     n, nu = obstacles.shape[0], u_prev.shape[0]
     velocity = np.zeros(3)  # the end effector's under u_prev
     for i in range(3):
         for k in range(nu):
             velocity[i] += jac_ee[i, k] * u_prev[k]
-    distance, normal, radii = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
     for o in range(n):
         gx, gy, gz = p_ee[0] - obstacles[o, 0], p_ee[1] - obstacles[o, 1], p_ee[2] - obstacles[o, 2]
         d = np.sqrt(gx * gx + gy * gy + gz * gz)
@@ -459,4 +491,3 @@ def _ee_pairs(
             r_min = max(r_min, floor[o])
         r = r_min * (4.0 / 3.0)
         radii[o, 0], radii[o, 1], radii[o, 2] = r_min, 0.5 * (r_min + r), r
-    return distance, normal, radii

@@ -8,9 +8,11 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
-from ..geometry.distances import PartDistances, distances_to_parts, nearest_to_point
+from .._jit import array_in, kernel
+from ..geometry.distances import PartDistances, _part_distances
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -18,9 +20,16 @@ from ..geometry.gains import (
     gain_repulsion,
     safety_radii,
 )
-from ..geometry.rotations import orientation_error_rows
+from ..geometry.rotations import orientation_error_of
 from ..geometry.spheres import with_radius
-from ..geometry.trajectories import BaseReference, EEReference, base_reference, ee_reference
+from ..geometry.trajectories import (
+    BaseReference,
+    EEReference,
+    base_reference,
+    ee_reference,
+    ee_reference_into,
+    quintic,
+)
 from ..params import Params
 from ..robot import Robot
 from .proximity import Proximity, ee_pairs, proximity
@@ -308,14 +317,69 @@ def obstacle_distances(
     radius: np.ndarray | None = None,
 ) -> PartDistances:
     """The distances of one tick, computed once for the critical pair and the dampers (to the
-    obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off)."""
-    sees = footprint_sees(obstacles, robot.base.height, zone, radius)
-    outline = robot.outline_edges(params.pointed, params.alpha_mp)
-    if not sees.any():
-        outline = outline[:0]  # no footprint columns at all
+    obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off): the
+    footprint's columns for the obstacles it sees (:func:`footprint_sees`), none if it sees
+    none (one compiled call)."""
     x, y, theta = q[:3].tolist()
-    sites = robot.site_positions_view(q)
-    return distances_to_parts(obstacles, sites, robot.segment_sites, outline, x, y, theta, sees)
+    distance, closest, inside, nearest, nearest_distance = _obstacle_distances(
+        obstacles,
+        _NO_RADIUS if radius is None else radius,
+        robot.site_positions_view(q),
+        robot.segment_sites,
+        robot.outline_edges(params.pointed, params.alpha_mp),
+        x,
+        y,
+        theta,
+        robot.base.height,
+        zone == 1,
+    )
+    n_seg = len(robot.segment_sites)
+    return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
+
+
+_NO_RADIUS = np.zeros(0)  # points
+_NO_RADIUS.setflags(write=False)
+
+
+@kernel(
+    numba.types.Tuple(
+        (numba.float64[:, :], numba.float64[:, :, :], numba.boolean[:], numba.int64, numba.float64)
+    )(
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2, numba.int64),
+        array_in(3),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.boolean,
+    ),
+)
+def _obstacle_distances(
+    obstacles: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    height: float,
+    zone1: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
+    """:func:`obstacle_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty:
+    points) and :func:`~mmqp.geometry.distances.distances_to_parts`, compiled."""
+    n = obstacles.shape[0]
+    sees = np.empty(n, np.bool_)
+    seen = False
+    for o in range(n):
+        bottom = obstacles[o, 2] if radius.size == 0 else obstacles[o, 2] - radius[o]
+        sees[o] = zone1 or bottom < height
+        seen = seen or sees[o]
+    edges = outline if seen else outline[:0]  # no footprint columns at all
+    return _part_distances(obstacles, sites, segment_sites, edges, x, y, theta, sees)
 
 
 def nearest_obstacle(
@@ -381,17 +445,27 @@ def observe(
             points if omitted.
     """
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
-    T_ee = robot.ee_pose(q)
+    sites, frames, _, _ = robot.kinematics_views(q)
+    s, s_dot = quintic(t, reference.duration)
+    T_ee, error, xdot_d = np.empty((4, 4)), np.empty(6), np.empty(6)
+    _ee_terms(
+        sites,
+        frames,
+        robot.ee_site_id,
+        reference.ee_start,
+        reference.ee_target,
+        s,
+        s_dot,
+        T_ee,
+        error,
+        xdot_d,
+    )
     p_ee = T_ee[:3, 3]
-    ref = reference.ee(t)
-    x, y, z = p_ee.tolist()  # the handful of scalars below: plain floats are cheaper
+    x, y = p_ee[:2].tolist()  # the handful of scalars below: plain floats are cheaper
     x_t, y_t = reference.ee_target[:2].tolist()
     planar = math.hypot(x_t - x, y_t - y)
     zone = zone_of(planar, params)
     blend_base, blend_priority = zone_blend(planar, params)
-    x_d, y_d, z_d = ref.position.tolist()
-    rotation_error = orientation_error_rows(T_ee[:3, :3].tolist(), ref.rotation.tolist())
-    error = np.array([x_d - x, y_d - y, z_d - z, *rotation_error])
     jac_ee = robot.ee_jacobian(q)
     if len(obstacles):
         pairs = proximity(
@@ -424,7 +498,7 @@ def observe(
         zone=zone,
         weights=zone_weights(zone, robot.n_arm, params),
         T_ee=T_ee,
-        xdot_d=ref.velocity,
+        xdot_d=xdot_d,
         error=error,
         jac_ee=jac_ee,
         base_ref=(
@@ -450,11 +524,54 @@ def observe(
     )
 
 
+@kernel(
+    numba.void(
+        array_in(2),
+        array_in(2),
+        numba.int64,
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64[:, ::1],
+        numba.float64[::1],
+        numba.float64[::1],
+    )
+)
+def _ee_terms(
+    sites: np.ndarray,
+    frames: np.ndarray,
+    ee: int,
+    x_start: np.ndarray,
+    x_goal: np.ndarray,
+    s: float,
+    s_dot: float,
+    T_ee: np.ndarray,
+    error: np.ndarray,
+    xdot_d: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """The end effector's share of a tick, written in place: its pose ``T_ee`` (4, 4) (row
+    ``ee`` of MuJoCo's ``site_xpos`` and ``site_xmat``), the reference twist ``xdot_d`` (6,)
+    (:func:`~mmqp.geometry.trajectories.ee_reference` at the time law's s, ṡ) and the pose
+    error ``error`` (6,) of Eq. (18) in [m, rad]."""
+    position, rotation = np.empty(3), np.empty((3, 3))
+    ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, xdot_d)
+    for i in range(3):
+        for j in range(3):
+            T_ee[i, j] = frames[ee, 3 * i + j]
+        T_ee[i, 3] = sites[ee, i]
+        T_ee[3, i] = 0.0
+        error[i] = position[i] - sites[ee, i]
+    T_ee[3, 3] = 1.0
+    error[3], error[4], error[5] = orientation_error_of(T_ee[:3, :3], rotation)
+
+
 def critical_pair(
     robot: Robot, params: Params, q: np.ndarray, p_ee: np.ndarray, sit: Situation
 ) -> CriticalPair:
     """The closed form's :class:`CriticalPair` of a tick at ``q`` (end effector at ``p_ee``)
-    with ``sit``'s zone, obstacles, their velocities and radii, and the end effector's pairs."""
+    with ``sit``'s zone, obstacles, their velocities and radii, and the end effector's pairs
+    (``ee_distance``, ``ee_normal``: its nearest obstacle)."""
     obstacles, radius = sit.obstacles, sit.obstacle_radius
     if not len(obstacles):
         radii = safety_radii(0.0, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
@@ -471,11 +588,10 @@ def critical_pair(
     )
     velocity = sit.velocities[index]
     v_obs = math.sqrt(float(velocity @ velocity))
-    if radius is None:
-        d_ee, d_hat_ee = nearest_to_point(p_ee, obstacles)
-    else:
-        k = int(np.argmin(sit.ee_distance))
-        d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
+    # The end effector's nearest obstacle, from the tick's pairs (the first on a tie; the
+    # distances to the centres or, for spheres, to the surfaces).
+    k = int(np.argmin(sit.ee_distance))
+    d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
         d, p_r, unit(p_r - p_o), on_base, body_id, d_ee, d_hat_ee, radii,

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import numpy.typing as npt
+
+from .._jit import array_in, kernel
 
 
 def rot_z(angle: float) -> np.ndarray:
@@ -33,17 +36,17 @@ def zyz_to_matrix(angles: npt.ArrayLike) -> np.ndarray:
     )
 
 
+@kernel(numba.float64[:, ::1](*[numba.float64] * 6))
 def zyz_matrix_from_trig(
     ca: float, sa: float, cb: float, sb: float, cg: float, sg: float
-) -> np.ndarray:
-    """:func:`zyz_to_matrix` from the cosines and sines of α, β, γ (for callers that need them too)."""
-    return np.array(
-        [
-            [ca * cb * cg - sa * sg, -ca * cb * sg - sa * cg, ca * sb],
-            [sa * cb * cg + ca * sg, -sa * cb * sg + ca * cg, sa * sb],
-            [-sb * cg, sb * sg, cb],
-        ]
-    )
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """:func:`zyz_to_matrix` from the cosines and sines of α, β, γ (for callers that need them
+    too; compiled, also called from the kernels)."""
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = ca * cb * cg - sa * sg, -ca * cb * sg - sa * cg, ca * sb
+    R[1, 0], R[1, 1], R[1, 2] = sa * cb * cg + ca * sg, -sa * cb * sg + ca * cg, sa * sb
+    R[2, 0], R[2, 1], R[2, 2] = -sb * cg, sb * sg, cb
+    return R
 
 
 def matrix_to_zyz(rotation: npt.ArrayLike) -> np.ndarray:
@@ -51,16 +54,20 @@ def matrix_to_zyz(rotation: npt.ArrayLike) -> np.ndarray:
 
     At the singularities β = 0 and β = π only α ± γ is defined; γ is then set to 0.
     """
-    R = np.asarray(rotation, dtype=float)
-    beta = float(np.arctan2(np.hypot(R[0, 2], R[1, 2]), R[2, 2]))
-    if np.hypot(R[0, 2], R[1, 2]) > 1e-9:
-        alpha = float(np.arctan2(R[1, 2], R[0, 2]))
-        gamma = float(np.arctan2(R[2, 1], -R[2, 0]))
-    elif R[2, 2] > 0:  # β = 0: R = Rz(α + γ)
-        alpha, gamma = float(np.arctan2(R[1, 0], R[0, 0])), 0.0
-    else:  # β = π: R = Rz(α − γ)·diag(-1, 1, -1)
-        alpha, gamma = float(np.arctan2(-R[1, 0], -R[0, 0])), 0.0
-    return np.array([alpha, beta, gamma])
+    return np.array(zyz_angles(np.asarray(rotation, dtype=float)))
+
+
+@kernel(numba.types.UniTuple(numba.float64, 3)(array_in(2)))
+def zyz_angles(R: np.ndarray) -> tuple[float, float, float]:  # pragma: no cover (compiled)
+    """:func:`matrix_to_zyz` of a (3, 3) float array as three floats (compiled: libm's atan2
+    and hypot, as numpy's)."""
+    planar = math.hypot(R[0, 2], R[1, 2])
+    beta = math.atan2(planar, R[2, 2])
+    if planar > 1e-9:
+        return math.atan2(R[1, 2], R[0, 2]), beta, math.atan2(R[2, 1], -R[2, 0])
+    if R[2, 2] > 0:  # β = 0: R = Rz(α + γ)
+        return math.atan2(R[1, 0], R[0, 0]), beta, 0.0
+    return math.atan2(-R[1, 0], -R[0, 0]), beta, 0.0  # β = π: R = Rz(α − γ)·diag(-1, 1, -1)
 
 
 def zyz_rate_matrix(angles: npt.ArrayLike) -> np.ndarray:
@@ -72,8 +79,16 @@ def zyz_rate_matrix(angles: npt.ArrayLike) -> np.ndarray:
 
 def pose_to_vector(T_world_frame: npt.ArrayLike) -> np.ndarray:
     """``[x, y, z, α, β, γ]`` (m, rad; ZYZ) of a 4×4 homogeneous transform."""
-    T = np.asarray(T_world_frame, dtype=float)
-    return np.concatenate([T[:3, 3], matrix_to_zyz(T[:3, :3])])
+    return _pose_to_vector(np.asarray(T_world_frame, dtype=float))
+
+
+@kernel(numba.float64[::1](array_in(2)))
+def _pose_to_vector(T: np.ndarray) -> np.ndarray:  # pragma: no cover (compiled)
+    """:func:`pose_to_vector` of a float array, in one compiled call."""
+    vector = np.empty(6)
+    vector[0], vector[1], vector[2] = T[0, 3], T[1, 3], T[2, 3]
+    vector[3], vector[4], vector[5] = zyz_angles(T[:3, :3])
+    return vector
 
 
 def vector_to_pose(x: npt.ArrayLike) -> np.ndarray:
@@ -115,4 +130,21 @@ def orientation_error_rows(
         0.5 * (dot(d2, r1) - dot(d1, r2)),
         0.5 * (dot(d0, r2) - dot(d2, r0)),
         0.5 * (dot(d1, r0) - dot(d0, r1)),
+    )
+
+
+@kernel(numba.types.UniTuple(numba.float64, 3)(array_in(2), array_in(2)))
+def orientation_error_of(
+    R: np.ndarray, R_d: np.ndarray
+) -> tuple[float, float, float]:  # pragma: no cover (compiled)
+    """:func:`orientation_error_rows` of two (3, 3) arrays, compiled (the same expressions:
+    the same bits), for the kernels."""
+
+    def dot(i: int, j: int) -> float:  # (row i of R_d)·(row j of R)
+        return R_d[i, 0] * R[j, 0] + R_d[i, 1] * R[j, 1] + R_d[i, 2] * R[j, 2]
+
+    return (
+        0.5 * (dot(2, 1) - dot(1, 2)),
+        0.5 * (dot(0, 2) - dot(2, 0)),
+        0.5 * (dot(1, 0) - dot(0, 1)),
     )
