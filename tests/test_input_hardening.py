@@ -132,3 +132,39 @@ def test_arm_q_is_read_in_rad_and_checked(tmp_path):
     bad = [0.0, 7.0, 0.0, 0.0, 0.0, 0.0]
     with pytest.raises(ScenarioError, match=r"shoulder_lift = 7 rad not in \[-6.28319, 6.28319\]"):
         _load(tmp_path, MINIMAL.replace("[target]", f"arm_q = {bad}\n[target]"))
+
+
+def test_a_reference_of_lists_and_integers_steers_as_its_float_twin():
+    """The tick's kernels read the reference's poses as float64 arrays: a Reference given as
+    lists and integer arrays is converted, and commands what the float one does."""
+    from mmqp.control.situation import Reference
+    from mmqp.controller import Controller, initial_configuration
+
+    scenario = load_scenario("example1_equal")
+    q = initial_configuration(Controller.from_scenario(scenario).robot, scenario)
+    reference = Controller.from_scenario(scenario).reference
+    assert reference is not None
+    start, target = np.round(reference.ee_start, 1), np.round(reference.ee_target, 1)
+    given = Reference(start.tolist(), target.tolist(), [0, 0, 0], [1, 0, 0], 10)
+    twin = Reference(start, target, np.zeros(3), np.array([1.0, 0.0, 0.0]), 10.0)
+    assert given.ee_start.dtype == given.base_goal.dtype == np.float64
+    obstacles, velocities = scenario.obstacle_state(0.5)
+    commands = []
+    for ref in (given, twin):
+        controller = Controller.from_scenario(scenario, solver="qp")
+        controller.reference = ref
+        commands.append(controller.step(q, 0.5, obstacles, velocities).u)
+    np.testing.assert_array_equal(commands[0], commands[1])
+
+
+@pytest.mark.parametrize(
+    ("field", "value"), [("ee_start", np.zeros(5)), ("base_goal", [0.0, np.nan, 0.0])]
+)
+def test_a_reference_pose_of_the_wrong_size_or_not_finite_is_refused(field, value):
+    from mmqp.control.situation import Reference
+
+    poses = {"ee_start": np.zeros(6), "ee_target": np.zeros(6), "base_start": np.zeros(3)}
+    poses["base_goal"] = np.zeros(3)
+    poses[field] = value
+    with pytest.raises(InvalidInputError, match=field):
+        Reference(**poses, duration=1.0)

@@ -12,6 +12,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+from ..errors import as_vector
 from ..geometry.distances import PartDistances, _part_distances
 from ..geometry.gains import (
     Radii,
@@ -58,6 +59,16 @@ class Reference:
     base_start: np.ndarray
     base_goal: np.ndarray
     duration: float
+
+    def __post_init__(self) -> None:
+        """The poses as finite float64 arrays of their shapes (the tick's compiled kernels
+        read them as such): lists and integer arrays are converted, anything else refused.
+
+        Raises:
+            InvalidInputError: a pose of another size, not numeric or not finite.
+        """
+        for name, size in (("ee_start", 6), ("ee_target", 6), ("base_start", 3), ("base_goal", 3)):
+            object.__setattr__(self, name, as_vector(getattr(self, name), size, name))
 
     def ee(self, t: float) -> EEReference:
         """End-effector reference at t [s]."""
