@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+import numpy.typing as npt
 
 from .._jit import array_in, kernel
 from ..errors import as_vector
@@ -309,14 +310,35 @@ def _weights(w_mp: float, w_a: float, n_arm: int) -> np.ndarray:
 
 
 def footprint_sees(
-    obstacles: np.ndarray, height: float, zone: int, radius: np.ndarray | None = None
+    obstacles: np.ndarray, height: float, zone: int, radius: npt.ArrayLike | None = None
 ) -> np.ndarray:
     """(n,) whether the footprint sees each obstacle: its lowest point (a sphere's centre less
-    its ``radius`` [m]) lower than h, or all of them in zone 1."""
-    if zone == 1:
-        return np.ones(len(obstacles), dtype=bool)
-    bottom = obstacles[:, 2] if radius is None else obstacles[:, 2] - radius
-    return bottom < height
+    its ``radius`` [m], one or one per obstacle) lower than h, or all of them in zone 1."""
+    obstacles = np.asarray(obstacles, dtype=float)
+    radii = (
+        _NO_RADIUS
+        if radius is None
+        else np.broadcast_to(np.asarray(radius, dtype=float), (len(obstacles),))
+    )
+    return _footprint_sees(obstacles, radii, float(height), zone == 1)
+
+
+@kernel(numba.boolean[::1](array_in(2), array_in(1), numba.float64, numba.boolean))
+def _footprint_sees(
+    obstacles: np.ndarray, radius: np.ndarray, height: float, zone1: bool
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """:func:`footprint_sees` of (n, 3) centres, their (n,) radii (empty: points), compiled
+    (also called from :func:`_obstacle_distances`)."""
+    n = obstacles.shape[0]
+    sees = np.empty(n, np.bool_)
+    for o in range(n):
+        bottom = obstacles[o, 2] if radius.size == 0 else obstacles[o, 2] - radius[o]
+        sees[o] = zone1 or bottom < height
+    return sees
+
+
+_NO_RADIUS = np.zeros(0)  # points
+_NO_RADIUS.setflags(write=False)
 
 
 def obstacle_distances(
@@ -346,10 +368,6 @@ def obstacle_distances(
     )
     n_seg = len(robot.segment_sites)
     return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
-
-
-_NO_RADIUS = np.zeros(0)  # points
-_NO_RADIUS.setflags(write=False)
 
 
 @kernel(
@@ -382,14 +400,8 @@ def _obstacle_distances(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
     """:func:`obstacle_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty:
     points) and :func:`~mmqp.geometry.distances.distances_to_parts`, compiled."""
-    n = obstacles.shape[0]
-    sees = np.empty(n, np.bool_)
-    seen = False
-    for o in range(n):
-        bottom = obstacles[o, 2] if radius.size == 0 else obstacles[o, 2] - radius[o]
-        sees[o] = zone1 or bottom < height
-        seen = seen or sees[o]
-    edges = outline if seen else outline[:0]  # no footprint columns at all
+    sees = _footprint_sees(obstacles, radius, height, zone1)
+    edges = outline if sees.any() else outline[:0]  # no footprint columns at all
     return _part_distances(obstacles, sites, segment_sites, edges, x, y, theta, sees)
 
 

@@ -110,36 +110,20 @@ def orientation_error(R_world_frame: npt.ArrayLike, R_world_desired: npt.ArrayLi
     Returns:
         The (3,) error vector in the world frame, zero when both agree.
     """
-    R = np.asarray(R_world_frame, dtype=float).tolist()
-    R_d = np.asarray(R_world_desired, dtype=float).tolist()
-    return np.array(orientation_error_rows(R, R_d))
-
-
-def orientation_error_rows(
-    R: list[list[float]], R_d: list[list[float]]
-) -> tuple[float, float, float]:
-    """:func:`orientation_error` of two rotation matrices given as lists of rows (floats)."""
-    (r0, r1, r2), (d0, d1, d2) = R, R_d
-
-    def dot(a: list[float], b: list[float]) -> float:
-        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-    # Σ_k a_k × b_k = vee(B·Aᵀ − A·Bᵀ) for the columns a_k of A = R and b_k of B = R_d, with
-    # (B·Aᵀ)_ij = (row i of R_d)·(row j of R).
-    return (
-        0.5 * (dot(d2, r1) - dot(d1, r2)),
-        0.5 * (dot(d0, r2) - dot(d2, r0)),
-        0.5 * (dot(d1, r0) - dot(d0, r1)),
-    )
+    R = np.asarray(R_world_frame, dtype=float)
+    R_d = np.asarray(R_world_desired, dtype=float)
+    return np.array(orientation_error_of(R, R_d))
 
 
 @kernel(numba.types.UniTuple(numba.float64, 3)(array_in(2), array_in(2)))
 def orientation_error_of(
     R: np.ndarray, R_d: np.ndarray
 ) -> tuple[float, float, float]:  # pragma: no cover (compiled)
-    """:func:`orientation_error_rows` of two (3, 3) arrays, compiled (the same expressions:
-    the same bits), for the kernels."""
+    """:func:`orientation_error` of two (3, 3) float arrays as three floats (compiled, also
+    called from the kernels)."""
 
+    # Σ_k a_k × b_k = vee(B·Aᵀ − A·Bᵀ) for the columns a_k of A = R and b_k of B = R_d, with
+    # (B·Aᵀ)_ij = (row i of R_d)·(row j of R).
     def dot(i: int, j: int) -> float:  # (row i of R_d)·(row j of R)
         return R_d[i, 0] * R[j, 0] + R_d[i, 1] * R[j, 1] + R_d[i, 2] * R[j, 2]
 
