@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from .._jit import array_in, kernel
 from ..errors import as_vector
-from ..geometry.distances import PartDistances, _part_distances
+from ..geometry.distances import PART_DISTANCES_TYPE, PartDistances, _part_distances
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -371,9 +371,7 @@ def obstacle_distances(
 
 
 @kernel(
-    numba.types.Tuple(
-        (numba.float64[:, :], numba.float64[:, :, :], numba.boolean[:], numba.int64, numba.float64)
-    )(
+    PART_DISTANCES_TYPE(
         array_in(2),
         array_in(1),
         array_in(2),

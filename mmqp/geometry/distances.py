@@ -175,10 +175,14 @@ def segment_offset(
     return t, dx - t * lx, dy - t * ly, dz - t * lz
 
 
+#: numba's type of :func:`_part_distances`' result (and of the kernels that return it).
+PART_DISTANCES_TYPE = numba.types.Tuple(
+    (numba.float64[:, :], numba.float64[:, :, :], numba.boolean[:], numba.int64, numba.float64)
+)
+
+
 @kernel(
-    numba.types.Tuple(
-        (numba.float64[:, :], numba.float64[:, :, :], numba.boolean[:], numba.int64, numba.float64)
-    )(
+    PART_DISTANCES_TYPE(
         array_in(2),
         array_in(2),
         array_in(2, numba.int64),
