@@ -21,18 +21,20 @@ from .map_to_u import map_to_u, row_residuals
 
 #: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
 _GENERIC_RESIDUAL = mink.Task.compute_qp_residual
-#: Per task class: (keeps mink's generic residual, is a VelocityTask). A dict lookup is
-#: cheaper than isinstance on an ABC, every tick.
-_KINDS: dict[type, tuple[bool, bool]] = {}
+#: Per task class: (keeps mink's generic residual, is a VelocityTask, keeps VelocityTask's own
+#: set_dt). A dict lookup is cheaper than isinstance on an ABC, every tick.
+_KINDS: dict[type, tuple[bool, bool, bool]] = {}
 
 
-def _kind(task: mink.Task) -> tuple[bool, bool]:
+def _kind(task: mink.Task) -> tuple[bool, bool, bool]:
     cls = type(task)
     kind = _KINDS.get(cls)
     if kind is None:
+        velocity = issubclass(cls, VelocityTask)
         kind = _KINDS[cls] = (
             cls.compute_qp_residual is _GENERIC_RESIDUAL,
-            issubclass(cls, VelocityTask),
+            velocity,
+            velocity and cls.set_dt is VelocityTask.set_dt,
         )
     return kind
 
@@ -79,7 +81,7 @@ class TickProblem(qpsolvers.Problem):
 
     def __init__(
         self,
-        stacks: tuple[np.ndarray, np.ndarray, np.ndarray, int, int, float],
+        stacks: tuple[np.ndarray, np.ndarray, int, int, float],
         dense: list[tuple[np.ndarray, np.ndarray]],
         parts: list[tuple[str, mink.Task | mink.Limit, int]],
         scale: np.ndarray | None,
@@ -97,8 +99,7 @@ class TickProblem(qpsolvers.Problem):
 
     def _mapped(self) -> tuple:
         if self._u is None:
-            R, v, w, r, m, mu = self._stacks
-            P, c, A, b, kept, G, h = map_to_u(R, v, w, r, m, mu, self.S, self.dt, _VANISHING)
+            P, c, A, b, kept, G, h = map_to_u(*self._stacks, self.S, self.dt, _VANISHING)
             for H_dense, c_dense in self._dense:  # dt²·SᵀHS / dt² and dt·Sᵀc / dt²
                 P += self.S.T @ H_dense @ self.S
                 c += (c_dense @ self.S) / self.dt
@@ -122,7 +123,7 @@ class TickProblem(qpsolvers.Problem):
             KeyError: ``limit`` is not one of the problem's limits.
             ValueError: ``h`` has another size than the limit's rows.
         """
-        R, v, w, n_cost, n_equal, mu = self._stacks
+        R, v, n_cost, n_equal, mu = self._stacks
         start = n_cost + n_equal
         for kind, term, n in self._parts:
             if kind != "inequality":
@@ -130,9 +131,9 @@ class TickProblem(qpsolvers.Problem):
             if term is limit:
                 if h.shape != (n,):
                     raise ValueError(f"{type(limit).__name__} has {n} rows; h has shape {h.shape}")
-                rhs = v.copy()
-                rhs[start : start + n] = -h  # the kernel negates every right-hand side
-                stacks = (R, rhs, w, n_cost, n_equal, mu)
+                values = v.copy()
+                values[start : start + n] = h
+                stacks = (R, values, n_cost, n_equal, mu)
                 return TickProblem(stacks, self._dense, self._parts, self.scale, self.S, self.dt)
             start += n
         raise KeyError(f"{type(limit).__name__} is not a limit of this problem")
@@ -150,12 +151,11 @@ class TickProblem(qpsolvers.Problem):
         or with a dense task (then daqp's form is taken from P, q, G, h, A, b)."""
         if self._u is not None or self._dense:
             return None
-        R, v, w, r, m, mu = self._stacks
-        return daqp_form_of_rows(R, v, w, r, m, mu, self.S, self.dt, _VANISHING, D)
+        return daqp_form_of_rows(*self._stacks, self.S, self.dt, _VANISHING, D)
 
     def residuals(self, u: np.ndarray, pfaffian: np.ndarray) -> tuple[float, float, float]:
         """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` for the Pfaffian row a (nv,)."""
-        R, v, _, r, m, _ = self._stacks
+        R, v, r, m, _ = self._stacks
         return row_residuals(R, v, r, m, self.S, self.dt, pfaffian, u)
 
     @property
@@ -210,25 +210,31 @@ def assemble(
     nv = S.shape[0]
     parts: list[tuple[str, mink.Task | mink.Limit, int]] = []
     rows: list[np.ndarray] = []  # every term's rows in Δq: tasks, equalities, limits
-    rhs: list[np.ndarray] = []
+    rhs: list[np.ndarray] = []  # their α·e and h, then the tasks' costs
     costs: list[np.ndarray] = []
     mu, n_cost = 0.0, 0
     dense: list[tuple[np.ndarray, np.ndarray]] = []
+    dt_set = float(dt) if dt > 0.0 else None  # VelocityTask.set_dt's value (it refuses dt ≤ 0)
+    kinds = _KINDS
     for task in tasks:
-        generic, velocity = _kind(task)
-        if velocity:
+        generic, velocity, own_dt = kinds.get(type(task)) or _kind(task)
+        if own_dt and dt_set is not None:
+            task.dt = dt_set  # type: ignore[attr-defined]
+        elif velocity:
             task.set_dt(dt)  # type: ignore[attr-defined]
         if generic:  # mink's own residual (cost·J, cost·(−α e), LM term), weighted in the kernel
             error = task.compute_error(configuration)  # the kernel takes −α·e with α = 1
-            error = error if task.gain == 1.0 else task.gain * error
+            if task.gain != 1.0:
+                error = task.gain * error
             rows.append(task.compute_jacobian(configuration))
             rhs.append(error)
             costs.append(task.cost)
             if task.lm_damping:
                 weighted = task.cost * error
                 mu += task.lm_damping * float(weighted @ weighted)
-            parts.append(("cost", task, error.size))
-            n_cost += error.size
+            n = error.size
+            parts.append(("cost", task, n))
+            n_cost += n
             continue
         residual = task.compute_qp_residual(configuration)
         if residual is None:  # a dense objective, mapped as it is
@@ -243,25 +249,31 @@ def assemble(
         n_cost += residual[1].size
     n_equal = 0
     for task in constraints:
-        if _kind(task)[1]:
+        _, velocity, own_dt = kinds.get(type(task)) or _kind(task)
+        if own_dt and dt_set is not None:
+            task.dt = dt_set  # type: ignore[attr-defined]
+        elif velocity:
             task.set_dt(dt)  # type: ignore[attr-defined]
         error = task.compute_error(configuration)
         rows.append(task.compute_jacobian(configuration))
         rhs.append(error if task.gain == 1.0 else task.gain * error)
-        parts.append(("equality", task, error.size))
-        n_equal += error.size
+        n = error.size
+        parts.append(("equality", task, n))
+        n_equal += n
     for limit in limits:
         constraint = limit.compute_qp_inequalities(configuration, dt)
+        G, h = constraint.G, constraint.h
         n = 0
-        if constraint.G is not None and constraint.h is not None:
-            rows.append(constraint.G)
-            rhs.append(-constraint.h)  # the kernel negates every right-hand side
-            n = constraint.h.size
+        if G is not None and h is not None:
+            rows.append(G)
+            rhs.append(h)
+            n = h.size
         parts.append(("inequality", limit, n))
-    weights = _stack(costs)
-    if weights.dtype != np.float64:  # a user's integer costs
-        weights = weights.astype(np.float64)
-    stacks = (_stack(rows, nv), _stack(rhs), weights, n_cost, n_equal, mu)
+    rhs += costs
+    values = _stack(rhs)
+    if values.dtype != np.float64:  # a user's integer costs
+        values = values.astype(np.float64)
+    stacks = (_stack(rows, nv), values, n_cost, n_equal, mu)
     return TickProblem(stacks, dense, parts, scale, S, dt)
 
 

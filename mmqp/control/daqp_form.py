@@ -122,7 +122,6 @@ def daqp_form(
     )(
         array_in(2),
         array_in(1),
-        array_in(1),
         numba.int64,
         numba.int64,
         numba.float64,
@@ -135,7 +134,6 @@ def daqp_form(
 def daqp_form_of_rows(
     R: np.ndarray,
     v: np.ndarray,
-    weights: np.ndarray,
     r: int,
     m: int,
     mu: float,
@@ -147,5 +145,5 @@ def daqp_form_of_rows(
     np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
 ]:  # pragma: no cover (compiled)
     """:func:`daqp_form` of :func:`~mmqp.control.map_to_u.map_to_u`'s problem, in one call."""
-    P, c, A, b, _, G, h = map_to_u(R, v, weights, r, m, mu, S, dt, vanishing)
+    P, c, A, b, _, G, h = map_to_u(R, v, r, m, mu, S, dt, vanishing)
     return daqp_form(P, c, G, h, A, b, D)

@@ -22,7 +22,6 @@ from .._jit import array_in, kernel
     )(
         array_in(2),
         array_in(1),
-        array_in(1),
         numba.int64,
         numba.int64,
         numba.float64,
@@ -34,7 +33,6 @@ from .._jit import array_in, kernel
 def map_to_u(
     R: np.ndarray,
     v: np.ndarray,
-    weights: np.ndarray,
     r: int,
     m: int,
     mu: float,
@@ -46,10 +44,10 @@ def map_to_u(
 ]:  # pragma: no cover (compiled)
     r"""The QP in u of mink's stacked QP in Δq, with Δq = S·u·dt, the objective divided by dt².
 
-    ``R``, ``v`` stack the rows of every term: the first ``r`` are the tasks' Jacobian rows
-    and errors ``α e`` (weighted by ``weights``, each row's cost), the next ``m`` the
-    equalities ``R Δq = −v``, the rest the inequalities ``R Δq ≤ −v`` (every right-hand side
-    negated, so that mink's errors enter as they are).
+    ``R`` stacks the rows of every term and ``v`` their right-hand sides, then the tasks'
+    costs: the first ``r`` rows are the tasks' Jacobian rows and errors ``α e`` (weighted by
+    ``weights = v[len(R):]``, each row's cost), the next ``m`` the equalities ``R Δq = −v``
+    (mink's errors as they are), the rest the inequalities ``R Δq ≤ v`` (mink's h).
     ``½‖w(W Δq − E)‖² + ½ μ‖Δq‖²`` becomes ``P = (wWS)ᵀ(wWS) + μI``, ``c = −(wWS)ᵀ(wE)/dt``;
     the equalities ``A = Aq S``, ``b = bq/dt`` without the rows S annihilates
     (``max|A_i| ≤ vanishing·max|Aq_i|`` and ``|b_i|/dt ≤ vanishing``; ``kept`` marks the
@@ -60,6 +58,7 @@ def map_to_u(
     """
     nv, nu = S.shape
     total = R.shape[0]
+    weights = v[total:]
     RS = np.zeros((total, nu))  # every row mapped to u
     for i in range(total):
         wi = weights[i] if i < r else 1.0
@@ -105,7 +104,7 @@ def map_to_u(
     G = RS[r + m :].copy()
     h = np.empty(g)
     for i in range(g):
-        h[i] = -v[r + m + i] / dt
+        h[i] = v[r + m + i] / dt
     return P, c, A, b, kept, G, h
 
 
@@ -144,7 +143,7 @@ def row_residuals(
         lateral += pfaffian[k] * qdot[k]
     equality, inequality = 0.0, 0.0
     for i in range(r, R.shape[0]):
-        s = v[i] / dt  # rows R·Δq ≤ −v (or =), Δq = S u dt
+        s = v[i] / dt if i < r + m else -v[i] / dt  # rows R·Δq = −v or ≤ v, Δq = S u dt
         for k in range(nv):
             s += R[i, k] * qdot[k]
         if i < r + m:
