@@ -172,3 +172,26 @@ def test_pairs_left_unmeasured_could_not_have_come_within_the_cutoff(robot):
             np.testing.assert_array_equal(a.G, b.G)
             np.testing.assert_array_equal(a.h, b.h)
     assert skipped > 0  # the skip did happen
+
+
+@pytest.mark.parametrize("copy_of", ["deepcopy", "pickle"])
+def test_a_copied_limit_reads_its_own_configuration(robot, copy_of):
+    """The limit keeps views of its MjData's arrays; a copy taken with its configuration
+    must read the copy's data, not arrays frozen at the time of the copy."""
+    import copy
+    import pickle
+
+    limit = _limit(robot)
+    robot.update(robot.home)
+    limit.compute_qp_inequalities(robot.configuration, 0.01)  # views of robot.data made
+    pair = (limit, robot.configuration)
+    twin, configuration = (
+        copy.deepcopy(pair) if copy_of == "deepcopy" else pickle.loads(pickle.dumps(pair))
+    )
+    configuration.update(_folded(robot))
+    robot.update(_folded(robot))
+    expected = _limit(robot).compute_qp_inequalities(robot.configuration, 0.01)
+    got = twin.compute_qp_inequalities(configuration, 0.01)
+    assert expected.G is not None and got.G is not None
+    np.testing.assert_array_equal(got.G, expected.G)
+    np.testing.assert_array_equal(got.h, expected.h)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import mink
 import mujoco
@@ -136,12 +137,18 @@ class SelfCollisionLimit(mink.Limit):
         self._map = np.zeros((model.nv, self.u_dot_max.size))
         self._map[2, 1] = 1.0
         self._map[3:, 2:] = np.eye(model.nv - 3)
-        self._points = np.zeros((len(ids), 6))  # the measured pairs' witness points [m]
-        self._distance = np.zeros(len(ids))  # and their distances [m]
-        self._found = np.zeros(len(ids), dtype=np.int64)  # and their indices
+        self._points = np.zeros((len(ids), 6))  # each measured pair's witness points [m]
+        self._distance = np.zeros(len(ids))  # and its distance [m]
         self.previous = np.zeros(self.u_dot_max.size)
         self._data: mujoco.MjData | None = None  # the MjData of the views below
         self._views: tuple[np.ndarray, ...] = ()
+        self._point_rows: list[np.ndarray] = []  # views of the rows of _points
+
+    def __getstate__(self) -> dict[str, Any]:
+        # A copy of a view would be an array of its own: the copy makes its views again.
+        state = self.__dict__.copy()
+        state.update(_data=None, _views=(), _point_rows=[])
+        return state
 
     def set_previous(self, u_prev: np.ndarray) -> None:
         """The previous command u (nu,) in [m/s, rad/s …]: which pairs' bounds can bind."""
@@ -164,9 +171,8 @@ class SelfCollisionLimit(mink.Limit):
         if data is not self._data:  # MuJoCo builds a new view on every attribute access
             self._data = data
             self._views = (data.geom_xpos, data.qpos, data.subtree_com, data.cdof)
+            self._point_rows = list(self._points)
         geom_xpos, qpos, subtree_com, cdof = self._views
-        theta = float(qpos[2])
-        self._map[0, 0], self._map[1, 0] = math.cos(theta), math.sin(theta)
         near = _near_pairs(
             geom_xpos,
             self._first,
@@ -179,30 +185,27 @@ class SelfCollisionLimit(mink.Limit):
             self._lever,
             self._skip,
         )
-        points, distance, found, ids, far_d = (
-            self._points, self._distance, self._found, self._ids, self._far_d
-        )  # fmt: skip
-        n = 0
+        if near.size == 0:
+            return mink.Constraint()
+        rows, distance, ids = self._point_rows, self._distance, self._ids
         for k in near.tolist():
             a, b = ids[k]
-            d = mujoco.mj_geomDistance(model, data, a, b, FAR, points[n])
-            if d < CUTOFF:
-                distance[n], found[n] = d, k
-                far_d[k] = 0.0
-                n += 1
-            else:
-                far_d[k], self._far_q[k] = d, qpos
-        if n == 0:
-            return mink.Constraint()
+            distance[k] = mujoco.mj_geomDistance(model, data, a, b, FAR, rows[k])
+        theta = float(qpos[2])
         G, h = _self_rows(
-            points[:n],
-            distance[:n],
-            found[:n],
+            near,
+            self._points,
+            distance,
+            self._far_d,
+            self._far_q,
+            qpos,
             self._dofs,
             self._roots,
             subtree_com,
             cdof,
             self._map,
+            math.cos(theta),
+            math.sin(theta),
             self.u_dot_max,
             self.previous,
             self.r_min,
@@ -291,14 +294,19 @@ def _near_pairs(
 
 @kernel(
     numba.types.Tuple((numba.float64[:, :], numba.float64[:]))(
+        array_in(1, numba.int64),
         array_in(2),
         array_in(1),
-        array_in(1, numba.int64),
+        numba.float64[:],
+        numba.float64[:, :],
+        array_in(1),
         array_in(3, numba.boolean),
         array_in(2, numba.int64),
         array_in(2),
         array_in(2),
-        array_in(2),
+        numba.float64[:, :],
+        numba.float64,
+        numba.float64,
         array_in(1),
         array_in(1),
         numba.float64,
@@ -310,14 +318,19 @@ def _near_pairs(
     )
 )
 def _self_rows(
+    near: np.ndarray,
     fromto: np.ndarray,
     distance: np.ndarray,
-    found: np.ndarray,
+    far_d: np.ndarray,
+    far_q: np.ndarray,
+    qpos: np.ndarray,
     dofs: np.ndarray,
     roots: np.ndarray,
     subtree_com: np.ndarray,
     cdof: np.ndarray,
     S: np.ndarray,
+    cos_theta: float,
+    sin_theta: float,
     u_dot_max: np.ndarray,
     previous: np.ndarray,
     r_min: float,
@@ -327,36 +340,44 @@ def _self_rows(
     dt: float,
     reachable_only: bool,
 ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
-    """G rows −n̂ᵀ(J_P1 − J_P2) and h = dt·bound of the pairs ``found`` (k,) that get a row,
-    with witness points ``fromto`` (k, 6) at surface distances ``distance`` (k,); J at a
-    point from MuJoCo's ``cdof`` as ``mj_jac`` builds it (``dofs`` (pairs, 2, nv) the dofs
-    moving each geom, ``roots`` (pairs, 2) their trees' root bodies, whose ``subtree_com``
-    the rows are taken about)."""
-    k_pairs, nv, nu = fromto.shape[0], cdof.shape[0], S.shape[1]
+    """G rows −n̂ᵀ(J_P1 − J_P2) and h = dt·bound of the pairs ``near`` (k,) measured within
+    :data:`CUTOFF` that get a row, with witness points ``fromto`` (pairs, 6) at surface
+    distances ``distance`` (pairs,); a pair measured farther is recorded in ``far_d`` and
+    ``far_q`` (at ``qpos``) instead, the others' ``far_d`` cleared. J at a point from MuJoCo's
+    ``cdof`` as ``mj_jac`` builds it (``dofs`` (pairs, 2, nv) the dofs moving each geom,
+    ``roots`` (pairs, 2) their trees' root bodies, whose ``subtree_com`` the rows are taken
+    about); S the base's map u → q̇, its heading entries written here."""
+    k_pairs, nv, nu = near.size, cdof.shape[0], S.shape[1]
+    S[0, 0], S[1, 0] = cos_theta, sin_theta
     G = np.zeros((k_pairs, nv))
     h = np.zeros(k_pairs)
     nrm = np.empty(3)
     row = np.empty(nv)
     n = 0
     for k in range(k_pairs):
-        pair = found[k]
+        pair = near[k]
+        if not distance[pair] < CUTOFF:
+            far_d[pair] = distance[pair]
+            far_q[pair] = qpos
+            continue
+        far_d[pair] = 0.0
         gx, gy, gz = (
-            fromto[k, 0] - fromto[k, 3],
-            fromto[k, 1] - fromto[k, 4],
-            fromto[k, 2] - fromto[k, 5],
+            fromto[pair, 0] - fromto[pair, 3],
+            fromto[pair, 1] - fromto[pair, 4],
+            fromto[pair, 2] - fromto[pair, 5],
         )
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
         if norm < 1e-9:
             continue  # touching at a point: no direction to push along
-        sign = 1.0 if distance[k] >= 0.0 else -1.0  # P1 − P2 is reversed when they overlap
+        sign = 1.0 if distance[pair] >= 0.0 else -1.0  # P1 − P2 is reversed when they overlap
         nrm[0], nrm[1], nrm[2] = sign * gx / norm, sign * gy / norm, sign * gz / norm
         row[:] = 0.0
         for side in range(2):
             weight = 1.0 if side == 0 else -1.0
             root = roots[pair, side]
-            lx = fromto[k, 3 * side] - subtree_com[root, 0]
-            ly = fromto[k, 3 * side + 1] - subtree_com[root, 1]
-            lz = fromto[k, 3 * side + 2] - subtree_com[root, 2]
+            lx = fromto[pair, 3 * side] - subtree_com[root, 0]
+            ly = fromto[pair, 3 * side + 1] - subtree_com[root, 1]
+            lz = fromto[pair, 3 * side + 2] - subtree_com[root, 2]
             cx, cy, cz = (
                 ly * nrm[2] - lz * nrm[1],
                 lz * nrm[0] - lx * nrm[2],
@@ -375,7 +396,7 @@ def _self_rows(
                 row_u += row[d] * S[d, i]
             rate += row_u * previous[i]
             reach += abs(row_u) * u_dot_max[i]  # the most ḋ can change a second
-        gap = distance[k] - r_min
+        gap = distance[pair] - r_min
         bound = xi * gap / (r - r_min)
         if gap > 0.0:
             bound = min(bound, math.sqrt(2.0 * max(share * reach, 0.1) * gap))
