@@ -34,7 +34,7 @@ def _kind(task: mink.Task) -> tuple[bool, bool, bool]:
         kind = _KINDS[cls] = (
             cls.compute_qp_residual is _GENERIC_RESIDUAL,
             velocity,
-            velocity and cls.set_dt is VelocityTask.set_dt,
+            velocity and getattr(cls, "set_dt", None) is VelocityTask.set_dt,
         )
     return kind
 
