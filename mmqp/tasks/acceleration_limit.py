@@ -138,7 +138,7 @@ class AccelerationLimit(UnicycleVelocityLimit):
         """G·Δq ≤ h: the tightened upper bounds, the wheels, then the lower bounds."""
         self._update(float(configuration.data.qpos[2]))
         h = _inequalities(*self._state(dt, self.jerk_on), self.wheel_speed_max)
-        return mink.Constraint(G=self._G, h=h)
+        return mink.Constraint(self._G, h)
 
 
 def brake(u_prev: np.ndarray, u_dot_max: np.ndarray, dt: float) -> np.ndarray:

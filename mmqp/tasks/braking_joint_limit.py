@@ -61,7 +61,7 @@ class BrakingJointLimit(JointRoomLimit):
                 self.deceleration,
                 float(dt),
             )
-            return mink.Constraint(G=self._G, h=h)
+            return mink.Constraint(self._G, h)
         constraint = super().compute_qp_inequalities(configuration, dt)
         if constraint.h is None:
             return constraint

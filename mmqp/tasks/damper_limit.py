@@ -128,4 +128,4 @@ class ObstacleDamperLimit(mink.Limit):
         """G·Δq ≤ h, one row per pair; inactive when there is no pair."""
         if not self.pairs:
             return mink.Constraint()
-        return mink.Constraint(G=-self.rows(configuration), h=dt * self.bounds())
+        return mink.Constraint(-self.rows(configuration), dt * self.bounds())

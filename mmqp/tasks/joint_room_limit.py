@@ -60,7 +60,7 @@ class JointRoomLimit(mink.ConfigurationLimit):
             h = np.empty(2 * k)
             np.subtract(self._g_upper, gq, out=h[:k])
             np.subtract(gq, self._g_lower, out=h[k:])
-            return mink.Constraint(G=self._G, h=h)
+            return mink.Constraint(self._G, h)
         spent = self.offset[self.indices]
         h = np.concatenate([self._g_upper - gq - spent, gq - self._g_lower + spent])
-        return mink.Constraint(G=self._G, h=h)
+        return mink.Constraint(self._G, h)

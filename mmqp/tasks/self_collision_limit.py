@@ -215,7 +215,7 @@ class SelfCollisionLimit(mink.Limit):
             float(dt),
             self.reachable_only,
         )
-        return mink.Constraint() if h.size == 0 else mink.Constraint(G=G, h=h)
+        return mink.Constraint() if h.size == 0 else mink.Constraint(G, h)
 
 
 def self_collision_limits(

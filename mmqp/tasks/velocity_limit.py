@@ -112,7 +112,7 @@ class UnicycleVelocityLimit(ReadOnlyViews, mink.Limit):
             h = dt * np.concatenate([upper, -lower])
             h.setflags(write=False)
             self._h = (dt, key, h)
-        return mink.Constraint(G=self._G, h=self._h[2])
+        return mink.Constraint(self._G, self._h[2])
 
 
 def limit_arguments(

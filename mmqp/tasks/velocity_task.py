@@ -10,6 +10,9 @@ import numpy.typing as npt
 import qpsolvers
 from mink.exceptions import IntegrationTimestepNotSet, TargetNotSet, TaskDefinitionError
 
+#: The native float64 dtype (a target of another dtype keeps numpy's promotion of a float).
+_FLOAT64 = np.dtype(np.float64)
+
 
 def check_cost(cost: npt.ArrayLike, rows: int, name: str) -> np.ndarray:
     """``cost`` broadcast to (rows,), finite and ≥ 0, else mink's ``TaskDefinitionError``."""
@@ -100,13 +103,24 @@ class VelocityTask(mink.Task):
         does not change it). Values from outside mmqp go through :meth:`set_velocity`."""
         self.target = velocity
 
+    #: dt of :attr:`_minus_dt`, the 0-d array −dt a float64 target is multiplied by (numpy
+    #: takes it faster than a float, with the same product; another dtype keeps the float's
+    #: promotion).
+    _dt_of: float | None = None
+    _minus_dt: np.ndarray
+
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
         """mink's error of a velocity target: e = −v·dt."""
         if self.target is None:
             raise TargetNotSet(type(self).__name__)
-        if self.dt is None:
+        dt = self.dt
+        if dt is None:
             raise IntegrationTimestepNotSet(type(self).__name__)
-        return self.target * -self.dt
+        if self.target.dtype is not _FLOAT64:
+            return self.target * -dt
+        if dt != self._dt_of:
+            self._minus_dt, self._dt_of = np.array(-dt), dt
+        return self.target * self._minus_dt
 
 
 def set_dt(tasks: list[mink.Task] | tuple[mink.Task, ...], dt: float) -> None:
