@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .._jit import array_in, kernel
-from .velocity_limit import UnicycleVelocityLimit, limit_arguments
+from .velocity_limit import UnicycleVelocityLimit, _write_heading, limit_arguments
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -136,8 +136,22 @@ class AccelerationLimit(UnicycleVelocityLimit):
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
         """G·Δq ≤ h: the tightened upper bounds, the wheels, then the lower bounds."""
-        self._update(float(configuration.data.qpos[2]))
-        h = _inequalities(*self._state(dt, self.jerk_on), self.wheel_speed_max)
+        theta = float(configuration.data.qpos[2])
+        if math.isnan(self._theta):  # the first heading: every row
+            self._update(theta)
+        turned = theta != self._theta  # (the rows' heading entries written with h)
+        c, s = (math.cos(theta), math.sin(theta)) if turned else (1.0, 0.0)
+        h = _inequalities(
+            *self._state(dt, self.jerk_on),
+            self.wheel_speed_max,
+            self._P,
+            self._rows,
+            c,
+            s,
+            self._wheel_v,
+            turned,
+        )
+        self._theta = theta
         return mink.Constraint(self._G, h)
 
 
@@ -221,6 +235,12 @@ def _bounds(
         numba.float64,
         numba.float64,
         numba.float64,
+        numba.float64[:, :],
+        numba.float64[:, :],
+        numba.float64,
+        numba.float64,
+        array_in(1),
+        numba.boolean,
     )
 )
 def _inequalities(
@@ -232,8 +252,18 @@ def _inequalities(
     jerk_time: float,
     dt: float,
     wheel_speed_max: float,
+    P: np.ndarray,
+    rows: np.ndarray,
+    c: float,
+    s: float,
+    wheel_v: np.ndarray,
+    turned: bool,
 ) -> np.ndarray:  # pragma: no cover (compiled)
-    """h of :meth:`AccelerationLimit.compute_qp_inequalities`: dt·[upper, wheels, −lower, wheels]."""
+    """h of :meth:`AccelerationLimit.compute_qp_inequalities`: dt·[upper, wheels, −lower, wheels];
+    with ``turned``, the heading (cos θ, sin θ) = (c, s) first written into its matrix ``P`` and
+    rows (:func:`~mmqp.tasks.velocity_limit._write_heading`)."""
+    if turned:
+        _write_heading(P, rows, c, s, wheel_v)
     box = _bounds(previous, acceleration, u_dot_max, u_max, reverse_max, jerk_time, dt)
     lower, upper = box[0], box[1]
     nu = previous.size
