@@ -39,6 +39,8 @@ def _kind(task: mink.Task) -> tuple[bool, bool, bool]:
     return kind
 
 
+#: numpy's float64 (a dtype is compared faster by identity than with a type).
+_FLOAT64 = np.dtype(np.float64)
 #: Relative size below which an equality row is taken as annihilated by S (then dropped when
 #: its right-hand side vanishes too).
 _VANISHING = 1e-12
@@ -271,7 +273,7 @@ def assemble(
         parts.append(("inequality", limit, n))
     rhs += costs
     values = _stack(rhs)
-    if values.dtype != np.float64:  # a user's integer costs
+    if values.dtype is not _FLOAT64:  # a user's integer costs
         values = values.astype(np.float64)
     stacks = (_stack(rows, nv), values, n_cost, n_equal, mu)
     return TickProblem(stacks, dense, parts, scale, S, dt)

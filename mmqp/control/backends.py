@@ -187,13 +187,18 @@ def _daqp(
 ) -> tuple[np.ndarray | None, str]:
     """daqp called directly on :func:`~mmqp.control.daqp_form.daqp_form` (x = scale·z)."""
     form_of_rows = getattr(problem, "daqp_form", None)  # a TickProblem forms it from its rows
-    n = problem.S.shape[1] if form_of_rows is not None else problem.q.size  # type: ignore[attr-defined]
-    D = np.ones(n) if scale is None else scale
+    if scale is not None:
+        D = scale
+    elif form_of_rows is not None:
+        D = np.ones(problem.S.shape[1])  # type: ignore[attr-defined]
+    else:
+        D = np.ones(problem.q.size)
     form = None if form_of_rows is None else form_of_rows(D)
     if form is not None:
         H, f, M, bupper, blower, sense = form
     else:
         P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
+        n = c.size
         empty = _EMPTY.get(n)
         if empty is None:
             empty = _EMPTY[n] = (np.zeros((0, n)), np.zeros(0))
