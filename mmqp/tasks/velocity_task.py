@@ -70,10 +70,13 @@ class VelocityTask(mink.Task):
     def _assign_cost(self, cost: float | np.ndarray) -> None:
         """Cost per row as the controller computes it, taken without :func:`check_cost`: a
         finite float ≥ 0 for every row, or a new (rows,) float64 array of such, kept (not
-        copied). Values from outside mmqp go through :meth:`set_cost`."""
+        copied). Values from outside mmqp go through :meth:`set_cost`. A float the cost
+        array was last filled with, that array still the cost, leaves it as it is."""
         if isinstance(cost, float):
-            self.cost = np.empty(self.rows)
-            self.cost.fill(cost)
+            if cost != self._filled_with or self.cost is not self._filled:
+                self._filled = self.cost = np.empty(self.rows)
+                self.cost.fill(cost)
+                self._filled_with = cost
         else:
             self.cost = cost
 
@@ -108,6 +111,9 @@ class VelocityTask(mink.Task):
     #: promotion).
     _dt_of: float | None = None
     _minus_dt: np.ndarray
+    #: The array :meth:`_assign_cost` last filled, and the float it was filled with.
+    _filled: np.ndarray | None = None
+    _filled_with: float | None = None
 
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
         """mink's error of a velocity target: e = −v·dt."""
