@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from .._jit import array_in, kernel
 from ..errors import as_vector
-from ..geometry.distances import PART_DISTANCES_TYPE, PartDistances, _part_distances
+from ..geometry.distances import PartDistances, part_distances_into
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -23,7 +23,6 @@ from ..geometry.gains import (
     safety_radii,
 )
 from ..geometry.rotations import orientation_error_of
-from ..geometry.spheres import with_radius
 from ..geometry.trajectories import (
     BaseReference,
     EEReference,
@@ -353,54 +352,98 @@ def obstacle_distances(
     obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off): the
     footprint's columns for the obstacles it sees (:func:`footprint_sees`), none if it sees
     none (one compiled call)."""
-    x, y, theta = q[:3].tolist()
-    distance, closest, inside, nearest, nearest_distance = _obstacle_distances(
+    return _distances(robot, q, obstacles, zone, params, radius, False)
+
+
+def _distances(
+    robot: Robot,
+    q: np.ndarray,
+    obstacles: np.ndarray,
+    zone: int,
+    params: Params,
+    radius: np.ndarray | None,
+    surface: bool,
+) -> PartDistances:
+    """:func:`obstacle_distances`, to the spheres' surfaces if ``surface`` (as
+    :func:`~mmqp.geometry.spheres.with_radius` of it), written by one compiled call into
+    arrays made here (an array a kernel returns costs more)."""
+    n, n_seg = len(obstacles), len(robot.segment_sites)
+    outline = robot.outline_edges(params.pointed, params.alpha_mp)
+    size = n * (n_seg + len(outline))  # the most the footprint's columns can make
+    distance, closest, inside = np.empty(size), np.empty(3 * size), np.empty(n, np.bool_)
+    m, nearest, nearest_distance = _obstacle_distances(
         obstacles,
         _NO_RADIUS if radius is None else radius,
+        surface,
         robot.site_positions_view(q),
         robot.segment_sites,
-        robot.outline_edges(params.pointed, params.alpha_mp),
-        x,
-        y,
-        theta,
+        outline,
+        q,
         robot.base.height,
         zone == 1,
+        distance,
+        closest,
+        inside,
     )
-    n_seg = len(robot.segment_sites)
-    return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
+    if m * n != size:
+        distance, closest = distance[: m * n], closest[: 3 * m * n]
+    return PartDistances(
+        distance.reshape(n, m), closest.reshape(n, m, 3), inside, n_seg, nearest, nearest_distance
+    )
 
 
 @kernel(
-    PART_DISTANCES_TYPE(
+    numba.types.Tuple((numba.int64, numba.int64, numba.float64))(
         array_in(2),
         array_in(1),
+        numba.boolean,
         array_in(2),
         array_in(2, numba.int64),
         array_in(3),
-        numba.float64,
-        numba.float64,
-        numba.float64,
+        array_in(1),
         numba.float64,
         numba.boolean,
+        numba.float64[::1],
+        numba.float64[::1],
+        numba.boolean[::1],
     ),
 )
 def _obstacle_distances(
     obstacles: np.ndarray,
     radius: np.ndarray,
+    surface: bool,
     sites: np.ndarray,
     segment_sites: np.ndarray,
     outline: np.ndarray,
-    x: float,
-    y: float,
-    theta: float,
+    q: np.ndarray,
     height: float,
     zone1: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
-    """:func:`obstacle_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty:
-    points) and :func:`~mmqp.geometry.distances.distances_to_parts`, compiled."""
+    distance: np.ndarray,
+    closest: np.ndarray,
+    inside: np.ndarray,
+) -> tuple[int, int, float]:  # pragma: no cover (compiled)
+    """:func:`_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty: points)
+    and :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``, to the
+    surfaces if ``surface``, written into ``distance`` and ``closest`` (flat, room for every
+    column) and ``inside``; returns the columns m, ``nearest`` and ``nearest_distance``."""
     sees = _footprint_sees(obstacles, radius, height, zone1)
     edges = outline if sees.any() else outline[:0]  # no footprint columns at all
-    return _part_distances(obstacles, sites, segment_sites, edges, x, y, theta, sees)
+    n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
+    nearest, best = part_distances_into(
+        obstacles,
+        sites,
+        segment_sites,
+        edges,
+        q[0],
+        q[1],
+        q[2],
+        sees,
+        radius if surface else radius[:0],
+        distance[: n * m].reshape((n, m)),
+        closest[: 3 * n * m].reshape((n, m, 3)),
+        inside,
+    )
+    return m, nearest, best
 
 
 def nearest_obstacle(
@@ -601,21 +644,48 @@ def critical_pair(
             gain_repulsion(_FAR, radii), gain_end_effector(_FAR, radii),
             gain_homogeneous(_FAR, _FAR, radii), 0.0, None,
         )  # fmt: skip
-    distances = obstacle_distances(robot, q, obstacles, sit.zone, params, radius)
-    if radius is not None:
-        distances = with_radius(distances, radius)
+    # obstacle_distances' to the surfaces: with_radius of them, in one compiled call
+    distances = _distances(robot, q, obstacles, sit.zone, params, radius, True)
     d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
         robot, q, obstacles, sit.zone, params, distances
     )
-    velocity = sit.velocities[index]
-    v_obs = math.sqrt(float(velocity @ velocity))
     # The end effector's nearest obstacle, from the tick's pairs (the first on a tie; the
     # distances to the centres or, for spheres, to the surfaces).
-    k = int(np.argmin(sit.ee_distance))
+    d_hat = np.empty(3)
+    v_obs, k = _nearest_terms(p_r, p_o, sit.velocities[index], sit.ee_distance, d_hat)
     d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
-        d, p_r, unit(p_r - p_o), on_base, body_id, d_ee, d_hat_ee, radii,
+        d, p_r, d_hat, on_base, body_id, d_ee, d_hat_ee, radii,
         gain_repulsion(d, radii), gain_end_effector(d_ee, radii),
         gain_homogeneous(d, d_ee, radii), v_obs, distances,
     )  # fmt: skip
+
+
+@kernel(
+    numba.types.Tuple((numba.float64, numba.int64))(
+        array_in(1), array_in(1), array_in(1), array_in(1), numba.float64[::1]
+    )
+)
+def _nearest_terms(
+    p_r: np.ndarray,
+    p_o: np.ndarray,
+    velocity: np.ndarray,
+    ee_distance: np.ndarray,
+    d_hat: np.ndarray,
+) -> tuple[float, int]:  # pragma: no cover (compiled)
+    """The critical pair's small terms in one call: :func:`unit` (P_r − P_o) written into
+    ``d_hat`` (3,); returns the obstacle's speed |``velocity``| [m/s] and the index of the
+    least of ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``)."""
+    gx, gy, gz = p_r[0] - p_o[0], p_r[1] - p_o[1], p_r[2] - p_o[2]
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if norm > 1e-12:
+        d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
+    else:
+        d_hat[0], d_hat[1], d_hat[2] = 0.0, 0.0, 1.0
+    k = 0
+    for i in range(1, ee_distance.shape[0]):
+        if ee_distance[i] < ee_distance[k]:
+            k = i
+    vx, vy, vz = velocity[0], velocity[1], velocity[2]
+    return math.sqrt(vx * vx + vy * vy + vz * vz), k

@@ -181,6 +181,68 @@ PART_DISTANCES_TYPE = numba.types.Tuple(
 )
 
 
+@numba.njit(cache=True, nogil=True)
+def part_distances_into(
+    points: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    sees: np.ndarray,
+    radius: np.ndarray,
+    distance: np.ndarray,
+    closest: np.ndarray,
+    inside: np.ndarray,
+) -> tuple[int, float]:  # pragma: no cover (compiled)
+    """:func:`_part_distances` written into ``distance`` (n, m), ``closest`` (n, m, 3) and
+    ``inside`` (n,), m the segments and the edges: returns ``nearest`` and
+    ``nearest_distance``. With ``radius`` (n,) (empty: points) the distances are to the
+    spheres' surfaces, as :func:`~mmqp.geometry.spheres.with_radius` takes them (compiled:
+    called from the tick's kernels)."""
+    n, n_seg, n_edge = points.shape[0], segment_sites.shape[0], outline.shape[0]
+    m = n_seg + n_edge
+    parts = np.empty((m, 2, 3))  # the segments, then the edges placed at the pose, z = 0
+    for j in range(n_seg):
+        for k in range(2):
+            parts[j, k] = sites[segment_sites[j, k]]
+    c, s = np.cos(theta), np.sin(theta)
+    for j in range(n_edge):
+        for k in range(2):
+            bx, by = outline[j, k, 0], outline[j, k, 1]
+            parts[n_seg + j, k, 0] = c * bx - s * by + x
+            parts[n_seg + j, k, 1] = s * bx + c * by + y
+            parts[n_seg + j, k, 2] = 0.0
+    best, nearest = np.inf, -1
+    for i in range(n):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        is_inside = sees[i] and n_edge > 0
+        for j in range(m):
+            ax, ay, az = parts[j, 0, 0], parts[j, 0, 1], parts[j, 0, 2]
+            lx, ly, lz = parts[j, 1, 0] - ax, parts[j, 1, 1] - ay, parts[j, 1, 2] - az
+            t, gx, gy, gz = segment_offset(px, py, pz, ax, ay, az, lx, ly, lz)  # P − P_r
+            closest[i, j, 0] = ax + t * lx
+            closest[i, j, 1] = ay + t * ly
+            closest[i, j, 2] = az + t * lz
+            if j >= n_seg:  # a footprint edge: planar, P_r at the point's height
+                gz = 0.0
+                closest[i, j, 2] = pz
+                if lx * (py - ay) - ly * (px - ax) < 0.0:  # right of a CCW edge: outside
+                    is_inside = False
+            d = np.sqrt(gx * gx + gy * gy + gz * gz)
+            distance[i, j] = np.inf if j >= n_seg and not sees[i] else d
+        inside[i] = is_inside
+        for j in range(m):
+            effective = 0.0 if j >= n_seg and is_inside else distance[i, j]
+            if radius.size:  # a sphere: its surface's (0 − radius inside the footprint)
+                distance[i, j] -= radius[i]
+                effective -= radius[i]
+            if effective < best:
+                best, nearest = effective, i * m + j
+    return nearest, best
+
+
 @kernel(
     PART_DISTANCES_TYPE(
         array_in(2),
@@ -204,45 +266,14 @@ def _part_distances(
     sees: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
     """The arrays of :class:`PartDistances`, its ``nearest`` and ``nearest_distance``."""
-    n, n_seg, n_edge = points.shape[0], segment_sites.shape[0], outline.shape[0]
-    m = n_seg + n_edge
-    parts = np.empty((m, 2, 3))  # the segments, then the edges placed at the pose, z = 0
-    for j in range(n_seg):
-        for k in range(2):
-            parts[j, k] = sites[segment_sites[j, k]]
-    c, s = np.cos(theta), np.sin(theta)
-    for j in range(n_edge):
-        for k in range(2):
-            bx, by = outline[j, k, 0], outline[j, k, 1]
-            parts[n_seg + j, k, 0] = c * bx - s * by + x
-            parts[n_seg + j, k, 1] = s * bx + c * by + y
-            parts[n_seg + j, k, 2] = 0.0
+    n, m = points.shape[0], segment_sites.shape[0] + outline.shape[0]
     distance = np.empty((n, m))
     closest = np.empty((n, m, 3))
-    inside = np.zeros(n, dtype=np.bool_)
-    best, nearest = np.inf, -1
-    for i in range(n):
-        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        is_inside = sees[i] and n_edge > 0
-        for j in range(m):
-            ax, ay, az = parts[j, 0, 0], parts[j, 0, 1], parts[j, 0, 2]
-            lx, ly, lz = parts[j, 1, 0] - ax, parts[j, 1, 1] - ay, parts[j, 1, 2] - az
-            t, gx, gy, gz = segment_offset(px, py, pz, ax, ay, az, lx, ly, lz)  # P − P_r
-            closest[i, j, 0] = ax + t * lx
-            closest[i, j, 1] = ay + t * ly
-            closest[i, j, 2] = az + t * lz
-            if j >= n_seg:  # a footprint edge: planar, P_r at the point's height
-                gz = 0.0
-                closest[i, j, 2] = pz
-                if lx * (py - ay) - ly * (px - ax) < 0.0:  # right of a CCW edge: outside
-                    is_inside = False
-            d = np.sqrt(gx * gx + gy * gy + gz * gz)
-            distance[i, j] = np.inf if j >= n_seg and not sees[i] else d
-        inside[i] = is_inside
-        for j in range(m):
-            effective = 0.0 if j >= n_seg and is_inside else distance[i, j]
-            if effective < best:
-                best, nearest = effective, i * m + j
+    inside = np.empty(n, dtype=np.bool_)
+    nearest, best = part_distances_into(
+        points, sites, segment_sites, outline, x, y, theta, sees, points[:0, 0], distance,
+        closest, inside,
+    )  # fmt: skip
     return distance, closest, inside, nearest, best
 
 
