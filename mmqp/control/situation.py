@@ -27,6 +27,7 @@ from ..geometry.trajectories import (
     BaseReference,
     EEReference,
     base_reference,
+    base_reference_at,
     ee_reference,
     ee_reference_into,
     quintic,
@@ -565,8 +566,8 @@ def observe(
         xdot_d=xdot_d,
         error=error,
         jac_ee=jac_ee,
-        base_ref=(
-            reference.base(t, params.k_path)
+        base_ref=(  # Reference.base at the tick's s, ṡ
+            base_reference_at(reference.base_start, reference.base_goal, params.k_path, s, s_dot)
             if zone == 1 or blend_base > 0.0
             else _NO_BASE_REFERENCE
         ),

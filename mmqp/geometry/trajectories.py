@@ -129,17 +129,14 @@ def _base_path_point(
     ay, by = k * math.sin(thf) - 3.0 * yf, k * math.sin(thi) + 3.0 * yi
     # Basis -(s-1)^3, s^3, s^2(s-1), s(s-1)^2 and its first and second derivatives.
     r = s - 1.0
-    b0 = (-(r**3), s**3, s * s * r, s * r * r)
-    b1 = (-3.0 * r * r, 3.0 * s * s, 3.0 * s * s - 2.0 * s, 3.0 * s * s - 4.0 * s + 1.0)
-    b2 = (-6.0 * r, 6.0 * s, 6.0 * s - 2.0, 6.0 * s - 4.0)
-
-    def combine(b: tuple[float, float, float, float]) -> tuple[float, float]:
-        return (
-            b[0] * xi + b[1] * xf + b[2] * ax + b[3] * bx,
-            b[0] * yi + b[1] * yf + b[2] * ay + b[3] * by,
-        )
-
-    return combine(b0), combine(b1), combine(b2)
+    p0, p1, p2, p3 = -(r**3), s**3, s * s * r, s * r * r
+    d0, d1, d2, d3 = -3.0 * r * r, 3.0 * s * s, 3.0 * s * s - 2.0 * s, 3.0 * s * s - 4.0 * s + 1.0
+    c0, c1, c2, c3 = -6.0 * r, 6.0 * s, 6.0 * s - 2.0, 6.0 * s - 4.0
+    return (
+        (p0 * xi + p1 * xf + p2 * ax + p3 * bx, p0 * yi + p1 * yf + p2 * ay + p3 * by),
+        (d0 * xi + d1 * xf + d2 * ax + d3 * bx, d0 * yi + d1 * yf + d2 * ay + d3 * by),
+        (c0 * xi + c1 * xf + c2 * ax + c3 * bx, c0 * yi + c1 * yf + c2 * ay + c3 * by),
+    )
 
 
 def base_reference(
@@ -157,7 +154,14 @@ def base_reference(
         t: Time in [s].
         duration: Duration T in [s].
     """
-    s, s_dot = quintic(t, duration)
+    return base_reference_at(pose_i, pose_f, k, *quintic(t, duration))
+
+
+def base_reference_at(
+    pose_i: np.ndarray, pose_f: np.ndarray, k: float, s: float, s_dot: float
+) -> BaseReference:
+    """:func:`base_reference` at the time law's s and ṡ [1/s] (:func:`quintic`), for a tick
+    that has them already."""
     p, dp, ddp = _base_path_point(pose_i.tolist(), pose_f.tolist(), float(k), s)
     speed_s = math.hypot(dp[0], dp[1])  # |dp/ds| in [m]
     if speed_s > 1e-12:
