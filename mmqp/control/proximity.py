@@ -106,21 +106,44 @@ def proximity(
         radius: (n,) each obstacle's radius in [m] (a sphere: distances to its surface);
             points if omitted.
     """
-    x, y, theta = q[:3].tolist()
+    return tick_pairs(robot, q, S, u_prev, obstacles, velocities, params, r_min_floor, radius)[0]
+
+
+def tick_pairs(
+    robot: Robot,
+    q: np.ndarray,
+    S: np.ndarray,
+    u_prev: np.ndarray,
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    params: Params,
+    r_min_floor: np.ndarray | None = None,
+    radius: np.ndarray | None = None,
+    ee: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None,
+) -> tuple[Proximity, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`proximity` and, given ``ee`` = ``(p_ee, jac_ee, r_min_floor)``, :func:`ee_pairs`
+    (its distances to the spheres' surfaces with ``radius``) in one compiled call: the pairs
+    and the end effector's (n,) distances, (n, 3) normals and (n, 3) radii (empty without
+    ``ee``)."""
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
     sites, _, cdof, com = robot.kinematics_views(q)
     n, m, (nv, nu) = len(obstacles), len(robot.part_body_ids), S.shape
     fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
     rows, rows_q = np.empty((n, m, nu)), np.empty((n, m, nv))
+    if ee is None:
+        p_ee, jac_ee, ee_floor = _NO_EE
+        ee_distance, ee_normal, ee_radii = _NO_EE_PAIRS
+    else:
+        p_ee, jac_ee, ee_floor = ee
+        ee_distance, ee_normal, ee_radii = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
     _proximity(
         obstacles,
         velocities,
+        _NO_RADIUS if radius is None else radius,
         sites,
         robot.segment_sites,
         robot.outline_edges(params.pointed, params.alpha_mp),
-        x,
-        y,
-        theta,
+        q,
         robot.base.height,
         cdof,
         com,
@@ -139,24 +162,29 @@ def proximity(
         rows,
         rows_q,
         worst,
+        p_ee,
+        jac_ee,
+        _NO_EE_FLOOR if ee_floor is None else ee_floor,
+        ee_distance,
+        ee_normal,
+        ee_radii,
     )
     distance, r_min, r_m, r, closing, deceleration = fields
     pairs = Proximity(
         distance, vectors[0], vectors[1], robot.part_body_ids, rows, r_min, r_m, r, closing,
         deceleration, worst[0], worst[1], rows_q,
     )  # fmt: skip
-    if radius is None:
-        return pairs
-    # A sphere: its row's distances less its radius (the part of least margin is the same).
-    return pairs._replace(
-        distance=pairs.distance - radius[:, None], worst_distance=pairs.worst_distance - radius
-    )
+    return pairs, ee_distance, ee_normal, ee_radii
 
 
 _NO_FLOOR = np.zeros((0, 0))
 _NO_FLOOR.setflags(write=False)
 _NO_EE_FLOOR = np.zeros(0)
 _NO_EE_FLOOR.setflags(write=False)
+_NO_RADIUS = _NO_EE_FLOOR  # points
+#: No end effector for :func:`tick_pairs`: its point, Jacobian and floor, and its pairs.
+_NO_EE = (np.zeros(0), np.zeros((6, 0)), None)
+_NO_EE_PAIRS = (np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))  # empty: never written
 
 
 def ee_pairs(
@@ -319,124 +347,6 @@ def _pair_rows(
 
 @kernel(
     numba.void(
-        array_in(2),
-        array_in(2),
-        array_in(2),
-        array_in(2, numba.int64),
-        array_in(3),
-        numba.float64,
-        numba.float64,
-        numba.float64,
-        numba.float64,
-        array_in(2),
-        array_in(2),
-        array_in(1, numba.int64),
-        array_in(2, numba.boolean),
-        array_in(2),
-        array_in(1),
-        array_in(1),
-        numba.float64,
-        numba.float64,
-        numba.float64,
-        numba.float64,
-        array_in(2),
-        numba.float64[:, :, ::1],
-        numba.float64[:, :, :, ::1],
-        numba.float64[:, :, ::1],
-        numba.float64[:, :, ::1],
-        numba.float64[:, ::1],
-    ),
-)
-def _proximity(
-    obstacles: np.ndarray,
-    velocities: np.ndarray,
-    sites: np.ndarray,
-    segment_sites: np.ndarray,
-    outline: np.ndarray,
-    x: float,
-    y: float,
-    theta: float,
-    height: float,
-    cdof: np.ndarray,
-    com: np.ndarray,
-    roots: np.ndarray,
-    dofs: np.ndarray,
-    S: np.ndarray,
-    u_prev: np.ndarray,
-    u_dot_max: np.ndarray,
-    r_inf: float,
-    r_sup: float,
-    v_inf: float,
-    v_sup: float,
-    floor: np.ndarray,
-    fields: np.ndarray,
-    vectors: np.ndarray,
-    rows: np.ndarray,
-    rows_q: np.ndarray,
-    worst: np.ndarray,
-) -> None:  # pragma: no cover (compiled)
-    """The fields of :class:`Proximity` in one call: the segments' and the base's distances,
-    each pair's rows (:func:`_pair_rows`) and its radii, r_min no lower than ``floor`` where
-    ``floor`` has the pairs' shape. Written, packed, into five arrays made before the call (an
-    array a compiled kernel returns costs more): (6, n, m) ``fields`` distance, r_min, r_m, r,
-    closing, deceleration; (2, n, m, 3) ``vectors`` point, normal; ``rows``; ``rows_q``;
-    (2, n) ``worst`` worst_distance, worst_r_min."""
-    n = obstacles.shape[0]
-    seg = _part_distances(
-        obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_)
-    )
-    base_distance, base_closest, base_normal = _prism_distances(
-        obstacles, outline, x, y, theta, height
-    )
-    n_seg = segment_sites.shape[0]
-    m = n_seg + 1
-    distance, point = fields[0], vectors[0]  # written in place
-    for o in range(n):
-        for j in range(n_seg):
-            distance[o, j] = seg[0][o, j]
-            point[o, j] = seg[1][o, j]
-        distance[o, n_seg] = base_distance[o]
-        point[o, n_seg] = base_closest[o]
-    normal, r_min, closing, decel = _pair_rows(
-        point,
-        obstacles,
-        base_normal,
-        cdof,
-        com,
-        roots,
-        dofs,
-        S,
-        u_prev,
-        velocities,
-        u_dot_max,
-        r_inf,
-        r_sup,
-        v_inf,
-        v_sup,
-        rows,
-        rows_q,
-    )
-    if floor.shape[0] == n and floor.shape[1] == m:
-        for o in range(n):
-            for j in range(m):
-                r_min[o, j] = max(r_min[o, j], floor[o, j])
-    for o in range(n):
-        k = 0
-        for j in range(m):
-            r = r_min[o, j] * (4.0 / 3.0)
-            fields[1, o, j], fields[3, o, j] = r_min[o, j], r
-            fields[2, o, j] = 0.5 * (r_min[o, j] + r)
-            fields[4, o, j], fields[5, o, j] = closing[o, j], decel[o, j]
-            for i in range(3):
-                vectors[1, o, j, i] = normal[o, j, i]
-            # the first of the least margins, as np.argmin
-            if j > 0 and distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
-                k = j
-        worst[0, o], worst[1, o] = distance[o, k], r_min[o, k]
-
-
-@kernel(
-    numba.void(
         array_in(1),
         array_in(2),
         array_in(1),
@@ -491,3 +401,149 @@ def _ee_pairs(
             r_min = max(r_min, floor[o])
         r = r_min * (4.0 / 3.0)
         radii[o, 0], radii[o, 1], radii[o, 2] = r_min, 0.5 * (r_min + r), r
+
+
+@kernel(
+    numba.void(
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2, numba.int64),
+        array_in(3),
+        array_in(1),
+        numba.float64,
+        array_in(2),
+        array_in(2),
+        array_in(1, numba.int64),
+        array_in(2, numba.boolean),
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        array_in(2),
+        numba.float64[:, :, ::1],
+        numba.float64[:, :, :, ::1],
+        numba.float64[:, :, ::1],
+        numba.float64[:, :, ::1],
+        numba.float64[:, ::1],
+        array_in(1),
+        array_in(2),
+        array_in(1),
+        numba.float64[::1],
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
+    ),
+)
+def _proximity(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    q: np.ndarray,
+    height: float,
+    cdof: np.ndarray,
+    com: np.ndarray,
+    roots: np.ndarray,
+    dofs: np.ndarray,
+    S: np.ndarray,
+    u_prev: np.ndarray,
+    u_dot_max: np.ndarray,
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+    floor: np.ndarray,
+    fields: np.ndarray,
+    vectors: np.ndarray,
+    rows: np.ndarray,
+    rows_q: np.ndarray,
+    worst: np.ndarray,
+    p_ee: np.ndarray,
+    jac_ee: np.ndarray,
+    ee_floor: np.ndarray,
+    ee_distance: np.ndarray,
+    ee_normal: np.ndarray,
+    ee_radii: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """The fields of :class:`Proximity` in one call: the segments' and the base's distances
+    at the base pose ``q[:3]``, each pair's rows (:func:`_pair_rows`) and its radii, r_min no
+    lower than ``floor`` where ``floor`` has the pairs' shape. Written, packed, into five
+    arrays made before the call (an array a compiled kernel returns costs more): (6, n, m)
+    ``fields`` distance, r_min, r_m, r, closing, deceleration; (2, n, m, 3) ``vectors`` point,
+    normal; ``rows``; ``rows_q``; (2, n) ``worst`` worst_distance, worst_r_min. With
+    ``radius`` (n,) (empty: points) the distances are to the spheres' surfaces (the part of
+    least margin is the centre's). Given an end effector (``p_ee`` (3,), not empty),
+    :func:`_ee_pairs` of ``p_ee``, ``jac_ee`` and ``ee_floor`` written into the (n,) and
+    (n, 3) ``ee_`` arrays too (its distances to the surfaces likewise)."""
+    n = obstacles.shape[0]
+    x, y, theta = q[0], q[1], q[2]
+    seg = _part_distances(
+        obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_)
+    )
+    base_distance, base_closest, base_normal = _prism_distances(
+        obstacles, outline, x, y, theta, height
+    )
+    n_seg = segment_sites.shape[0]
+    m = n_seg + 1
+    distance, point = fields[0], vectors[0]  # written in place
+    for o in range(n):
+        for j in range(n_seg):
+            distance[o, j] = seg[0][o, j]
+            point[o, j] = seg[1][o, j]
+        distance[o, n_seg] = base_distance[o]
+        point[o, n_seg] = base_closest[o]
+    normal, r_min, closing, decel = _pair_rows(
+        point,
+        obstacles,
+        base_normal,
+        cdof,
+        com,
+        roots,
+        dofs,
+        S,
+        u_prev,
+        velocities,
+        u_dot_max,
+        r_inf,
+        r_sup,
+        v_inf,
+        v_sup,
+        rows,
+        rows_q,
+    )
+    if floor.shape[0] == n and floor.shape[1] == m:
+        for o in range(n):
+            for j in range(m):
+                r_min[o, j] = max(r_min[o, j], floor[o, j])
+    for o in range(n):
+        k = 0
+        for j in range(m):
+            r = r_min[o, j] * (4.0 / 3.0)
+            fields[1, o, j], fields[3, o, j] = r_min[o, j], r
+            fields[2, o, j] = 0.5 * (r_min[o, j] + r)
+            fields[4, o, j], fields[5, o, j] = closing[o, j], decel[o, j]
+            for i in range(3):
+                vectors[1, o, j, i] = normal[o, j, i]
+            # the first of the least margins, as np.argmin
+            if j > 0 and distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
+                k = j
+        worst[0, o], worst[1, o] = distance[o, k], r_min[o, k]
+    if radius.size:  # a sphere: its row's distances less its radius
+        for o in range(n):
+            for j in range(m):
+                distance[o, j] -= radius[o]
+            worst[0, o] -= radius[o]
+    if p_ee.shape[0] == 3:
+        _ee_pairs(
+            p_ee, jac_ee, u_prev, obstacles, velocities, r_inf, r_sup, v_inf, v_sup, ee_floor,
+            ee_distance, ee_normal, ee_radii,
+        )  # fmt: skip
+        if radius.size:
+            for o in range(n):
+                ee_distance[o] -= radius[o]

@@ -34,7 +34,7 @@ from ..geometry.trajectories import (
 )
 from ..params import Params
 from ..robot import Robot
-from .proximity import Proximity, ee_pairs, proximity
+from .proximity import Proximity, tick_pairs
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
 _UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
@@ -533,7 +533,9 @@ def observe(
     blend_base, blend_priority = zone_blend(planar, params)
     jac_ee = robot.ee_jacobian(q)
     if len(obstacles):
-        pairs = proximity(
+        floor, ee_floor = (None, None) if r_min_floor is None else r_min_floor
+        # proximity and ee_pairs (to the surfaces with radius) in one compiled call
+        pairs, ee_distance, ee_normal, ee_radii = tick_pairs(
             robot,
             q,
             robot.map_at(float(q[2])),
@@ -541,21 +543,11 @@ def observe(
             obstacles,
             velocities,
             params,
-            None if r_min_floor is None else r_min_floor[0],
+            floor,
             radius,
+            (p_ee, jac_ee, ee_floor),
         )
         per_obstacle, r_mins = pairs.worst_distance, pairs.worst_r_min
-        ee_distance, ee_normal, ee_radii = ee_pairs(
-            p_ee,
-            jac_ee,
-            u_prev,
-            obstacles,
-            velocities,
-            params,
-            None if r_min_floor is None else r_min_floor[1],
-        )
-        if radius is not None:
-            ee_distance = ee_distance - radius
     else:
         per_obstacle, r_mins, pairs = np.zeros(0), np.zeros(0), None
         ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
