@@ -513,7 +513,7 @@ def observe(
     sites, frames, _, _ = robot.kinematics_views(q)
     s, s_dot = quintic(t, reference.duration)
     T_ee, error, xdot_d = np.empty((4, 4)), np.empty(6), np.empty(6)
-    _ee_terms(
+    dx, dy = _ee_terms(
         sites,
         frames,
         robot.ee_site_id,
@@ -526,9 +526,7 @@ def observe(
         xdot_d,
     )
     p_ee = T_ee[:3, 3]
-    x, y = p_ee[:2].tolist()  # the handful of scalars below: plain floats are cheaper
-    x_t, y_t = reference.ee_target[:2].tolist()
-    planar = math.hypot(x_t - x, y_t - y)
+    planar = math.hypot(dx, dy)  # CPython's hypot (numba's is libm's)
     zone = zone_of(planar, params)
     blend_base, blend_priority = zone_blend(planar, params)
     jac_ee = robot.ee_jacobian(q)
@@ -582,7 +580,7 @@ def observe(
 
 
 @kernel(
-    numba.void(
+    numba.types.UniTuple(numba.float64, 2)(
         array_in(2),
         array_in(2),
         numba.int64,
@@ -606,11 +604,12 @@ def _ee_terms(
     T_ee: np.ndarray,
     error: np.ndarray,
     xdot_d: np.ndarray,
-) -> None:  # pragma: no cover (compiled)
+) -> tuple[float, float]:  # pragma: no cover (compiled)
     """The end effector's share of a tick, written in place: its pose ``T_ee`` (4, 4) (row
     ``ee`` of MuJoCo's ``site_xpos`` and ``site_xmat``), the reference twist ``xdot_d`` (6,)
     (:func:`~mmqp.geometry.trajectories.ee_reference` at the time law's s, ṡ) and the pose
-    error ``error`` (6,) of Eq. (18) in [m, rad]."""
+    error ``error`` (6,) of Eq. (18) in [m, rad]; returns the planar offset x_t − x, y_t − y
+    [m] from the end effector to the target."""
     position, rotation = np.empty(3), np.empty((3, 3))
     ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, xdot_d)
     for i in range(3):
@@ -621,6 +620,7 @@ def _ee_terms(
         error[i] = position[i] - sites[ee, i]
     T_ee[3, 3] = 1.0
     error[3], error[4], error[5] = orientation_error_of(T_ee[:3, :3], rotation)
+    return x_goal[0] - sites[ee, 0], x_goal[1] - sites[ee, 1]
 
 
 def critical_pair(
