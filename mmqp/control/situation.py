@@ -353,7 +353,7 @@ def obstacle_distances(
     obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off): the
     footprint's columns for the obstacles it sees (:func:`footprint_sees`), none if it sees
     none (one compiled call)."""
-    return _distances(robot, q, obstacles, zone, params, radius, False)
+    return _distances(robot, q, obstacles, zone, params, radius)[0]
 
 
 def _distances(
@@ -363,73 +363,93 @@ def _distances(
     zone: int,
     params: Params,
     radius: np.ndarray | None,
-    surface: bool,
-) -> PartDistances:
-    """:func:`obstacle_distances`, to the spheres' surfaces if ``surface`` (as
-    :func:`~mmqp.geometry.spheres.with_radius` of it), written by one compiled call into
-    arrays made here (an array a kernel returns costs more)."""
+    critical: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[PartDistances, float, int]:
+    """:func:`obstacle_distances`, written by one compiled call into arrays made here (an
+    array a kernel returns costs more). Given ``critical`` = ``(velocities, ee_distance,
+    d_hat)``: to the spheres' surfaces (:func:`~mmqp.geometry.spheres.with_radius` of them),
+    with the critical pair's unit vector d̂ written into ``d_hat`` (3,), and the speed [m/s]
+    of the nearest obstacle and the index of the least ``ee_distance`` (0.0 and 0 without)."""
     n, n_seg = len(obstacles), len(robot.segment_sites)
     outline = robot.outline_edges(params.pointed, params.alpha_mp)
     size = n * (n_seg + len(outline))  # the most the footprint's columns can make
     distance, closest, inside = np.empty(size), np.empty(3 * size), np.empty(n, np.bool_)
-    m, nearest, nearest_distance = _obstacle_distances(
+    velocities, ee_distance, d_hat = _NO_CRITICAL if critical is None else critical
+    m, nearest, nearest_distance, speed, k = _obstacle_distances(
         obstacles,
         _NO_RADIUS if radius is None else radius,
-        surface,
         robot.site_positions_view(q),
         robot.segment_sites,
         outline,
         q,
         robot.base.height,
         zone == 1,
+        velocities,
+        ee_distance,
         distance,
         closest,
         inside,
+        d_hat,
     )
     if m * n != size:
         distance, closest = distance[: m * n], closest[: 3 * m * n]
-    return PartDistances(
+    distances = PartDistances(
         distance.reshape(n, m), closest.reshape(n, m, 3), inside, n_seg, nearest, nearest_distance
     )
+    return distances, speed, k
+
+
+#: No critical pair for :func:`_distances`: velocities, ee_distance and d_hat, all empty.
+_NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros(0))
 
 
 @kernel(
-    numba.types.Tuple((numba.int64, numba.int64, numba.float64))(
+    numba.types.Tuple((numba.int64, numba.int64, numba.float64, numba.float64, numba.int64))(
         array_in(2),
         array_in(1),
-        numba.boolean,
         array_in(2),
         array_in(2, numba.int64),
         array_in(3),
         array_in(1),
         numba.float64,
         numba.boolean,
+        array_in(2),
+        array_in(1),
         numba.float64[::1],
         numba.float64[::1],
         numba.boolean[::1],
+        numba.float64[::1],
     ),
 )
 def _obstacle_distances(
     obstacles: np.ndarray,
     radius: np.ndarray,
-    surface: bool,
     sites: np.ndarray,
     segment_sites: np.ndarray,
     outline: np.ndarray,
     q: np.ndarray,
     height: float,
     zone1: bool,
+    velocities: np.ndarray,
+    ee_distance: np.ndarray,
     distance: np.ndarray,
     closest: np.ndarray,
     inside: np.ndarray,
-) -> tuple[int, int, float]:  # pragma: no cover (compiled)
+    d_hat: np.ndarray,
+) -> tuple[int, int, float, float, int]:  # pragma: no cover (compiled)
     """:func:`_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty: points)
-    and :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``, to the
-    surfaces if ``surface``, written into ``distance`` and ``closest`` (flat, room for every
-    column) and ``inside``; returns the columns m, ``nearest`` and ``nearest_distance``."""
+    and :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``,
+    written into ``distance`` and ``closest`` (flat, room for every column) and ``inside``;
+    returns the columns m, ``nearest`` and ``nearest_distance``, then the speed and the index
+    below. With ``d_hat`` (3,) (not empty): to the surfaces, :func:`unit` (P_r − P_o) of the
+    nearest pair written into it, the speed |v| of its obstacle (``velocities`` (n, 3)) and
+    the index of the least of ``ee_distance`` (n ≥ 1,) (the first on a tie, as
+    ``np.argmin``)."""
     sees = _footprint_sees(obstacles, radius, height, zone1)
     edges = outline if sees.any() else outline[:0]  # no footprint columns at all
     n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
+    distance, closest = distance[: n * m].reshape((n, m)), closest[: 3 * n * m].reshape((n, m, 3))
+    critical = d_hat.shape[0] == 3
     nearest, best = part_distances_into(
         obstacles,
         sites,
@@ -439,12 +459,27 @@ def _obstacle_distances(
         q[1],
         q[2],
         sees,
-        radius if surface else radius[:0],
-        distance[: n * m].reshape((n, m)),
-        closest[: 3 * n * m].reshape((n, m, 3)),
+        radius if critical else radius[:0],
+        distance,
+        closest,
         inside,
     )
-    return m, nearest, best
+    if not critical or nearest < 0:
+        return m, nearest, best, 0.0, 0
+    o, j = nearest // m, nearest % m
+    gx, gy = closest[o, j, 0] - obstacles[o, 0], closest[o, j, 1] - obstacles[o, 1]
+    gz = closest[o, j, 2] - obstacles[o, 2]
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if norm > 1e-12:
+        d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
+    else:
+        d_hat[0], d_hat[1], d_hat[2] = 0.0, 0.0, 1.0
+    k = 0
+    for i in range(1, ee_distance.shape[0]):
+        if ee_distance[i] < ee_distance[k]:
+            k = i
+    vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
+    return m, nearest, best, math.sqrt(vx * vx + vy * vy + vz * vz), k
 
 
 def nearest_obstacle(
@@ -549,33 +584,35 @@ def observe(
     else:
         per_obstacle, r_mins, pairs = np.zeros(0), np.zeros(0), None
         ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    base_ref = (  # Reference.base at the tick's s, ṡ
+        base_reference_at(reference.base_start, reference.base_goal, params.k_path, s, s_dot)
+        if zone == 1 or blend_base > 0.0
+        else _NO_BASE_REFERENCE
+    )
+    # In the fields' order, not by keyword: 1 µs a tick cheaper.
     return Situation(
-        zone=zone,
-        weights=zone_weights(zone, robot.n_arm, params),
-        T_ee=T_ee,
-        xdot_d=xdot_d,
-        error=error,
-        jac_ee=jac_ee,
-        base_ref=(  # Reference.base at the tick's s, ṡ
-            base_reference_at(reference.base_start, reference.base_goal, params.k_path, s, s_dot)
-            if zone == 1 or blend_base > 0.0
-            else _NO_BASE_REFERENCE
-        ),
-        obstacles=obstacles,
-        velocities=velocities,
-        v_rep=params.v_rep,
-        obstacle_distance=per_obstacle,
-        obstacle_r_min=r_mins,
-        proximity=pairs,
-        blend_base=blend_base,
-        blend_priority=blend_priority,
-        u_prev=u_prev,
-        a_prev=np.zeros(robot.nu) if a_prev is None else a_prev,
-        ee_distance=ee_distance,
-        ee_normal=ee_normal,
-        ee_radii=ee_radii,
-        obstacle_radius=radius,
-        critical_inputs=(robot, params, q.copy(), p_ee.copy()),
+        zone,  # zone
+        zone_weights(zone, robot.n_arm, params),  # weights
+        T_ee,  # T_ee
+        xdot_d,  # xdot_d
+        error,  # error
+        jac_ee,  # jac_ee
+        base_ref,  # base_ref
+        obstacles,  # obstacles
+        velocities,  # velocities
+        params.v_rep,  # v_rep
+        per_obstacle,  # obstacle_distance
+        r_mins,  # obstacle_r_min
+        pairs,  # proximity
+        blend_base,  # blend_base
+        blend_priority,  # blend_priority
+        u_prev,  # u_prev
+        np.zeros(robot.nu) if a_prev is None else a_prev,  # a_prev
+        ee_distance,  # ee_distance
+        ee_normal,  # ee_normal
+        ee_radii,  # ee_radii
+        radius,  # obstacle_radius
+        (robot, params, q.copy(), p_ee.copy()),  # critical_inputs
     )
 
 
@@ -637,15 +674,18 @@ def critical_pair(
             gain_repulsion(_FAR, radii), gain_end_effector(_FAR, radii),
             gain_homogeneous(_FAR, _FAR, radii), 0.0, None,
         )  # fmt: skip
-    # obstacle_distances' to the surfaces: with_radius of them, in one compiled call
-    distances = _distances(robot, q, obstacles, sit.zone, params, radius, True)
-    d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
-        robot, q, obstacles, sit.zone, params, distances
-    )
-    # The end effector's nearest obstacle, from the tick's pairs (the first on a tie; the
-    # distances to the centres or, for spheres, to the surfaces).
+    # obstacle_distances to the surfaces (with_radius of them), nearest_obstacle's pair, its
+    # d̂ and speed and the end effector's nearest obstacle (from the tick's pairs: the first
+    # on a tie, to the centres or, for spheres, to the surfaces), in one compiled call.
     d_hat = np.empty(3)
-    v_obs, k = _nearest_terms(p_r, p_o, sit.velocities[index], sit.ee_distance, d_hat)
+    distances, v_obs, k = _distances(
+        robot, q, obstacles, sit.zone, params, radius, (sit.velocities, sit.ee_distance, d_hat)
+    )
+    d = distances.nearest_distance
+    index, part = divmod(distances.nearest, distances.distance.shape[1])
+    on_base = part >= distances.n_segments
+    body_id = robot.base_body_id if on_base else int(robot.segment_body_ids[part])
+    p_r = distances.closest[index, part]
     d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
@@ -653,32 +693,3 @@ def critical_pair(
         gain_repulsion(d, radii), gain_end_effector(d_ee, radii),
         gain_homogeneous(d, d_ee, radii), v_obs, distances,
     )  # fmt: skip
-
-
-@kernel(
-    numba.types.Tuple((numba.float64, numba.int64))(
-        array_in(1), array_in(1), array_in(1), array_in(1), numba.float64[::1]
-    )
-)
-def _nearest_terms(
-    p_r: np.ndarray,
-    p_o: np.ndarray,
-    velocity: np.ndarray,
-    ee_distance: np.ndarray,
-    d_hat: np.ndarray,
-) -> tuple[float, int]:  # pragma: no cover (compiled)
-    """The critical pair's small terms in one call: :func:`unit` (P_r − P_o) written into
-    ``d_hat`` (3,); returns the obstacle's speed |``velocity``| [m/s] and the index of the
-    least of ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``)."""
-    gx, gy, gz = p_r[0] - p_o[0], p_r[1] - p_o[1], p_r[2] - p_o[2]
-    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if norm > 1e-12:
-        d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
-    else:
-        d_hat[0], d_hat[1], d_hat[2] = 0.0, 0.0, 1.0
-    k = 0
-    for i in range(1, ee_distance.shape[0]):
-        if ee_distance[i] < ee_distance[k]:
-            k = i
-    vx, vy, vz = velocity[0], velocity[1], velocity[2]
-    return math.sqrt(vx * vx + vy * vy + vz * vz), k
