@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from .._jit import array_in, kernel
 from ..errors import as_vector
-from ..geometry.distances import PART_DISTANCES_TYPE, PartDistances, _part_distances
+from ..geometry.distances import PartDistances, part_distances_into
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -23,18 +23,18 @@ from ..geometry.gains import (
     safety_radii,
 )
 from ..geometry.rotations import orientation_error_of
-from ..geometry.spheres import with_radius
 from ..geometry.trajectories import (
     BaseReference,
     EEReference,
     base_reference,
+    base_reference_at,
     ee_reference,
     ee_reference_into,
     quintic,
 )
 from ..params import Params
 from ..robot import Robot
-from .proximity import Proximity, ee_pairs, proximity
+from .proximity import Proximity, tick_pairs
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
 _UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
@@ -353,35 +353,72 @@ def obstacle_distances(
     obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off): the
     footprint's columns for the obstacles it sees (:func:`footprint_sees`), none if it sees
     none (one compiled call)."""
-    x, y, theta = q[:3].tolist()
-    distance, closest, inside, nearest, nearest_distance = _obstacle_distances(
+    return _distances(robot, q, obstacles, zone, params, radius)[0]
+
+
+def _distances(
+    robot: Robot,
+    q: np.ndarray,
+    obstacles: np.ndarray,
+    zone: int,
+    params: Params,
+    radius: np.ndarray | None,
+    critical: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[PartDistances, float, int]:
+    """:func:`obstacle_distances`, written by one compiled call into arrays made here (an
+    array a kernel returns costs more). Given ``critical`` = ``(velocities, ee_distance,
+    d_hat)``: to the spheres' surfaces (:func:`~mmqp.geometry.spheres.with_radius` of them),
+    with the critical pair's unit vector d̂ written into ``d_hat`` (3,), and the speed [m/s]
+    of the nearest obstacle and the index of the least ``ee_distance`` (0.0 and 0 without)."""
+    n, n_seg = len(obstacles), len(robot.segment_sites)
+    outline = robot.outline_edges(params.pointed, params.alpha_mp)
+    size = n * (n_seg + len(outline))  # the most the footprint's columns can make
+    distance, closest, inside = np.empty(size), np.empty(3 * size), np.empty(n, np.bool_)
+    velocities, ee_distance, d_hat = _NO_CRITICAL if critical is None else critical
+    m, nearest, nearest_distance, speed, k = _obstacle_distances(
         obstacles,
         _NO_RADIUS if radius is None else radius,
         robot.site_positions_view(q),
         robot.segment_sites,
-        robot.outline_edges(params.pointed, params.alpha_mp),
-        x,
-        y,
-        theta,
+        outline,
+        q,
         robot.base.height,
         zone == 1,
+        velocities,
+        ee_distance,
+        distance,
+        closest,
+        inside,
+        d_hat,
     )
-    n_seg = len(robot.segment_sites)
-    return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
+    if m * n != size:
+        distance, closest = distance[: m * n], closest[: 3 * m * n]
+    distances = PartDistances(
+        distance.reshape(n, m), closest.reshape(n, m, 3), inside, n_seg, nearest, nearest_distance
+    )
+    return distances, speed, k
+
+
+#: No critical pair for :func:`_distances`: velocities, ee_distance and d_hat, all empty.
+_NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros(0))
 
 
 @kernel(
-    PART_DISTANCES_TYPE(
+    numba.types.Tuple((numba.int64, numba.int64, numba.float64, numba.float64, numba.int64))(
         array_in(2),
         array_in(1),
         array_in(2),
         array_in(2, numba.int64),
         array_in(3),
-        numba.float64,
-        numba.float64,
-        numba.float64,
+        array_in(1),
         numba.float64,
         numba.boolean,
+        array_in(2),
+        array_in(1),
+        numba.float64[::1],
+        numba.float64[::1],
+        numba.boolean[::1],
+        numba.float64[::1],
     ),
 )
 def _obstacle_distances(
@@ -390,17 +427,59 @@ def _obstacle_distances(
     sites: np.ndarray,
     segment_sites: np.ndarray,
     outline: np.ndarray,
-    x: float,
-    y: float,
-    theta: float,
+    q: np.ndarray,
     height: float,
     zone1: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
-    """:func:`obstacle_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty:
-    points) and :func:`~mmqp.geometry.distances.distances_to_parts`, compiled."""
+    velocities: np.ndarray,
+    ee_distance: np.ndarray,
+    distance: np.ndarray,
+    closest: np.ndarray,
+    inside: np.ndarray,
+    d_hat: np.ndarray,
+) -> tuple[int, int, float, float, int]:  # pragma: no cover (compiled)
+    """:func:`_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty: points)
+    and :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``,
+    written into ``distance`` and ``closest`` (flat, room for every column) and ``inside``;
+    returns the columns m, ``nearest`` and ``nearest_distance``, then the speed and the index
+    below. With ``d_hat`` (3,) (not empty): to the surfaces, :func:`unit` (P_r − P_o) of the
+    nearest pair written into it, the speed |v| of its obstacle (``velocities`` (n, 3)) and
+    the index of the least of ``ee_distance`` (n ≥ 1,) (the first on a tie, as
+    ``np.argmin``)."""
     sees = _footprint_sees(obstacles, radius, height, zone1)
     edges = outline if sees.any() else outline[:0]  # no footprint columns at all
-    return _part_distances(obstacles, sites, segment_sites, edges, x, y, theta, sees)
+    n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
+    distance, closest = distance[: n * m].reshape((n, m)), closest[: 3 * n * m].reshape((n, m, 3))
+    critical = d_hat.shape[0] == 3
+    nearest, best = part_distances_into(
+        obstacles,
+        sites,
+        segment_sites,
+        edges,
+        q[0],
+        q[1],
+        q[2],
+        sees,
+        radius if critical else radius[:0],
+        distance,
+        closest,
+        inside,
+    )
+    if not critical or nearest < 0:
+        return m, nearest, best, 0.0, 0
+    o, j = nearest // m, nearest % m
+    gx, gy = closest[o, j, 0] - obstacles[o, 0], closest[o, j, 1] - obstacles[o, 1]
+    gz = closest[o, j, 2] - obstacles[o, 2]
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if norm > 1e-12:
+        d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
+    else:
+        d_hat[0], d_hat[1], d_hat[2] = 0.0, 0.0, 1.0
+    k = 0
+    for i in range(1, ee_distance.shape[0]):
+        if ee_distance[i] < ee_distance[k]:
+            k = i
+    vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
+    return m, nearest, best, math.sqrt(vx * vx + vy * vy + vz * vz), k
 
 
 def nearest_obstacle(
@@ -469,7 +548,7 @@ def observe(
     sites, frames, _, _ = robot.kinematics_views(q)
     s, s_dot = quintic(t, reference.duration)
     T_ee, error, xdot_d = np.empty((4, 4)), np.empty(6), np.empty(6)
-    _ee_terms(
+    dx, dy = _ee_terms(
         sites,
         frames,
         robot.ee_site_id,
@@ -482,14 +561,14 @@ def observe(
         xdot_d,
     )
     p_ee = T_ee[:3, 3]
-    x, y = p_ee[:2].tolist()  # the handful of scalars below: plain floats are cheaper
-    x_t, y_t = reference.ee_target[:2].tolist()
-    planar = math.hypot(x_t - x, y_t - y)
+    planar = math.hypot(dx, dy)  # CPython's hypot (numba's is libm's)
     zone = zone_of(planar, params)
     blend_base, blend_priority = zone_blend(planar, params)
     jac_ee = robot.ee_jacobian(q)
     if len(obstacles):
-        pairs = proximity(
+        floor, ee_floor = (None, None) if r_min_floor is None else r_min_floor
+        # proximity and ee_pairs (to the surfaces with radius) in one compiled call
+        pairs, ee_distance, ee_normal, ee_radii = tick_pairs(
             robot,
             q,
             robot.map_at(float(q[2])),
@@ -497,56 +576,48 @@ def observe(
             obstacles,
             velocities,
             params,
-            None if r_min_floor is None else r_min_floor[0],
+            floor,
             radius,
+            (p_ee, jac_ee, ee_floor),
         )
         per_obstacle, r_mins = pairs.worst_distance, pairs.worst_r_min
-        ee_distance, ee_normal, ee_radii = ee_pairs(
-            p_ee,
-            jac_ee,
-            u_prev,
-            obstacles,
-            velocities,
-            params,
-            None if r_min_floor is None else r_min_floor[1],
-        )
-        if radius is not None:
-            ee_distance = ee_distance - radius
     else:
         per_obstacle, r_mins, pairs = np.zeros(0), np.zeros(0), None
         ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    base_ref = (  # Reference.base at the tick's s, ṡ
+        base_reference_at(reference.base_start, reference.base_goal, params.k_path, s, s_dot)
+        if zone == 1 or blend_base > 0.0
+        else _NO_BASE_REFERENCE
+    )
+    # In the fields' order, not by keyword: 1 µs a tick cheaper.
     return Situation(
-        zone=zone,
-        weights=zone_weights(zone, robot.n_arm, params),
-        T_ee=T_ee,
-        xdot_d=xdot_d,
-        error=error,
-        jac_ee=jac_ee,
-        base_ref=(
-            reference.base(t, params.k_path)
-            if zone == 1 or blend_base > 0.0
-            else _NO_BASE_REFERENCE
-        ),
-        obstacles=obstacles,
-        velocities=velocities,
-        v_rep=params.v_rep,
-        obstacle_distance=per_obstacle,
-        obstacle_r_min=r_mins,
-        proximity=pairs,
-        blend_base=blend_base,
-        blend_priority=blend_priority,
-        u_prev=u_prev,
-        a_prev=np.zeros(robot.nu) if a_prev is None else a_prev,
-        ee_distance=ee_distance,
-        ee_normal=ee_normal,
-        ee_radii=ee_radii,
-        obstacle_radius=radius,
-        critical_inputs=(robot, params, q.copy(), p_ee.copy()),
+        zone,  # zone
+        zone_weights(zone, robot.n_arm, params),  # weights
+        T_ee,  # T_ee
+        xdot_d,  # xdot_d
+        error,  # error
+        jac_ee,  # jac_ee
+        base_ref,  # base_ref
+        obstacles,  # obstacles
+        velocities,  # velocities
+        params.v_rep,  # v_rep
+        per_obstacle,  # obstacle_distance
+        r_mins,  # obstacle_r_min
+        pairs,  # proximity
+        blend_base,  # blend_base
+        blend_priority,  # blend_priority
+        u_prev,  # u_prev
+        np.zeros(robot.nu) if a_prev is None else a_prev,  # a_prev
+        ee_distance,  # ee_distance
+        ee_normal,  # ee_normal
+        ee_radii,  # ee_radii
+        radius,  # obstacle_radius
+        (robot, params, q.copy(), p_ee.copy()),  # critical_inputs
     )
 
 
 @kernel(
-    numba.void(
+    numba.types.UniTuple(numba.float64, 2)(
         array_in(2),
         array_in(2),
         numba.int64,
@@ -570,11 +641,12 @@ def _ee_terms(
     T_ee: np.ndarray,
     error: np.ndarray,
     xdot_d: np.ndarray,
-) -> None:  # pragma: no cover (compiled)
+) -> tuple[float, float]:  # pragma: no cover (compiled)
     """The end effector's share of a tick, written in place: its pose ``T_ee`` (4, 4) (row
     ``ee`` of MuJoCo's ``site_xpos`` and ``site_xmat``), the reference twist ``xdot_d`` (6,)
     (:func:`~mmqp.geometry.trajectories.ee_reference` at the time law's s, ṡ) and the pose
-    error ``error`` (6,) of Eq. (18) in [m, rad]."""
+    error ``error`` (6,) of Eq. (18) in [m, rad]; returns the planar offset x_t − x, y_t − y
+    [m] from the end effector to the target."""
     position, rotation = np.empty(3), np.empty((3, 3))
     ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, xdot_d)
     for i in range(3):
@@ -585,6 +657,7 @@ def _ee_terms(
         error[i] = position[i] - sites[ee, i]
     T_ee[3, 3] = 1.0
     error[3], error[4], error[5] = orientation_error_of(T_ee[:3, :3], rotation)
+    return x_goal[0] - sites[ee, 0], x_goal[1] - sites[ee, 1]
 
 
 def critical_pair(
@@ -601,21 +674,22 @@ def critical_pair(
             gain_repulsion(_FAR, radii), gain_end_effector(_FAR, radii),
             gain_homogeneous(_FAR, _FAR, radii), 0.0, None,
         )  # fmt: skip
-    distances = obstacle_distances(robot, q, obstacles, sit.zone, params, radius)
-    if radius is not None:
-        distances = with_radius(distances, radius)
-    d, p_r, p_o, on_base, index, body_id = nearest_obstacle(
-        robot, q, obstacles, sit.zone, params, distances
+    # obstacle_distances to the surfaces (with_radius of them), nearest_obstacle's pair, its
+    # d̂ and speed and the end effector's nearest obstacle (from the tick's pairs: the first
+    # on a tie, to the centres or, for spheres, to the surfaces), in one compiled call.
+    d_hat = np.empty(3)
+    distances, v_obs, k = _distances(
+        robot, q, obstacles, sit.zone, params, radius, (sit.velocities, sit.ee_distance, d_hat)
     )
-    velocity = sit.velocities[index]
-    v_obs = math.sqrt(float(velocity @ velocity))
-    # The end effector's nearest obstacle, from the tick's pairs (the first on a tie; the
-    # distances to the centres or, for spheres, to the surfaces).
-    k = int(np.argmin(sit.ee_distance))
+    d = distances.nearest_distance
+    index, part = divmod(distances.nearest, distances.distance.shape[1])
+    on_base = part >= distances.n_segments
+    body_id = robot.base_body_id if on_base else int(robot.segment_body_ids[part])
+    p_r = distances.closest[index, part]
     d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
-        d, p_r, unit(p_r - p_o), on_base, body_id, d_ee, d_hat_ee, radii,
+        d, p_r, d_hat, on_base, body_id, d_ee, d_hat_ee, radii,
         gain_repulsion(d, radii), gain_end_effector(d_ee, radii),
         gain_homogeneous(d, d_ee, radii), v_obs, distances,
     )  # fmt: skip
