@@ -87,6 +87,24 @@ class Obstacle:
             [(b[i] - a[i]) / span for i in range(3)],
         )
 
+    def states(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(m, 3) positions [m] and (m, 3) velocities [m/s] at the times t (m,) [s]:
+        :meth:`state` at each, bit for bit (the same operations, on arrays)."""
+        times, points = self.times, self.waypoints
+        last = len(times) - 1
+        k = np.searchsorted(times, t, side="right") - 1
+        position = points[np.where(k < 0, 0, last)]  # held at the ends
+        velocity = np.zeros((len(t), 3))
+        inside = (k >= 0) & (k < last)
+        if inside.any():
+            j = k[inside]
+            a, b = points[j], points[j + 1]
+            span = (times[j + 1] - times[j])[:, None]
+            f = (t[inside, None] - times[j, None]) / span
+            position[inside] = a + f * (b - a)
+            velocity[inside] = (b - a) / span
+        return position, velocity
+
     def position(self, t: float) -> np.ndarray:
         """(3,) position in [m] at time t [s] (held at the ends)."""
         return np.array(self.state(t)[0])
@@ -173,6 +191,15 @@ class Scenario:
             return np.zeros((0, 3)), np.zeros((0, 3))
         states = [o.state(t) for o in self.obstacles]
         return np.array([p for p, _ in states]), np.array([v for _, v in states])
+
+    def obstacle_states(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(m, n, 3) positions [m] and (m, n, 3) velocities [m/s] of the obstacles at the
+        times t (m,) [s]: :meth:`obstacle_state` at each, bit for bit, in a few array
+        operations (the simulator's loop takes them a block of ticks at a time)."""
+        if not self.obstacles:
+            return np.zeros((len(t), 0, 3)), np.zeros((len(t), 0, 3))
+        states = [o.states(t) for o in self.obstacles]
+        return np.stack([p for p, _ in states], axis=1), np.stack([v for _, v in states], axis=1)
 
     def with_dt(self, dt: float) -> Scenario:
         """The same scenario with another control period in [s]."""

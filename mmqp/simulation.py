@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -133,11 +133,25 @@ class RunLog:
 
     The memory a run takes is thus known, and refused when too large, before it runs; the
     loop then writes in place (no list growth, no copy at the end).
+
+    Args:
+        ticks: How many ticks the log holds.
+        max_bytes: Refuse, at the first record, a log larger than this in [bytes].
+        name: The run's name (for the error message).
+        keys: The keys :meth:`write` takes its values for, in order.
     """
 
-    def __init__(self, ticks: int, max_bytes: int = MAX_LOG_BYTES, name: str = "run") -> None:
+    def __init__(
+        self,
+        ticks: int,
+        max_bytes: int = MAX_LOG_BYTES,
+        name: str = "run",
+        keys: Sequence[str] = (),
+    ) -> None:
         self.ticks, self.max_bytes, self.name = ticks, max_bytes, name
+        self.keys = tuple(keys)
         self.arrays: dict[str, np.ndarray] = {}
+        self._columns: list[np.ndarray] = []  # the arrays of ``keys``, in order
 
     def record(self, k: int, **values: Any) -> None:
         """Write tick ``k``'s values (scalars or arrays of fixed shape) into the log."""
@@ -145,6 +159,14 @@ class RunLog:
             self._allocate(values)
         for key, value in values.items():
             self.arrays[key][k] = value
+
+    def write(self, k: int, *values: Any) -> None:
+        """:meth:`record` of tick ``k``'s values given in the order of ``keys`` (the
+        simulator's loop: no keyword dictionary a tick)."""
+        if not self.arrays:
+            self._allocate(dict(zip(self.keys, values, strict=True)))
+        for column, value in zip(self._columns, values, strict=True):
+            column[k] = value
 
     def _allocate(self, first: dict[str, Any]) -> None:
         samples = {key: np.asarray(value) for key, value in first.items()}
@@ -164,6 +186,39 @@ class RunLog:
             )
             for key, sample in samples.items()
         }
+        self._columns = [self.arrays[key] for key in self.keys if key in self.arrays]
+
+
+#: The keys of a run's log (:attr:`Result.log`, besides the reshaped ``margin`` and
+#: ``obstacle_r_min``), in the order :func:`simulate` writes them.
+LOG_KEYS = (
+    "t",
+    "q",
+    "u",
+    "ee_pose",
+    "base_pose",
+    "min_distance",
+    "ee_distance",
+    "r_min",
+    "r",
+    "r_m",
+    "a_v",
+    "a_h",
+    "a_e",
+    "zone",
+    "status",
+    "obstacles",
+    "p_r",
+    "ee_velocity",
+    "tick_us",
+    "lateral_residual",
+    "margin",
+    "obstacle_r_min",
+    "damper_slack",
+)
+
+#: How many ticks' obstacle states :func:`simulate` computes at a time.
+STATE_BLOCK = 1024
 
 
 #: Integer codes of :attr:`Command.status` in ``log["status"]``.
@@ -206,51 +261,61 @@ def simulate(
     robot = controller.robot
     q = initial_configuration(robot, scenario)
     n = scenario.ticks - 1  # t = 0 … T + settle
-    log = RunLog(n + 1, max_log_bytes, scenario.name)
+    log = RunLog(n + 1, max_log_bytes, scenario.name, LOG_KEYS)
     radius, n_given = scenario.obstacle_radius, len(scenario.obstacles)
+    surroundings, dt = scenario.has_surroundings, scenario.dt
     scene = controller.surroundings.scene
-    for k in tqdm(
-        range(n + 1), disable=not progress, desc=scenario.name, unit="tick", mininterval=0.5
-    ):
-        t = k * scenario.dt
-        obstacles, velocities = scenario.obstacle_state(t)
+    step, integrate, write = controller.step, robot.integrate, log.write
+    states = tqdm(
+        obstacle_states(scenario, n + 1),
+        total=n + 1,
+        disable=not progress,
+        desc=scenario.name,
+        unit="tick",
+        mininterval=0.5,
+    )
+    for k, (obstacles, velocities, bodies) in enumerate(states):
+        t = k * dt
         points, points_velocity = scenario.cloud_state(t)
-        for body in scenario.scene_bodies:  # the scene's mocap bodies along their laws
-            scene.move(body.name, body.position(t), body.velocity(t))  # type: ignore[union-attr]
+        for name, position, velocity in bodies:  # the scene's mocap bodies along their laws
+            scene.move(name, position, velocity)  # type: ignore[union-attr]
         start = time.perf_counter()
-        cmd = controller.step(q, t, obstacles, velocities, points, radius, points_velocity)
+        cmd = step(q, t, obstacles, velocities, points, radius, points_velocity)
         tick_us = (time.perf_counter() - start) * 1e6
-        sit = cmd.info["situation"]
+        info = cmd.info
+        sit = info["situation"]
         critical = sit.critical  # the closed form's critical pair, logged for every solver
-        margins, r_mins = surroundings_columns(sit, n_given, scenario.has_surroundings)
-        log.record(
+        radii = critical.radii
+        margins, r_mins = surroundings_columns(sit, n_given, surroundings)
+        u = cmd.u
+        write(
             k,
-            t=t,
-            q=q,
-            u=cmd.u,
-            ee_pose=pose_to_vector(sit.T_ee),
-            base_pose=q[:3],
-            min_distance=critical.distance,
-            ee_distance=critical.distance_ee,
-            r_min=critical.radii.r_min,
-            r=critical.radii.r,
-            r_m=critical.radii.r_m,
-            a_v=critical.a_v,
-            a_h=critical.a_h,
-            a_e=critical.a_e,
-            zone=sit.zone,
-            status=cmd.status.code,
-            obstacles=obstacles,
-            p_r=critical.p_r,
-            ee_velocity=sit.jac_ee @ cmd.u,
-            tick_us=tick_us,
-            lateral_residual=cmd.residuals.lateral,
-            margin=margins,
-            obstacle_r_min=r_mins,
-            damper_slack=cmd.info.get("damper_slack", 0.0),
+            t,
+            q,
+            u,
+            pose_to_vector(sit.T_ee),
+            q[:3],
+            critical.distance,
+            critical.distance_ee,
+            radii.r_min,
+            radii.r,
+            radii.r_m,
+            critical.a_v,
+            critical.a_h,
+            critical.a_e,
+            sit.zone,
+            cmd.status.code,
+            obstacles,
+            critical.p_r,
+            sit.jac_ee @ u,
+            tick_us,
+            cmd.residuals.lateral,
+            margins,
+            r_mins,
+            info.get("damper_slack", 0.0),
         )
         if k < n:
-            q = robot.integrate(q, cmd.u, scenario.dt, check=False)  # both checked already
+            q = integrate(q, u, dt, check=False)  # both checked already
     arrays = log.arrays
     n_obstacles = len(scenario.obstacles) + scenario.has_surroundings
     for key in ("margin", "obstacle_r_min"):  # (ticks, n_obstacles), also without obstacles
@@ -259,6 +324,21 @@ def simulate(
     metrics["min_self_distance"] = min_self_distance(robot, arrays["q"])
     failures = verdict(scenario, arrays, metrics, robot)
     return Result(scenario.name, solver, backend, metrics, arrays, failures)
+
+
+def obstacle_states(
+    scenario: Scenario, ticks: int
+) -> Iterator[tuple[np.ndarray, np.ndarray, list[tuple[str, np.ndarray, np.ndarray]]]]:
+    """Each tick's obstacle positions (n, 3) [m] and velocities (n, 3) [m/s], and each scene
+    mocap body's name, position and velocity, at t_k = k·dt for k = 0 … ticks − 1: the
+    scenario's :meth:`~Scenario.obstacle_state` and its bodies' states, computed
+    :data:`STATE_BLOCK` ticks at a time."""
+    for first in range(0, ticks, STATE_BLOCK):
+        times = np.arange(first, min(first + STATE_BLOCK, ticks)) * scenario.dt
+        positions, velocities = scenario.obstacle_states(times)
+        bodies = [(body.name, *body.states(times)) for body in scenario.scene_bodies]
+        for i in range(len(times)):
+            yield positions[i], velocities[i], [(name, p[i], v[i]) for name, p, v in bodies]
 
 
 def surroundings_columns(

@@ -404,6 +404,25 @@ def test_waypoint_obstacle_moves_piecewise_linearly(tmp_path):
     np.testing.assert_allclose(velocities, [[1.0, 0.0, 0.0]], atol=1e-12)
 
 
+def test_obstacle_states_are_obstacle_state_bit_for_bit():
+    """The simulator's block of ticks: the same floats as one state at a time, at the ticks,
+    at the waypoint times themselves, before the first and after the last."""
+    scenario = load_scenario("stress_pinch")
+    dt = scenario.dt
+    t = np.concatenate([np.arange(300) * dt, np.arange(-5, 5) * 1.37, [0.0, -0.0, 1e9]])
+    t = np.concatenate([t, *(o.times for o in scenario.obstacles)])
+    positions, velocities = scenario.obstacle_states(t)
+    assert positions.shape == velocities.shape == (len(t), len(scenario.obstacles), 3)
+    for i, ti in enumerate(t.tolist()):
+        position, velocity = scenario.obstacle_state(ti)
+        assert position.tobytes() == positions[i].tobytes(), ti
+        assert velocity.tobytes() == velocities[i].tobytes(), ti
+    still = Obstacle(np.array([[1.0, 2.0, 3.0]]), np.array([0.0]))  # one waypoint: held
+    p, v = still.states(np.array([-1.0, 0.0, 2.0]))
+    assert p.tolist() == [[1.0, 2.0, 3.0]] * 3 and not v.any()
+    assert load_scenario("doorway").obstacle_states(t)[0].shape == (len(t), 0, 3)
+
+
 def test_start_end_obstacle_moves_over_duration(tmp_path):
     text = VALID + "[[obstacles]]\nstart = [0.0, -1.0, 1.0]\nend = [0.0, 1.0, 1.0]\n"
     (obstacle,) = load_scenario(write(tmp_path, text)).obstacles
