@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 from collections.abc import Iterator, Sequence
@@ -356,10 +357,23 @@ def surroundings_columns(
     return np.append(margin[:n_given], extra[0]), np.append(r_min[:n_given], extra[1])
 
 
+#: Ticks between the ticks :func:`min_self_distance` measures every pair at.
+SELF_DISTANCE_STRIDE = 32
+#: Margin [m] by which a pair's lower bound must exceed the least distance found for the pair
+#: to be left unmeasured at a tick (covers the rounding of the bound and of MuJoCo's distance).
+SELF_DISTANCE_SLACK = 1e-4
+
+
 def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
     """The least surface distance in [m] over the ticks between the robot's self-collision
     pairs (:data:`~mmqp.tasks.self_collision_limit.UR10_SELF_PAIRS`; inf for a robot
-    without them), measured whichever the solver (the closed form has no such damper)."""
+    without them), measured whichever the solver (the closed form has no such damper).
+
+    Every pair is measured every :data:`SELF_DISTANCE_STRIDE` ticks; in between, a pair whose
+    distance cannot be below the least found (by :func:`self_distance_levers`, from the ticks
+    measured before and after) is not measured: the result is the least of every tick's
+    distances all the same, only cheaper.
+    """
     from .tasks.self_collision_limit import UR10_SELF_PAIRS, SelfCollisionLimit
 
     try:
@@ -369,12 +383,74 @@ def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
     # The geoms' poses alone (mj_kinematics), in an MjData of its own: the log's q are the
     # run's own, finite, and the robot's kinematics stay where the run left them.
     model, data = robot.model, mujoco.MjData(robot.model)
-    least = np.inf
-    for q in q_log:
+    geom = mujoco.mjtObj.mjOBJ_GEOM
+    ids = [
+        (mujoco.mj_name2id(model, geom, a), mujoco.mj_name2id(model, geom, b))
+        for a, b in pairs.pairs
+    ]
+    levers = self_distance_levers(model, ids)
+
+    def measure(q: np.ndarray) -> np.ndarray:
         data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
-        least = min(least, float(pairs.distances(model, data).min()))
+        return pairs.distances(model, data)
+
+    q_log = np.asarray(q_log, dtype=float)
+    if not len(q_log):
+        return float("inf")
+    marks = np.unique(np.append(np.arange(0, len(q_log), SELF_DISTANCE_STRIDE), len(q_log) - 1))
+    at_marks = np.array([measure(q) for q in q_log[marks]])
+    least = float(at_marks.min())
+    for i, (a, b) in enumerate(itertools.pairwise(marks.tolist())):
+        between = q_log[a + 1 : b]  # a pair's distance moves by at most levers·|Δq| [m]
+        lower = np.maximum(
+            at_marks[i] - np.abs(between - q_log[a]) @ levers,
+            at_marks[i + 1] - np.abs(between - q_log[b]) @ levers,
+        )
+        near = lower <= least + SELF_DISTANCE_SLACK
+        for k in np.flatnonzero(near.any(axis=1)).tolist():
+            data.qpos[:] = between[k]
+            mujoco.mj_kinematics(model, data)
+            for p in np.flatnonzero(near[k]).tolist():
+                g1, g2 = ids[p]
+                least = min(least, mujoco.mj_geomDistance(model, data, g1, g2, pairs.r, None))
     return float(least)
+
+
+def self_distance_levers(model: mujoco.MjModel, pairs: Sequence[tuple[int, int]]) -> np.ndarray:
+    """(nv, n_pairs) how far in [m] a pair of geoms' surface distance moves, at most, per
+    radian (per metre for a slide) of each dof: 0 for a dof that moves both geoms or neither
+    (their relative pose stays), else the largest distance of the geom it moves from its axis,
+    bounded by the joint's anchor, the bodies' offsets down to the geom's body, the geom's
+    offset and its bounding radius (1 for a slide). Integrated along any path in q, the bound
+    holds between any two configurations."""
+    levers = np.zeros((model.nv, len(pairs)))
+    for p, (g1, g2) in enumerate(pairs):
+        for dof in range(model.nv):
+            joint = int(model.dof_jntid[dof])
+            top = int(model.jnt_bodyid[joint])
+            moved = [g for g in (g1, g2) if _descends(model, int(model.geom_bodyid[g]), top)]
+            if len(moved) != 1:
+                continue
+            if model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE:
+                levers[dof, p] = 1.0
+                continue
+            g = moved[0]
+            reach = np.linalg.norm(model.jnt_pos[joint]) + np.linalg.norm(model.geom_pos[g])
+            reach += model.geom_rbound[g]
+            body = int(model.geom_bodyid[g])
+            while body != top:
+                reach += np.linalg.norm(model.body_pos[body])
+                body = int(model.body_parentid[body])
+            levers[dof, p] = reach
+    return levers
+
+
+def _descends(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    """Whether ``body`` is ``ancestor`` or in its subtree."""
+    while body != ancestor and body > 0:
+        body = int(model.body_parentid[body])
+    return body == ancestor
 
 
 def segment_deviation(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -404,7 +480,7 @@ def compute_metrics(scenario: Scenario, log: dict[str, np.ndarray]) -> dict[str,
     planned = float(np.linalg.norm(scenario.ee_target[:3] - scenario.ee_start[:3]))
     effective = float(np.sum(np.linalg.norm(np.diff(position, axis=0), axis=1)))
     zones = log["zone"]
-    order = [int(z) for i, z in enumerate(zones) if i == 0 or z != zones[i - 1]]
+    order = zones[np.flatnonzero(np.diff(zones, prepend=zones[:1] - 1))].tolist()  # each new zone
     has_obstacles = log["obstacles"].ndim == 3 and log["obstacles"].shape[1] > 0
     has_obstacles = has_obstacles or scenario.has_surroundings
     d_min = float(np.min(log["min_distance"])) if has_obstacles else float("inf")

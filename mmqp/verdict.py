@@ -82,17 +82,18 @@ def stalled_seconds(scenario: Scenario, log: dict[str, np.ndarray]) -> float:
     d = np.linalg.norm(log["ee_pose"][:, :3] - scenario.ee_target[:3], axis=1)
     if len(d) <= w:
         return 0.0
-    # The reference line's distance to the target: (1 − s(t))·L, s the quintic time law.
-    length = float(np.linalg.norm(scenario.ee_target[:3] - scenario.ee_start[:3]))
-    d_ref = np.array([(1.0 - quintic(t, scenario.duration)[0]) * length for t in log["t"]])
     closest = np.minimum.accumulate(d)  # F: the closest approach so far
     start, end = np.arange(len(d) - w), np.arange(w, len(d))
     excess = closest[start] - tol
-    stalled = (
-        (d[end] > d_ref[end] + tol)
-        & (excess > 0.0)
-        & (closest[start] - closest[end] <= np.minimum(STALL_PROGRESS, 0.5 * excess))
+    stalled = (excess > 0.0) & (
+        closest[start] - closest[end] <= np.minimum(STALL_PROGRESS, 0.5 * excess)
     )
+    # Where the window made no progress: whether it lags its reference, the reference line's
+    # distance to the target (1 − s(t))·L at its end, s the quintic time law.
+    length = float(np.linalg.norm(scenario.ee_target[:3] - scenario.ee_start[:3]))
+    ends = end[stalled]
+    d_ref = [(1.0 - quintic(t, scenario.duration)[0]) * length for t in log["t"][ends].tolist()]
+    stalled[stalled] = d[ends] > np.array(d_ref, dtype=float) + tol
     if not stalled.any():
         return 0.0
     longest = run = 0

@@ -172,3 +172,55 @@ def test_pairs_left_unmeasured_could_not_have_come_within_the_cutoff(robot):
             np.testing.assert_array_equal(a.G, b.G)
             np.testing.assert_array_equal(a.h, b.h)
     assert skipped > 0  # the skip did happen
+
+
+def _every_tick(robot, q_log):
+    """min_self_distance as every tick's every pair measured."""
+    import mujoco
+
+    limit = SelfCollisionLimit(robot.model, np.ones(robot.nu), UR10_SELF_PAIRS, 0.05, 1e3)
+    data, least = mujoco.MjData(robot.model), np.inf
+    for q in q_log:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(robot.model, data)
+        least = min(least, float(limit.distances(robot.model, data).min()))
+    return least
+
+
+def test_min_self_distance_is_every_ticks_least_bit_for_bit(robot):
+    """The pairs left unmeasured between the strided ticks change nothing: slow and fast
+    paths, the fold into itself, a single tick and a still arm."""
+    from mmqp.simulation import min_self_distance
+
+    rng = np.random.default_rng(3)
+    home, folded = robot.home, _folded(robot)
+    s = np.linspace(0.0, 1.0, 700)[:, None]
+    slow = home + s * (folded - home) + 0.02 * np.sin(40 * s)
+    jumps = home + rng.uniform(-0.6, 0.6, (300, robot.nq)) * (np.arange(robot.nq) >= 2)
+    still = np.repeat(folded[None], 100, axis=0)
+    still[:, 0] = np.linspace(0.0, 3.0, 100)  # the base alone moves
+    for q_log in (slow, jumps, still, home[None], folded[None]):
+        assert min_self_distance(robot, q_log) == _every_tick(robot, q_log)
+
+
+def test_self_distance_levers_bound_the_distance_change(robot):
+    """|d(q₁) − d(q₂)| ≤ |q₁ − q₂|·levers for each pair, for random pairs of postures."""
+    import mujoco
+
+    from mmqp.simulation import self_distance_levers
+
+    model = robot.model
+    limit = SelfCollisionLimit(model, np.ones(robot.nu), UR10_SELF_PAIRS, 0.05, 1e3)
+    ids = [(model.geom(a).id, model.geom(b).id) for a, b in UR10_SELF_PAIRS]
+    levers = self_distance_levers(model, ids)
+    assert not levers[:3].any()  # the base moves every pair's two geoms alike
+    data, rng = mujoco.MjData(model), np.random.default_rng(4)
+    for _ in range(300):
+        q1 = robot.home + rng.uniform(-1.0, 1.0, robot.nq)
+        q2 = q1 + rng.uniform(-0.3, 0.3, robot.nq) * rng.integers(0, 2, robot.nq)
+        d = []
+        for q in (q1, q2):
+            data.qpos[:] = q
+            mujoco.mj_kinematics(model, data)
+            d.append(limit.distances(model, data))
+        assert np.all(np.abs(d[0] - d[1]) <= np.abs(q1 - q2) @ levers + 1e-9)
