@@ -60,13 +60,18 @@ def _short(value: object, limit: int = 80) -> str:
     return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
+#: numpy's float64 dtype: the input checks' fast path takes an array whose dtype is this one
+#: (``is``: cheaper than ``==``; any other float64 dtype takes the general path, as correct).
+FLOAT64 = np.dtype(np.float64)
+
+
 def _as_float_array(value: npt.ArrayLike, name: str, expected: str) -> np.ndarray:
     """``value`` as a float64 array, or an InvalidInputError naming ``name`` and ``expected``.
 
     Strings (also inside lists), ragged nested lists, None and other non-numeric input are
     refused here: numpy would raise a bare ValueError, or parse numeric strings silently.
     """
-    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+    if isinstance(value, np.ndarray) and value.dtype is FLOAT64:
         return value
     message = f"{name} must be {expected} of numbers, got {_short(value)}"
     try:
@@ -81,19 +86,30 @@ def _as_float_array(value: npt.ArrayLike, name: str, expected: str) -> np.ndarra
 def all_finite(array: np.ndarray) -> bool:
     """Whether every entry of a float array is finite. A finite sum means every entry is (NaN
     and inf propagate); only a sum that is not finite (or overflowed) needs the entry-wise
-    check. ``np.add.reduce`` is ``ndarray.sum`` without its Python wrapper: cheap in the tick."""
-    return math.isfinite(float(np.add.reduce(array, axis=None))) or bool(np.all(np.isfinite(array)))
+    check. A small array is summed as Python floats (a tick's q and obstacles: cheaper than
+    numpy's reduction), a larger one by ``np.add.reduce`` (``ndarray.sum`` without its Python
+    wrapper)."""
+    total = (
+        sum(array.ravel().tolist()) if array.size <= 64 else float(np.add.reduce(array, axis=None))
+    )
+    return math.isfinite(total) or bool(np.all(np.isfinite(array)))
 
 
 def as_vector(value: npt.ArrayLike, size: int | None, name: str) -> np.ndarray:
     """Return ``value`` as a finite float vector of length ``size`` (any length if None)."""
-    expected = f"({size},)" if size is not None else "(n,)"
-    array = _as_float_array(value, name, f"an array of shape {expected}")
+    if isinstance(value, np.ndarray) and value.dtype is FLOAT64:  # the messages only if needed
+        array = value
+    else:
+        array = _as_float_array(value, name, f"an array of shape {_vector_shape(size)}")
     if array.ndim != 1 or (size is not None and array.shape[0] != size):
-        raise InvalidInputError(f"{name} must have shape {expected}, got {array.shape}")
+        raise InvalidInputError(f"{name} must have shape {_vector_shape(size)}, got {array.shape}")
     if not all_finite(array):
         raise InvalidInputError(f"{name} must be finite, got {array}")
     return array
+
+
+def _vector_shape(size: int | None) -> str:
+    return f"({size},)" if size is not None else "(n,)"
 
 
 def as_points(value: npt.ArrayLike, name: str, dim: int = 3) -> np.ndarray:
@@ -102,7 +118,10 @@ def as_points(value: npt.ArrayLike, name: str, dim: int = 3) -> np.ndarray:
     An empty input with no width (``[]``, shape (0,)) or of width ``dim`` gives (0, dim); a
     single point of shape (dim,) gives (1, dim). Any other shape, e.g. (0, 5), is refused.
     """
-    array = _as_float_array(value, name, f"an array of shape (n, {dim})")
+    if isinstance(value, np.ndarray) and value.dtype is FLOAT64:  # the message only if needed
+        array = value
+    else:
+        array = _as_float_array(value, name, f"an array of shape (n, {dim})")
     if array.ndim == 1 and array.shape[0] in (0, dim):
         array = array.reshape(-1, dim)
     if array.ndim != 2 or array.shape[1] != dim:
@@ -114,6 +133,8 @@ def as_points(value: npt.ArrayLike, name: str, dim: int = 3) -> np.ndarray:
 
 def as_finite(value: object, name: str) -> float:
     """Return ``value`` as a finite float, else raise naming it (strings, None, NaN refused)."""
+    if type(value) is float and math.isfinite(value):  # the tick's t: no message to build
+        return value
     message = f"{name} must be a finite number, got {value!r}"
     if isinstance(value, str | bytes | bool) or value is None:
         raise InvalidInputError(message)

@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._buffers import ReadOnlyViews, read_only
-from .errors import InvalidInputError, MmqpError, as_vector, unknown_name
+from .errors import FLOAT64, InvalidInputError, MmqpError, as_vector, unknown_name
 from .geometry.distances import polygon_edges
 from .geometry.footprint import BaseGeometry
 from .geometry.rotations import orientation_error, vector_to_pose
@@ -270,7 +270,7 @@ class Robot(ReadOnlyViews):
         if (
             isinstance(q, np.ndarray)
             and q.ndim == 1
-            and q.dtype == np.float64
+            and q.dtype is FLOAT64
             and q.tobytes() == self._q_cached
         ):
             return q
