@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -182,6 +183,8 @@ class Controller:
         lower, upper = robot.joint_range.T
         self._joint_lower = (lower - JOINT_TOLERANCE).tolist()  # [rad], plain floats
         self._joint_upper = (upper + JOINT_TOLERANCE).tolist()
+        self._qp = isinstance(self._solver, QPSolver)  # acceleration and joint limits
+        self._wheel_checked = solver != "closed_form"  # the paper's law has no wheel limit
 
     @classmethod
     def from_scenario(
@@ -320,6 +323,8 @@ class Controller:
         """The ``qp`` mode keeps every joint in its range; a q outside it is the caller's error."""
         arm = q[3:].tolist()
         lower, upper = self._joint_lower, self._joint_upper  # widened by JOINT_TOLERANCE
+        if all(map(operator.le, lower, arm)) and all(map(operator.le, arm, upper)):
+            return  # (q is finite, and has n_arm joints after the base: validated)
         for i, (value, low, high) in enumerate(zip(arm, lower, upper, strict=True)):
             if low <= value <= high:
                 continue
@@ -368,7 +373,7 @@ class Controller:
         q, sit, t, obstacles = self._observe(
             q, t, obstacles_xyz, obstacles_velocity, points, obstacles_radius, points_velocity
         )
-        if isinstance(self._solver, QPSolver):
+        if self._qp:
             self._check_joints(q)
         self._previous = (t, obstacles.copy())
         observed = time.perf_counter()
@@ -420,9 +425,8 @@ class Controller:
     def _guard(self, solution: Solution, sit: Situation) -> Command:
         """Never NaN, never above the limits: round-off is clipped and reported, anything else stops."""
         u, status, reason = np.asarray(solution.u, float), solution.status, solution.reason
-        accelerations = isinstance(self._solver, QPSolver)  # only the qp mode has them
-        ok, clipped, excess, over = _check_limits(
-            u, self._u_prev, self._u_max, self._u_max_tol, self._u_step, accelerations
+        ok, clipped, excess, over = _check_limits(  # acceleration limits: the qp mode's only
+            u, self._u_prev, self._u_max, self._u_max_tol, self._u_step, self._qp
         )
         if not ok:
             return self._stop(solution, sit)
@@ -434,15 +438,15 @@ class Controller:
             reason = f"{reason}; {note}" if reason else note
         if excess > 0.0 or over > _ROUNDING:
             u = clipped
-        wheels = self.robot.wheel_speeds(float(u[0]), float(u[1]))
+        v, omega = u[:2].tolist()
+        wheels = self.robot.wheel_speeds(v, omega)
         left, right = wheels.tolist()
-        checked = self.solver != "closed_form"  # the paper's law has no wheel limit
-        if checked and not max(abs(left), abs(right)) <= self._wheel_limit_tol:
+        if self._wheel_checked and not max(abs(left), abs(right)) <= self._wheel_limit_tol:
             return self._stop(solution, sit)
         return Command(
             u=u,
-            v=float(u[0]),
-            omega=float(u[1]),
+            v=v,
+            omega=omega,
             qdot=u[2:].copy(),
             wheel_speeds=wheels,
             status=status,
@@ -459,7 +463,7 @@ class Controller:
         """A stop: braking from the previous command at the acceleration limits (qp mode), or
         zero (the other modes have no acceleration limits)."""
         note = f"{solution.status} command {solution.u} is not finite or exceeds the limits"
-        if isinstance(self._solver, QPSolver):
+        if self._qp:
             u = brake(self._u_prev, self._u_step / self.dt, self.dt)
             note += "; braking at the acceleration limits"
         else:

@@ -399,10 +399,8 @@ class Robot(ReadOnlyViews):
                 controller's guarded command).
         """
         q, u = (self.check_q(q), self.check_u(u)) if check else (np.asarray(q), np.asarray(u))
-        out = np.empty_like(q)
-        out[:3] = integrate_base(q[:3], u[0], u[1], float(dt))
-        out[3:] = q[3:] + u[2:] * dt
-        return out
+        v, omega = u[:2].tolist()
+        return np.concatenate((integrate_base(q[:3], v, omega, float(dt)), q[3:] + u[2:] * dt))
 
     def inverse_kinematics(
         self,
