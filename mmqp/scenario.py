@@ -176,9 +176,11 @@ class Scenario:
         (None, None) without clouds."""
         if not self.clouds:
             return None, None
-        points = np.vstack([c.points(t) for c in self.clouds])
-        velocity = np.vstack([np.tile(c.velocity(t), (c.n_points, 1)) for c in self.clouds])
-        return points, velocity
+        points = [c.points(t) for c in self.clouds]
+        velocity = [np.tile(c.velocity(t), (c.n_points, 1)) for c in self.clouds]
+        if len(self.clouds) == 1:  # as they are: no copy
+            return points[0], velocity[0]
+        return np.vstack(points), np.vstack(velocity)
 
     @property
     def ticks(self) -> int:

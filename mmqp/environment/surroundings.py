@@ -184,7 +184,7 @@ def check_cloud(
     if velocity is None:
         return cloud, None
     v = np.asarray(velocity, dtype=float)
-    if v.shape not in ((3,), cloud.shape) or not np.all(np.isfinite(v)):
+    if v.shape not in ((3,), cloud.shape) or not all_finite(v):
         raise InvalidInputError(
             f"points_velocity must be finite, of shape (3,) (the whole cloud) or {cloud.shape} "
             f"(each point) in m/s, got shape {v.shape}"
