@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import time
+import zipfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -114,10 +115,24 @@ class Result:
         try:
             folder.mkdir(parents=True, exist_ok=True)
             (folder / "metrics.json").write_text(json.dumps(self.record(), indent=2) + "\n")
-            np.savez_compressed(folder / "log.npz", **self.log)  # type: ignore[arg-type]
+            save_npz(folder / "log.npz", self.log)
         except OSError as exc:
             raise InvalidInputError(f"cannot write results to '{folder}': {exc}") from exc
         return folder
+
+
+#: zlib level of ``log.npz``: 1 compresses a log's floats as well as numpy's default (6) does
+#: (within 0.3 %), in two thirds of the time.
+NPZ_LEVEL = 1
+
+
+def save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez_compressed(path, **arrays)`` at zlib level :data:`NPZ_LEVEL` (``np.load``
+    reads it as any .npz)."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=NPZ_LEVEL) as archive:
+        for key, array in arrays.items():
+            with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
 
 
 #: Default memory limit of a run's log in [bytes]: ~4 million ticks with 3 obstacles
