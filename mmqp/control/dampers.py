@@ -13,7 +13,7 @@ from .._jit import array_in, kernel
 from ..params import Params
 from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
-from .proximity import Proximity, pairs_where
+from .proximity import Proximity
 from .situation import Situation, smooth_step
 
 #: Least deceleration a braking damper plans with [m/s²]. Where a point can barely move along
@@ -79,7 +79,7 @@ def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
         return []
     pairs: list[DamperPair] = []
     seen: list[tuple[int, list[float]]] = []  # each pair's obstacle and point, as plain floats
-    for o, part in pairs_where(bounds.binds):
+    for o, part in bounds.binding:
         point = prox.point[o, part]
         xyz = point.tolist()
         if any(k == o and _close(other, xyz) for k, other in seen):
@@ -116,6 +116,8 @@ class DamperBounds(NamedTuple):
             reach the bound (the pairs that get a damper; never a pair no command moves).
         reverse: Over the pairs, the largest share in [0, 1] of v_max at which their need
             asks the base to reverse (:func:`reverse_allowance`).
+        binding: The (obstacle, part) index pairs where ``binds``, in row order (as
+            :func:`~mmqp.control.proximity.pairs_where`).
     """
 
     r_min: np.ndarray
@@ -123,6 +125,7 @@ class DamperBounds(NamedTuple):
     bound: np.ndarray
     binds: np.ndarray
     reverse: float
+    binding: list[tuple[int, int]]
 
 
 def damper_bounds(
@@ -148,7 +151,10 @@ def damper_bounds(
     closing in need that joint the other way: then less their reliance on it, weighted by
     how close each is to its own braking speed (:func:`_claims`, :func:`_shares`), so that
     the pairs' plans can be carried out together."""
-    fields, binds, reverse = _damper_bounds(
+    n, m = prox.distance.shape
+    fields, binds = np.empty((3, n, m)), np.empty((n, m), np.bool_)
+    binding = np.empty(n * m, np.int64)  # the binding pairs' flat indices, in row order
+    reverse, count = _damper_bounds(
         prox.distance,
         prox.r_min,
         prox.r,
@@ -164,8 +170,12 @@ def damper_bounds(
         share,
         dt,
         shared,
-    )
-    return DamperBounds(fields[0], fields[1], fields[2], binds, reverse)
+        fields,
+        binds,
+        binding,
+    )  # (the arrays written in place: no boxing of returned arrays)
+    pairs = [divmod(k, m) for k in binding[:count].tolist()] if count else []
+    return DamperBounds(fields[0], fields[1], fields[2], binds, reverse, pairs)
 
 
 def exit_pairs(
@@ -1137,7 +1147,7 @@ def _shares(
 
 
 @kernel(
-    numba.types.Tuple((numba.float64[:, :, :], numba.boolean[:, :], numba.float64))(
+    numba.types.Tuple((numba.float64, numba.int64))(
         array_in(2),
         array_in(2),
         array_in(2),
@@ -1153,6 +1163,9 @@ def _shares(
         numba.float64,
         numba.float64,
         numba.boolean,
+        numba.float64[:, :, ::1],
+        numba.boolean[:, ::1],
+        numba.int64[::1],
     ),
 )
 def _damper_bounds(
@@ -1171,13 +1184,16 @@ def _damper_bounds(
     share: float,
     dt: float,
     shared: bool,
-) -> tuple[np.ndarray, np.ndarray, float]:  # pragma: no cover
-    """The fields of :class:`DamperBounds`: r_min, deceleration and bound as one (3, n, m)
-    array (one boxing, not three), binds and reverse."""
+    fields: np.ndarray,
+    binds: np.ndarray,
+    binding: np.ndarray,
+) -> tuple[float, int]:  # pragma: no cover
+    """The fields of :class:`DamperBounds`, written into ``fields`` (3, n, m) (r_min,
+    deceleration and bound) and ``binds`` (n, m), the flat indices of the binding pairs into
+    ``binding`` (n·m,), in order; returns reverse and the number of binding pairs."""
     n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
-    fields = np.empty((3, n, m))
     r_min, decel, bound = fields[0], fields[1], fields[2]
-    binds = np.zeros((n, m), np.bool_)
+    count = 0
     scratch, order = np.empty((2, nu)), np.empty(nu, np.int64)
     shares, brakes = np.full(nu, share), np.full((n, m), -1.0)
     if shared:
@@ -1220,11 +1236,14 @@ def _damper_bounds(
                     offer += abs(rows[o, j, k]) * u_max[k]
             reach = -rate + deceleration[o, j] * dt  # the most −(rows·u) can be
             binds[o, j] = deceleration[o, j] > MOVABLE and reach >= bound[o, j] - 1e-9
+            if binds[o, j]:
+                binding[count] = o * m + j
+                count += 1
             half = max(0.5 * offer, REVERSE_WIDTH)
             x = min(max((-bound[o, j] - 0.5 * offer) / half, 0.0), 1.0)
             helps = min(max(-rows[o, j, 0], 0.0), 1.0)
             reverse = max(reverse, x * x * (3.0 - 2.0 * x) * helps)
-    return fields, binds, reverse
+    return reverse, count
 
 
 @kernel(
