@@ -546,7 +546,8 @@ def squeeze_pairs(
     prox = sit.proximity
     if prox is None or prox.distance.shape[0] < 2:
         return []
-    found = _squeeze_candidates(
+    found = np.empty((prox.distance.shape[1], 4))
+    k = _squeeze_candidates(
         sit.obstacles,
         sit.velocities,
         prox.distance,
@@ -555,12 +556,13 @@ def squeeze_pairs(
         SQUEEZE_REACH,
         SQUEEZE_COS,
         SQUEEZE_HORIZON,
-    )  # (k, 4): each squeezed part, the pair (a, b) whose gap closes first and τ
-    if not found.shape[0]:
+        found,
+    )  # found[:k]: each squeezed part, the pair (a, b) whose gap closes first and τ
+    if not k:
         return []
     exits = []
     margin = prox.distance - prox.r_min
-    for row in found.tolist():
+    for row in found[:k].tolist():
         part, a, b, tau = int(row[0]), int(row[1]), int(row[2]), row[3]
         body = int(prox.body[part])
         line = sit.obstacles[b] - sit.obstacles[a]
@@ -655,7 +657,9 @@ def path_exits(
     prox = sit.proximity
     if prox is None:
         return []
-    found = _path_candidates(
+    n, m = prox.r_min.shape
+    found = np.empty((n * (m - 1), 12))
+    k = _path_candidates(
         sit.obstacles,
         sit.velocities,
         prox.point,
@@ -666,11 +670,12 @@ def path_exits(
         CROSSING_SPEED,
         PATH_HORIZON,
         DAMPER_BUFFER,
-    )  # (k, 12): o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
-    if not found.shape[0]:
+        found,
+    )  # found[:k]: o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
+    if not k:
         return []
     exits = []
-    for candidate in found:
+    for candidate in found[:k]:
         o, part = int(candidate[0]), int(candidate[1])
         lateral, tau, r_lat, r = candidate[2:6].tolist()
         offset, w = candidate[6:9], candidate[9:]
@@ -741,14 +746,15 @@ def base_braking_pairs(
     if prox is None:
         return []
     lower, upper = box
-    found = _base_braking_candidates(
+    found = np.empty((2 * prox.distance.shape[0] * n_segments, 5))
+    k = _base_braking_candidates(
         prox.distance, prox.r_min, prox.rows, n_segments, share, u_dot_max, lower, upper,
-        BASE_BRAKING_SPLIT,
-    )  # fmt: skip  # (k, 5): obstacle, part, gap, bound, input
-    if not found.shape[0]:
+        BASE_BRAKING_SPLIT, found,
+    )  # fmt: skip  # found[:k]: obstacle, part, gap, bound, input
+    if not k:
         return []
     pairs = []
-    for candidate in found:
+    for candidate in found[:k]:
         o, part = int(candidate[0]), int(candidate[1])
         g, bound = float(candidate[2]), float(candidate[3])
         row = prox.rows_q[o, part].copy()
@@ -778,7 +784,7 @@ BASE_BRAKING_SPLIT = True
 
 
 @kernel(
-    numba.float64[:, :](
+    numba.int64(
         array_in(2),
         array_in(2),
         array_in(3),
@@ -788,6 +794,7 @@ BASE_BRAKING_SPLIT = True
         array_in(1),
         array_in(1),
         numba.boolean,
+        numba.float64[:, ::1],
     )
 )
 def _base_braking_candidates(
@@ -800,12 +807,12 @@ def _base_braking_candidates(
     lower: np.ndarray,
     upper: np.ndarray,
     split: bool,
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """The pairs of :func:`base_braking_pairs` whose bound the box [lower, upper] can reach,
-    in row order: (k, 5) obstacle, part, gap, bound, input (−1: v and ω together; with
-    ``split``, 0: v alone, 1: ω alone)."""
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of pairs of :func:`base_braking_pairs` whose bound the box [lower, upper]
+    can reach, written into ``out[:k]`` ((2·n·n_segments, 5)) in row order: obstacle, part,
+    gap, bound, input (−1: v and ω together; with ``split``, 0: v alone, 1: ω alone)."""
     n = distance.shape[0]
-    out = np.empty((2 * n * n_segments, 5))
     k = 0
     for o in range(n):
         for j in range(n_segments):
@@ -826,11 +833,11 @@ def _base_braking_candidates(
                 out[k, 0], out[k, 1], out[k, 2], out[k, 4] = o, j, gap, c
                 out[k, 3] = max(allowed, least + MOVABLE)
                 k += 1
-    return out[:k]
+    return k
 
 
 @kernel(
-    numba.float64[:, :](
+    numba.int64(
         array_in(2),
         array_in(2),
         array_in(3),
@@ -841,6 +848,7 @@ def _base_braking_candidates(
         numba.float64,
         numba.float64,
         numba.float64,
+        numba.float64[:, ::1],
     )
 )
 def _path_candidates(
@@ -854,15 +862,15 @@ def _path_candidates(
     min_speed: float,
     horizon: float,
     buffer: float,
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """The (obstacle, arm part) pairs that get a path exit (:func:`path_exits`), a row each:
-    o, part, the offset l of the part's nearest point from the obstacle's path [m], τ [s],
-    r_lat = r_min + ``buffer`` and r + ``buffer`` [m], the offset (3,) [m] and the path's
-    direction ŵ (3,). The obstacle
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of (obstacle, arm part) pairs that get a path exit (:func:`path_exits`),
+    written into ``out[:k]`` ((n·(m − 1), 12)), a row each: o, part, the offset l of the
+    part's nearest point from the obstacle's path [m], τ [s], r_lat = r_min + ``buffer`` and
+    r + ``buffer`` [m], the offset (3,) [m] and the path's direction ŵ (3,). The obstacle
     moves at ≥ ``min_speed`` [m/s], the point is ahead of it, within r of its path, and it
     arrives within ``horizon`` [s]. The base (the last column) is left out."""
     n, m = r_min.shape
-    out = np.empty((n * (m - 1), 12))
     k = 0
     for o in range(n):
         vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
@@ -890,7 +898,7 @@ def _path_candidates(
             out[k, 4], out[k, 5], out[k, 6], out[k, 7], out[k, 8] = r_lat, reach, ox, oy, oz
             out[k, 9], out[k, 10], out[k, 11] = wx, wy, wz
             k += 1
-    return out[:k]
+    return k
 
 
 _AT_REST = np.zeros(3)
@@ -1247,7 +1255,7 @@ def _damper_bounds(
 
 
 @kernel(
-    numba.float64[:, :](
+    numba.int64(
         array_in(2),
         array_in(2),
         array_in(2),
@@ -1256,6 +1264,7 @@ def _damper_bounds(
         numba.float64,
         numba.float64,
         numba.float64,
+        numba.float64[:, ::1],
     )
 )
 def _squeeze_candidates(
@@ -1267,11 +1276,13 @@ def _squeeze_candidates(
     reach: float,
     cos_max: float,
     horizon: float,
-) -> np.ndarray:
-    """The squeezed parts (k, 4), in order: the part, the two obstacles a < b that squeeze it
-    (:func:`squeeze_pairs`) whose gap closes to r_min,a + r_min,b first, and that time τ [s].
-    A pair squeezes a part when both are within ``reach`` of margin, their normals there are
-    further apart than ``cos_max`` and their gap closes within ``horizon`` [s]."""
+    found: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of squeezed parts, their rows written into ``found[:k]`` ((m, 4)), in
+    order: the part, the two obstacles a < b that squeeze it (:func:`squeeze_pairs`) whose
+    gap closes to r_min,a + r_min,b first, and that time τ [s]. A pair squeezes a part when
+    both are within ``reach`` of margin, their normals there are further apart than
+    ``cos_max`` and their gap closes within ``horizon`` [s]."""
     n, m = distance.shape
     out = np.full((m, 3), -1.0)
     for a in range(n):
@@ -1303,10 +1314,9 @@ def _squeeze_candidates(
                 tau = (g - r_min[a, j] - r_min[b, j]) / closing
                 if tau < horizon and (out[j, 0] < 0.0 or tau < out[j, 2]):
                     out[j, 0], out[j, 1], out[j, 2] = a, b, tau
-    found = np.empty((m, 4))
     k = 0
     for j in range(m):
         if out[j, 0] >= 0.0:
             found[k, 0], found[k, 1], found[k, 2], found[k, 3] = j, out[j, 0], out[j, 1], out[j, 2]
             k += 1
-    return found[:k]
+    return k
