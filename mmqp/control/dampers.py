@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numba
@@ -562,11 +563,14 @@ def squeeze_pairs(
         return []
     exits = []
     margin = prox.distance - prox.r_min
+    obstacles = sit.obstacles.tolist()
     for row in found[:k].tolist():
         part, a, b, tau = int(row[0]), int(row[1]), int(row[2]), row[3]
         body = int(prox.body[part])
-        line = sit.obstacles[b] - sit.obstacles[a]
-        w = line / math.sqrt(float(line @ line))  # np.linalg.norm's own sum, without its call
+        (ax, ay, az), (bx, by, bz) = obstacles[a], obstacles[b]
+        lx, ly, lz = bx - ax, by - ay, bz - az  # the line from a to b
+        length = math.sqrt(lx * lx + ly * ly + lz * lz)  # numpy's sum for line @ line
+        w = (lx / length, ly / length, lz / length)
         nearer = a if margin[a, part] <= margin[b, part] else b
         point = prox.point[nearer, part]
         r_lat = max(float(prox.r_min[a, part]), float(prox.r_min[b, part])) + DAMPER_BUFFER
@@ -574,8 +578,11 @@ def squeeze_pairs(
         tau = max(tau, (r - r_lat) / xi, dt)
         if tau >= SQUEEZE_HORIZON:
             continue
-        offset = (point - sit.obstacles[a]) - float((point - sit.obstacles[a]) @ w) * w
-        lateral = math.sqrt(float(offset @ offset))
+        px, py, pz = point.tolist()
+        dx, dy, dz = px - ax, py - ay, pz - az
+        along = _dot((dx, dy, dz), w)
+        offset = (dx - along * w[0], dy - along * w[1], dz - along * w[2])  # off the line
+        lateral = math.sqrt(_dot(offset, offset))
         # Faded in both ways: a part inside the band must leave at (r_lat − l)·(1/τ − 1/H), a
         # need 0 at the horizon; a part outside may approach at (l − r_lat)·(1/τ + 1/(H − τ)),
         # unbounded at the horizon. Both tend to the gap over τ as the squeeze closes, and to
@@ -585,13 +592,11 @@ def squeeze_pairs(
         else:
             rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
         lean = _best_across(robot.jacobian_u(q, body, point), w, u_max, offset)
-        direction = offset + SQUEEZE_LEAN * lean
-        normal = direction / math.sqrt(float(direction @ direction))
         exits.append(
             DamperPair(
                 body,
                 point,
-                normal,
+                _leaning(offset, lean),
                 lateral,
                 0.5 * (sit.velocities[a] + sit.velocities[b]),
                 r_lat,
@@ -675,24 +680,23 @@ def path_exits(
     if not k:
         return []
     exits = []
-    for candidate in found[:k]:
+    for candidate in found[:k].tolist():
         o, part = int(candidate[0]), int(candidate[1])
-        lateral, tau, r_lat, r = candidate[2:6].tolist()
+        lateral, tau, r_lat, r = candidate[2:6]
         offset, w = candidate[6:9], candidate[9:]
         point = prox.point[o, part]
         body = int(prox.body[part])
         jac = robot.jacobian_u(q, body, point)
-        lean = _best_across(jac, w, u_max, offset)
-        direction = offset + SQUEEZE_LEAN * lean
-        normal = direction / math.sqrt(float(direction @ direction))
+        normal = _leaning(offset, _best_across(jac, w, u_max, offset))
         if lateral > r_lat:
             time = 1.0 / (1.0 / tau + 1.0 / (PATH_HORIZON - tau))
         else:
-            row = np.abs(normal @ jac)
+            rate = normal @ jac  # P's rate along the normal per unit of u
+            row = np.abs(rate)
             need = min(
                 (r_lat - lateral) * (1.0 / tau - 1.0 / PATH_HORIZON),  # > 0: τ < H
                 share * float(row @ u_max),
-                float(normal @ jac @ sit.u_prev) + 0.5 * dt * float(row @ u_dot_max),
+                float(rate @ sit.u_prev) + 0.5 * dt * float(row @ u_dot_max),
             )
             time = (r_lat - lateral) / need if need > MOVABLE else HOLD_TIME
         exits.append(
@@ -906,29 +910,47 @@ _AT_REST.setflags(write=False)
 
 
 def _best_across(
-    jac: np.ndarray, w: np.ndarray, u_max: np.ndarray, offset: np.ndarray
-) -> np.ndarray:
-    """The unit direction across the line (⊥ w) along which a point of Jacobian ``jac`` (3, nu)
-    escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ, signed as ``offset`` (eight directions tried)."""
-    wx, wy, wz = w.tolist()
+    jac: np.ndarray, w: Sequence[float], u_max: np.ndarray, offset: Sequence[float]
+) -> tuple[float, float, float]:
+    """The unit direction across the line (⊥ ``w``, (3,)) along which a point of Jacobian
+    ``jac`` (3, nu) escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ, signed as ``offset`` (3,) (eight
+    directions tried), as plain floats (each step numpy's own arithmetic: the same bits)."""
+    wx, wy, wz = w
     hx, hy, hz = (0.0, 0.0, 1.0) if abs(wz) < 0.9 else (1.0, 0.0, 0.0)
-    e1 = np.array([wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx])  # w × helper
-    e1 /= math.sqrt(float(e1 @ e1))
-    ax, ay, az = e1.tolist()
-    e2 = np.array([wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax])  # w × e1
+    ax, ay, az = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # w × helper
+    norm = math.sqrt(ax * ax + ay * ay + az * az)
+    ax, ay, az = ax / norm, ay / norm, az / norm  # e1
+    bx, by, bz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # e2 = w × e1
     # Half a turn (±e give the same speed), the eight directions in one product.
-    directions = _COS8[:, None] * e1 + _SIN8[:, None] * e2
-    speeds = (np.abs(directions @ jac) @ u_max).tolist()
+    directions = [[c * ax + s * bx, c * ay + s * by, c * az + s * bz] for c, s in _CS8]
+    speeds = (np.abs(np.array(directions) @ jac) @ u_max).tolist()
     best, speed = 0, -1.0
     for k, v in enumerate(speeds):
         if v > speed + 1e-12:
             best, speed = k, v
-    e = directions[best]
-    return -e if float(e @ offset) < 0.0 else e
+    ex, ey, ez = directions[best]
+    return (-ex, -ey, -ez) if _dot((ex, ey, ez), offset) < 0.0 else (ex, ey, ez)
 
 
 _ANGLES8 = np.arange(8) * (np.pi / 8)
-_COS8, _SIN8 = np.cos(_ANGLES8), np.sin(_ANGLES8)
+#: The eight directions' (cos, sin) over half a turn, as plain floats.
+_CS8 = list(zip(np.cos(_ANGLES8).tolist(), np.sin(_ANGLES8).tolist(), strict=True))
+
+
+def _dot(a: Sequence[float], b: Sequence[float]) -> float:
+    """``float(np.array(a) @ np.array(b))`` for two 3-vectors of plain floats: numpy's sum
+    from +0.0 in order (the same bits, its −0.0 included), without the arrays."""
+    return 0.0 + a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _leaning(offset: Sequence[float], lean: Sequence[float]) -> np.ndarray:
+    """(3,) the unit vector of ``offset`` + :data:`SQUEEZE_LEAN`·``lean`` (plain floats, in
+    numpy's order for ``d / ‖d‖``)."""
+    ox, oy, oz = offset
+    lx, ly, lz = lean
+    dx, dy, dz = ox + SQUEEZE_LEAN * lx, oy + SQUEEZE_LEAN * ly, oz + SQUEEZE_LEAN * lz
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return np.array([dx / norm, dy / norm, dz / norm])
 
 
 def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
