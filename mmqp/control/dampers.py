@@ -339,14 +339,13 @@ def crossing_exits(
     radii = (
         [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
     )
-    moving = [  # fast enough, and at the base's height (its underside below the deck)
-        (o, vx, vy, speed)
-        for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
-            zip(sit.velocities.tolist(), sit.obstacles.tolist(), radii, strict=True)
-        )
-        if (speed := math.hypot(vx, vy)) >= CROSSING_SPEED
-        and not (oz - rho >= deck or oz + rho <= 0.0)
-    ]
+    moving = []  # fast enough, and at the base's height (its underside below the deck)
+    for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
+        zip(sit.velocities.tolist(), sit.obstacles.tolist(), radii, strict=True)
+    ):  # (a loop, not a comprehension: no function call of its own)
+        speed = math.hypot(vx, vy)
+        if speed >= CROSSING_SPEED and not (oz - rho >= deck or oz + rho <= 0.0):
+            moving.append((o, vx, vy, speed))
     if not moving:
         return []
     x, y, theta = q[:3].tolist()

@@ -204,9 +204,11 @@ def ee_gains(sit: Situation) -> dict[int, float]:
     0): computed once a tick for the end-effector repulsion, the link repulsion's a_h and the
     yaw's rest fade."""
     gains = {}
-    for o in (sit.ee_distance < sit.ee_radii[:, 2]).nonzero()[0].tolist():  # a_e > 0 there
-        _, r_m, r = sit.ee_radii[o].tolist()
-        gains[o] = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r))
+    radii = sit.ee_radii.tolist()
+    for o, d in enumerate(sit.ee_distance.tolist()):
+        _, r_m, r = radii[o]
+        if d < r:  # a_e > 0 there
+            gains[o] = gain_end_effector(d, Radii(0.0, r_m, r))
     return gains
 
 
