@@ -173,8 +173,9 @@ def damper_rows(problem: TickProblem) -> np.ndarray:
 
 
 def yaw_ratio(weights: np.ndarray) -> float:
-    """√(w_mp/w_a) of W's diagonal (nu,): how much W prefers the arm to the base."""
-    return math.sqrt(float(weights[1]) / float(np.mean(weights[2:])))
+    """√(w_mp/w_a) of W's diagonal (nu,): how much W prefers the arm to the base (w_a the
+    arm's mean: numpy's own sum over its count, as ``np.mean``, without its Python layer)."""
+    return math.sqrt(float(weights[1]) / (float(np.add.reduce(weights[2:])) / (weights.size - 2)))
 
 
 class Attempt(NamedTuple):
