@@ -198,7 +198,8 @@ def exit_pairs(
     constant of the plain damper (ξ [m/s] the damper speed), and dt [s].
     """
     prox = sit.proximity
-    descending = [o for o, vz in enumerate(sit.velocities[:, 2].tolist()) if vz < 0.0]
+    v_z = sit.velocities[:, 2].tolist()  # [m/s]
+    descending = [o for o, vz in enumerate(v_z) if vz < 0.0]
     if prox is None or not descending:
         return []
     x, y, theta = q[:3].tolist()
@@ -206,10 +207,10 @@ def exit_pairs(
     deck = robot.base.height
     edges = robot.outline_edges(params.pointed, params.alpha_mp)
     pairs = []
-    radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
+    radii = [0.0] * len(v_z) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
     for o in descending:
-        (ox, oy, oz), vz = sit.obstacles[o].tolist(), float(sit.velocities[o, 2])
-        h = oz - deck - float(radius[o])  # a sphere's underside
+        (ox, oy, oz), vz, rho = sit.obstacles[o].tolist(), v_z[o], radii[o]
+        h = oz - deck - rho  # a sphere's underside
         if h <= 0.0:
             continue
         dx, dy = ox - x, oy - y
@@ -218,7 +219,7 @@ def exit_pairs(
         if span is None:
             continue
         front, rear = xl - span[1], span[0] - xl  # signed: positive beyond that end
-        front, rear = front - float(radius[o]), rear - float(radius[o])
+        front, rear = front - rho, rear - rho
         r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
         r = float(prox.r[o, -1]) + DAMPER_BUFFER
         distance, end, sign = (front, span[1], -1.0) if front >= rear else (rear, span[0], 1.0)
@@ -339,9 +340,10 @@ def crossing_exits(
     radii = (
         [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
     )
+    obstacles = sit.obstacles.tolist()
     moving = []  # fast enough, and at the base's height (its underside below the deck)
     for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
-        zip(sit.velocities.tolist(), sit.obstacles.tolist(), radii, strict=True)
+        zip(sit.velocities.tolist(), obstacles, radii, strict=True)
     ):  # (a loop, not a comprehension: no function call of its own)
         speed = math.hypot(vx, vy)
         if speed >= CROSSING_SPEED and not (oz - rho >= deck or oz + rho <= 0.0):
@@ -359,7 +361,7 @@ def crossing_exits(
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
     for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED
-        ox, oy, _ = sit.obstacles[o].tolist()
+        ox, oy, _ = obstacles[o]
         rho = radii[o]
         dx, dy = ox - x, oy - y
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
