@@ -7,6 +7,7 @@ import sys
 from collections.abc import Sequence
 from typing import NamedTuple
 
+import mujoco
 import numba
 import numpy as np
 
@@ -592,12 +593,13 @@ def squeeze_pairs(
             rate = 1.0 / tau + 1.0 / (SQUEEZE_HORIZON - tau)
         else:
             rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
-        lean = _best_across(robot.jacobian_u(q, body, point), w, u_max, offset)
+        jac_q, jac = _point_jacobians(robot, q, body, point)
+        normal = _leaning(offset, _best_across(jac, w, u_max, offset))
         exits.append(
             DamperPair(
                 body,
                 point,
-                _leaning(offset, lean),
+                normal,
                 lateral,
                 0.5 * (sit.velocities[a] + sit.velocities[b]),
                 r_lat,
@@ -606,6 +608,7 @@ def squeeze_pairs(
                 math.inf,
                 part,
                 1.0 / rate,
+                row=np.dot(normal, jac_q),  # (the damper limit's own product)
             )
         )
     return exits
@@ -687,7 +690,7 @@ def path_exits(
         offset, w = candidate[6:9], candidate[9:]
         point = prox.point[o, part]
         body = int(prox.body[part])
-        jac = robot.jacobian_u(q, body, point)
+        jac_q, jac = _point_jacobians(robot, q, body, point)
         normal = _leaning(offset, _best_across(jac, w, u_max, offset))
         if lateral > r_lat:
             time = 1.0 / (1.0 / tau + 1.0 / (PATH_HORIZON - tau))
@@ -703,7 +706,7 @@ def path_exits(
         exits.append(
             DamperPair(
                 body, point, normal, lateral, _AT_REST, r_lat, max(r, r_lat + 1e-3), o,
-                math.inf, part, time,
+                math.inf, part, time, np.dot(normal, jac_q),  # (the damper limit's own row)
             )
         )  # fmt: skip
     return exits
@@ -910,6 +913,18 @@ _AT_REST = np.zeros(3)
 _AT_REST.setflags(write=False)
 
 
+def _point_jacobians(
+    robot: Robot, q: np.ndarray, body: int, point: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(3, nv) J_P and (3, nu) J_P·S(θ) of a world ``point`` on ``body`` at q: the steps of
+    :meth:`~mmqp.robot.Robot.jacobian_u`, J_P kept for the exit pair's row n̂ᵀJ_P (which
+    :meth:`~mmqp.tasks.ObstacleDamperLimit.rows` would otherwise compute again)."""
+    robot.update(q)
+    jac_q = np.zeros((3, robot.model.nv))
+    mujoco.mj_jac(robot.model, robot.data, jac_q, None, point, body)
+    return jac_q, np.dot(jac_q, robot.map_at(float(q[2])))
+
+
 def _best_across(
     jac: np.ndarray, w: Sequence[float], u_max: np.ndarray, offset: Sequence[float]
 ) -> tuple[float, float, float]:
@@ -922,14 +937,17 @@ def _best_across(
     norm = math.sqrt(ax * ax + ay * ay + az * az)
     ax, ay, az = ax / norm, ay / norm, az / norm  # e1
     bx, by, bz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # e2 = w × e1
-    # Half a turn (±e give the same speed), the eight directions in one product.
-    directions = [[c * ax + s * bx, c * ay + s * by, c * az + s * bz] for c, s in _CS8]
-    speeds = (np.abs(np.array(directions) @ jac) @ u_max).tolist()
+    # Half a turn (±e give the same speed), the eight directions in one product (a flat
+    # list: numpy reads it faster than a nested one).
+    directions: list[float] = []
+    for c, s in _CS8:
+        directions += (c * ax + s * bx, c * ay + s * by, c * az + s * bz)
+    rates = np.abs(np.array(directions).reshape(8, 3) @ jac)  # |eᵀJᵢ| per direction
     best, speed = 0, -1.0
-    for k, v in enumerate(speeds):
+    for k, v in enumerate((rates @ u_max).tolist()):
         if v > speed + 1e-12:
             best, speed = k, v
-    ex, ey, ez = directions[best]
+    ex, ey, ez = directions[3 * best : 3 * best + 3]
     return (-ex, -ey, -ez) if _dot((ex, ey, ez), offset) < 0.0 else (ex, ey, ez)
 
 
