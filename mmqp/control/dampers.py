@@ -572,7 +572,7 @@ def squeeze_pairs(
         (ax, ay, az), (bx, by, bz) = obstacles[a], obstacles[b]
         lx, ly, lz = bx - ax, by - ay, bz - az  # the line from a to b
         length = math.sqrt(lx * lx + ly * ly + lz * lz)  # numpy's sum for line @ line
-        w = (lx / length, ly / length, lz / length)
+        wx, wy, wz = lx / length, ly / length, lz / length  # ŵ
         nearer = a if margin[a, part] <= margin[b, part] else b
         point = prox.point[nearer, part]
         r_lat = max(float(prox.r_min[a, part]), float(prox.r_min[b, part])) + DAMPER_BUFFER
@@ -582,9 +582,11 @@ def squeeze_pairs(
             continue
         px, py, pz = point.tolist()
         dx, dy, dz = px - ax, py - ay, pz - az
-        along = _dot((dx, dy, dz), w)
-        offset = (dx - along * w[0], dy - along * w[1], dz - along * w[2])  # off the line
-        lateral = math.sqrt(_dot(offset, offset))
+        # (P − P_a) @ ŵ as numpy sums it: from +0.0, in order (the same bits, −0.0 included)
+        along = 0.0 + dx * wx + dy * wy + dz * wz
+        ox, oy, oz = dx - along * wx, dy - along * wy, dz - along * wz  # off the line
+        offset = (ox, oy, oz)
+        lateral = math.sqrt(ox * ox + oy * oy + oz * oz)
         # Faded in both ways: a part inside the band must leave at (r_lat − l)·(1/τ − 1/H), a
         # need 0 at the horizon; a part outside may approach at (l − r_lat)·(1/τ + 1/(H − τ)),
         # unbounded at the horizon. Both tend to the gap over τ as the squeeze closes, and to
@@ -594,7 +596,7 @@ def squeeze_pairs(
         else:
             rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
         jac_q, jac = _point_jacobians(robot, q, body, point)
-        normal = _leaning(offset, _best_across(jac, w, u_max, offset))
+        normal = _leaning(offset, _best_across(jac, (wx, wy, wz), u_max, offset))
         exits.append(
             DamperPair(
                 body,
@@ -948,18 +950,13 @@ def _best_across(
         if v > speed + 1e-12:
             best, speed = k, v
     ex, ey, ez = directions[3 * best : 3 * best + 3]
-    return (-ex, -ey, -ez) if _dot((ex, ey, ez), offset) < 0.0 else (ex, ey, ez)
+    ox, oy, oz = offset
+    return (-ex, -ey, -ez) if ex * ox + ey * oy + ez * oz < 0.0 else (ex, ey, ez)
 
 
 _ANGLES8 = np.arange(8) * (np.pi / 8)
 #: The eight directions' (cos, sin) over half a turn, as plain floats.
 _CS8 = list(zip(np.cos(_ANGLES8).tolist(), np.sin(_ANGLES8).tolist(), strict=True))
-
-
-def _dot(a: Sequence[float], b: Sequence[float]) -> float:
-    """``float(np.array(a) @ np.array(b))`` for two 3-vectors of plain floats: numpy's sum
-    from +0.0 in order (the same bits, its −0.0 included), without the arrays."""
-    return 0.0 + a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def _leaning(offset: Sequence[float], lean: Sequence[float]) -> np.ndarray:
