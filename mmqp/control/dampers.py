@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
 from typing import NamedTuple
 
+import mujoco
 import numba
 import numpy as np
 
@@ -13,7 +15,7 @@ from .._jit import array_in, kernel
 from ..params import Params
 from ..robot import Robot
 from ..tasks.damper_limit import DamperPair
-from .proximity import Proximity, pairs_where
+from .proximity import Proximity
 from .situation import Situation, smooth_step
 
 #: Least deceleration a braking damper plans with [m/s²]. Where a point can barely move along
@@ -79,7 +81,7 @@ def braking_pairs(sit: Situation, bounds: DamperBounds) -> list[DamperPair]:
         return []
     pairs: list[DamperPair] = []
     seen: list[tuple[int, list[float]]] = []  # each pair's obstacle and point, as plain floats
-    for o, part in pairs_where(bounds.binds):
+    for o, part in bounds.binding:
         point = prox.point[o, part]
         xyz = point.tolist()
         if any(k == o and _close(other, xyz) for k, other in seen):
@@ -116,6 +118,8 @@ class DamperBounds(NamedTuple):
             reach the bound (the pairs that get a damper; never a pair no command moves).
         reverse: Over the pairs, the largest share in [0, 1] of v_max at which their need
             asks the base to reverse (:func:`reverse_allowance`).
+        binding: The (obstacle, part) index pairs where ``binds``, in row order (as
+            :func:`~mmqp.control.proximity.pairs_where`).
     """
 
     r_min: np.ndarray
@@ -123,6 +127,7 @@ class DamperBounds(NamedTuple):
     bound: np.ndarray
     binds: np.ndarray
     reverse: float
+    binding: list[tuple[int, int]]
 
 
 def damper_bounds(
@@ -148,7 +153,10 @@ def damper_bounds(
     closing in need that joint the other way: then less their reliance on it, weighted by
     how close each is to its own braking speed (:func:`_claims`, :func:`_shares`), so that
     the pairs' plans can be carried out together."""
-    fields, binds, reverse = _damper_bounds(
+    n, m = prox.distance.shape
+    fields, binds = np.empty((3, n, m)), np.empty((n, m), np.bool_)
+    binding = np.empty(n * m, np.int64)  # the binding pairs' flat indices, in row order
+    reverse, count = _damper_bounds(
         prox.distance,
         prox.r_min,
         prox.r,
@@ -164,8 +172,12 @@ def damper_bounds(
         share,
         dt,
         shared,
-    )
-    return DamperBounds(fields[0], fields[1], fields[2], binds, reverse)
+        fields,
+        binds,
+        binding,
+    )  # (the arrays written in place: no boxing of returned arrays)
+    pairs = [divmod(k, m) for k in binding[:count].tolist()] if count else []
+    return DamperBounds(fields[0], fields[1], fields[2], binds, reverse, pairs)
 
 
 def exit_pairs(
@@ -187,7 +199,8 @@ def exit_pairs(
     constant of the plain damper (ξ [m/s] the damper speed), and dt [s].
     """
     prox = sit.proximity
-    descending = [o for o, vz in enumerate(sit.velocities[:, 2].tolist()) if vz < 0.0]
+    v_z = sit.velocities[:, 2].tolist()  # [m/s]
+    descending = [o for o, vz in enumerate(v_z) if vz < 0.0]
     if prox is None or not descending:
         return []
     x, y, theta = q[:3].tolist()
@@ -195,10 +208,10 @@ def exit_pairs(
     deck = robot.base.height
     edges = robot.outline_edges(params.pointed, params.alpha_mp)
     pairs = []
-    radius = np.zeros(len(sit.obstacles)) if sit.obstacle_radius is None else sit.obstacle_radius
+    radii = [0.0] * len(v_z) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
     for o in descending:
-        (ox, oy, oz), vz = sit.obstacles[o].tolist(), float(sit.velocities[o, 2])
-        h = oz - deck - float(radius[o])  # a sphere's underside
+        (ox, oy, oz), vz, rho = sit.obstacles[o].tolist(), v_z[o], radii[o]
+        h = oz - deck - rho  # a sphere's underside
         if h <= 0.0:
             continue
         dx, dy = ox - x, oy - y
@@ -207,7 +220,7 @@ def exit_pairs(
         if span is None:
             continue
         front, rear = xl - span[1], span[0] - xl  # signed: positive beyond that end
-        front, rear = front - float(radius[o]), rear - float(radius[o])
+        front, rear = front - rho, rear - rho
         r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
         r = float(prox.r[o, -1]) + DAMPER_BUFFER
         distance, end, sign = (front, span[1], -1.0) if front >= rear else (rear, span[0], 1.0)
@@ -328,14 +341,14 @@ def crossing_exits(
     radii = (
         [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
     )
-    moving = [  # fast enough, and at the base's height (its underside below the deck)
-        (o, vx, vy, speed)
-        for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
-            zip(sit.velocities.tolist(), sit.obstacles.tolist(), radii, strict=True)
-        )
-        if (speed := math.hypot(vx, vy)) >= CROSSING_SPEED
-        and not (oz - rho >= deck or oz + rho <= 0.0)
-    ]
+    obstacles = sit.obstacles.tolist()
+    moving = []  # fast enough, and at the base's height (its underside below the deck)
+    for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
+        zip(sit.velocities.tolist(), obstacles, radii, strict=True)
+    ):  # (a loop, not a comprehension: no function call of its own)
+        speed = math.hypot(vx, vy)
+        if speed >= CROSSING_SPEED and not (oz - rho >= deck or oz + rho <= 0.0):
+            moving.append((o, vx, vy, speed))
     if not moving:
         return []
     x, y, theta = q[:3].tolist()
@@ -349,7 +362,7 @@ def crossing_exits(
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
     for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED
-        ox, oy, _ = sit.obstacles[o].tolist()
+        ox, oy, _ = obstacles[o]
         rho = radii[o]
         dx, dy = ox - x, oy - y
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
@@ -536,7 +549,8 @@ def squeeze_pairs(
     prox = sit.proximity
     if prox is None or prox.distance.shape[0] < 2:
         return []
-    found = _squeeze_candidates(
+    found = np.empty((prox.distance.shape[1], 4))
+    k = _squeeze_candidates(
         sit.obstacles,
         sit.velocities,
         prox.distance,
@@ -545,16 +559,20 @@ def squeeze_pairs(
         SQUEEZE_REACH,
         SQUEEZE_COS,
         SQUEEZE_HORIZON,
-    )  # (k, 4): each squeezed part, the pair (a, b) whose gap closes first and τ
-    if not found.shape[0]:
+        found,
+    )  # found[:k]: each squeezed part, the pair (a, b) whose gap closes first and τ
+    if not k:
         return []
     exits = []
     margin = prox.distance - prox.r_min
-    for row in found.tolist():
+    obstacles = sit.obstacles.tolist()
+    for row in found[:k].tolist():
         part, a, b, tau = int(row[0]), int(row[1]), int(row[2]), row[3]
         body = int(prox.body[part])
-        line = sit.obstacles[b] - sit.obstacles[a]
-        w = line / math.sqrt(float(line @ line))  # np.linalg.norm's own sum, without its call
+        (ax, ay, az), (bx, by, bz) = obstacles[a], obstacles[b]
+        lx, ly, lz = bx - ax, by - ay, bz - az  # the line from a to b
+        length = math.sqrt(lx * lx + ly * ly + lz * lz)  # numpy's sum for line @ line
+        wx, wy, wz = lx / length, ly / length, lz / length  # ŵ
         nearer = a if margin[a, part] <= margin[b, part] else b
         point = prox.point[nearer, part]
         r_lat = max(float(prox.r_min[a, part]), float(prox.r_min[b, part])) + DAMPER_BUFFER
@@ -562,8 +580,13 @@ def squeeze_pairs(
         tau = max(tau, (r - r_lat) / xi, dt)
         if tau >= SQUEEZE_HORIZON:
             continue
-        offset = (point - sit.obstacles[a]) - float((point - sit.obstacles[a]) @ w) * w
-        lateral = math.sqrt(float(offset @ offset))
+        px, py, pz = point.tolist()
+        dx, dy, dz = px - ax, py - ay, pz - az
+        # (P − P_a) @ ŵ as numpy sums it: from +0.0, in order (the same bits, −0.0 included)
+        along = 0.0 + dx * wx + dy * wy + dz * wz
+        ox, oy, oz = dx - along * wx, dy - along * wy, dz - along * wz  # off the line
+        offset = (ox, oy, oz)
+        lateral = math.sqrt(ox * ox + oy * oy + oz * oz)
         # Faded in both ways: a part inside the band must leave at (r_lat − l)·(1/τ − 1/H), a
         # need 0 at the horizon; a part outside may approach at (l − r_lat)·(1/τ + 1/(H − τ)),
         # unbounded at the horizon. Both tend to the gap over τ as the squeeze closes, and to
@@ -572,9 +595,8 @@ def squeeze_pairs(
             rate = 1.0 / tau + 1.0 / (SQUEEZE_HORIZON - tau)
         else:
             rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
-        lean = _best_across(robot.jacobian_u(q, body, point), w, u_max, offset)
-        direction = offset + SQUEEZE_LEAN * lean
-        normal = direction / math.sqrt(float(direction @ direction))
+        jac_q, jac = _point_jacobians(robot, q, body, point)
+        normal = _leaning(offset, _best_across(jac, (wx, wy, wz), u_max, offset))
         exits.append(
             DamperPair(
                 body,
@@ -588,6 +610,7 @@ def squeeze_pairs(
                 math.inf,
                 part,
                 1.0 / rate,
+                row=np.dot(normal, jac_q),  # (the damper limit's own product)
             )
         )
     return exits
@@ -645,7 +668,9 @@ def path_exits(
     prox = sit.proximity
     if prox is None:
         return []
-    found = _path_candidates(
+    n, m = prox.r_min.shape
+    found = np.empty((n * (m - 1), 12))
+    k = _path_candidates(
         sit.obstacles,
         sit.velocities,
         prox.point,
@@ -656,34 +681,34 @@ def path_exits(
         CROSSING_SPEED,
         PATH_HORIZON,
         DAMPER_BUFFER,
-    )  # (k, 12): o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
-    if not found.shape[0]:
+        found,
+    )  # found[:k]: o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
+    if not k:
         return []
     exits = []
-    for candidate in found:
+    for candidate in found[:k].tolist():
         o, part = int(candidate[0]), int(candidate[1])
-        lateral, tau, r_lat, r = candidate[2:6].tolist()
+        lateral, tau, r_lat, r = candidate[2:6]
         offset, w = candidate[6:9], candidate[9:]
         point = prox.point[o, part]
         body = int(prox.body[part])
-        jac = robot.jacobian_u(q, body, point)
-        lean = _best_across(jac, w, u_max, offset)
-        direction = offset + SQUEEZE_LEAN * lean
-        normal = direction / math.sqrt(float(direction @ direction))
+        jac_q, jac = _point_jacobians(robot, q, body, point)
+        normal = _leaning(offset, _best_across(jac, w, u_max, offset))
         if lateral > r_lat:
             time = 1.0 / (1.0 / tau + 1.0 / (PATH_HORIZON - tau))
         else:
-            row = np.abs(normal @ jac)
+            rate = normal @ jac  # P's rate along the normal per unit of u
+            row = np.abs(rate)
             need = min(
                 (r_lat - lateral) * (1.0 / tau - 1.0 / PATH_HORIZON),  # > 0: τ < H
                 share * float(row @ u_max),
-                float(normal @ jac @ sit.u_prev) + 0.5 * dt * float(row @ u_dot_max),
+                float(rate @ sit.u_prev) + 0.5 * dt * float(row @ u_dot_max),
             )
             time = (r_lat - lateral) / need if need > MOVABLE else HOLD_TIME
         exits.append(
             DamperPair(
                 body, point, normal, lateral, _AT_REST, r_lat, max(r, r_lat + 1e-3), o,
-                math.inf, part, time,
+                math.inf, part, time, np.dot(normal, jac_q),  # (the damper limit's own row)
             )
         )  # fmt: skip
     return exits
@@ -731,14 +756,15 @@ def base_braking_pairs(
     if prox is None:
         return []
     lower, upper = box
-    found = _base_braking_candidates(
+    found = np.empty((2 * prox.distance.shape[0] * n_segments, 5))
+    k = _base_braking_candidates(
         prox.distance, prox.r_min, prox.rows, n_segments, share, u_dot_max, lower, upper,
-        BASE_BRAKING_SPLIT,
-    )  # fmt: skip  # (k, 5): obstacle, part, gap, bound, input
-    if not found.shape[0]:
+        BASE_BRAKING_SPLIT, found,
+    )  # fmt: skip  # found[:k]: obstacle, part, gap, bound, input
+    if not k:
         return []
     pairs = []
-    for candidate in found:
+    for candidate in found[:k]:
         o, part = int(candidate[0]), int(candidate[1])
         g, bound = float(candidate[2]), float(candidate[3])
         row = prox.rows_q[o, part].copy()
@@ -768,7 +794,7 @@ BASE_BRAKING_SPLIT = True
 
 
 @kernel(
-    numba.float64[:, :](
+    numba.int64(
         array_in(2),
         array_in(2),
         array_in(3),
@@ -778,6 +804,7 @@ BASE_BRAKING_SPLIT = True
         array_in(1),
         array_in(1),
         numba.boolean,
+        numba.float64[:, ::1],
     )
 )
 def _base_braking_candidates(
@@ -790,12 +817,12 @@ def _base_braking_candidates(
     lower: np.ndarray,
     upper: np.ndarray,
     split: bool,
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """The pairs of :func:`base_braking_pairs` whose bound the box [lower, upper] can reach,
-    in row order: (k, 5) obstacle, part, gap, bound, input (−1: v and ω together; with
-    ``split``, 0: v alone, 1: ω alone)."""
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of pairs of :func:`base_braking_pairs` whose bound the box [lower, upper]
+    can reach, written into ``out[:k]`` ((2·n·n_segments, 5)) in row order: obstacle, part,
+    gap, bound, input (−1: v and ω together; with ``split``, 0: v alone, 1: ω alone)."""
     n = distance.shape[0]
-    out = np.empty((2 * n * n_segments, 5))
     k = 0
     for o in range(n):
         for j in range(n_segments):
@@ -816,11 +843,11 @@ def _base_braking_candidates(
                 out[k, 0], out[k, 1], out[k, 2], out[k, 4] = o, j, gap, c
                 out[k, 3] = max(allowed, least + MOVABLE)
                 k += 1
-    return out[:k]
+    return k
 
 
 @kernel(
-    numba.float64[:, :](
+    numba.int64(
         array_in(2),
         array_in(2),
         array_in(3),
@@ -831,6 +858,7 @@ def _base_braking_candidates(
         numba.float64,
         numba.float64,
         numba.float64,
+        numba.float64[:, ::1],
     )
 )
 def _path_candidates(
@@ -844,15 +872,15 @@ def _path_candidates(
     min_speed: float,
     horizon: float,
     buffer: float,
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """The (obstacle, arm part) pairs that get a path exit (:func:`path_exits`), a row each:
-    o, part, the offset l of the part's nearest point from the obstacle's path [m], τ [s],
-    r_lat = r_min + ``buffer`` and r + ``buffer`` [m], the offset (3,) [m] and the path's
-    direction ŵ (3,). The obstacle
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of (obstacle, arm part) pairs that get a path exit (:func:`path_exits`),
+    written into ``out[:k]`` ((n·(m − 1), 12)), a row each: o, part, the offset l of the
+    part's nearest point from the obstacle's path [m], τ [s], r_lat = r_min + ``buffer`` and
+    r + ``buffer`` [m], the offset (3,) [m] and the path's direction ŵ (3,). The obstacle
     moves at ≥ ``min_speed`` [m/s], the point is ahead of it, within r of its path, and it
     arrives within ``horizon`` [s]. The base (the last column) is left out."""
     n, m = r_min.shape
-    out = np.empty((n * (m - 1), 12))
     k = 0
     for o in range(n):
         vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
@@ -880,37 +908,65 @@ def _path_candidates(
             out[k, 4], out[k, 5], out[k, 6], out[k, 7], out[k, 8] = r_lat, reach, ox, oy, oz
             out[k, 9], out[k, 10], out[k, 11] = wx, wy, wz
             k += 1
-    return out[:k]
+    return k
 
 
 _AT_REST = np.zeros(3)
 _AT_REST.setflags(write=False)
 
 
+def _point_jacobians(
+    robot: Robot, q: np.ndarray, body: int, point: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(3, nv) J_P and (3, nu) J_P·S(θ) of a world ``point`` on ``body`` at q: the steps of
+    :meth:`~mmqp.robot.Robot.jacobian_u`, J_P kept for the exit pair's row n̂ᵀJ_P (which
+    :meth:`~mmqp.tasks.ObstacleDamperLimit.rows` would otherwise compute again)."""
+    robot.update(q)
+    jac_q = np.zeros((3, robot.model.nv))
+    mujoco.mj_jac(robot.model, robot.data, jac_q, None, point, body)
+    return jac_q, np.dot(jac_q, robot.map_at(float(q[2])))
+
+
 def _best_across(
-    jac: np.ndarray, w: np.ndarray, u_max: np.ndarray, offset: np.ndarray
-) -> np.ndarray:
-    """The unit direction across the line (⊥ w) along which a point of Jacobian ``jac`` (3, nu)
-    escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ, signed as ``offset`` (eight directions tried)."""
-    wx, wy, wz = w.tolist()
+    jac: np.ndarray, w: Sequence[float], u_max: np.ndarray, offset: Sequence[float]
+) -> tuple[float, float, float]:
+    """The unit direction across the line (⊥ ``w``, (3,)) along which a point of Jacobian
+    ``jac`` (3, nu) escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ, signed as ``offset`` (3,) (eight
+    directions tried), as plain floats (each step numpy's own arithmetic: the same bits)."""
+    wx, wy, wz = w
     hx, hy, hz = (0.0, 0.0, 1.0) if abs(wz) < 0.9 else (1.0, 0.0, 0.0)
-    e1 = np.array([wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx])  # w × helper
-    e1 /= math.sqrt(float(e1 @ e1))
-    ax, ay, az = e1.tolist()
-    e2 = np.array([wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax])  # w × e1
-    # Half a turn (±e give the same speed), the eight directions in one product.
-    directions = _COS8[:, None] * e1 + _SIN8[:, None] * e2
-    speeds = (np.abs(directions @ jac) @ u_max).tolist()
+    ax, ay, az = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # w × helper
+    norm = math.sqrt(ax * ax + ay * ay + az * az)
+    ax, ay, az = ax / norm, ay / norm, az / norm  # e1
+    bx, by, bz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # e2 = w × e1
+    # Half a turn (±e give the same speed), the eight directions in one product (a flat
+    # list: numpy reads it faster than a nested one).
+    directions: list[float] = []
+    for c, s in _CS8:
+        directions += (c * ax + s * bx, c * ay + s * by, c * az + s * bz)
+    rates = np.abs(np.array(directions).reshape(8, 3) @ jac)  # |eᵀJᵢ| per direction
     best, speed = 0, -1.0
-    for k, v in enumerate(speeds):
+    for k, v in enumerate((rates @ u_max).tolist()):
         if v > speed + 1e-12:
             best, speed = k, v
-    e = directions[best]
-    return -e if float(e @ offset) < 0.0 else e
+    ex, ey, ez = directions[3 * best : 3 * best + 3]
+    ox, oy, oz = offset
+    return (-ex, -ey, -ez) if ex * ox + ey * oy + ez * oz < 0.0 else (ex, ey, ez)
 
 
 _ANGLES8 = np.arange(8) * (np.pi / 8)
-_COS8, _SIN8 = np.cos(_ANGLES8), np.sin(_ANGLES8)
+#: The eight directions' (cos, sin) over half a turn, as plain floats.
+_CS8 = list(zip(np.cos(_ANGLES8).tolist(), np.sin(_ANGLES8).tolist(), strict=True))
+
+
+def _leaning(offset: Sequence[float], lean: Sequence[float]) -> np.ndarray:
+    """(3,) the unit vector of ``offset`` + :data:`SQUEEZE_LEAN`·``lean`` (plain floats, in
+    numpy's order for ``d / ‖d‖``)."""
+    ox, oy, oz = offset
+    lx, ly, lz = lean
+    dx, dy, dz = ox + SQUEEZE_LEAN * lx, oy + SQUEEZE_LEAN * ly, oz + SQUEEZE_LEAN * lz
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return np.array([dx / norm, dy / norm, dz / norm])
 
 
 def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
@@ -1137,7 +1193,7 @@ def _shares(
 
 
 @kernel(
-    numba.types.Tuple((numba.float64[:, :, :], numba.boolean[:, :], numba.float64))(
+    numba.types.Tuple((numba.float64, numba.int64))(
         array_in(2),
         array_in(2),
         array_in(2),
@@ -1153,6 +1209,9 @@ def _shares(
         numba.float64,
         numba.float64,
         numba.boolean,
+        numba.float64[:, :, ::1],
+        numba.boolean[:, ::1],
+        numba.int64[::1],
     ),
 )
 def _damper_bounds(
@@ -1171,13 +1230,16 @@ def _damper_bounds(
     share: float,
     dt: float,
     shared: bool,
-) -> tuple[np.ndarray, np.ndarray, float]:  # pragma: no cover
-    """The fields of :class:`DamperBounds`: r_min, deceleration and bound as one (3, n, m)
-    array (one boxing, not three), binds and reverse."""
+    fields: np.ndarray,
+    binds: np.ndarray,
+    binding: np.ndarray,
+) -> tuple[float, int]:  # pragma: no cover
+    """The fields of :class:`DamperBounds`, written into ``fields`` (3, n, m) (r_min,
+    deceleration and bound) and ``binds`` (n, m), the flat indices of the binding pairs into
+    ``binding`` (n·m,), in order; returns reverse and the number of binding pairs."""
     n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
-    fields = np.empty((3, n, m))
     r_min, decel, bound = fields[0], fields[1], fields[2]
-    binds = np.zeros((n, m), np.bool_)
+    count = 0
     scratch, order = np.empty((2, nu)), np.empty(nu, np.int64)
     shares, brakes = np.full(nu, share), np.full((n, m), -1.0)
     if shared:
@@ -1220,15 +1282,18 @@ def _damper_bounds(
                     offer += abs(rows[o, j, k]) * u_max[k]
             reach = -rate + deceleration[o, j] * dt  # the most −(rows·u) can be
             binds[o, j] = deceleration[o, j] > MOVABLE and reach >= bound[o, j] - 1e-9
+            if binds[o, j]:
+                binding[count] = o * m + j
+                count += 1
             half = max(0.5 * offer, REVERSE_WIDTH)
             x = min(max((-bound[o, j] - 0.5 * offer) / half, 0.0), 1.0)
             helps = min(max(-rows[o, j, 0], 0.0), 1.0)
             reverse = max(reverse, x * x * (3.0 - 2.0 * x) * helps)
-    return fields, binds, reverse
+    return reverse, count
 
 
 @kernel(
-    numba.float64[:, :](
+    numba.int64(
         array_in(2),
         array_in(2),
         array_in(2),
@@ -1237,6 +1302,7 @@ def _damper_bounds(
         numba.float64,
         numba.float64,
         numba.float64,
+        numba.float64[:, ::1],
     )
 )
 def _squeeze_candidates(
@@ -1248,11 +1314,13 @@ def _squeeze_candidates(
     reach: float,
     cos_max: float,
     horizon: float,
-) -> np.ndarray:
-    """The squeezed parts (k, 4), in order: the part, the two obstacles a < b that squeeze it
-    (:func:`squeeze_pairs`) whose gap closes to r_min,a + r_min,b first, and that time τ [s].
-    A pair squeezes a part when both are within ``reach`` of margin, their normals there are
-    further apart than ``cos_max`` and their gap closes within ``horizon`` [s]."""
+    found: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of squeezed parts, their rows written into ``found[:k]`` ((m, 4)), in
+    order: the part, the two obstacles a < b that squeeze it (:func:`squeeze_pairs`) whose
+    gap closes to r_min,a + r_min,b first, and that time τ [s]. A pair squeezes a part when
+    both are within ``reach`` of margin, their normals there are further apart than
+    ``cos_max`` and their gap closes within ``horizon`` [s]."""
     n, m = distance.shape
     out = np.full((m, 3), -1.0)
     for a in range(n):
@@ -1284,10 +1352,9 @@ def _squeeze_candidates(
                 tau = (g - r_min[a, j] - r_min[b, j]) / closing
                 if tau < horizon and (out[j, 0] < 0.0 or tau < out[j, 2]):
                     out[j, 0], out[j, 1], out[j, 2] = a, b, tau
-    found = np.empty((m, 4))
     k = 0
     for j in range(m):
         if out[j, 0] >= 0.0:
             found[k, 0], found[k, 1], found[k, 2], found[k, 3] = j, out[j, 0], out[j, 1], out[j, 2]
             k += 1
-    return found[:k]
+    return k

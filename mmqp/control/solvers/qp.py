@@ -173,8 +173,9 @@ def damper_rows(problem: TickProblem) -> np.ndarray:
 
 
 def yaw_ratio(weights: np.ndarray) -> float:
-    """√(w_mp/w_a) of W's diagonal (nu,): how much W prefers the arm to the base."""
-    return math.sqrt(float(weights[1]) / float(np.mean(weights[2:])))
+    """√(w_mp/w_a) of W's diagonal (nu,): how much W prefers the arm to the base (w_a the
+    arm's mean: numpy's own sum over its count, as ``np.mean``, without its Python layer)."""
+    return math.sqrt(float(weights[1]) / (float(np.add.reduce(weights[2:])) / (weights.size - 2)))
 
 
 class Attempt(NamedTuple):
@@ -204,9 +205,11 @@ def ee_gains(sit: Situation) -> dict[int, float]:
     0): computed once a tick for the end-effector repulsion, the link repulsion's a_h and the
     yaw's rest fade."""
     gains = {}
-    for o in (sit.ee_distance < sit.ee_radii[:, 2]).nonzero()[0].tolist():  # a_e > 0 there
-        _, r_m, r = sit.ee_radii[o].tolist()
-        gains[o] = gain_end_effector(float(sit.ee_distance[o]), Radii(0.0, r_m, r))
+    radii = sit.ee_radii.tolist()
+    for o, d in enumerate(sit.ee_distance.tolist()):
+        _, r_m, r = radii[o]
+        if d < r:  # a_e > 0 there
+            gains[o] = gain_end_effector(d, Radii(0.0, r_m, r))
     return gains
 
 
