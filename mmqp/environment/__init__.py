@@ -11,14 +11,14 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from .scene import SCENE_TYPES, Scene
-    from .scene_distances import SceneDistances, Witnesses
-    from .surroundings import INFLUENCE_DISTANCE, Surroundings, TickObstacles
+    from .scene_distances import SceneDistances
+    from .surroundings import INFLUENCE_DISTANCE, Surroundings, TickObstacles, Witnesses
 
 _LOCATIONS = {
     "SCENE_TYPES": "scene",
     "Scene": "scene",
     "SceneDistances": "scene_distances",
-    "Witnesses": "scene_distances",
+    "Witnesses": "surroundings",
     "INFLUENCE_DISTANCE": "surroundings",
     "Surroundings": "surroundings",
     "TickObstacles": "surroundings",

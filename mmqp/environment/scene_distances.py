@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import mujoco
 import numba
@@ -14,6 +13,7 @@ from ..geometry.boxes import box_gaps, segment_frames
 from ..params import Params
 from ..robot import Robot
 from .scene import Scene, load_spec
+from .surroundings import NO_WITNESS, Witnesses
 
 #: Radius of the capsules standing for the arm segments [m]: mmqp measures to the segments'
 #: axes (its radii r_min include the arm's own thickness), so the capsules are as thin as
@@ -21,20 +21,6 @@ from .scene import Scene, load_spec
 AXIS_RADIUS = 1e-4
 
 
-class Witnesses(NamedTuple):
-    """Points standing for a tick's surroundings: each the nearest to one robot part.
-
-    Attributes:
-        xyz: (k, 3) the points in [m].
-        keys: (k,) int64 identity of each (the same part and geom, or cloud slot, from tick to
-            tick: the pair's r_min floor follows it).
-    """
-
-    xyz: np.ndarray
-    keys: np.ndarray
-
-
-NO_WITNESS = Witnesses(np.zeros((0, 3)), np.zeros(0, dtype=np.int64))
 NO_VELOCITY = np.zeros((0, 3))
 
 

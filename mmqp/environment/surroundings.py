@@ -9,7 +9,7 @@ to tick, so the r_min floor of its pairs follows the same part and geom or cloud
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
@@ -20,8 +20,14 @@ from ..errors import InvalidInputError, all_finite, as_points, check_positive
 from ..geometry.cloud import nearest_cloud_points, voxel_downsample
 from ..params import Params
 from ..robot import Robot
-from .scene import Scene
-from .scene_distances import NO_WITNESS, SceneDistances, Witnesses
+
+if TYPE_CHECKING:
+    from .scene import Scene
+    from .scene_distances import SceneDistances
+
+# A scene's distances (:mod:`~mmqp.environment.scene_distances`, five compiled kernels with
+# the boxes') are imported by the first Surroundings with a scene: a run without one does not
+# load them.
 
 #: Distance [m] beyond which a scene geom or a cloud point is not seen by a part. A pair's
 #: braking-aware damper binds only while the part can still approach faster than
@@ -30,6 +36,22 @@ INFLUENCE_DISTANCE = 0.5
 #: Keys of cloud slots and scene pairs start here (below: the caller's obstacles, by index).
 CLOUD_KEYS = 1 << 40
 SCENE_KEYS = 1 << 41
+
+
+class Witnesses(NamedTuple):
+    """Points standing for a tick's surroundings: each the nearest to one robot part.
+
+    Attributes:
+        xyz: (k, 3) the points in [m].
+        keys: (k,) int64 identity of each (the same part and geom, or cloud slot, from tick to
+            tick: the pair's r_min floor follows it).
+    """
+
+    xyz: np.ndarray
+    keys: np.ndarray
+
+
+NO_WITNESS = Witnesses(np.zeros((0, 3)), np.zeros(0, dtype=np.int64))
 
 
 class TickObstacles(NamedTuple):
@@ -76,7 +98,11 @@ class Surroundings:
         self.robot, self.params, self.scene = robot, params, scene
         self.voxel = None if voxel is None else check_positive(voxel, "voxel", " m")
         self.cutoff = check_positive(cutoff, "cutoff", " m")
-        self._scene = None if scene is None else SceneDistances(scene, robot, params)
+        self._scene: SceneDistances | None = None
+        if scene is not None:
+            from .scene_distances import SceneDistances
+
+            self._scene = SceneDistances(scene, robot, params)
         self._outline = robot.outline_edges(params.pointed, params.alpha_mp)
         self._keys = np.zeros(0, dtype=np.int64)
 
