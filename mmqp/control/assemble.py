@@ -16,7 +16,7 @@ import numpy as np
 import qpsolvers
 
 from ..tasks.velocity_task import VelocityTask
-from .daqp_form import daqp_form_of_rows
+from .daqp_form import daqp_form_of_rows, fill_daqp_form_of_rows
 from .map_to_u import map_to_u, row_residuals
 
 #: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
@@ -154,6 +154,32 @@ class TickProblem(qpsolvers.Problem):
         if self._u is not None or self._dense:
             return None
         return daqp_form_of_rows(*self._stacks, self.S, self.dt, _VANISHING, D)
+
+    def _daqp_form_in(
+        self, D: np.ndarray, buffers: dict[int, list[np.ndarray]]
+    ) -> tuple[np.ndarray, ...] | None:
+        """:meth:`daqp_form` written into ``buffers`` (per number of variables, grown as
+        needed): views that the next call with the same buffers rewrites, for a solve that
+        uses them at once."""
+        if self._u is not None or self._dense:
+            return None
+        R, v, r, m, mu = self._stacks
+        n = D.shape[0]
+        rows = R.shape[0] - r
+        out = buffers.get(n)
+        if out is None or out[2].shape[0] < rows:
+            out = buffers[n] = [
+                np.empty((n, n)),
+                np.empty(n),
+                np.empty((rows, n)),
+                np.empty(n + rows),
+                np.empty(n + rows),
+                np.empty(n + rows, dtype=np.int32),
+            ]
+        H, f, M, bu, bl, sense = out
+        k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, *out)
+        end = n + k
+        return H, f, M[:k], bu[:end], bl[:end], sense[:end]
 
     def residuals(self, u: np.ndarray, pfaffian: np.ndarray) -> tuple[float, float, float]:
         """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` for the Pfaffian row a (nv,)."""

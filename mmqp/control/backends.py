@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from typing import Any
 
@@ -186,14 +187,19 @@ def _daqp(
     problem: qpsolvers.Problem, scale: np.ndarray | None = None
 ) -> tuple[np.ndarray | None, str]:
     """daqp called directly on :func:`~mmqp.control.daqp_form.daqp_form` (x = scale·z)."""
-    form_of_rows = getattr(problem, "daqp_form", None)  # a TickProblem forms it from its rows
+    form_in = getattr(problem, "_daqp_form_in", None)  # a TickProblem forms it from its rows
     if scale is not None:
         D = scale
-    elif form_of_rows is not None:
+    elif form_in is not None:
         D = np.ones(problem.S.shape[1])  # type: ignore[attr-defined]
     else:
         D = np.ones(problem.q.size)
-    form = None if form_of_rows is None else form_of_rows(D)
+    form = None
+    if form_in is not None:  # into this thread's buffers, which daqp reads right away
+        buffers = getattr(_FORMS, "buffers", None)
+        if buffers is None:
+            buffers = _FORMS.buffers = {}
+        form = form_in(D, buffers)
     if form is not None:
         H, f, M, bupper, blower, sense = form
     else:
@@ -215,6 +221,7 @@ def _daqp(
 
 
 _DAQP_OPTIMAL = 1
+_FORMS = threading.local()  # per thread: {n: daqp's H, f, M, bounds, senses}, rewritten per solve
 _EMPTY: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 

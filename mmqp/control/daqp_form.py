@@ -14,19 +14,29 @@ INF = 1e30  # daqp's "no bound"
 EQUALITY = 5  # daqp's sense flag of an equality row
 
 
-@kernel(
-    numba.types.Tuple(
-        (
-            numba.float64[:, :],
-            numba.float64[:],
-            numba.float64[:, :],
-            numba.float64[:],
-            numba.float64[:],
-            numba.int32[:],
-        )
-    )(array_in(2), array_in(1), array_in(2), array_in(1), array_in(2), array_in(1), array_in(1))
+_OUT = (
+    numba.float64[:, ::1],
+    numba.float64[::1],
+    numba.float64[:, ::1],
+    numba.float64[::1],
+    numba.float64[::1],
+    numba.int32[::1],
 )
-def daqp_form(
+
+
+@kernel(
+    numba.int64(
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        *_OUT,
+    )
+)
+def fill_daqp_form(
     P: np.ndarray,
     c: np.ndarray,
     G: np.ndarray,
@@ -34,19 +44,17 @@ def daqp_form(
     A: np.ndarray,
     b: np.ndarray,
     D: np.ndarray,
-) -> tuple[
-    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
-]:  # pragma: no cover (compiled)
-    r"""``(H, f, M, bupper, blower, sense)`` of :math:`\min \tfrac12 x^TPx + c^Tx`,
-    :math:`Gx \le h`, :math:`Ax = b` in the variable z, x = D·z.
-
-    The objective is divided by its largest diagonal entry; a row of G with one nonzero
-    entry becomes a bound on that variable (the first n entries of the bounds); every other
-    row, and every equality (sense :data:`EQUALITY`), is divided by its norm.
-    """
+    H: np.ndarray,
+    f: np.ndarray,
+    M: np.ndarray,
+    bu: np.ndarray,
+    bl: np.ndarray,
+    sense: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """:func:`daqp_form` written into ``H`` (n, n), ``f`` (n,), ``M`` (≥ m + k, n) and the
+    bounds and senses (≥ n + m + k,); returns the number of rows of M written (then the
+    first n + rows entries of the bounds and senses are daqp's)."""
     n = D.shape[0]
-    H = np.empty((n, n))
-    f = np.empty(n)
     largest = 0.0
     for i in range(n):
         for j in range(n):
@@ -59,10 +67,8 @@ def daqp_form(
         for j in range(n):
             H[i, j] *= scale
     m, k = G.shape[0], A.shape[0]
-    M = np.empty((m + k, n))
-    bu = np.empty(n + m + k)
-    bl = np.empty(n + m + k)
-    sense = np.zeros(n + m + k, dtype=np.int32)
+    for j in range(n + m + k):
+        sense[j] = 0
     for j in range(n):
         bu[j] = INF
         bl[j] = -INF
@@ -99,6 +105,48 @@ def daqp_form(
         bl[n + rows] = b[i] / norm
         sense[n + rows] = EQUALITY
         rows += 1
+    return rows
+
+
+@kernel(
+    numba.types.Tuple(
+        (
+            numba.float64[:, :],
+            numba.float64[:],
+            numba.float64[:, :],
+            numba.float64[:],
+            numba.float64[:],
+            numba.int32[:],
+        )
+    )(array_in(2), array_in(1), array_in(2), array_in(1), array_in(2), array_in(1), array_in(1))
+)
+def daqp_form(
+    P: np.ndarray,
+    c: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    D: np.ndarray,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]:  # pragma: no cover (compiled)
+    r"""``(H, f, M, bupper, blower, sense)`` of :math:`\min \tfrac12 x^TPx + c^Tx`,
+    :math:`Gx \le h`, :math:`Ax = b` in the variable z, x = D·z.
+
+    The objective is divided by its largest diagonal entry; a row of G with one nonzero
+    entry becomes a bound on that variable (the first n entries of the bounds); every other
+    row, and every equality (sense :data:`EQUALITY`), is divided by its norm.
+    """
+    n = D.shape[0]
+    m, k = G.shape[0], A.shape[0]
+    H = np.empty((n, n))
+    f = np.empty(n)
+    M = np.empty((m + k, n))
+    bu = np.empty(n + m + k)
+    bl = np.empty(n + m + k)
+    sense = np.empty(n + m + k, dtype=np.int32)
+    rows = fill_daqp_form(P, c, G, h, A, b, D, H, f, M, bu, bl, sense)
     return (
         H,
         f,
@@ -147,3 +195,40 @@ def daqp_form_of_rows(
     """:func:`daqp_form` of :func:`~mmqp.control.map_to_u.map_to_u`'s problem, in one call."""
     P, c, A, b, _, G, h = map_to_u(R, v, r, m, mu, S, dt, vanishing)
     return daqp_form(P, c, G, h, A, b, D)
+
+
+@kernel(
+    numba.int64(
+        array_in(2),
+        array_in(1),
+        numba.int64,
+        numba.int64,
+        numba.float64,
+        array_in(2),
+        numba.float64,
+        numba.float64,
+        array_in(1),
+        *_OUT,
+    )
+)
+def fill_daqp_form_of_rows(
+    R: np.ndarray,
+    v: np.ndarray,
+    r: int,
+    m: int,
+    mu: float,
+    S: np.ndarray,
+    dt: float,
+    vanishing: float,
+    D: np.ndarray,
+    H: np.ndarray,
+    f: np.ndarray,
+    M: np.ndarray,
+    bu: np.ndarray,
+    bl: np.ndarray,
+    sense: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """:func:`daqp_form_of_rows` written into buffers as :func:`fill_daqp_form` does (M needs
+    ``len(R) − r`` rows, the bounds and senses n more); returns M's number of rows."""
+    P, c, A, b, _, G, h = map_to_u(R, v, r, m, mu, S, dt, vanishing)
+    return fill_daqp_form(P, c, G, h, A, b, D, H, f, M, bu, bl, sense)
