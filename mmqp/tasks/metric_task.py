@@ -46,6 +46,13 @@ class MetricTask(mink.DampingTask):
         self.weights_u = w
         self.set_cost(metric_cost(w, scale))
 
+    def _assign_weights(self, weights_u: np.ndarray, scale: float) -> None:
+        """:meth:`set_weights` for the controller's own values, unchecked: a positive (nu,)
+        float64 array (kept, not copied) and a scale ≥ 0. Values from outside mmqp go through
+        :meth:`set_weights`."""
+        self.weights_u = weights_u
+        self.cost[: self.k] = metric_cost(weights_u, scale)
+
 
 def metric_cost(weights_u: np.ndarray, scale: float) -> np.ndarray:
     """Costs over Δq (nv,) of the metric: ``scale·sqrt(W_q)``, x, y and yaw sharing w_mp."""

@@ -422,7 +422,7 @@ class QPSolver:
         """The metric's weights and the preconditioner (set again only when they change)."""
         # (np.array_equal of two (nu,) float arrays, as plain lists)
         if self._weights is None or weights.tolist() != self._weights.tolist():
-            self.metric.set_weights(weights, METRIC_SCALE)
+            self.metric._assign_weights(weights, METRIC_SCALE)
             self.smooth._assign_cost(SMOOTHING_SCALE * np.sqrt(weights))
             self._yaw_cost = ROTATION_COST * min(1.0, yaw_ratio(weights))
             self._scale = weights**PRECONDITIONER
