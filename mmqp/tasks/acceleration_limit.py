@@ -10,6 +10,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from .._buffers import read_only
 from .._jit import array_in, kernel
 from .velocity_limit import UnicycleVelocityLimit, _write_heading, limit_arguments
 
@@ -47,6 +48,9 @@ class AccelerationLimit(UnicycleVelocityLimit):
         u_dot_max: (nu,) ``[v̇_max, ω̇_max, q̈_max …]`` in [m/s², rad/s², rad/s² …].
     """
 
+    #: Read-only views and the buffers they show (:class:`~mmqp._buffers.ReadOnlyViews`).
+    VIEWS = (*UnicycleVelocityLimit.VIEWS, ("_h_out", "_h_buffer"))
+
     def __init__(
         self,
         n_arm: int,
@@ -76,6 +80,8 @@ class AccelerationLimit(UnicycleVelocityLimit):
         self.jerk_time = 0.0
         #: Whether the QP's rows use the jerk limit (a tick that fails with it retries without).
         self.jerk_on = True
+        self._h_buffer = np.zeros(2 * (n_arm + 4))  # h, written in place by the kernel
+        self._h_out = read_only(self._h_buffer)
 
     @classmethod
     def from_params(cls, robot: Robot, params: Params) -> AccelerationLimit:
@@ -135,13 +141,14 @@ class AccelerationLimit(UnicycleVelocityLimit):
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
-        """G·Δq ≤ h: the tightened upper bounds, the wheels, then the lower bounds."""
+        """G·Δq ≤ h: the tightened upper bounds, the wheels, then the lower bounds (read-only
+        arrays, rewritten by the next call)."""
         theta = float(configuration.data.qpos[2])
         if math.isnan(self._theta):  # the first heading: every row
             self._update(theta)
         turned = theta != self._theta  # (the rows' heading entries written with h)
         c, s = (math.cos(theta), math.sin(theta)) if turned else (1.0, 0.0)
-        h = _inequalities(
+        _inequalities(
             *self._state(dt, self.jerk_on),
             self.wheel_speed_max,
             self._P,
@@ -150,9 +157,10 @@ class AccelerationLimit(UnicycleVelocityLimit):
             s,
             self._wheel_v,
             turned,
+            self._h_buffer,
         )
         self._theta = theta
-        return mink.Constraint(self._G, h)
+        return mink.Constraint(self._G, self._h_out)
 
 
 def brake(u_prev: np.ndarray, u_dot_max: np.ndarray, dt: float) -> np.ndarray:
@@ -226,7 +234,7 @@ def _bounds(
 
 
 @kernel(
-    numba.float64[:](
+    numba.void(
         array_in(1),
         array_in(1),
         array_in(1),
@@ -241,6 +249,7 @@ def _bounds(
         numba.float64,
         array_in(1),
         numba.boolean,
+        numba.float64[::1],
     )
 )
 def _inequalities(
@@ -258,8 +267,10 @@ def _inequalities(
     s: float,
     wheel_v: np.ndarray,
     turned: bool,
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """h of :meth:`AccelerationLimit.compute_qp_inequalities`: dt·[upper, wheels, −lower, wheels];
+    h: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """h of :meth:`AccelerationLimit.compute_qp_inequalities`, written into ``h``
+    (2·(nu + 2),): dt·[upper, wheels, −lower, wheels];
     with ``turned``, the heading (cos θ, sin θ) = (c, s) first written into its matrix ``P`` and
     rows (:func:`~mmqp.tasks.velocity_limit._write_heading`)."""
     if turned:
@@ -267,11 +278,9 @@ def _inequalities(
     box = _bounds(previous, acceleration, u_dot_max, u_max, reverse_max, jerk_time, dt)
     lower, upper = box[0], box[1]
     nu = previous.size
-    h = np.empty(2 * (nu + 2))
     for i in range(nu):
         h[i] = dt * upper[i]
         h[nu + 2 + i] = -dt * lower[i]
     for i in range(2):
         h[nu + i] = dt * wheel_speed_max
         h[2 * nu + 2 + i] = dt * wheel_speed_max
-    return h
