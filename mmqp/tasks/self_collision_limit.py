@@ -139,6 +139,7 @@ class SelfCollisionLimit(mink.Limit):
         self._map[3:, 2:] = np.eye(model.nv - 3)
         self._points = np.zeros((len(ids), 6))  # each measured pair's witness points [m]
         self._distance = np.zeros(len(ids))  # and its distance [m]
+        self._near = np.zeros(len(ids), dtype=np.int64)  # the pairs to measure, then unused
         self.previous = np.zeros(self.u_dot_max.size)
         self._data: mujoco.MjData | None = None  # the MjData of the views below
         self._views: tuple[np.ndarray, ...] = ()
@@ -173,7 +174,7 @@ class SelfCollisionLimit(mink.Limit):
             self._views = (data.geom_xpos, data.qpos, data.subtree_com, data.cdof)
             self._point_rows = list(self._points)
         geom_xpos, qpos, subtree_com, cdof = self._views
-        near = _near_pairs(
+        n_near = _near_pairs(
             geom_xpos,
             self._first,
             self._second,
@@ -184,9 +185,11 @@ class SelfCollisionLimit(mink.Limit):
             self._moving,
             self._lever,
             self._skip,
+            self._near,
         )
-        if near.size == 0:
+        if n_near == 0:
             return mink.Constraint()
+        near = self._near[:n_near]
         rows, distance, ids = self._point_rows, self._distance, self._ids
         for k in near.tolist():
             a, b = ids[k]
@@ -240,7 +243,7 @@ def self_collision_limits(
 
 
 @kernel(
-    numba.int64[:](
+    numba.int64(
         array_in(2),
         array_in(1, numba.int64),
         array_in(1, numba.int64),
@@ -251,6 +254,7 @@ def self_collision_limits(
         array_in(2, numba.boolean),
         numba.float64,
         numba.boolean,
+        numba.int64[::1],
     )
 )
 def _near_pairs(
@@ -264,13 +268,14 @@ def _near_pairs(
     moving: np.ndarray,
     lever: float,
     skip: bool,
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """The pairs to measure: bounding spheres within :data:`CUTOFF` of each other and, with
-    ``skip``, not measured farther than CUTOFF so recently that the dofs moving one of their
-    geoms (``moving`` (k, nv)) cannot have brought them within it (``lever`` [m/rad] times the
-    dofs' motion since ``far_q``, from the distance ``far_d``; 0: not measured far)."""
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """How many pairs to measure, written first into ``out`` (pairs,): bounding spheres
+    within :data:`CUTOFF` of each other and, with ``skip``, not measured farther than CUTOFF
+    so recently that the dofs moving one of their geoms (``moving`` (k, nv)) cannot have
+    brought them within it (``lever`` [m/rad] times the dofs' motion since ``far_q``, from
+    the distance ``far_d``; 0: not measured far)."""
     k_pairs = first.size
-    out = np.empty(k_pairs, np.int64)
     n = 0
     for k in range(k_pairs):
         a, b = first[k], second[k]
@@ -289,7 +294,7 @@ def _near_pairs(
                 continue
         out[n] = k
         n += 1
-    return out[:n]
+    return n
 
 
 @kernel(
