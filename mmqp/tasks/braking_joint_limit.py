@@ -44,16 +44,14 @@ class BrakingJointLimit(JointRoomLimit):
         self.deceleration = decel[self.indices] if self.projection_matrix is not None else decel
         if self.projection_matrix is not None:  # the limited joints' bounds, as the rows take them
             self._upper, self._lower = self.upper[self.indices], self.lower[self.indices]
-            self._h = np.empty(2 * self.indices.size)  # h, rewritten by every call
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
-        """The room, each bound also capped at dt·√(2·a·room) (without an offset, h is one
-        array rewritten by the next call)."""
+        """The room, each bound also capped at dt·√(2·a·room)."""
         if self.projection_matrix is not None and not self._spent:
             q = configuration.data.qpos[self._rows]
-            _capped_room(
+            h = _capped_room(
                 q,
                 self._g_upper,
                 self._g_lower,
@@ -62,9 +60,8 @@ class BrakingJointLimit(JointRoomLimit):
                 self.gain,
                 self.deceleration,
                 float(dt),
-                self._h,
             )
-            return mink.Constraint(self._G, self._h)
+            return mink.Constraint(self._G, h)
         constraint = super().compute_qp_inequalities(configuration, dt)
         if constraint.h is None:
             return constraint
@@ -76,7 +73,7 @@ class BrakingJointLimit(JointRoomLimit):
 
 
 @kernel(
-    numba.void(
+    numba.float64[:](
         array_in(1),
         array_in(1),
         array_in(1),
@@ -85,7 +82,6 @@ class BrakingJointLimit(JointRoomLimit):
         numba.float64,
         array_in(1),
         numba.float64,
-        numba.float64[::1],
     )
 )
 def _capped_room(
@@ -97,12 +93,11 @@ def _capped_room(
     gain: float,
     deceleration: np.ndarray,
     dt: float,
-    h: np.ndarray,
-) -> None:  # pragma: no cover (compiled)
-    """h without an offset, written into ``h`` (2k,): [g·q_max − g·q; g·q − g·q_min]
-    (``g_upper`` = g·q_max …), each capped at dt·√(2·a·room) with room = q_max − q or
-    q − q_min."""
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """h without an offset: [g·q_max − g·q; g·q − g·q_min] (``g_upper`` = g·q_max …), each
+    capped at dt·√(2·a·room) with room = q_max − q or q − q_min."""
     k = q.size
+    h = np.empty(2 * k)
     for i in range(k):
         up = g_upper[i] - gain * q[i]
         down = gain * q[i] - g_lower[i]
@@ -110,3 +105,4 @@ def _capped_room(
         room_down = max(q[i] - lower[i], 0.0)
         h[i] = min(up, dt * math.sqrt(2.0 * deceleration[i] * room_up))
         h[k + i] = min(down, dt * math.sqrt(2.0 * deceleration[i] * room_down))
+    return h
