@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import mink
 import numba
@@ -42,7 +42,7 @@ class UnicycleVelocityLimit(ReadOnlyViews, mink.Limit):
     """
 
     #: Read-only views and the buffers they show (:class:`~mmqp._buffers.ReadOnlyViews`).
-    VIEWS = (("_G", "_rows"),)
+    VIEWS: ClassVar[tuple[tuple[str, str], ...]] = (("_G", "_rows"),)
 
     def __init__(
         self,
