@@ -254,6 +254,34 @@ def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
         assert error <= ITERATIVE_RTOL_OF.get(backend, ITERATIVE_RTOL), worst
 
 
+def test_daqp_form_from_the_rows_is_the_form_of_the_mapped_problem(logged_ticks):
+    """TickProblem.daqp_form (the rows mapped and scaled in one compiled call, the backend's
+    path) equals daqp_form of the problem's P, q, G, h, A, b, and hands out new arrays."""
+    from mmqp.control.daqp_form import daqp_form
+
+    controllers: dict[str, mmqp.Controller] = {}
+    for scenario, q, t, _, state in logged_ticks[::4]:
+        controller = controllers.setdefault(
+            scenario.name, mmqp.Controller.from_scenario(scenario, solver="qp")
+        )
+        controller.restore(state)
+        problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
+        D = problem.scale if problem.scale is not None else np.ones(problem.S.shape[1])
+        rows = problem.daqp_form(D)
+        again = problem.daqp_form(D)
+        assert rows is not None and again is not None
+        assert all(a is not b for a, b in zip(rows, again, strict=True))
+        n = D.size
+        empty = np.zeros((0, n)), np.zeros(0)
+        G, h = (problem.G, problem.h) if problem.G is not None else empty
+        A, b = (problem.A, problem.b) if problem.A is not None else empty
+        mapped = daqp_form(problem.P, problem.q, G, h, A, b, D)
+        assert problem.daqp_form(D) is None  # mapped: daqp's form is taken from P, q, ...
+        for got, want in zip(rows, mapped, strict=True):
+            assert got.shape == want.shape and got.dtype == want.dtype
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
 def test_daqp_and_quadprog_controllers_command_the_same_u(logged_ticks):
     if "quadprog" not in mmqp.available_backends():
         pytest.skip("quadprog is not installed")

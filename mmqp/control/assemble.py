@@ -16,7 +16,7 @@ import numpy as np
 import qpsolvers
 
 from ..tasks.velocity_task import VelocityTask
-from .daqp_form import daqp_form_of_rows, fill_daqp_form_of_rows
+from .daqp_form import fill_daqp_form_of_rows
 from .map_to_u import map_to_u, row_residuals
 
 #: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
@@ -149,11 +149,9 @@ class TickProblem(qpsolvers.Problem):
 
     def daqp_form(self, D: np.ndarray) -> tuple[np.ndarray, ...] | None:
         """daqp's ``(H, f, M, bupper, blower, sense)`` in z, u = D·z, straight from the rows
-        (:func:`~mmqp.control.daqp_form.daqp_form_of_rows`); None once the problem is mapped
-        or with a dense task (then daqp's form is taken from P, q, G, h, A, b)."""
-        if self._u is not None or self._dense:
-            return None
-        return daqp_form_of_rows(*self._stacks, self.S, self.dt, _VANISHING, D)
+        (:func:`~mmqp.control.daqp_form.fill_daqp_form_of_rows`), in new arrays; None once the
+        problem is mapped or with a dense task (then daqp's form is taken from P, q, G, h, A, b)."""
+        return self._daqp_form_in(D, {})
 
     def _daqp_form_in(
         self, D: np.ndarray, buffers: dict[int, list[np.ndarray]]

@@ -158,46 +158,6 @@ def daqp_form(
 
 
 @kernel(
-    numba.types.Tuple(
-        (
-            numba.float64[:, :],
-            numba.float64[:],
-            numba.float64[:, :],
-            numba.float64[:],
-            numba.float64[:],
-            numba.int32[:],
-        )
-    )(
-        array_in(2),
-        array_in(1),
-        numba.int64,
-        numba.int64,
-        numba.float64,
-        array_in(2),
-        numba.float64,
-        numba.float64,
-        array_in(1),
-    )
-)
-def daqp_form_of_rows(
-    R: np.ndarray,
-    v: np.ndarray,
-    r: int,
-    m: int,
-    mu: float,
-    S: np.ndarray,
-    dt: float,
-    vanishing: float,
-    D: np.ndarray,
-) -> tuple[
-    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
-]:  # pragma: no cover (compiled)
-    """:func:`daqp_form` of :func:`~mmqp.control.map_to_u.map_to_u`'s problem, in one call."""
-    P, c, A, b, _, G, h = map_to_u(R, v, r, m, mu, S, dt, vanishing)
-    return daqp_form(P, c, G, h, A, b, D)
-
-
-@kernel(
     numba.int64(
         array_in(2),
         array_in(1),
@@ -228,7 +188,8 @@ def fill_daqp_form_of_rows(
     bl: np.ndarray,
     sense: np.ndarray,
 ) -> int:  # pragma: no cover (compiled)
-    """:func:`daqp_form_of_rows` written into buffers as :func:`fill_daqp_form` does (M needs
-    ``len(R) − r`` rows, the bounds and senses n more); returns M's number of rows."""
+    """:func:`daqp_form` of :func:`~mmqp.control.map_to_u.map_to_u`'s problem in one call,
+    written into buffers as :func:`fill_daqp_form` does (M needs ``len(R) − r`` rows, the
+    bounds and senses n more); returns M's number of rows."""
     P, c, A, b, _, G, h = map_to_u(R, v, r, m, mu, S, dt, vanishing)
     return fill_daqp_form(P, c, G, h, A, b, D, H, f, M, bu, bl, sense)
