@@ -385,7 +385,7 @@ def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
     without them), measured whichever the solver (the closed form has no such damper).
 
     Every pair is measured every :data:`SELF_DISTANCE_STRIDE` ticks; in between, a pair whose
-    distance cannot be below the least found (by :func:`self_distance_levers`, from the ticks
+    distance cannot be below the least found (by the limit's ``levers``, from the ticks
     measured before and after) is not measured: the result is the least of every tick's
     distances all the same, only cheaper.
     """
@@ -403,7 +403,7 @@ def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
         (mujoco.mj_name2id(model, geom, a), mujoco.mj_name2id(model, geom, b))
         for a, b in pairs.pairs
     ]
-    levers = self_distance_levers(model, ids)
+    levers = pairs.levers
 
     def measure(q: np.ndarray) -> np.ndarray:
         data.qpos[:] = q
@@ -413,6 +413,8 @@ def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
     q_log = np.asarray(q_log, dtype=float)
     if not len(q_log):
         return float("inf")
+    if model.nq != model.nv:  # a ball or free joint: the levers bound Δq, not q's differences
+        return float(np.array([measure(q) for q in q_log]).min())
     marks = np.unique(np.append(np.arange(0, len(q_log), SELF_DISTANCE_STRIDE), len(q_log) - 1))
     at_marks = np.array([measure(q) for q in q_log[marks]])
     least = float(at_marks.min())
@@ -430,42 +432,6 @@ def min_self_distance(robot: Robot, q_log: np.ndarray) -> float:
                 g1, g2 = ids[p]
                 least = min(least, mujoco.mj_geomDistance(model, data, g1, g2, pairs.r, None))
     return float(least)
-
-
-def self_distance_levers(model: mujoco.MjModel, pairs: Sequence[tuple[int, int]]) -> np.ndarray:
-    """(nv, n_pairs) how far in [m] a pair of geoms' surface distance moves, at most, per
-    radian (per metre for a slide) of each dof: 0 for a dof that moves both geoms or neither
-    (their relative pose stays), else the largest distance of the geom it moves from its axis,
-    bounded by the joint's anchor, the bodies' offsets down to the geom's body, the geom's
-    offset and its bounding radius (1 for a slide). Integrated along any path in q, the bound
-    holds between any two configurations."""
-    levers = np.zeros((model.nv, len(pairs)))
-    for p, (g1, g2) in enumerate(pairs):
-        for dof in range(model.nv):
-            joint = int(model.dof_jntid[dof])
-            top = int(model.jnt_bodyid[joint])
-            moved = [g for g in (g1, g2) if _descends(model, int(model.geom_bodyid[g]), top)]
-            if len(moved) != 1:
-                continue
-            if model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE:
-                levers[dof, p] = 1.0
-                continue
-            g = moved[0]
-            reach = np.linalg.norm(model.jnt_pos[joint]) + np.linalg.norm(model.geom_pos[g])
-            reach += model.geom_rbound[g]
-            body = int(model.geom_bodyid[g])
-            while body != top:
-                reach += np.linalg.norm(model.body_pos[body])
-                body = int(model.body_parentid[body])
-            levers[dof, p] = reach
-    return levers
-
-
-def _descends(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
-    """Whether ``body`` is ``ancestor`` or in its subtree."""
-    while body != ancestor and body > 0:
-        body = int(model.body_parentid[body])
-    return body == ancestor
 
 
 def segment_deviation(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:

@@ -226,16 +226,13 @@ def test_min_self_distance_is_every_ticks_least_bit_for_bit(robot):
         assert min_self_distance(robot, q_log) == _every_tick(robot, q_log)
 
 
-def test_self_distance_levers_bound_the_distance_change(robot):
+def test_self_collision_levers_bound_the_distance_change(robot):
     """|d(q₁) − d(q₂)| ≤ |q₁ − q₂|·levers for each pair, for random pairs of postures."""
     import mujoco
 
-    from mmqp.simulation import self_distance_levers
-
     model = robot.model
     limit = SelfCollisionLimit(model, np.ones(robot.nu), UR10_SELF_PAIRS, 0.05, 1e3)
-    ids = [(model.geom(a).id, model.geom(b).id) for a, b in UR10_SELF_PAIRS]
-    levers = self_distance_levers(model, ids)
+    levers = limit.levers
     assert not levers[:3].any()  # the base moves every pair's two geoms alike
     data, rng = mujoco.MjData(model), np.random.default_rng(4)
     for _ in range(300):

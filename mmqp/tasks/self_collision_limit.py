@@ -131,6 +131,8 @@ class SelfCollisionLimit(mink.Limit):
         chain = float(np.sum(np.linalg.norm(model.body_pos, axis=1)))
         self._lever = 2.0 * (chain + float(np.max(model.geom_rbound)) + 1.0)  # [m/rad]
         self._skip = model.nq == model.nv  # hinges and slides: q and Δq share their indices
+        #: (nv, n_pairs) per-dof bound of each pair's distance change [m/rad, m/m] (:meth:`_levers`).
+        self.levers = self._levers(model, ids)
         self._far_d = np.zeros(len(ids))  # the last distance measured beyond CUTOFF [m] (0: none)
         self._far_q = np.zeros((len(ids), model.nv))
         self.u_dot_max = np.asarray(u_dot_max, dtype=float)
@@ -154,6 +156,29 @@ class SelfCollisionLimit(mink.Limit):
     def set_previous(self, u_prev: np.ndarray) -> None:
         """The previous command u (nu,) in [m/s, rad/s …]: which pairs' bounds can bind."""
         self.previous = np.asarray(u_prev, dtype=float).reshape(self.u_dot_max.size)
+
+    def _levers(self, model: mujoco.MjModel, ids: list[tuple[int, int]]) -> np.ndarray:
+        """(nv, n_pairs) how far in [m] each pair's surface distance moves, at most, per radian
+        (per metre for a slide) of each dof: 0 for a dof that moves both geoms or neither
+        (:attr:`_moving`), else the largest distance of the geom it moves from its axis,
+        bounded by the joint's anchor, the bodies' offsets down to the geom's body, the geom's
+        offset and its bounding radius (1 for a slide). Integrated along any path in q, the
+        bound holds between any two configurations."""
+        levers = np.zeros((model.nv, len(ids)))
+        for k, dof in zip(*np.nonzero(self._moving), strict=True):
+            joint = int(model.dof_jntid[dof])
+            if model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE:
+                levers[dof, k] = 1.0
+                continue
+            side = 0 if self._dofs[k, 0, dof] else 1
+            geom, body, top = ids[k][side], self._bodies[k][side], int(model.jnt_bodyid[joint])
+            reach = np.linalg.norm(model.jnt_pos[joint]) + np.linalg.norm(model.geom_pos[geom])
+            reach += model.geom_rbound[geom]
+            while body != top:
+                reach += np.linalg.norm(model.body_pos[body])
+                body = int(model.body_parentid[body])
+            levers[dof, k] = reach
+        return levers
 
     def distances(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(n_pairs,) each pair's surface distance in [m] at the data's kinematics (r where
