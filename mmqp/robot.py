@@ -329,6 +329,16 @@ class Robot(ReadOnlyViews):
         mujoco.mj_jac(self.model, self.data, self._jacp, None, p_world, body_id)
         return np.dot(self._jacp, self.map_at(float(q[2])))
 
+    def jacobians_qu(
+        self, q: np.ndarray, body_id: int, p_world: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(3, nv) J_P in q̇ and (3, nu) J_P·S(θ) in u (:meth:`jacobian_u`) of a world point
+        on ``body_id``, both new arrays; no validation, for the hot loop."""
+        self._update(q)
+        jac_q = np.zeros((3, self.model.nv))
+        mujoco.mj_jac(self.model, self.data, jac_q, None, p_world, body_id)
+        return jac_q, np.dot(jac_q, self.map_at(float(q[2])))
+
     def map_at(self, theta: float) -> np.ndarray:
         """S(θ) of Eq. (2) (:meth:`base_map`), one buffer updated when θ changes (read-only)."""
         if theta != self._map_theta:

@@ -7,7 +7,6 @@ import sys
 from collections.abc import Sequence
 from typing import NamedTuple
 
-import mujoco
 import numba
 import numpy as np
 
@@ -595,7 +594,7 @@ def squeeze_pairs(
             rate = 1.0 / tau + 1.0 / (SQUEEZE_HORIZON - tau)
         else:
             rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
-        jac_q, jac = _point_jacobians(robot, q, body, point)
+        jac_q, jac = robot.jacobians_qu(q, body, point)
         normal = _leaning(offset, _best_across(jac, (wx, wy, wz), u_max, offset))
         exits.append(
             DamperPair(
@@ -692,7 +691,7 @@ def path_exits(
         offset, w = candidate[6:9], candidate[9:]
         point = prox.point[o, part]
         body = int(prox.body[part])
-        jac_q, jac = _point_jacobians(robot, q, body, point)
+        jac_q, jac = robot.jacobians_qu(q, body, point)
         normal = _leaning(offset, _best_across(jac, w, u_max, offset))
         if lateral > r_lat:
             time = 1.0 / (1.0 / tau + 1.0 / (PATH_HORIZON - tau))
@@ -913,18 +912,6 @@ def _path_candidates(
 
 _AT_REST = np.zeros(3)
 _AT_REST.setflags(write=False)
-
-
-def _point_jacobians(
-    robot: Robot, q: np.ndarray, body: int, point: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """(3, nv) J_P and (3, nu) J_P·S(θ) of a world ``point`` on ``body`` at q: the steps of
-    :meth:`~mmqp.robot.Robot.jacobian_u`, J_P kept for the exit pair's row n̂ᵀJ_P (which
-    :meth:`~mmqp.tasks.ObstacleDamperLimit.rows` would otherwise compute again)."""
-    robot.update(q)
-    jac_q = np.zeros((3, robot.model.nv))
-    mujoco.mj_jac(robot.model, robot.data, jac_q, None, point, body)
-    return jac_q, np.dot(jac_q, robot.map_at(float(q[2])))
 
 
 def _best_across(
