@@ -231,6 +231,12 @@ def test_saturate_inside_limits_is_identity():
     clipped, flag = saturate(u, params)
     np.testing.assert_array_equal(clipped, u)
     assert not flag
+    assert clipped is not u  # a new array: the caller may write its input
+
+
+def test_saturate_reports_a_nan_as_clipped():
+    clipped, flag = saturate(np.array([np.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), Params())
+    assert flag and np.isnan(clipped[0])
 
 
 # ----------------------------------------------------------------------------- CLIK, Eqs. (17)–(21)

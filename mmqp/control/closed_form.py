@@ -120,8 +120,12 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
 
 
 def saturate(u: np.ndarray, params: Params) -> tuple[np.ndarray, bool]:
-    """The paper's saturation: per-component clipping of v, ω and every q̇_i; and whether it clipped."""
+    """The paper's saturation: per-component clipping of v, ω and every q̇_i; and whether it
+    clipped. A u within its limits comes back as a copy without numpy's clip (compared as
+    Python floats: a handful of values)."""
     limits = params.u_max(u.size - 2)
+    if all(-m <= x <= m for x, m in zip(u.tolist(), limits.tolist(), strict=True)):
+        return u.copy(), False  # NaN fails every comparison: it is clipped as before
     clipped = np.clip(u, -limits, limits)
     return clipped, bool(np.any(clipped != u))
 

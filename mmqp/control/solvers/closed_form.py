@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import mink
 import numpy as np
 
-from ...errors import InvalidInputError
+from ...errors import InvalidInputError, all_finite
 from ...params import Params
 from ...robot import Robot
 from ..closed_form import closed_form_velocity, saturate
@@ -61,7 +61,7 @@ class ClosedFormSolver:
         if sit.distance < sit.radii.r_min:
             return Solution(np.zeros(nu), Status.STOP, stop_reason(sit))
         raw = closed_form_velocity(q, sit, self.params, self.robot.n_arm)
-        if not np.all(np.isfinite(raw)):
+        if not all_finite(raw):
             reason = "closed form produced a non-finite velocity"
             return Solution(np.zeros(nu), Status.FALLBACK_STOP, reason)
         u, clipped = saturate(raw, self.params)
