@@ -135,6 +135,8 @@ def as_finite(value: object, name: str) -> float:
     """Return ``value`` as a finite float, else raise naming it (strings, None, NaN refused)."""
     if type(value) is float and math.isfinite(value):  # the tick's t: no message to build
         return value
+    if type(value) is np.float64 and math.isfinite(value):  # a t read from a log or an array
+        return float(value)
     message = f"{name} must be a finite number, got {value!r}"
     if isinstance(value, str | bytes | bool) or value is None:
         raise InvalidInputError(message)

@@ -681,6 +681,27 @@ def test_the_least_singular_value_precheck_never_claims_too_much() -> None:
     assert least_singular_sq_above(np.eye(6)[:, ::2].T, 0.5)  # a strided view, k < m
 
 
+def test_the_damping_is_the_svds_to_the_bit_with_or_without_the_precheck() -> None:
+    """damping_sq (a Cholesky precheck, then the SVD only where it cannot tell) gives exactly
+    dls_damping_sq of the SVD's σ_min: 0 far from a singularity, the same λ² near one (σ_min on
+    both sides of ε), and λ_max² for a matrix with more rows than columns."""
+    from mmqp.geometry.pinv import damping_sq, dls_damping_sq, smallest_singular_value
+
+    rng = np.random.default_rng(12)
+    eps, lam, damped = 1e-3, 1e-3, 0
+    for _ in range(2000):
+        k, m = int(rng.integers(1, 7)), 8
+        u, sigma, vt = np.linalg.svd(rng.normal(size=(k, m)), False)
+        sigma[-1] = rng.choice([rng.uniform(0.0, 2e-3), rng.uniform(0.0, 1.0)])
+        matrix = (u * sigma) @ vt
+        expected = dls_damping_sq(smallest_singular_value(matrix), eps, lam)
+        assert damping_sq(matrix, eps, lam) == expected
+        damped += expected > 0.0
+    assert 100 < damped < 1900  # both branches taken
+    tall = rng.normal(size=(8, 3))
+    assert damping_sq(tall, eps, lam) == lam**2 == dls_damping_sq(0.0, eps, lam)
+
+
 def test_the_pseudo_inverses_svd_is_numpys_to_the_bit_and_fails_as_it_does():
     """pinv's SVD calls numpy's LAPACK gufuncs directly (no dispatch, no error state): the same
     factors bit for bit, full or thin, and a matrix numpy cannot factor raises as numpy does."""

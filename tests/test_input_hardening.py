@@ -42,10 +42,18 @@ def test_as_vector_refuses_and_names(value):
         as_vector(value, 2, "q")
 
 
-@pytest.mark.parametrize("value", ["1.0", None, float("inf"), True])
+@pytest.mark.parametrize(
+    "value", ["1.0", None, float("inf"), True, np.float64("nan"), np.float64("-inf")]
+)
 def test_as_finite_refuses_and_names(value):
     with pytest.raises(InvalidInputError, match=r"^t must be a finite number"):
         as_finite(value, "t")
+
+
+@pytest.mark.parametrize("value", [0.25, np.float64(0.25), np.float32(0.25), 1, np.int64(1)])
+def test_as_finite_gives_a_python_float_of_the_same_value(value):
+    t = as_finite(value, "t")
+    assert type(t) is float and t == float(value)
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,8 @@ import math
 import numpy as np
 
 from ..geometry.pinv import (
-    dls_damping_sq,
+    damping_sq,
     dls_pinv,
-    smallest_singular_value,
     weighted_dls_null_projector,
     weighted_dls_pinv,
 )
@@ -102,7 +101,7 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
     eps, lam = params.epsilon, params.lambda_max
     w = sit.weights
     J = sit.jac_ee
-    lam_sq = dls_damping_sq(smallest_singular_value(J), eps, lam)  # J's λ², computed once
+    lam_sq = damping_sq(J, eps, lam)  # J's λ², computed once
     J_star = weighted_dls_pinv(J, w, eps, lam, lam_sq)
     u = J_star @ (sit.xdot_d + params.gains * sit.error)
     if sit.a_e > 0.0:

@@ -9,8 +9,7 @@ import numpy as np
 import qpsolvers
 
 from ..geometry.pinv import (
-    dls_damping_sq,
-    smallest_singular_value,
+    damping_sq,
     weighted_dls_null_projector,
     weighted_dls_pinv,
 )
@@ -111,7 +110,7 @@ def weighted_dls_qp(
     (λ² = :data:`LEAST_SQUARES_METRIC`) is returned instead, with a note.
     Returns u (or None), the backend's note or failure reason, and the problem.
     """
-    lam_sq = dls_damping_sq(smallest_singular_value(jac_u), params.epsilon, params.lambda_max)
+    lam_sq = damping_sq(jac_u, params.epsilon, params.lambda_max)
     hard = (ws.nonholonomic, *extra_constraints)
     x, note, problem = _solve_dls(ws, task, weights, lam_sq, hard, dt, backend)
     if x is None and lam_sq == 0.0:
@@ -269,6 +268,6 @@ def _repulsion_term(
     S = base_map(q[2], n_arm)
     ws.point.set_projector(S @ N_u @ S.T)
     ws.point.set_velocity(sit.a_h * (x0 - sit.jac_pr @ J_star @ sit.xdot_d))
-    undamped = dls_damping_sq(smallest_singular_value(J), params.epsilon, params.lambda_max) == 0.0
+    undamped = damping_sq(J, params.epsilon, params.lambda_max) == 0.0
     ws.ee_hold.set_velocity(np.zeros(6))  # level 1 kept: J·Δu = 0
     return ws.point, sit.jac_pr @ N_u, (ws.ee_hold,) if undamped else ()

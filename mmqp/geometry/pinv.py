@@ -44,6 +44,17 @@ def dls_damping_sq(sigma_min: float, epsilon: float, lambda_max: float) -> float
     return float((1.0 - (sigma_min / epsilon) ** 2) * lambda_max**2)
 
 
+def damping_sq(jac: np.ndarray, epsilon: float, lambda_max: float) -> float:
+    """λ² of Eq. (12) for a (k, m) matrix: :func:`dls_damping_sq` of its σ_min
+    (:func:`smallest_singular_value`). 0 at once where σ_min ≥ ε is beyond doubt
+    (:func:`least_singular_sq_above`, a Cholesky factor and no SVD: the same 0 the SVD's σ_min
+    gives, by a margin millions of times its rounding); away from a singularity, every tick."""
+    k, m = jac.shape
+    if k <= m and jac.dtype == np.float64 and least_singular_sq_above(jac, epsilon * epsilon):
+        return 0.0
+    return dls_damping_sq(smallest_singular_value(jac), epsilon, lambda_max)
+
+
 def dls_pinv(jac: np.ndarray, epsilon: float, lambda_max: float) -> np.ndarray:
     r"""Eq. (12): :math:`J^* = J^T (J J^T + \lambda^2 I)^{-1}`, λ from J's smallest singular value.
 
@@ -84,13 +95,18 @@ def weighted_dls_pinv(
         The (m, k) weighted damped pseudo-inverse.
     """
     if lam_sq is None:
-        lam_sq = dls_damping_sq(smallest_singular_value(jac), epsilon, lambda_max)
+        lam_sq = damping_sq(jac, epsilon, lambda_max)
     # Computed through the SVD of J·W^{-1/2} = U Σ Vᵀ, J_W* = W^{-1/2} V Σ(Σ² + λ²)⁻¹ Uᵀ: the
     # same matrix as the normal-equation form, without squaring the condition number (which
     # matters with weights of 1e±5).
     w_inv_sqrt = 1.0 / np.sqrt(weights)
     U, sigma, Vt = _svd(jac * w_inv_sqrt[None, :])
-    gain = sigma / (sigma**2 + lam_sq) if lam_sq > 0.0 else _safe_inverse(sigma)
+    if lam_sq > 0.0:
+        gain = sigma / (sigma**2 + lam_sq)
+    elif sigma.size and sigma[-1] > 0.0:  # σ descending: every 1/σ is finite (full rank)
+        gain = 1.0 / sigma
+    else:
+        gain = _safe_inverse(sigma)
     return (w_inv_sqrt[:, None] * Vt.T) @ (gain[:, None] * U.T)
 
 
@@ -193,7 +209,7 @@ def weighted_dls_null_projector(
         The (m, m) matrix N, with J_W* as in :func:`weighted_dls_pinv`.
     """
     if lam_sq is None:
-        lam_sq = dls_damping_sq(smallest_singular_value(jac), epsilon, lambda_max)
+        lam_sq = damping_sq(jac, epsilon, lambda_max)
     if lam_sq == 0.0:
         if pinv is None:
             pinv = weighted_dls_pinv(jac, weights, epsilon, lambda_max, lam_sq)
