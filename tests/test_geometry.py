@@ -681,6 +681,39 @@ def test_the_least_singular_value_precheck_never_claims_too_much() -> None:
     assert least_singular_sq_above(np.eye(6)[:, ::2].T, 0.5)  # a strided view, k < m
 
 
+def test_the_weighted_inverse_is_exact_to_rounding_with_weights_of_1e5() -> None:
+    """weighted_dls_pinv (one Householder QR) is within 1e-13 of the exact (50-digit) damped
+    inverse of Eq. (20), undamped and damped, with weights of 1e±5 (cond(J W^{-1/2}) up to
+    ~1e6), where an SVD of J W^{-1/2} is ~cond·1e-16 off."""
+    import mpmath
+
+    mpmath.mp.dps = 50
+    rng = np.random.default_rng(21)
+    for trial in range(40):
+        k = int(rng.integers(2, 7))
+        J = rng.normal(size=(k, 8))
+        weights = np.array([1e-5, 1e-5] + [1e5] * 6) if trial % 2 else 10.0 ** rng.uniform(-5, 5, 8)
+        lam_sq = 0.0 if trial % 4 < 2 else float(rng.uniform(0.0, 1e-2))
+        A = mpmath.matrix(J.tolist())
+        W_inv = mpmath.diag([1 / mpmath.mpf(w) for w in weights.tolist()])
+        exact = W_inv * A.T * (A * W_inv * A.T + lam_sq * mpmath.eye(k)) ** -1
+        expected = np.array(exact.tolist(), dtype=float)
+        result = weighted_dls_pinv(J, weights, 1e-3, 1e-3, lam_sq)
+        assert np.max(np.abs(result - expected)) <= 1e-13 * np.max(np.abs(expected))
+
+
+def test_an_undamped_rank_deficient_inverse_is_the_pseudo_inverse() -> None:
+    """Undamped (ε = 0) and rank-deficient (a zero row: σ = 0 exactly), the weighted inverse
+    is W^{-1/2}(J W^{-1/2})⁺ (the SVD with 1/σ zeroed: the QR form cannot be formed there)."""
+    rng = np.random.default_rng(22)
+    J = rng.normal(size=(4, 8))
+    J[2] = 0.0
+    weights = rng.uniform(0.5, 2.0, 8)
+    root = 1.0 / np.sqrt(weights)
+    expected = root[:, None] * np.linalg.pinv(J * root[None, :], rcond=1e-12)
+    np.testing.assert_allclose(weighted_dls_pinv(J, weights, 0.0, 0.0), expected, atol=1e-10)
+
+
 def test_the_damping_is_the_svds_to_the_bit_with_or_without_the_precheck() -> None:
     """damping_sq (a Cholesky precheck, then the SVD only where it cannot tell) gives exactly
     dls_damping_sq of the SVD's σ_min: 0 far from a singularity, the same λ² near one (σ_min on

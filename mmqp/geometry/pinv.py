@@ -96,18 +96,122 @@ def weighted_dls_pinv(
     """
     if lam_sq is None:
         lam_sq = damping_sq(jac, epsilon, lambda_max)
-    # Computed through the SVD of J·W^{-1/2} = U Σ Vᵀ, J_W* = W^{-1/2} V Σ(Σ² + λ²)⁻¹ Uᵀ: the
-    # same matrix as the normal-equation form, without squaring the condition number (which
-    # matters with weights of 1e±5).
-    w_inv_sqrt = 1.0 / np.sqrt(weights)
-    U, sigma, Vt = _svd(jac * w_inv_sqrt[None, :])
+    # Computed from one Householder QR of [(J W^{-1/2})ᵀ; λI] (_weighted_dls_pinv_qr): the same
+    # matrix as the normal-equation form, without squaring the condition number (which
+    # matters with weights of 1e±5). With W = diag(1e-5, 1e-5, 1e5 …) (cond(J W^{-1/2}) ≈
+    # 3e5) it is 7e-16 off the exact inverse where the SVD form below was 7e-11 off. That
+    # form, J_W* = W^{-1/2} V Σ(Σ² + λ²)⁻¹ Uᵀ of the SVD J·W^{-1/2} = U Σ Vᵀ, remains for a
+    # rank-deficient J undamped (its 1/σ zeroed: the pseudo-inverse).
+    row, column = _inverse_roots(weights)
+    if jac.dtype == np.float64 and jac.shape[0] <= jac.shape[1] and all_finite(jac):
+        pinv = _weighted_dls_pinv_qr(jac, row[0], lam_sq)
+        if pinv.size or not jac.size:  # (empty: rank-deficient and undamped, the SVD's case)
+            return pinv
+    U, sigma, Vt = _svd(jac * row)
     if lam_sq > 0.0:
         gain = sigma / (sigma**2 + lam_sq)
     elif sigma.size and sigma[-1] > 0.0:  # σ descending: every 1/σ is finite (full rank)
         gain = 1.0 / sigma
     else:
         gain = _safe_inverse(sigma)
-    return (w_inv_sqrt[:, None] * Vt.T) @ (gain[:, None] * U.T)
+    return (column * Vt.T) @ (gain[:, None] * U.T)
+
+
+@kernel(numba.float64[:, ::1](array_in(2), array_in(1), numba.float64))
+def _weighted_dls_pinv_qr(
+    jac: np.ndarray, w_inv_sqrt: np.ndarray, lam_sq: float
+) -> np.ndarray:  # pragma: no cover (compiled)
+    r""":func:`weighted_dls_pinv` of a (k, m) ``jac`` (k ≤ m) from one Householder QR, or an
+    empty (0, k) array where it cannot be formed so (undamped and rank-deficient).
+
+    With :math:`A = J W^{-1/2}` and :math:`M = [A^T; \lambda I_k] = QR` ((m + k) × k; Aᵀ
+    alone when λ = 0): :math:`M^T M = A A^T + \lambda^2 I = R^T R` and :math:`A^T R^{-1} =
+    Q_1`, the first m rows of Q, so :math:`J_W^* = W^{-1/2} Q_1 R^{-T}` — the damped inverse
+    with the condition number of A, not squared (as the SVD form), in one compiled call
+    instead of LAPACK's SVD (agrees with it to ~1e-15 relative)."""
+    k, m = jac.shape
+    rows = m + k if lam_sq > 0.0 else m
+    M = np.zeros((rows, k))
+    for i in range(k):
+        for j in range(m):
+            M[j, i] = jac[i, j] * w_inv_sqrt[j]
+    if lam_sq > 0.0:
+        lam = math.sqrt(lam_sq)
+        for i in range(k):
+            M[m + i, i] = lam
+    V = np.zeros((rows, k))  # the reflectors, below and on the diagonal
+    beta = np.zeros(k)
+    scale = 0.0  # the largest |R_jj|
+    for c in range(k):
+        norm = 0.0
+        for r in range(c, rows):
+            norm += M[r, c] * M[r, c]
+        norm = math.sqrt(norm)
+        alpha = -norm if M[c, c] >= 0.0 else norm  # R_cc, of the sign that avoids cancelling
+        for r in range(c, rows):
+            V[r, c] = M[r, c]
+        V[c, c] -= alpha
+        v_sq = 0.0
+        for r in range(c, rows):
+            v_sq += V[r, c] * V[r, c]
+        beta[c] = 2.0 / v_sq if v_sq > 0.0 else 0.0
+        for j in range(c, k):
+            dot = 0.0
+            for r in range(c, rows):
+                dot += V[r, c] * M[r, j]
+            dot *= beta[c]
+            for r in range(c, rows):
+                M[r, j] -= dot * V[r, c]
+        if beta[c] == 0.0:  # the column is zero below its diagonal: R_cc = M_cc as it is
+            alpha = M[c, c]
+        M[c, c] = alpha
+        scale = max(scale, abs(alpha))
+    for c in range(k):  # a rank-deficient A (λ = 0): the SVD zeroes its 1/σ instead
+        if not abs(M[c, c]) > 1e-13 * scale:
+            return np.zeros((0, k))
+    Q = np.zeros((rows, k))  # Q₁ (and the rows below it): H_0 … H_{k−1} applied to [I; 0]
+    for i in range(k):
+        Q[i, i] = 1.0
+    for c in range(k - 1, -1, -1):
+        for j in range(k):
+            dot = 0.0
+            for r in range(c, rows):
+                dot += V[r, c] * Q[r, j]
+            dot *= beta[c]
+            for r in range(c, rows):
+                Q[r, j] -= dot * V[r, c]
+    out = np.empty((m, k))  # X Rᵀ = Q₁, row by row (back substitution), then W^{-1/2} X
+    for r in range(m):
+        for j in range(k - 1, -1, -1):
+            acc = Q[r, j]
+            for i in range(j + 1, k):
+                acc -= out[r, i] * M[j, i]
+            out[r, j] = acc / M[j, j]
+        for j in range(k):
+            out[r, j] *= w_inv_sqrt[r]
+    return out
+
+
+#: W^{-1/2} as a row and as a column by W's bytes (a tick's W is one of a few diagonals).
+_ROOTS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _inverse_roots(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``1/√w`` of a (m,) diagonal as a (1, m) row and an (m, 1) column, computed once per
+    diagonal (the same values numpy gives each call)."""
+    ok = type(weights) is np.ndarray and weights.dtype == np.float64 and weights.ndim == 1
+    key = weights.tobytes() if ok else None
+    roots = None if key is None else _ROOTS.get(key)
+    if roots is None:
+        w_inv_sqrt = 1.0 / np.sqrt(weights)
+        roots = (w_inv_sqrt[None, :], w_inv_sqrt[:, None])
+        for root in roots:
+            root.flags.writeable = False
+        if key is not None:
+            if len(_ROOTS) >= 64:
+                _ROOTS.clear()
+            _ROOTS[key] = roots
+    return roots
 
 
 def _safe_inverse(sigma: np.ndarray) -> np.ndarray:
