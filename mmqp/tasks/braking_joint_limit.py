@@ -51,7 +51,8 @@ class BrakingJointLimit(JointRoomLimit):
         """The room, each bound also capped at dt·√(2·a·room)."""
         if self.projection_matrix is not None and not self._spent:
             q = configuration.data.qpos[self._rows]
-            h = _capped_room(
+            h = np.empty(2 * q.size)  # (cheaper than an array a kernel returns)
+            _capped_room(
                 q,
                 self._g_upper,
                 self._g_lower,
@@ -60,6 +61,7 @@ class BrakingJointLimit(JointRoomLimit):
                 self.gain,
                 self.deceleration,
                 float(dt),
+                h,
             )
             return mink.Constraint(self._G, h)
         constraint = super().compute_qp_inequalities(configuration, dt)
@@ -73,7 +75,7 @@ class BrakingJointLimit(JointRoomLimit):
 
 
 @kernel(
-    numba.float64[:](
+    numba.void(
         array_in(1),
         array_in(1),
         array_in(1),
@@ -82,6 +84,7 @@ class BrakingJointLimit(JointRoomLimit):
         numba.float64,
         array_in(1),
         numba.float64,
+        numba.float64[::1],
     )
 )
 def _capped_room(
@@ -93,11 +96,12 @@ def _capped_room(
     gain: float,
     deceleration: np.ndarray,
     dt: float,
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """h without an offset: [g·q_max − g·q; g·q − g·q_min] (``g_upper`` = g·q_max …), each
-    capped at dt·√(2·a·room) with room = q_max − q or q − q_min."""
+    h: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """h without an offset, written into ``h`` (2k,): [g·q_max − g·q; g·q − g·q_min]
+    (``g_upper`` = g·q_max …), each capped at dt·√(2·a·room) with room = q_max − q or
+    q − q_min."""
     k = q.size
-    h = np.empty(2 * k)
     for i in range(k):
         up = g_upper[i] - gain * q[i]
         down = gain * q[i] - g_lower[i]
@@ -105,4 +109,3 @@ def _capped_room(
         room_down = max(q[i] - lower[i], 0.0)
         h[i] = min(up, dt * math.sqrt(2.0 * deceleration[i] * room_up))
         h[k + i] = min(down, dt * math.sqrt(2.0 * deceleration[i] * room_down))
-    return h

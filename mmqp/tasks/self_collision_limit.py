@@ -142,6 +142,8 @@ class SelfCollisionLimit(mink.Limit):
         self._points = np.zeros((len(ids), 6))  # each measured pair's witness points [m]
         self._distance = np.zeros(len(ids))  # and its distance [m]
         self._near = np.zeros(len(ids), dtype=np.int64)  # the pairs to measure, then unused
+        self._G = np.zeros((len(ids), model.nv))  # the rows, written by the kernel, then copied
+        self._h = np.zeros(len(ids))
         self.previous = np.zeros(self.u_dot_max.size)
         self._data: mujoco.MjData | None = None  # the MjData of the views below
         self._views: tuple[np.ndarray, ...] = ()
@@ -192,7 +194,8 @@ class SelfCollisionLimit(mink.Limit):
     ) -> mink.Constraint:
         """G·Δq ≤ h, one row per pair within :data:`CUTOFF` whose bound can be reached
         (``reachable_only``; every such pair otherwise): the pairs to measure and the rows are
-        one compiled call each, the distances MuJoCo's; inactive when there is none."""
+        one compiled call each (the rows written into buffers, handed out as copies), the
+        distances MuJoCo's; inactive when there is none."""
         model, data = configuration.model, configuration.data
         if data is not self._data:  # MuJoCo builds a new view on every attribute access
             self._data = data
@@ -214,14 +217,15 @@ class SelfCollisionLimit(mink.Limit):
         )
         if n_near == 0:
             return mink.Constraint()
-        near = self._near[:n_near]
+        near = self._near
         rows, distance, ids = self._point_rows, self._distance, self._ids
-        for k in near.tolist():
+        for k in near.tolist()[:n_near]:
             a, b = ids[k]
             distance[k] = mujoco.mj_geomDistance(model, data, a, b, FAR, rows[k])
         theta = float(qpos[2])
-        G, h = _self_rows(
+        n = _self_rows(
             near,
+            n_near,
             self._points,
             distance,
             self._far_d,
@@ -242,8 +246,13 @@ class SelfCollisionLimit(mink.Limit):
             self.share,
             float(dt),
             self.reachable_only,
+            self._G,
+            self._h,
         )
-        return mink.Constraint() if h.size == 0 else mink.Constraint(G, h)
+        if n == 0:
+            return mink.Constraint()
+        # The rows in arrays of their own (a caller may keep them past the next call).
+        return mink.Constraint(self._G[:n].copy(), self._h[:n].copy())
 
 
 def self_collision_limits(
@@ -323,8 +332,9 @@ def _near_pairs(
 
 
 @kernel(
-    numba.types.Tuple((numba.float64[:, :], numba.float64[:]))(
+    numba.int64(
         array_in(1, numba.int64),
+        numba.int64,
         array_in(2),
         array_in(1),
         numba.float64[:],
@@ -345,10 +355,13 @@ def _near_pairs(
         numba.float64,
         numba.float64,
         numba.boolean,
+        numba.float64[:, ::1],
+        numba.float64[::1],
     )
 )
 def _self_rows(
     near: np.ndarray,
+    n_near: int,
     fromto: np.ndarray,
     distance: np.ndarray,
     far_d: np.ndarray,
@@ -369,18 +382,19 @@ def _self_rows(
     share: float,
     dt: float,
     reachable_only: bool,
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
-    """G rows −n̂ᵀ(J_P1 − J_P2) and h = dt·bound of the pairs ``near`` (k,) measured within
-    :data:`CUTOFF` that get a row, with witness points ``fromto`` (pairs, 6) at surface
+    G: np.ndarray,
+    h: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """G rows −n̂ᵀ(J_P1 − J_P2) and h = dt·bound of the first ``n_near`` pairs of ``near``
+    measured within :data:`CUTOFF` that get a row, written into the first rows of ``G``
+    (pairs, nv) and ``h`` (pairs,) (their number returned), with witness points ``fromto`` (pairs, 6) at surface
     distances ``distance`` (pairs,); a pair measured farther is recorded in ``far_d`` and
     ``far_q`` (at ``qpos``) instead, the others' ``far_d`` cleared. J at a point from MuJoCo's
     ``cdof`` as ``mj_jac`` builds it (``dofs`` (pairs, 2, nv) the dofs moving each geom,
     ``roots`` (pairs, 2) their trees' root bodies, whose ``subtree_com`` the rows are taken
     about); S the base's map u → q̇, its heading entries written here."""
-    k_pairs, nv, nu = near.size, cdof.shape[0], S.shape[1]
+    k_pairs, nv, nu = n_near, cdof.shape[0], S.shape[1]
     S[0, 0], S[1, 0] = cos_theta, sin_theta
-    G = np.zeros((k_pairs, nv))
-    h = np.zeros(k_pairs)
     nrm = np.empty(3)
     row = np.empty(nv)
     n = 0
@@ -436,4 +450,4 @@ def _self_rows(
             G[n, d] = -row[d]
         h[n] = dt * bound
         n += 1
-    return G[:n], h[:n]
+    return n
