@@ -82,6 +82,8 @@ class AccelerationLimit(UnicycleVelocityLimit):
         self.jerk_on = True
         self._h_buffer = np.zeros(2 * (n_arm + 4))  # h, written in place by the kernel
         self._h_out = read_only(self._h_buffer)
+        #: The constraint of those views, made once (its arrays are rewritten in place).
+        self._constraint: mink.Constraint | None = None
 
     @classmethod
     def from_params(cls, robot: Robot, params: Params) -> AccelerationLimit:
@@ -142,14 +144,21 @@ class AccelerationLimit(UnicycleVelocityLimit):
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
         """G·Δq ≤ h: the tightened upper bounds, the wheels, then the lower bounds (read-only
-        arrays, rewritten by the next call)."""
-        theta = float(configuration.data.qpos[2])
+        arrays, rewritten by the next call; the same constraint object every call)."""
+        theta = configuration.data.qpos.item(2)  # (a float, without a numpy scalar)
         if math.isnan(self._theta):  # the first heading: every row
             self._update(theta)
         turned = theta != self._theta  # (the rows' heading entries written with h)
         c, s = (math.cos(theta), math.sin(theta)) if turned else (1.0, 0.0)
-        _inequalities(
-            *self._state(dt, self.jerk_on),
+        jerk_time = self.jerk_time if self.jerk_on and self.jerk_time > 0.0 else 0.0
+        _inequalities(  # (_state's arguments, without its call and tuple)
+            self.previous,
+            self.previous_acceleration,
+            self.u_dot_max,
+            self.u_max,
+            float(self.reverse_max),
+            float(jerk_time),
+            float(dt),
             self.wheel_speed_max,
             self._P,
             self._rows,
@@ -160,7 +169,10 @@ class AccelerationLimit(UnicycleVelocityLimit):
             self._h_buffer,
         )
         self._theta = theta
-        return mink.Constraint(self._G, self._h_out)
+        constraint = self._constraint
+        if constraint is None or constraint.h is not self._h_out:  # (a copy makes new views)
+            constraint = self._constraint = mink.Constraint(self._G, self._h_out)
+        return constraint
 
 
 def brake(u_prev: np.ndarray, u_dot_max: np.ndarray, dt: float) -> np.ndarray:

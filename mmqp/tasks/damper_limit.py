@@ -66,6 +66,10 @@ class DamperPair:
         return min(linear, math.sqrt(2.0 * self.deceleration * gap))
 
 
+#: The inactive constraint (an immutable pair of Nones, one for every call).
+_INACTIVE = mink.Constraint()
+
+
 class ObstacleDamperLimit(mink.Limit):
     r"""Velocity dampers keeping every pair out of its own r_min, with the dt scaling right.
 
@@ -127,5 +131,5 @@ class ObstacleDamperLimit(mink.Limit):
     ) -> mink.Constraint:
         """G·Δq ≤ h, one row per pair; inactive when there is no pair."""
         if not self.pairs:
-            return mink.Constraint()
+            return _INACTIVE
         return mink.Constraint(-self.rows(configuration), dt * self.bounds())

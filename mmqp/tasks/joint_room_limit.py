@@ -7,6 +7,9 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+#: The inactive constraint (an immutable pair of Nones, one for every call).
+_INACTIVE = mink.Constraint()
+
 
 class JointRoomLimit(mink.ConfigurationLimit):
     r"""mink's ``ConfigurationLimit`` minus a displacement Δq₀ already spent this tick.
@@ -53,7 +56,7 @@ class JointRoomLimit(mink.ConfigurationLimit):
         """``[P; −P]·Δq ≤ [g(q_max − q) − Δq₀; g(q − q_min) + Δq₀]`` on the limited joints
         (G is one read-only array)."""
         if self.projection_matrix is None:
-            return mink.Constraint()
+            return _INACTIVE
         gq = self.gain * configuration.data.qpos[self._rows]
         if not self._spent:
             k = gq.size

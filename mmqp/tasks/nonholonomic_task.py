@@ -44,7 +44,7 @@ class NonholonomicTask(ReadOnlyViews, mink.Task):
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         """(1, nv) Pfaffian row at the current heading (read-only; valid until the next call)."""
-        theta = float(configuration.data.qpos[self.yaw_dof])
+        theta = configuration.data.qpos.item(self.yaw_dof)  # (a float, without a numpy scalar)
         if theta != self._theta:  # one read-only buffer, rewritten when the heading changes
             self._jac_buffer[0, self.x_dof] = -math.sin(theta)
             self._jac_buffer[0, self.y_dof] = math.cos(theta)

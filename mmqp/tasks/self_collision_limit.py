@@ -39,6 +39,8 @@ CUTOFF = 0.5
 #: Distance [m] up to which a pair beyond :data:`CUTOFF` is measured, so that it can be left
 #: unmeasured while its geoms cannot have moved within CUTOFF of each other.
 FAR = 1.5
+#: The inactive constraint (an immutable pair of Nones, one for every call).
+_INACTIVE = mink.Constraint()
 
 
 class SelfCollisionLimit(mink.Limit):
@@ -104,12 +106,12 @@ class SelfCollisionLimit(mink.Limit):
         self.pairs = tuple(pairs)
         self._ids = ids
         self._bodies = [(int(model.geom_bodyid[a]), int(model.geom_bodyid[b])) for a, b in ids]
-        self._first = np.array([a for a, _ in ids], dtype=np.int64)
-        self._second = np.array([b for _, b in ids], dtype=np.int64)
+        first = np.array([a for a, _ in ids], dtype=np.int64)
+        second = np.array([b for _, b in ids], dtype=np.int64)
         #: Each pair's bounding spheres' radii summed [m]: the pair is farther than r where
         #: the centres are farther than r plus that (no distance query then).
         bound = np.where(model.geom_rbound > 0.0, model.geom_rbound, np.inf)  # 0: unbounded
-        self._reach = bound[self._first] + bound[self._second]
+        self._reach = bound[first] + bound[second]
         self.r_min, self.r, self.xi, self.share = r_min, r, xi, share
         self.reachable_only = reachable_only
         # Per pair: the dofs that move each geom's body, and its tree's root (for MuJoCo's cdof).
@@ -120,10 +122,11 @@ class SelfCollisionLimit(mink.Limit):
                     start = int(model.body_dofadr[body])
                     self._dofs[k, side, start : start + int(model.body_dofnum[body])] = True
                     body = int(model.body_parentid[body])
-        self._roots = np.array(
-            [[int(model.body_rootid[a]), int(model.body_rootid[b])] for a, b in self._bodies],
-            dtype=np.int64,
-        ).reshape(len(ids), 2)
+        # Per pair: its two geoms, then their trees' roots (one kernel argument).
+        roots = [(int(model.body_rootid[a]), int(model.body_rootid[b])) for a, b in self._bodies]
+        self._geoms = np.array(
+            [(a, b, *root) for (a, b), root in zip(ids, roots, strict=True)], dtype=np.int64
+        ).reshape(len(ids), 4)
         # A pair's distance changes only with the dofs that move one of its geoms and not the
         # other, at most LEVER·|Δq| per radian (or metre) of them: a pair measured farther than
         # CUTOFF need not be measured again until those dofs have moved enough.
@@ -204,8 +207,7 @@ class SelfCollisionLimit(mink.Limit):
         geom_xpos, qpos, subtree_com, cdof = self._views
         n_near = _near_pairs(
             geom_xpos,
-            self._first,
-            self._second,
+            self._geoms,
             self._reach,
             qpos,
             self._far_q,
@@ -216,13 +218,13 @@ class SelfCollisionLimit(mink.Limit):
             self._near,
         )
         if n_near == 0:
-            return mink.Constraint()
+            return _INACTIVE
         near = self._near
         rows, distance, ids = self._point_rows, self._distance, self._ids
         for k in near.tolist()[:n_near]:
             a, b = ids[k]
             distance[k] = mujoco.mj_geomDistance(model, data, a, b, FAR, rows[k])
-        theta = float(qpos[2])
+        theta = qpos.item(2)
         n = _self_rows(
             near,
             n_near,
@@ -232,7 +234,7 @@ class SelfCollisionLimit(mink.Limit):
             self._far_q,
             qpos,
             self._dofs,
-            self._roots,
+            self._geoms,
             subtree_com,
             cdof,
             self._map,
@@ -250,7 +252,7 @@ class SelfCollisionLimit(mink.Limit):
             self._h,
         )
         if n == 0:
-            return mink.Constraint()
+            return _INACTIVE
         # The rows in arrays of their own (a caller may keep them past the next call).
         return mink.Constraint(self._G[:n].copy(), self._h[:n].copy())
 
@@ -279,8 +281,7 @@ def self_collision_limits(
 @kernel(
     numba.int64(
         array_in(2),
-        array_in(1, numba.int64),
-        array_in(1, numba.int64),
+        array_in(2, numba.int64),
         array_in(1),
         array_in(1),
         array_in(2),
@@ -293,8 +294,7 @@ def self_collision_limits(
 )
 def _near_pairs(
     geom_xpos: np.ndarray,
-    first: np.ndarray,
-    second: np.ndarray,
+    geoms: np.ndarray,
     reach: np.ndarray,
     qpos: np.ndarray,
     far_q: np.ndarray,
@@ -304,15 +304,16 @@ def _near_pairs(
     skip: bool,
     out: np.ndarray,
 ) -> int:  # pragma: no cover (compiled)
-    """How many pairs to measure, written first into ``out`` (pairs,): bounding spheres
-    within :data:`CUTOFF` of each other and, with ``skip``, not measured farther than CUTOFF
+    """How many pairs to measure, written first into ``out`` (pairs,): those whose geoms
+    (``geoms`` (pairs, 4), the first two columns) have bounding spheres within
+    :data:`CUTOFF` of each other and, with ``skip``, not measured farther than CUTOFF
     so recently that the dofs moving one of their geoms (``moving`` (k, nv)) cannot have
     brought them within it (``lever`` [m/rad] times the dofs' motion since ``far_q``, from
     the distance ``far_d``; 0: not measured far)."""
-    k_pairs = first.size
+    k_pairs = geoms.shape[0]
     n = 0
     for k in range(k_pairs):
-        a, b = first[k], second[k]
+        a, b = geoms[k, 0], geoms[k, 1]
         dx = geom_xpos[a, 0] - geom_xpos[b, 0]
         dy = geom_xpos[a, 1] - geom_xpos[b, 1]
         dz = geom_xpos[a, 2] - geom_xpos[b, 2]
@@ -368,7 +369,7 @@ def _self_rows(
     far_q: np.ndarray,
     qpos: np.ndarray,
     dofs: np.ndarray,
-    roots: np.ndarray,
+    geoms: np.ndarray,
     subtree_com: np.ndarray,
     cdof: np.ndarray,
     S: np.ndarray,
@@ -387,12 +388,13 @@ def _self_rows(
 ) -> int:  # pragma: no cover (compiled)
     """G rows −n̂ᵀ(J_P1 − J_P2) and h = dt·bound of the first ``n_near`` pairs of ``near``
     measured within :data:`CUTOFF` that get a row, written into the first rows of ``G``
-    (pairs, nv) and ``h`` (pairs,) (their number returned), with witness points ``fromto`` (pairs, 6) at surface
-    distances ``distance`` (pairs,); a pair measured farther is recorded in ``far_d`` and
-    ``far_q`` (at ``qpos``) instead, the others' ``far_d`` cleared. J at a point from MuJoCo's
-    ``cdof`` as ``mj_jac`` builds it (``dofs`` (pairs, 2, nv) the dofs moving each geom,
-    ``roots`` (pairs, 2) their trees' root bodies, whose ``subtree_com`` the rows are taken
-    about); S the base's map u → q̇, its heading entries written here."""
+    (pairs, nv) and ``h`` (pairs,) (their number returned), with witness points ``fromto``
+    (pairs, 6) at surface distances ``distance`` (pairs,); a pair measured farther is recorded
+    in ``far_d`` and ``far_q`` (at ``qpos``) instead, the others' ``far_d`` cleared. J at a
+    point from MuJoCo's ``cdof`` as ``mj_jac`` builds it (``dofs`` (pairs, 2, nv) the dofs
+    moving each geom, ``geoms`` (pairs, 4) the geoms and then their trees' root bodies, whose
+    ``subtree_com`` the rows are taken about); S the base's map u → q̇, its heading entries
+    written here."""
     k_pairs, nv, nu = n_near, cdof.shape[0], S.shape[1]
     S[0, 0], S[1, 0] = cos_theta, sin_theta
     nrm = np.empty(3)
@@ -418,7 +420,7 @@ def _self_rows(
         row[:] = 0.0
         for side in range(2):
             weight = 1.0 if side == 0 else -1.0
-            root = roots[pair, side]
+            root = geoms[pair, 2 + side]
             lx = fromto[pair, 3 * side] - subtree_com[root, 0]
             ly = fromto[pair, 3 * side + 1] - subtree_com[root, 1]
             lz = fromto[pair, 3 * side + 2] - subtree_com[root, 2]

@@ -84,7 +84,7 @@ class UnicycleVelocityLimit(ReadOnlyViews, mink.Limit):
 
     def matrix(self, configuration: mink.Configuration) -> np.ndarray:
         """(nu + 2, nv) map from Δq to [u; ω_l; ω_r]·dt (a copy)."""
-        self._update(float(configuration.data.qpos[2]))
+        self._update(configuration.data.qpos.item(2))
         return self._P.copy()
 
     def _update(self, theta: float) -> None:
@@ -101,7 +101,7 @@ class UnicycleVelocityLimit(ReadOnlyViews, mink.Limit):
     ) -> mink.Constraint:
         """G·Δq ≤ h for the upper and lower bounds (read-only arrays, reused while θ, dt and the
         offset are unchanged)."""
-        self._update(float(configuration.data.qpos[2]))
+        self._update(configuration.data.qpos.item(2))
         key = self.offset.tobytes()
         if self._h is None or self._h[0] != dt or self._h[1] != key:
             wheel_offset = self.wheel_inv @ self.offset[:2]

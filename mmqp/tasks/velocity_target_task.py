@@ -36,7 +36,7 @@ class VelocityTargetTask(ReadOnlyViews, VelocityTask):
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         """(nu, nv) Jacobian S(q)ᵀ (read-only; rewritten by the next call at another heading)."""
-        theta = float(configuration.data.qpos[2])
+        theta = configuration.data.qpos.item(2)  # (a float, without a numpy scalar)
         if theta != self._theta:
             self._St_buffer[0, 0], self._St_buffer[0, 1] = math.cos(theta), math.sin(theta)
             self._theta = theta
