@@ -132,4 +132,7 @@ class ObstacleDamperLimit(mink.Limit):
         """G·Δq ≤ h, one row per pair; inactive when there is no pair."""
         if not self.pairs:
             return _INACTIVE
-        return mink.Constraint(-self.rows(configuration), dt * self.bounds())
+        G, h = self.rows(configuration), self.bounds()  # new arrays: negated and scaled in place
+        np.negative(G, out=G)
+        h *= dt
+        return mink.Constraint(G, h)

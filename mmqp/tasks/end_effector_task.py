@@ -63,8 +63,13 @@ class EndEffectorTask(VelocityTask):
         self.set_velocity(clik_target(xdot_d, gains, error, ee_repulsion)[: self.rows])
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
-        """(rows, nv) site Jacobian in the model's velocity coordinates."""
-        mujoco.mj_jacSite(
-            configuration.model, configuration.data, self._jac[:3], self._jac[3:], self.site_id
-        )
-        return self._jac[: self.rows].copy()
+        """(rows, nv) site Jacobian in the model's velocity coordinates (a new array)."""
+        jac = self._jac
+        if self.rows == 6:
+            mujoco.mj_jacSite(
+                configuration.model, configuration.data, jac[:3], jac[3:], self.site_id
+            )
+            return jac.copy()
+        # The linear rows alone (MuJoCo computes them as with the angular ones).
+        mujoco.mj_jacSite(configuration.model, configuration.data, jac[:3], None, self.site_id)
+        return jac[:3].copy()
