@@ -202,17 +202,26 @@ def exit_pairs(
     descending = [o for o, vz in enumerate(v_z) if vz < 0.0]
     if prox is None or not descending:
         return []
-    x, y, theta = q[:3].tolist()
-    c, s = math.cos(theta), math.sin(theta)
     deck = robot.base.height
-    edges = robot.outline_edges(params.pointed, params.alpha_mp)
-    pairs = []
     radii = [0.0] * len(v_z) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
+    coming = []  # (the cheap tests first: each only leaves an obstacle out)
     for o in descending:
         (ox, oy, oz), vz, rho = sit.obstacles[o].tolist(), v_z[o], radii[o]
         h = oz - deck - rho  # a sphere's underside
         if h <= 0.0:
             continue
+        r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
+        r = float(prox.r[o, -1]) + DAMPER_BUFFER
+        tau = max(max(h - r_min, 0.0) / -vz, (r - r_min) / xi, dt)
+        if tau < EXIT_HORIZON:
+            coming.append((o, ox, oy, rho, r_min, r, tau))
+    if not coming:
+        return []
+    x, y, theta = q[:3].tolist()
+    c, s = math.cos(theta), math.sin(theta)
+    edges = robot.outline_edges(params.pointed, params.alpha_mp)
+    pairs = []
+    for o, ox, oy, rho, r_min, r, tau in coming:
         dx, dy = ox - x, oy - y
         xl, yl = c * dx + s * dy, -s * dx + c * dy
         span = _x_span(edges, yl)
@@ -220,16 +229,11 @@ def exit_pairs(
             continue
         front, rear = xl - span[1], span[0] - xl  # signed: positive beyond that end
         front, rear = front - rho, rear - rho
-        r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
-        r = float(prox.r[o, -1]) + DAMPER_BUFFER
         distance, end, sign = (front, span[1], -1.0) if front >= rear else (rear, span[0], 1.0)
         if distance >= r:
             continue
         point = np.array([x + c * end - s * yl, y + s * end + c * yl, deck])
         normal = np.array([sign * c, sign * s, 0.0])
-        tau = max(max(h - r_min, 0.0) / -vz, (r - r_min) / xi, dt)
-        if tau >= EXIT_HORIZON:
-            continue
         tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)  # 1/τ − 1/horizon: 0 at the horizon
         pairs.append(_base_exit(robot, sit, o, point, normal, distance, r_min, r, tau))
     return pairs
@@ -353,34 +357,22 @@ def crossing_exits(
     x, y, theta = q[:3].tolist()
     c, s = math.cos(theta), math.sin(theta)
     vertices = robot.outline_edges(params.pointed, params.alpha_mp)[:, 0].tolist()
-    arm = max([px for px, _ in vertices])  # the outline's front end on its centre line [m]
-    v_max, omega_max, share = float(u_max[0]), float(u_max[1]), params.braking_share
-    v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
-    v0, w0 = sit.u_prev[:2].tolist()
-    a0 = float(sit.a_prev[0])
+    v_max = float(u_max[0])
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
-    for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED
+    for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED; the cheap tests first
         ox, oy, _ = obstacles[o]
         rho = radii[o]
         dx, dy = ox - x, oy - y
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
         wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
-        outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
-        if SLOW_EXITS or outrun <= 0.0:
-            fade_run = 1.0
-        else:
-            fade_run = smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
-        fade_angle = smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
-        fade = fade_run * fade_angle
-        if fade_run <= 0.0 or (fade <= 0.0 and not TURN_EXITS):
-            continue
-        nx, ny = -wy, wx  # n̂ ⊥ ŵ
-        line, ahead = nx * oxl + ny * oyl, wx * oxl + wy * oyl
-        across = [nx * px + ny * py - line for px, py in vertices]
+        ahead = wx * oxl + wy * oyl
         along = [wx * px + wy * py - ahead for px, py in vertices]
         if max(along) < -rho:
             continue  # the obstacle has passed the outline
+        nx, ny = -wy, wx  # n̂ ⊥ ŵ
+        line = nx * oxl + ny * oyl
+        across = [nx * px + ny * py - line for px, py in vertices]
         r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
         r = float(prox.r[o, -1]) + DAMPER_BUFFER
         plus, minus = min(across) - rho, -max(across) - rho  # each side's clearance
@@ -395,6 +387,21 @@ def crossing_exits(
         tau = max(arrival, (r - r_min) / xi, dt)
         if tau >= EXIT_HORIZON:
             continue
+        outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
+        if SLOW_EXITS or outrun <= 0.0:
+            fade_run = 1.0
+        else:
+            fade_run = smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
+        fade_angle = smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
+        fade = fade_run * fade_angle
+        if fade_run <= 0.0 or (fade <= 0.0 and not TURN_EXITS):
+            continue
+        # (read here: an obstacle rarely gets this far)
+        arm = max([px for px, _ in vertices])  # the outline's front end on its centre line [m]
+        omega_max, share = float(u_max[1]), params.braking_share
+        v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
+        v0, w0 = sit.u_prev[:2].tolist()
+        a0 = float(sit.a_prev[0])
         horizon_fade = 1.0 - tau / EXIT_HORIZON
         tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)
         if TURN_EXITS and fade_angle < 1.0 and wx != 0.0:
