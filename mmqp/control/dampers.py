@@ -1060,27 +1060,27 @@ def _braking_speed(
     """
     nu = rows.shape[0]
     rate, ends = scratch[0], scratch[1]
-    total, first = 0.0, math.inf
+    total, first, moving = 0.0, math.inf, 0
     for k in range(nu):
         rate[k] = share[k] * abs(rows[k]) * u_dot_max[k]
         room = max(abs(rows[k]) * u_max[k] - rows[k] * u_prev[k], 0.0)
         ends[k] = room / rate[k] if rate[k] > 0.0 else 0.0
-        if ends[k] > 0.0:
+        if ends[k] > 0.0:  # (else at its limit already, or not moving the point)
             total += rate[k]
             first = min(first, ends[k])
+            order[moving] = k
+            moving += 1
     if total > 0.0 and 0.5 * total * first * first >= gap:  # stopped before any saturates
         return total * math.sqrt(2.0 * gap / total)
-    for i in range(nu):  # the components by the time they saturate (an insertion sort)
-        k, p = i, i - 1
+    for i in range(moving):  # those components by the time they saturate (a stable sort)
+        k, p = order[i], i - 1
         while p >= 0 and ends[order[p]] > ends[k]:
             order[p + 1] = order[p]
             p -= 1
         order[p + 1] = k
     t, added, covered = 0.0, 0.0, 0.0
-    for i in range(nu):
+    for i in range(moving):
         k = order[i]
-        if ends[k] <= 0.0:  # at its limit already, or not moving the point
-            continue
         span = max(ends[k] - t, 0.0)  # at ``total`` until component k saturates
         more = total * (t * span + 0.5 * span * span)
         if covered + more >= gap and total > 0.0:
@@ -1123,8 +1123,8 @@ def _claims(
     of its closing speed (``closing``, the proximity's) from half its allowed approach
     (planned alone, every component at its share in ``alone`` (nu,)) to all of it; 1 inside
     r_min, 0 for a pair no command moves. ``brakes`` (n, m) gets each pair's braking speed
-    alone where it computes one (left as it is elsewhere), which its plan keeps when no other
-    pair claims a joint from it."""
+    alone, raised to its floors (:func:`_with_floors`), where it computes one (left as it is
+    elsewhere), which its plan keeps when no other pair claims a joint from it."""
     n, m = rows.shape[0], rows.shape[1]
     claims = np.zeros((n, m))
     for o in range(n):
@@ -1137,8 +1137,8 @@ def _claims(
                 continue
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])
             brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, alone, scratch, order)
-            brakes[o, j] = brake
-            allowed = min(allowed, _with_floors(brake, gap, alone[0] * deceleration[o, j]))
+            brakes[o, j] = _with_floors(brake, gap, alone[0] * deceleration[o, j])
+            allowed = min(allowed, brakes[o, j])
             x = min(max(2.0 * closing[o, j] / allowed - 1.0, 0.0), 1.0)
             claims[o, j] = x * x * (3.0 - 2.0 * x)
     return claims
@@ -1256,13 +1256,13 @@ def _damper_bounds(
                     capacity, given = _shares(
                         o, j, rows, deceleration, u_dot_max, share, claims, claiming, shares
                     )
-                if not given and brakes[o, j] >= 0.0:  # as planned alone
+                if not given and brakes[o, j] >= 0.0:  # as planned alone (the same capacity)
                     brake = brakes[o, j]
                 else:
                     brake = _braking_speed(
                         gap, rows[o, j], u_prev, u_max, u_dot_max, shares, scratch, order
                     )
-                brake = _with_floors(brake, gap, capacity)
+                    brake = _with_floors(brake, gap, capacity)
                 decel[o, j] = brake * brake / (2.0 * gap)  # the constant one braking so
                 allowed = min(allowed, brake)
             feed = 0.0
