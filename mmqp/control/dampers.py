@@ -341,16 +341,21 @@ def crossing_exits(
     if prox is None:
         return []
     deck = robot.base.height
+    fast = []  # (a loop, not a comprehension: no function call of its own)
+    for o, (vx, vy, _) in enumerate(sit.velocities.tolist()):
+        speed = math.hypot(vx, vy)
+        if speed >= CROSSING_SPEED:
+            fast.append((o, vx, vy, speed))
+    if not fast:
+        return []
     radii = (
         [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
     )
     obstacles = sit.obstacles.tolist()
     moving = []  # fast enough, and at the base's height (its underside below the deck)
-    for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
-        zip(sit.velocities.tolist(), obstacles, radii, strict=True)
-    ):  # (a loop, not a comprehension: no function call of its own)
-        speed = math.hypot(vx, vy)
-        if speed >= CROSSING_SPEED and not (oz - rho >= deck or oz + rho <= 0.0):
+    for o, vx, vy, speed in fast:
+        oz, rho = obstacles[o][2], radii[o]
+        if not (oz - rho >= deck or oz + rho <= 0.0):
             moving.append((o, vx, vy, speed))
     if not moving:
         return []
