@@ -202,17 +202,26 @@ def exit_pairs(
     descending = [o for o, vz in enumerate(v_z) if vz < 0.0]
     if prox is None or not descending:
         return []
-    x, y, theta = q[:3].tolist()
-    c, s = math.cos(theta), math.sin(theta)
     deck = robot.base.height
-    edges = robot.outline_edges(params.pointed, params.alpha_mp)
-    pairs = []
     radii = [0.0] * len(v_z) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
+    coming = []  # (the cheap tests first: each only leaves an obstacle out)
     for o in descending:
         (ox, oy, oz), vz, rho = sit.obstacles[o].tolist(), v_z[o], radii[o]
         h = oz - deck - rho  # a sphere's underside
         if h <= 0.0:
             continue
+        r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
+        r = float(prox.r[o, -1]) + DAMPER_BUFFER
+        tau = max(max(h - r_min, 0.0) / -vz, (r - r_min) / xi, dt)
+        if tau < EXIT_HORIZON:
+            coming.append((o, ox, oy, rho, r_min, r, tau))
+    if not coming:
+        return []
+    x, y, theta = q[:3].tolist()
+    c, s = math.cos(theta), math.sin(theta)
+    edges = robot.outline_edges(params.pointed, params.alpha_mp)
+    pairs = []
+    for o, ox, oy, rho, r_min, r, tau in coming:
         dx, dy = ox - x, oy - y
         xl, yl = c * dx + s * dy, -s * dx + c * dy
         span = _x_span(edges, yl)
@@ -220,16 +229,11 @@ def exit_pairs(
             continue
         front, rear = xl - span[1], span[0] - xl  # signed: positive beyond that end
         front, rear = front - rho, rear - rho
-        r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
-        r = float(prox.r[o, -1]) + DAMPER_BUFFER
         distance, end, sign = (front, span[1], -1.0) if front >= rear else (rear, span[0], 1.0)
         if distance >= r:
             continue
         point = np.array([x + c * end - s * yl, y + s * end + c * yl, deck])
         normal = np.array([sign * c, sign * s, 0.0])
-        tau = max(max(h - r_min, 0.0) / -vz, (r - r_min) / xi, dt)
-        if tau >= EXIT_HORIZON:
-            continue
         tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)  # 1/τ − 1/horizon: 0 at the horizon
         pairs.append(_base_exit(robot, sit, o, point, normal, distance, r_min, r, tau))
     return pairs
@@ -337,50 +341,43 @@ def crossing_exits(
     if prox is None:
         return []
     deck = robot.base.height
+    fast = []  # (a loop, not a comprehension: no function call of its own)
+    for o, (vx, vy, _) in enumerate(sit.velocities.tolist()):
+        speed = math.hypot(vx, vy)
+        if speed >= CROSSING_SPEED:
+            fast.append((o, vx, vy, speed))
+    if not fast:
+        return []
     radii = (
         [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
     )
     obstacles = sit.obstacles.tolist()
     moving = []  # fast enough, and at the base's height (its underside below the deck)
-    for o, ((vx, vy, _), (_, _, oz), rho) in enumerate(
-        zip(sit.velocities.tolist(), obstacles, radii, strict=True)
-    ):  # (a loop, not a comprehension: no function call of its own)
-        speed = math.hypot(vx, vy)
-        if speed >= CROSSING_SPEED and not (oz - rho >= deck or oz + rho <= 0.0):
+    for o, vx, vy, speed in fast:
+        oz, rho = obstacles[o][2], radii[o]
+        if not (oz - rho >= deck or oz + rho <= 0.0):
             moving.append((o, vx, vy, speed))
     if not moving:
         return []
     x, y, theta = q[:3].tolist()
     c, s = math.cos(theta), math.sin(theta)
     vertices = robot.outline_edges(params.pointed, params.alpha_mp)[:, 0].tolist()
-    arm = max([px for px, _ in vertices])  # the outline's front end on its centre line [m]
-    v_max, omega_max, share = float(u_max[0]), float(u_max[1]), params.braking_share
-    v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
-    v0, w0 = sit.u_prev[:2].tolist()
-    a0 = float(sit.a_prev[0])
+    v_max = float(u_max[0])
     lateral = math.sin(CROSSING_ANGLE)
     pairs = []
-    for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED
+    for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED; the cheap tests first
         ox, oy, _ = obstacles[o]
         rho = radii[o]
         dx, dy = ox - x, oy - y
         oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
         wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
-        outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
-        if SLOW_EXITS or outrun <= 0.0:
-            fade_run = 1.0
-        else:
-            fade_run = smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
-        fade_angle = smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
-        fade = fade_run * fade_angle
-        if fade_run <= 0.0 or (fade <= 0.0 and not TURN_EXITS):
-            continue
-        nx, ny = -wy, wx  # n̂ ⊥ ŵ
-        line, ahead = nx * oxl + ny * oyl, wx * oxl + wy * oyl
-        across = [nx * px + ny * py - line for px, py in vertices]
+        ahead = wx * oxl + wy * oyl
         along = [wx * px + wy * py - ahead for px, py in vertices]
         if max(along) < -rho:
             continue  # the obstacle has passed the outline
+        nx, ny = -wy, wx  # n̂ ⊥ ŵ
+        line = nx * oxl + ny * oyl
+        across = [nx * px + ny * py - line for px, py in vertices]
         r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
         r = float(prox.r[o, -1]) + DAMPER_BUFFER
         plus, minus = min(across) - rho, -max(across) - rho  # each side's clearance
@@ -395,6 +392,21 @@ def crossing_exits(
         tau = max(arrival, (r - r_min) / xi, dt)
         if tau >= EXIT_HORIZON:
             continue
+        outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
+        if SLOW_EXITS or outrun <= 0.0:
+            fade_run = 1.0
+        else:
+            fade_run = smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
+        fade_angle = smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
+        fade = fade_run * fade_angle
+        if fade_run <= 0.0 or (fade <= 0.0 and not TURN_EXITS):
+            continue
+        # (read here: an obstacle rarely gets this far)
+        arm = max([px for px, _ in vertices])  # the outline's front end on its centre line [m]
+        omega_max, share = float(u_max[1]), params.braking_share
+        v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
+        v0, w0 = sit.u_prev[:2].tolist()
+        a0 = float(sit.a_prev[0])
         horizon_fade = 1.0 - tau / EXIT_HORIZON
         tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)
         if TURN_EXITS and fade_angle < 1.0 and wx != 0.0:
@@ -1053,27 +1065,27 @@ def _braking_speed(
     """
     nu = rows.shape[0]
     rate, ends = scratch[0], scratch[1]
-    total, first = 0.0, math.inf
+    total, first, moving = 0.0, math.inf, 0
     for k in range(nu):
         rate[k] = share[k] * abs(rows[k]) * u_dot_max[k]
         room = max(abs(rows[k]) * u_max[k] - rows[k] * u_prev[k], 0.0)
         ends[k] = room / rate[k] if rate[k] > 0.0 else 0.0
-        if ends[k] > 0.0:
+        if ends[k] > 0.0:  # (else at its limit already, or not moving the point)
             total += rate[k]
             first = min(first, ends[k])
+            order[moving] = k
+            moving += 1
     if total > 0.0 and 0.5 * total * first * first >= gap:  # stopped before any saturates
         return total * math.sqrt(2.0 * gap / total)
-    for i in range(nu):  # the components by the time they saturate (an insertion sort)
-        k, p = i, i - 1
+    for i in range(moving):  # those components by the time they saturate (a stable sort)
+        k, p = order[i], i - 1
         while p >= 0 and ends[order[p]] > ends[k]:
             order[p + 1] = order[p]
             p -= 1
         order[p + 1] = k
     t, added, covered = 0.0, 0.0, 0.0
-    for i in range(nu):
+    for i in range(moving):
         k = order[i]
-        if ends[k] <= 0.0:  # at its limit already, or not moving the point
-            continue
         span = max(ends[k] - t, 0.0)  # at ``total`` until component k saturates
         more = total * (t * span + 0.5 * span * span)
         if covered + more >= gap and total > 0.0:
@@ -1116,8 +1128,8 @@ def _claims(
     of its closing speed (``closing``, the proximity's) from half its allowed approach
     (planned alone, every component at its share in ``alone`` (nu,)) to all of it; 1 inside
     r_min, 0 for a pair no command moves. ``brakes`` (n, m) gets each pair's braking speed
-    alone where it computes one (left as it is elsewhere), which its plan keeps when no other
-    pair claims a joint from it."""
+    alone, raised to its floors (:func:`_with_floors`), where it computes one (left as it is
+    elsewhere), which its plan keeps when no other pair claims a joint from it."""
     n, m = rows.shape[0], rows.shape[1]
     claims = np.zeros((n, m))
     for o in range(n):
@@ -1130,8 +1142,8 @@ def _claims(
                 continue
             allowed = xi * gap / (pair_r[o, j] - pair_r_min[o, j])
             brake = _braking_speed(gap, rows[o, j], u_prev, u_max, u_dot_max, alone, scratch, order)
-            brakes[o, j] = brake
-            allowed = min(allowed, _with_floors(brake, gap, alone[0] * deceleration[o, j]))
+            brakes[o, j] = _with_floors(brake, gap, alone[0] * deceleration[o, j])
+            allowed = min(allowed, brakes[o, j])
             x = min(max(2.0 * closing[o, j] / allowed - 1.0, 0.0), 1.0)
             claims[o, j] = x * x * (3.0 - 2.0 * x)
     return claims
@@ -1249,13 +1261,13 @@ def _damper_bounds(
                     capacity, given = _shares(
                         o, j, rows, deceleration, u_dot_max, share, claims, claiming, shares
                     )
-                if not given and brakes[o, j] >= 0.0:  # as planned alone
+                if not given and brakes[o, j] >= 0.0:  # as planned alone (the same capacity)
                     brake = brakes[o, j]
                 else:
                     brake = _braking_speed(
                         gap, rows[o, j], u_prev, u_max, u_dot_max, shares, scratch, order
                     )
-                brake = _with_floors(brake, gap, capacity)
+                    brake = _with_floors(brake, gap, capacity)
                 decel[o, j] = brake * brake / (2.0 * gap)  # the constant one braking so
                 allowed = min(allowed, brake)
             feed = 0.0
