@@ -16,7 +16,7 @@ import numpy.typing as npt
 from ._jit import array_in, kernel
 from .control.assemble import TickProblem
 from .control.backends import check_backend
-from .control.proximity import released
+from .control.proximity import release_fall
 from .control.situation import Reference, Situation, observe
 from .control.solution import Residuals, Solution, Status
 from .control.solvers import SOLVERS, QPSolver, make_solver
@@ -72,6 +72,32 @@ class Command:
     reason: str = ""
     residuals: Residuals = field(default_factory=Residuals)
     info: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def _of(
+        cls,
+        u: np.ndarray,
+        v: float,
+        omega: float,
+        qdot: np.ndarray,
+        wheel_speeds: np.ndarray,
+        status: Status,
+        reason: str,
+        residuals: Residuals,
+        info: dict[str, Any],
+    ) -> Command:
+        """The command of these fields (all given, in their order), as the dataclass's own
+        constructor makes it but without its ``object.__setattr__`` per field (the tick's
+        guard: ~2 µs cheaper). The fields are written once, here; the command stays frozen."""
+        command = _NEW(cls)
+        fields = command.__dict__
+        fields["u"], fields["v"], fields["omega"], fields["qdot"] = u, v, omega, qdot
+        fields["wheel_speeds"], fields["status"], fields["reason"] = wheel_speeds, status, reason
+        fields["residuals"], fields["info"] = residuals, info
+        return command
+
+
+_NEW = object.__new__
 
 
 class Stages(NamedTuple):
@@ -263,10 +289,8 @@ class Controller:
         floor = None
         if self._radii is not None:
             t_prev, pairs, ee = self._radii
-            floor = (
-                released(pairs, t - t_prev, self.params),
-                released(ee, t - t_prev, self.params),
-            )
+            fall = release_fall(t - t_prev, self.params)  # each floor as released() makes it
+            floor = (pairs - fall, ee - fall)
             floor = rekey(floor, self._keys, tick.keys)
         sit = observe(
             self.robot,
@@ -443,16 +467,16 @@ class Controller:
         left, right = wheels.tolist()
         if self._wheel_checked and not max(abs(left), abs(right)) <= self._wheel_limit_tol:
             return self._stop(solution, sit)
-        return Command(
-            u=u,
-            v=v,
-            omega=omega,
-            qdot=u[2:].copy(),
-            wheel_speeds=wheels,
-            status=status,
-            reason=reason,
-            residuals=solution.residuals,
-            info={
+        return Command._of(
+            u,
+            v,
+            omega,
+            u[2:].copy(),
+            wheels,
+            status,
+            reason,
+            solution.residuals,
+            {
                 "situation": sit,
                 "n_dampers": solution.n_dampers,
                 "damper_slack": solution.damper_slack,

@@ -77,7 +77,13 @@ def pairs_where(mask: np.ndarray) -> list[tuple[int, int]]:
 
 def released(r_min: np.ndarray, elapsed: float, params: Params) -> np.ndarray:
     """The floor of next tick's r_min: ``r_min`` less the fall allowed in ``elapsed`` [s]."""
-    return r_min - (params.r_sup - params.r_inf) * max(elapsed, 0.0) / R_MIN_RELEASE
+    return r_min - release_fall(elapsed, params)
+
+
+def release_fall(elapsed: float, params: Params) -> float:
+    """How far an r_min may fall in ``elapsed`` [s] (:func:`released`), in [m]: once for
+    every floor of a tick."""
+    return (params.r_sup - params.r_inf) * max(elapsed, 0.0) / R_MIN_RELEASE
 
 
 def proximity(
@@ -127,7 +133,9 @@ def tick_pairs(
     ``ee``)."""
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
     sites, _, cdof, com = robot.kinematics_views(q)
-    n, m, (nv, nu) = len(obstacles), len(robot.part_body_ids), S.shape
+    constants = _constants(robot, params)
+    segment_sites, outline, height, roots, dofs, u_dot_max, r_inf, r_sup, v_inf, v_sup = constants
+    n, m, (nv, nu) = len(obstacles), len(roots), S.shape
     fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
     rows, rows_q = np.empty((n, m, nu)), np.empty((n, m, nv))
     if ee is None:
@@ -141,21 +149,21 @@ def tick_pairs(
         velocities,
         _NO_RADIUS if radius is None else radius,
         sites,
-        robot.segment_sites,
-        robot.outline_edges(params.pointed, params.alpha_mp),
+        segment_sites,
+        outline,
         q,
-        robot.base.height,
+        height,
         cdof,
         com,
-        robot.part_roots,
-        robot.part_dofs,
+        roots,
+        dofs,
         S,
         u_prev,
-        params.u_dot_max(robot.n_arm),
-        params.r_inf,
-        params.r_sup,
-        params.v_inf,
-        params.v_sup,
+        u_dot_max,
+        r_inf,
+        r_sup,
+        v_inf,
+        v_sup,
         floor,
         fields,
         vectors,
@@ -177,6 +185,32 @@ def tick_pairs(
     return pairs, ee_distance, ee_normal, ee_radii
 
 
+def _constants(robot: Robot, params: Params) -> tuple:
+    """What :func:`_proximity` takes of ``robot`` and ``params``, the same every tick: the
+    segments' site pairs, the outline's edges, the deck's height [m], the parts' root bodies
+    and dofs, the acceleration limits, r_inf, r_sup [m] and v_inf, v_sup [m/s]; read once and
+    kept for the last (robot, params) pair (both immutable where read: the same objects give
+    the same values)."""
+    global _last_constants
+    if _last_constants[0] is robot and _last_constants[1] is params:
+        return _last_constants[2]
+    constants = (
+        robot.segment_sites,
+        robot.outline_edges(params.pointed, params.alpha_mp),
+        robot.base.height,
+        robot.part_roots,
+        robot.part_dofs,
+        params.u_dot_max(robot.n_arm),
+        params.r_inf,
+        params.r_sup,
+        params.v_inf,
+        params.v_sup,
+    )
+    _last_constants = (robot, params, constants)
+    return constants
+
+
+_last_constants: tuple = (None, None, ())
 _NO_FLOOR = np.zeros((0, 0))
 _NO_FLOOR.setflags(write=False)
 _NO_EE_FLOOR = np.zeros(0)

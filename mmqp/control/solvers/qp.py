@@ -430,61 +430,44 @@ class QPSolver:
 
     def _set_common(self, q: np.ndarray, sit: Situation) -> None:
         """The terms every attempt shares: the metric, the previous command, the dampers."""
+        robot, params, motion, dt = self.robot, self.params, self.motion, self.dt
         if sit.blend_priority != self._share:  # W depends on the zone-2 share alone
-            self._set_metric(blended_weights(sit, self.params, self.robot.n_arm))
+            self._set_metric(blended_weights(sit, params, robot.n_arm))
             self._share = sit.blend_priority
-        self.motion.set_previous(sit.u_prev, sit.a_prev)
+        u_prev, u_max, u_dot_max = sit.u_prev, motion.u_max, motion.u_dot_max
+        motion.set_previous(u_prev, sit.a_prev)
         for limit in self.self_collision:
-            limit.set_previous(sit.u_prev)
-        self.motion.jerk_on = True
-        self.smooth._assign_velocity(sit.u_prev.copy())
-        xi, prox = self.dampers.xi, sit.proximity
+            limit.set_previous(u_prev)
+        motion.jerk_on = True
+        self.smooth._assign_velocity(u_prev.copy())
+        xi, prox, share = self.dampers.xi, sit.proximity, params.braking_share
         bounds = (
             None
             if prox is None
             else damper_bounds(
-                prox,
-                sit.velocities,
-                xi,
-                self.params.braking_share,
-                sit.u_prev,
-                self.motion.u_max,
-                self.dt,
-                self.motion.u_dot_max,
-                SHARED_BRAKING,
+                prox, sit.velocities, xi, share, u_prev, u_max, dt, u_dot_max, SHARED_BRAKING
             )
         )
         pairs = [] if bounds is None else braking_pairs(sit, bounds)
-        exits = exit_pairs(sit, q, self.robot, self.params, xi, self.dt)
+        exits = exit_pairs(sit, q, robot, params, xi, dt)
         if CROSSING_EXITS:
-            exits += crossing_exits(
-                sit, q, self.robot, self.params, self.motion.u_max, xi, self.dt, JERK_TIME
-            )
-        lateral = squeeze_pairs(sit, q, self.robot, self.motion.u_max, xi, self.dt)
+            exits += crossing_exits(sit, q, robot, params, u_max, xi, dt, JERK_TIME)
+        lateral = squeeze_pairs(sit, q, robot, u_max, xi, dt)
         if PATH_EXITS:
-            lateral += path_exits(
-                sit,
-                q,
-                self.robot,
-                self.motion.u_max,
-                self.motion.u_dot_max,
-                self.params.braking_share,
-                xi,
-                self.dt,
-            )
+            lateral += path_exits(sit, q, robot, u_max, u_dot_max, share, xi, dt)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
-        self.allowance = reverse_allowance(sit, bounds, xi, self.motion.u_max, exits, (x, y, theta))
-        self.motion.reverse_max = self.allowance
+        self.allowance = reverse_allowance(sit, bounds, xi, u_max, exits, (x, y, theta))
+        motion.reverse_max = self.allowance
         base = (
             base_braking_pairs(
                 sit,
-                len(self.robot.segment_specs),
-                self.params.braking_share,
-                self.motion.u_dot_max,
-                self.motion.bounds(self.dt),  # the box of this tick, the allowance in it
+                len(robot.segment_specs),
+                share,
+                u_dot_max,
+                motion.bounds(dt),  # the box of this tick, the allowance in it
             )
-            if BASE_BRAKING and sit.proximity is not None  # (no box to compute without pairs)
+            if BASE_BRAKING and prox is not None  # (no box to compute without pairs)
             else []
         )
         self.dampers.set_pairs(pairs + exits + lateral + base)
