@@ -291,7 +291,8 @@ class Controller:
             t_prev, pairs, ee = self._radii
             fall = release_fall(t - t_prev, self.params)  # each floor as released() makes it
             floor = (pairs - fall, ee - fall)
-            floor = rekey(floor, self._keys, tick.keys)
+            if tick.keys is not self._keys:  # (the same keys' array: the same rows)
+                floor = rekey(floor, self._keys, tick.keys)
         sit = observe(
             self.robot,
             self.params,
@@ -410,7 +411,8 @@ class Controller:
             solution.backend_s,
             time.perf_counter() - solved,
         )
-        self._a_prev = (command.u - self._u_prev) / self.dt
+        self._a_prev = command.u - self._u_prev
+        self._a_prev /= self.dt  # (in place: the same quotients, one array fewer)
         self._u_prev = command.u
         if sit.proximity is not None:
             self._radii = (t, sit.proximity.r_min, sit.ee_radii[:, 0])

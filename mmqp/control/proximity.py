@@ -136,14 +136,14 @@ def tick_pairs(
     constants = _constants(robot, params)
     segment_sites, outline, height, roots, dofs, u_dot_max, r_inf, r_sup, v_inf, v_sup = constants
     n, m, (nv, nu) = len(obstacles), len(roots), S.shape
-    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((2, n))
+    fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((3, n))
     rows, rows_q = np.empty((n, m, nu)), np.empty((n, m, nv))
     if ee is None:
         p_ee, jac_ee, ee_floor = _NO_EE
-        ee_distance, ee_normal, ee_radii = _NO_EE_PAIRS
+        ee_vectors = _NO_EE_VECTORS
     else:
         p_ee, jac_ee, ee_floor = ee
-        ee_distance, ee_normal, ee_radii = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+        ee_vectors = np.empty((2, n, 3))  # the end effector's normals and radii
     _proximity(
         obstacles,
         velocities,
@@ -173,16 +173,17 @@ def tick_pairs(
         p_ee,
         jac_ee,
         _NO_EE_FLOOR if ee_floor is None else ee_floor,
-        ee_distance,
-        ee_normal,
-        ee_radii,
+        ee_vectors,
     )
     distance, r_min, r_m, r, closing, deceleration = fields
+    worst_distance, worst_r_min, ee_distance = worst
     pairs = Proximity(
         distance, vectors[0], vectors[1], robot.part_body_ids, rows, r_min, r_m, r, closing,
-        deceleration, worst[0], worst[1], rows_q,
+        deceleration, worst_distance, worst_r_min, rows_q,
     )  # fmt: skip
-    return pairs, ee_distance, ee_normal, ee_radii
+    if ee is None:
+        return (pairs, *_NO_EE_PAIRS)
+    return pairs, ee_distance, ee_vectors[0], ee_vectors[1]
 
 
 def _constants(robot: Robot, params: Params) -> tuple:
@@ -219,6 +220,7 @@ _NO_RADIUS = _NO_EE_FLOOR  # points
 #: No end effector for :func:`tick_pairs`: its point, Jacobian and floor, and its pairs.
 _NO_EE = (np.zeros(0), np.zeros((6, 0)), None)
 _NO_EE_PAIRS = (np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))  # empty: never written
+_NO_EE_VECTORS = np.zeros((2, 0, 3))  # likewise
 
 
 def ee_pairs(
@@ -467,9 +469,7 @@ def _ee_pairs(
         array_in(1),
         array_in(2),
         array_in(1),
-        numba.float64[::1],
-        numba.float64[:, ::1],
-        numba.float64[:, ::1],
+        numba.float64[:, :, ::1],
     ),
 )
 def _proximity(
@@ -501,20 +501,19 @@ def _proximity(
     p_ee: np.ndarray,
     jac_ee: np.ndarray,
     ee_floor: np.ndarray,
-    ee_distance: np.ndarray,
-    ee_normal: np.ndarray,
-    ee_radii: np.ndarray,
+    ee_vectors: np.ndarray,
 ) -> None:  # pragma: no cover (compiled)
     """The fields of :class:`Proximity` in one call: the segments' and the base's distances
     at the base pose ``q[:3]``, each pair's rows (:func:`_pair_rows`) and its radii, r_min no
     lower than ``floor`` where ``floor`` has the pairs' shape. Written, packed, into five
     arrays made before the call (an array a compiled kernel returns costs more): (6, n, m)
     ``fields`` distance, r_min, r_m, r, closing, deceleration; (2, n, m, 3) ``vectors`` point,
-    normal; ``rows``; ``rows_q``; (2, n) ``worst`` worst_distance, worst_r_min. With
-    ``radius`` (n,) (empty: points) the distances are to the spheres' surfaces (the part of
-    least margin is the centre's). Given an end effector (``p_ee`` (3,), not empty),
-    :func:`_ee_pairs` of ``p_ee``, ``jac_ee`` and ``ee_floor`` written into the (n,) and
-    (n, 3) ``ee_`` arrays too (its distances to the surfaces likewise)."""
+    normal; ``rows``; ``rows_q``; (3, n) ``worst`` worst_distance, worst_r_min (and the end
+    effector's distances). With ``radius`` (n,) (empty: points) the distances are to the
+    spheres' surfaces (the part of least margin is the centre's). Given an end effector
+    (``p_ee`` (3,), not empty), :func:`_ee_pairs` of ``p_ee``, ``jac_ee`` and ``ee_floor``
+    written into ``worst[2]`` (its distances, to the surfaces likewise) and the (2, n, 3)
+    ``ee_vectors`` (its normals and radii) too."""
     n = obstacles.shape[0]
     x, y, theta = q[0], q[1], q[2]
     seg = _part_distances(
@@ -576,8 +575,8 @@ def _proximity(
     if p_ee.shape[0] == 3:
         _ee_pairs(
             p_ee, jac_ee, u_prev, obstacles, velocities, r_inf, r_sup, v_inf, v_sup, ee_floor,
-            ee_distance, ee_normal, ee_radii,
+            worst[2], ee_vectors[0], ee_vectors[1],
         )  # fmt: skip
         if radius.size:
             for o in range(n):
-                ee_distance[o] -= radius[o]
+                worst[2, o] -= radius[o]

@@ -163,6 +163,8 @@ class Surroundings:
         """
         n = len(obstacles)
         keys = self._given_keys(n)
+        if self._scene is None and (points is None or not len(points)):
+            return TickObstacles(obstacles, velocity, radius, keys, n)  # no other source
         found: list[tuple[Witnesses, np.ndarray]] = []  # each source's witnesses and velocities
         if self._scene is not None:
             found.append(self._scene.witnesses(q, self.cutoff, SCENE_KEYS))
