@@ -126,13 +126,15 @@ def tick_pairs(
     r_min_floor: np.ndarray | None = None,
     radius: np.ndarray | None = None,
     ee: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None,
+    views: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[Proximity, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`proximity` and, given ``ee`` = ``(p_ee, jac_ee, r_min_floor)``, :func:`ee_pairs`
     (its distances to the spheres' surfaces with ``radius``) in one compiled call: the pairs
     and the end effector's (n,) distances, (n, 3) normals and (n, 3) radii (empty without
-    ``ee``)."""
+    ``ee``). ``views``: the robot's :meth:`~mmqp.robot.Robot.kinematics_views` at q, if the
+    caller has them already (else they are asked for)."""
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
-    sites, _, cdof, com = robot.kinematics_views(q)
+    sites, _, cdof, com = robot.kinematics_views(q) if views is None else views
     constants = _constants(robot, params)
     segment_sites, outline, height, roots, dofs, u_dot_max, r_inf, r_sup, v_inf, v_sup = constants
     n, m, (nv, nu) = len(obstacles), len(roots), S.shape

@@ -545,7 +545,8 @@ def observe(
             points if omitted.
     """
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
-    sites, frames, _, _ = robot.kinematics_views(q)
+    views = robot.kinematics_views(q)
+    sites, frames, _, _ = views
     s, s_dot = quintic(t, reference.duration)
     T_ee, error, xdot_d = np.empty((4, 4)), np.empty(6), np.empty(6)
     dx, dy = _ee_terms(
@@ -579,6 +580,7 @@ def observe(
             floor,
             radius,
             (p_ee, jac_ee, ee_floor),
+            views,
         )
         per_obstacle, r_mins = pairs.worst_distance, pairs.worst_r_min
     else:
