@@ -73,32 +73,6 @@ class Command:
     residuals: Residuals = field(default_factory=Residuals)
     info: dict[str, Any] = field(default_factory=dict)
 
-    @classmethod
-    def _of(
-        cls,
-        u: np.ndarray,
-        v: float,
-        omega: float,
-        qdot: np.ndarray,
-        wheel_speeds: np.ndarray,
-        status: Status,
-        reason: str,
-        residuals: Residuals,
-        info: dict[str, Any],
-    ) -> Command:
-        """The command of these fields (all given, in their order), as the dataclass's own
-        constructor makes it but without its ``object.__setattr__`` per field (the tick's
-        guard: ~2 µs cheaper). The fields are written once, here; the command stays frozen."""
-        command = _NEW(cls)
-        fields = command.__dict__
-        fields["u"], fields["v"], fields["omega"], fields["qdot"] = u, v, omega, qdot
-        fields["wheel_speeds"], fields["status"], fields["reason"] = wheel_speeds, status, reason
-        fields["residuals"], fields["info"] = residuals, info
-        return command
-
-
-_NEW = object.__new__
-
 
 class Stages(NamedTuple):
     """Wall time of each stage of the last tick in [s] (:attr:`Controller.stages`).
@@ -469,16 +443,16 @@ class Controller:
         left, right = wheels.tolist()
         if self._wheel_checked and not max(abs(left), abs(right)) <= self._wheel_limit_tol:
             return self._stop(solution, sit)
-        return Command._of(
-            u,
-            v,
-            omega,
-            u[2:].copy(),
-            wheels,
-            status,
-            reason,
-            solution.residuals,
-            {
+        return Command(
+            u=u,
+            v=v,
+            omega=omega,
+            qdot=u[2:].copy(),
+            wheel_speeds=wheels,
+            status=status,
+            reason=reason,
+            residuals=solution.residuals,
+            info={
                 "situation": sit,
                 "n_dampers": solution.n_dampers,
                 "damper_slack": solution.damper_slack,
