@@ -19,7 +19,7 @@ from .errors import FLOAT64, InvalidInputError, MmqpError, as_vector, unknown_na
 from .geometry.distances import polygon_edges
 from .geometry.footprint import BaseGeometry
 from .geometry.rotations import orientation_error, vector_to_pose
-from .geometry.unicycle import base_map, integrate_base, wheel_matrix, wheel_speed_matrix
+from .geometry.unicycle import base_map, base_step, wheel_matrix, wheel_speed_matrix
 
 _DEG = np.pi / 180.0
 
@@ -409,8 +409,10 @@ class Robot(ReadOnlyViews):
                 controller's guarded command).
         """
         q, u = (self.check_q(q), self.check_u(u)) if check else (np.asarray(q), np.asarray(u))
-        v, omega = u[:2].tolist()
-        return np.concatenate((integrate_base(q[:3], v, omega, float(dt)), q[3:] + u[2:] * dt))
+        # In plain floats (a tick's handful): the same IEEE sums and products as numpy's.
+        (x, y, theta, *arm), (v, omega, *rates), dt = q.tolist(), u.tolist(), float(dt)
+        base = base_step(x, y, theta, v, omega, dt)
+        return np.array([*base, *[a + rate * dt for a, rate in zip(arm, rates, strict=True)]])
 
     def inverse_kinematics(
         self,

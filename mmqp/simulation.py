@@ -282,14 +282,9 @@ def simulate(
     surroundings, dt = scenario.has_surroundings, scenario.dt
     scene = controller.surroundings.scene
     step, integrate, write = controller.step, robot.integrate, log.write
-    states = tqdm(
-        obstacle_states(scenario, n + 1),
-        total=n + 1,
-        disable=not progress,
-        desc=scenario.name,
-        unit="tick",
-        mininterval=0.5,
-    )
+    states = obstacle_states(scenario, n + 1)
+    if progress:  # the bar's iterator only when it shows
+        states = tqdm(states, total=n + 1, desc=scenario.name, unit="tick", mininterval=0.5)
     for k, (obstacles, velocities, bodies) in enumerate(states):
         t = k * dt
         points, points_velocity = scenario.cloud_state(t)
@@ -353,6 +348,9 @@ def obstacle_states(
         times = np.arange(first, min(first + STATE_BLOCK, ticks)) * scenario.dt
         positions, velocities = scenario.obstacle_states(times)
         bodies = [(body.name, *body.states(times)) for body in scenario.scene_bodies]
+        if not bodies:  # the rows as they are, and one empty list of bodies for every tick
+            yield from zip(positions, velocities, itertools.repeat([]))
+            continue
         for i in range(len(times)):
             yield positions[i], velocities[i], [(name, p[i], v[i]) for name, p, v in bodies]
 

@@ -54,13 +54,21 @@ def integrate_base(pose: np.ndarray, v: float, omega: float, dt: float) -> np.nd
         dt: Step in [s] (negative integrates backwards).
     """
     x, y, theta = pose.tolist() if isinstance(pose, np.ndarray) else pose  # plain floats
+    return np.array(base_step(x, y, theta, v, omega, dt))
+
+
+def base_step(
+    x: float, y: float, theta: float, v: float, omega: float, dt: float
+) -> tuple[float, float, float]:
+    """:func:`integrate_base` of plain floats: the pose ``(x, y, θ)`` [m, m, rad] after the
+    step (numpy's sin and cos, as ever: the same floats)."""
     dtheta = omega * dt
     # sin(Δθ/2)/(Δθ/2) is the chord factor; its series keeps the ω → 0 limit exact.
     half = 0.5 * dtheta
     chord = 1.0 - half**2 / 6.0 if abs(half) < 1e-4 else np.sin(half) / half
     heading = theta + half
     dist = v * dt * chord
-    return np.array([x + dist * np.cos(heading), y + dist * np.sin(heading), theta + dtheta])
+    return x + dist * np.cos(heading), y + dist * np.sin(heading), theta + dtheta
 
 
 def kanayama(
