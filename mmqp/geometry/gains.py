@@ -26,7 +26,9 @@ def safety_radii(
         v_inf: Lower speed breakpoint in [m/s].
         v_sup: Upper speed breakpoint in [m/s].
     """
-    ratio = min(max((v_obstacle - v_inf) / (v_sup - v_inf), 0.0), 1.0)
+    ratio = (v_obstacle - v_inf) / (v_sup - v_inf)
+    # min(max(ratio, 0.0), 1.0) without the builtins' calls (the same object, NaN kept)
+    ratio = 0.0 if 0.0 > ratio else (1.0 if 1.0 < ratio else ratio)
     r_min = float(r_inf + ratio * (r_sup - r_inf))
     r = 4.0 / 3.0 * r_min
     return Radii(r_min, 0.5 * (r_min + r), r)
