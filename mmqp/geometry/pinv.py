@@ -117,6 +117,25 @@ def weighted_dls_pinv(
     return (column * Vt.T) @ (gain[:, None] * U.T)
 
 
+@kernel(
+    numba.void(
+        numba.float64[:, ::1], numba.float64, numba.int64, numba.float64[:, ::1], numba.int64
+    )
+)
+def _reflect(
+    V: np.ndarray, beta: float, c: int, X: np.ndarray, first: int
+) -> None:  # pragma: no cover (compiled)
+    """Householder reflector c, I − β·v·vᵀ with v = V[c:, c], applied in place to the columns
+    ``first`` … of X (rows c … : the others are untouched by it)."""
+    for j in range(first, X.shape[1]):
+        dot = 0.0
+        for r in range(c, X.shape[0]):
+            dot += V[r, c] * X[r, j]
+        dot *= beta
+        for r in range(c, X.shape[0]):
+            X[r, j] -= dot * V[r, c]
+
+
 @kernel(numba.float64[:, ::1](array_in(2), array_in(1), numba.float64))
 def _weighted_dls_pinv_qr(
     jac: np.ndarray, w_inv_sqrt: np.ndarray, lam_sq: float
@@ -155,13 +174,7 @@ def _weighted_dls_pinv_qr(
         for r in range(c, rows):
             v_sq += V[r, c] * V[r, c]
         beta[c] = 2.0 / v_sq if v_sq > 0.0 else 0.0
-        for j in range(c, k):
-            dot = 0.0
-            for r in range(c, rows):
-                dot += V[r, c] * M[r, j]
-            dot *= beta[c]
-            for r in range(c, rows):
-                M[r, j] -= dot * V[r, c]
+        _reflect(V, beta[c], c, M, c)
         if beta[c] == 0.0:  # the column is zero below its diagonal: R_cc = M_cc as it is
             alpha = M[c, c]
         M[c, c] = alpha
@@ -173,13 +186,7 @@ def _weighted_dls_pinv_qr(
     for i in range(k):
         Q[i, i] = 1.0
     for c in range(k - 1, -1, -1):
-        for j in range(k):
-            dot = 0.0
-            for r in range(c, rows):
-                dot += V[r, c] * Q[r, j]
-            dot *= beta[c]
-            for r in range(c, rows):
-                Q[r, j] -= dot * V[r, c]
+        _reflect(V, beta[c], c, Q, 0)
     out = np.empty((m, k))  # X Rᵀ = Q₁, row by row (back substitution), then W^{-1/2} X
     for r in range(m):
         for j in range(k - 1, -1, -1):

@@ -150,15 +150,8 @@ class AccelerationLimit(UnicycleVelocityLimit):
             self._update(theta)
         turned = theta != self._theta  # (the rows' heading entries written with h)
         c, s = (math.cos(theta), math.sin(theta)) if turned else (1.0, 0.0)
-        jerk_time = self.jerk_time if self.jerk_on and self.jerk_time > 0.0 else 0.0
-        _inequalities(  # (_state's arguments, without its call and tuple)
-            self.previous,
-            self.previous_acceleration,
-            self.u_dot_max,
-            self.u_max,
-            float(self.reverse_max),
-            float(jerk_time),
-            float(dt),
+        _inequalities(
+            *self._state(dt, self.jerk_on),
             self.wheel_speed_max,
             self._P,
             self._rows,
