@@ -9,14 +9,14 @@ one variable fewer than the problem in Δq, and the same minimiser.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Literal, NamedTuple
+from typing import Literal, NamedTuple
 
 import mink
 import numpy as np
 import qpsolvers
 
 from ..tasks.velocity_task import VelocityTask
-from .daqp_form import fill_daqp_form_of_rows, form_buffers
+from .daqp_form import fill_daqp_form_of_rows
 from .map_to_u import map_to_u, row_residuals
 
 #: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
@@ -154,27 +154,30 @@ class TickProblem(qpsolvers.Problem):
         return self._daqp_form_in(D, {})
 
     def _daqp_form_in(
-        self, D: np.ndarray, buffers: dict[int, list[Any]]
+        self, D: np.ndarray, buffers: dict[int, list[np.ndarray]]
     ) -> tuple[np.ndarray, ...] | None:
         """:meth:`daqp_form` written into ``buffers`` (per number of variables, grown as
-        needed; :func:`~mmqp.control.daqp_form.form_buffers`): views that the next call with
-        the same buffers rewrites (the same view objects while M's number of rows is the
-        same), for a solve that uses them at once."""
+        needed): views that the next call with the same buffers rewrites, for a solve that
+        uses them at once."""
         if self._u is not None or self._dense:
             return None
         R, v, r, m, mu = self._stacks
         n = D.shape[0]
         rows = R.shape[0] - r
         out = buffers.get(n)
-        if out is None or out[4].shape[0] < rows:
-            out = buffers[n] = [*form_buffers(n, rows), -1, ()]  # (+ the last views, below)
-        store, sense, H, f, M, bu, bl, last, views = out
-        k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, store, sense)
-        if k != last:  # views of the first k rows, kept for the next call with as many
-            end = n + k
-            views = out[8] = (H, f, M[:k], bu[:end], bl[:end], sense[:end])
-            out[7] = k
-        return views
+        if out is None or out[2].shape[0] < rows:
+            out = buffers[n] = [
+                np.empty((n, n)),
+                np.empty(n),
+                np.empty((rows, n)),
+                np.empty(n + rows),
+                np.empty(n + rows),
+                np.empty(n + rows, dtype=np.int32),
+            ]
+        H, f, M, bu, bl, sense = out
+        k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, *out)
+        end = n + k
+        return H, f, M[:k], bu[:end], bl[:end], sense[:end]
 
     def residuals(self, u: np.ndarray, pfaffian: np.ndarray) -> tuple[float, float, float]:
         """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` for the Pfaffian row a (nv,)."""

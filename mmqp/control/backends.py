@@ -221,7 +221,7 @@ def _daqp(
 
 
 _DAQP_OPTIMAL = 1
-_FORMS = threading.local()  # per thread: {n: daqp's buffers and their views}, rewritten per solve
+_FORMS = threading.local()  # per thread: {n: daqp's H, f, M, bounds, senses}, rewritten per solve
 _EMPTY: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 

@@ -157,17 +157,6 @@ def daqp_form(
     )
 
 
-def form_buffers(n: int, rows: int) -> tuple[np.ndarray, ...]:
-    """Buffers for :func:`fill_daqp_form_of_rows` with n variables and room for ``rows`` rows
-    of M: ``(store, sense, H, f, M, bupper, blower)``, H, f, M and the bounds views of the one
-    float array ``store`` (in that order; one kernel argument instead of five)."""
-    store = np.empty(n * n + n + rows * n + 2 * (n + rows))
-    sense = np.empty(n + rows, dtype=np.int32)
-    ends = np.cumsum([n * n, n, rows * n, n + rows])
-    H, f, M, bu, bl = np.split(store, ends)
-    return store, sense, H.reshape(n, n), f, M.reshape(rows, n), bu, bl
-
-
 @kernel(
     numba.int64(
         array_in(2),
@@ -179,8 +168,7 @@ def form_buffers(n: int, rows: int) -> tuple[np.ndarray, ...]:
         numba.float64,
         numba.float64,
         array_in(1),
-        numba.float64[::1],
-        numba.int32[::1],
+        *_OUT,
     )
 )
 def fill_daqp_form_of_rows(
@@ -193,20 +181,15 @@ def fill_daqp_form_of_rows(
     dt: float,
     vanishing: float,
     D: np.ndarray,
-    store: np.ndarray,
+    H: np.ndarray,
+    f: np.ndarray,
+    M: np.ndarray,
+    bu: np.ndarray,
+    bl: np.ndarray,
     sense: np.ndarray,
 ) -> int:  # pragma: no cover (compiled)
     """:func:`daqp_form` of :func:`~mmqp.control.map_to_u.map_to_u`'s problem in one call,
-    written into buffers of :func:`form_buffers` as :func:`fill_daqp_form` does (M needs
-    ``len(R) − r`` rows, the bounds and senses n more); returns M's number of rows."""
+    written into buffers as :func:`fill_daqp_form` does (M needs ``len(R) − r`` rows, the
+    bounds and senses n more); returns M's number of rows."""
     P, c, A, b, _, G, h = map_to_u(R, v, r, m, mu, S, dt, vanishing)
-    n = D.shape[0]
-    rows = sense.size - n  # the room for M's rows
-    end_f = n * n + n
-    end_M = end_f + rows * n
-    end_bu = end_M + n + rows
-    H = store[: n * n].reshape((n, n))
-    M = store[end_f:end_M].reshape((rows, n))
-    return fill_daqp_form(
-        P, c, G, h, A, b, D, H, store[n * n : end_f], M, store[end_M:end_bu], store[end_bu:], sense
-    )
+    return fill_daqp_form(P, c, G, h, A, b, D, H, f, M, bu, bl, sense)
