@@ -214,20 +214,26 @@ def logged_ticks():
     return out
 
 
-def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
-    """build_problem on a logged (q, t, obstacles) gives the QP whose daqp solution is the
-    logged command; every installed backend solves it to the same u."""
-    assert len(logged_ticks) >= 75  # of 78: a fallback tick now and then is left out
+def rebuilt(ticks):
+    """``(u_logged, problem)`` of each logged tick: its primary QP rebuilt by a
+    ``qp`` controller of its scenario (one a scenario) restored to the tick's state."""
     controllers: dict[str, mmqp.Controller] = {}
-    worst: dict[str, float] = {}
-    failed: dict[str, int] = {}
-    with_dampers = 0
-    for scenario, q, t, u_logged, state in logged_ticks:
+    for scenario, q, t, u_logged, state in ticks:
         controller = controllers.setdefault(
             scenario.name, mmqp.Controller.from_scenario(scenario, solver="qp")
         )
         controller.restore(state)
-        problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
+        yield u_logged, controller.build_problem(q, t, *scenario.obstacle_state(t))
+
+
+def test_a_logged_tick_is_rebuilt_and_solved_by_every_backend(logged_ticks):
+    """build_problem on a logged (q, t, obstacles) gives the QP whose daqp solution is the
+    logged command; every installed backend solves it to the same u."""
+    assert len(logged_ticks) >= 75  # of 78: a fallback tick now and then is left out
+    worst: dict[str, float] = {}
+    failed: dict[str, int] = {}
+    with_dampers = 0
+    for u_logged, problem in rebuilt(logged_ticks):
         assert isinstance(problem, mmqp.TickProblem)
         with_dampers += (
             problem.term("ObstacleDamperLimit").rows.stop
@@ -259,13 +265,7 @@ def test_daqp_form_from_the_rows_is_the_form_of_the_mapped_problem(logged_ticks)
     path) equals daqp_form of the problem's P, q, G, h, A, b, and hands out new arrays."""
     from mmqp.control.daqp_form import daqp_form
 
-    controllers: dict[str, mmqp.Controller] = {}
-    for scenario, q, t, _, state in logged_ticks[::4]:
-        controller = controllers.setdefault(
-            scenario.name, mmqp.Controller.from_scenario(scenario, solver="qp")
-        )
-        controller.restore(state)
-        problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
+    for _, problem in rebuilt(logged_ticks[::4]):
         D = problem.scale if problem.scale is not None else np.ones(problem.S.shape[1])
         rows = problem.daqp_form(D)
         again = problem.daqp_form(D)
@@ -372,13 +372,7 @@ def exact_optimum(problem) -> np.ndarray:
 
 def test_u_problem_solution_is_the_exact_optimum_when_no_limit_binds(logged_ticks):
     compared, worst = 0, 0.0
-    controllers: dict[str, mmqp.Controller] = {}
-    for scenario, q, t, u_logged, state in logged_ticks[::2]:
-        controller = controllers.setdefault(
-            scenario.name, mmqp.Controller.from_scenario(scenario, solver="qp")
-        )
-        controller.restore(state)
-        problem = controller.build_problem(q, t, *scenario.obstacle_state(t))
+    for u_logged, problem in rebuilt(logged_ticks[::2]):
         if problem.G is not None and np.max(problem.G @ u_logged - problem.h) > -1e-9:
             continue  # an inequality is active: not this test's case
         worst = max(worst, relative(u_logged, exact_optimum(problem)))
