@@ -102,19 +102,19 @@ def weighted_dls_pinv(
     # 3e5) it is 7e-16 off the exact inverse where the SVD form below was 7e-11 off. That
     # form, J_W* = W^{-1/2} V Σ(Σ² + λ²)⁻¹ Uᵀ of the SVD J·W^{-1/2} = U Σ Vᵀ, remains for a
     # rank-deficient J undamped (its 1/σ zeroed: the pseudo-inverse).
-    row, column = _inverse_roots(weights)
+    w_inv_sqrt = 1.0 / np.sqrt(weights)
     if jac.dtype == np.float64 and jac.shape[0] <= jac.shape[1] and all_finite(jac):
-        pinv = _weighted_dls_pinv_qr(jac, row[0], lam_sq)
+        pinv = _weighted_dls_pinv_qr(jac, w_inv_sqrt, lam_sq)
         if pinv.size or not jac.size:  # (empty: rank-deficient and undamped, the SVD's case)
             return pinv
-    U, sigma, Vt = _svd(jac * row)
+    U, sigma, Vt = _svd(jac * w_inv_sqrt[None, :])
     if lam_sq > 0.0:
         gain = sigma / (sigma**2 + lam_sq)
     elif sigma.size and sigma[-1] > 0.0:  # σ descending: every 1/σ is finite (full rank)
         gain = 1.0 / sigma
     else:
         gain = _safe_inverse(sigma)
-    return (column * Vt.T) @ (gain[:, None] * U.T)
+    return (w_inv_sqrt[:, None] * Vt.T) @ (gain[:, None] * U.T)
 
 
 @kernel(
@@ -197,28 +197,6 @@ def _weighted_dls_pinv_qr(
         for j in range(k):
             out[r, j] *= w_inv_sqrt[r]
     return out
-
-
-#: W^{-1/2} as a row and as a column by W's bytes (a tick's W is one of a few diagonals).
-_ROOTS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _inverse_roots(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``1/√w`` of a (m,) diagonal as a (1, m) row and an (m, 1) column, computed once per
-    diagonal (the same values numpy gives each call)."""
-    ok = type(weights) is np.ndarray and weights.dtype == np.float64 and weights.ndim == 1
-    key = weights.tobytes() if ok else None
-    roots = None if key is None else _ROOTS.get(key)
-    if roots is None:
-        w_inv_sqrt = 1.0 / np.sqrt(weights)
-        roots = (w_inv_sqrt[None, :], w_inv_sqrt[:, None])
-        for root in roots:
-            root.flags.writeable = False
-        if key is not None:
-            if len(_ROOTS) >= 64:
-                _ROOTS.clear()
-            _ROOTS[key] = roots
-    return roots
 
 
 def _safe_inverse(sigma: np.ndarray) -> np.ndarray:
