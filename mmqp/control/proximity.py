@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from ..geometry.distances import _part_distances, _prism_distances
+from ..geometry.distances import _prism_distances, part_distances_into
 from ..params import Params
 from ..robot import Robot
 
@@ -177,15 +177,15 @@ def tick_pairs(
         _NO_EE_FLOOR if ee_floor is None else ee_floor,
         ee_vectors,
     )
-    distance, r_min, r_m, r, closing, deceleration = fields
-    worst_distance, worst_r_min, ee_distance = worst
+    # fields: distance, r_min, r_m, r, closing, deceleration; worst: worst_distance,
+    # worst_r_min, the end effector's distances (indexed: cheaper than unpacking an array)
     pairs = Proximity(
-        distance, vectors[0], vectors[1], robot.part_body_ids, rows, r_min, r_m, r, closing,
-        deceleration, worst_distance, worst_r_min, rows_q,
+        fields[0], vectors[0], vectors[1], robot.part_body_ids, rows, fields[1], fields[2],
+        fields[3], fields[4], fields[5], worst[0], worst[1], rows_q,
     )  # fmt: skip
     if ee is None:
         return (pairs, *_NO_EE_PAIRS)
-    return pairs, ee_distance, ee_vectors[0], ee_vectors[1]
+    return pairs, worst[2], ee_vectors[0], ee_vectors[1]
 
 
 def _constants(robot: Robot, params: Params) -> tuple:
@@ -260,14 +260,7 @@ def ee_pairs(
 
 
 @kernel(
-    numba.types.Tuple(
-        (
-            numba.float64[:, :, :],
-            numba.float64[:, :],
-            numba.float64[:, :],
-            numba.float64[:, :],
-        )
-    )(
+    numba.void(
         array_in(3),
         array_in(2),
         array_in(2),
@@ -285,6 +278,10 @@ def ee_pairs(
         numba.float64,
         numba.float64[:, :, ::1],
         numba.float64[:, :, ::1],
+        numba.float64[:, :, ::1],
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
     ),
 )
 def _pair_rows(
@@ -305,9 +302,14 @@ def _pair_rows(
     v_sup: float,
     rows: np.ndarray,
     rows_q: np.ndarray,
-) -> tuple[np.ndarray, ...]:  # pragma: no cover
-    """Per pair: the normal, r_min, the closing speed and the deceleration; the rows n̂ᵀJ_P S
-    and n̂ᵀJ_P in q̇ written into ``rows`` (n, m, nu) and ``rows_q`` (n, m, nv).
+    normal: np.ndarray,
+    r_min: np.ndarray,
+    closing: np.ndarray,
+    decel: np.ndarray,
+) -> None:  # pragma: no cover
+    """Per pair, written in place: the rows n̂ᵀJ_P S and n̂ᵀJ_P in q̇ into ``rows`` (n, m, nu)
+    and ``rows_q`` (n, m, nv), the normal into ``normal`` (n, m, 3), r_min, the closing speed
+    and the deceleration into ``r_min``, ``closing`` and ``decel`` (n, m).
 
     The last part is the base (its normal given); the others' normals point from the obstacle
     to P (+z where they coincide). J_P as MuJoCo's ``mj_jac`` builds it: column d of a dof
@@ -317,10 +319,6 @@ def _pair_rows(
     """
     n, m = point.shape[0], point.shape[1]
     nv, nu = S.shape[0], S.shape[1]
-    normal = np.empty((n, m, 3))
-    r_min = np.empty((n, m))
-    closing = np.empty((n, m))
-    decel = np.empty((n, m))
     nrm = np.empty(3)
     cr = np.empty(3)
     per_dof = np.empty(nv)
@@ -380,7 +378,6 @@ def _pair_rows(
             r_min[o, j] = r_inf + ratio * (r_sup - r_inf)
             closing[o, j] = feed - rate
             decel[o, j] = dec
-    return normal, r_min, closing, decel
 
 
 @kernel(
@@ -518,22 +515,21 @@ def _proximity(
     ``ee_vectors`` (its normals and radii) too."""
     n = obstacles.shape[0]
     x, y, theta = q[0], q[1], q[2]
-    seg = _part_distances(
-        obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_)
-    )
+    n_seg = segment_sites.shape[0]
+    m = n_seg + 1
+    distance, point = fields[0], vectors[0]  # written in place: the segments', then the base's
+    part_distances_into(
+        obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_),
+        radius[:0], distance[:, :n_seg], point[:, :n_seg], np.empty(n, np.bool_),
+    )  # fmt: skip
     base_distance, base_closest, base_normal = _prism_distances(
         obstacles, outline, x, y, theta, height
     )
-    n_seg = segment_sites.shape[0]
-    m = n_seg + 1
-    distance, point = fields[0], vectors[0]  # written in place
     for o in range(n):
-        for j in range(n_seg):
-            distance[o, j] = seg[0][o, j]
-            point[o, j] = seg[1][o, j]
         distance[o, n_seg] = base_distance[o]
         point[o, n_seg] = base_closest[o]
-    normal, r_min, closing, decel = _pair_rows(
+    r_min = fields[1]  # raised to the floor below
+    _pair_rows(
         point,
         obstacles,
         base_normal,
@@ -551,6 +547,10 @@ def _proximity(
         v_sup,
         rows,
         rows_q,
+        vectors[1],
+        r_min,
+        fields[4],
+        fields[5],
     )
     if floor.shape[0] == n and floor.shape[1] == m:
         for o in range(n):
@@ -560,11 +560,7 @@ def _proximity(
         k = 0
         for j in range(m):
             r = r_min[o, j] * (4.0 / 3.0)
-            fields[1, o, j], fields[3, o, j] = r_min[o, j], r
-            fields[2, o, j] = 0.5 * (r_min[o, j] + r)
-            fields[4, o, j], fields[5, o, j] = closing[o, j], decel[o, j]
-            for i in range(3):
-                vectors[1, o, j, i] = normal[o, j, i]
+            fields[2, o, j], fields[3, o, j] = 0.5 * (r_min[o, j] + r), r
             # the first of the least margins, as np.argmin
             if j > 0 and distance[o, j] - r_min[o, j] < distance[o, k] - r_min[o, k]:
                 k = j
