@@ -702,6 +702,26 @@ def test_the_weighted_inverse_is_exact_to_rounding_with_weights_of_1e5() -> None
         assert np.max(np.abs(result - expected)) <= 1e-13 * np.max(np.abs(expected))
 
 
+def test_the_qr_kernel_takes_w_inverse_root_to_numpys_bits() -> None:
+    """_weighted_dls_pinv_qr forms W^{-1/2} itself (1/sqrt, IEEE: the same floats as numpy's
+    1/np.sqrt(w) scaling J's columns); a J not finite or weights of another size leave it
+    empty, so weighted_dls_pinv goes to the SVD form and raises as numpy's SVD does."""
+    from mmqp.geometry.pinv import _weighted_dls_pinv_qr
+
+    rng = np.random.default_rng(23)
+    for _ in range(50):
+        weights = 10.0 ** rng.uniform(-5, 5, 8)
+        J = rng.normal(size=(6, 8))
+        root = 1.0 / np.sqrt(weights)
+        scaled = _weighted_dls_pinv_qr(J * root[None, :], np.ones(8), 0.0) * root[:, None]
+        np.testing.assert_array_equal(_weighted_dls_pinv_qr(J, weights, 0.0), scaled)
+    J[0, 1] = np.nan
+    assert _weighted_dls_pinv_qr(J, np.ones(8), 1e-6).shape == (0, 6)
+    assert _weighted_dls_pinv_qr(J[:, :7], np.ones(8), 1e-6).shape == (0, 6)
+    with pytest.raises(np.linalg.LinAlgError):
+        weighted_dls_pinv(J, np.ones(8), 1e-3, 1e-3, 0.0)
+
+
 def test_an_undamped_rank_deficient_inverse_is_the_pseudo_inverse() -> None:
     """Undamped (ε = 0) and rank-deficient (a zero row: σ = 0 exactly), the weighted inverse
     is W^{-1/2}(J W^{-1/2})⁺ (the SVD with 1/σ zeroed: the QR form cannot be formed there)."""

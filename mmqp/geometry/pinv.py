@@ -102,11 +102,11 @@ def weighted_dls_pinv(
     # 3e5) it is 7e-16 off the exact inverse where the SVD form below was 7e-11 off. That
     # form, J_W* = W^{-1/2} V Σ(Σ² + λ²)⁻¹ Uᵀ of the SVD J·W^{-1/2} = U Σ Vᵀ, remains for a
     # rank-deficient J undamped (its 1/σ zeroed: the pseudo-inverse).
-    w_inv_sqrt = 1.0 / np.sqrt(weights)
-    if jac.dtype == np.float64 and jac.shape[0] <= jac.shape[1] and all_finite(jac):
-        pinv = _weighted_dls_pinv_qr(jac, w_inv_sqrt, lam_sq)
-        if pinv.size or not jac.size:  # (empty: rank-deficient and undamped, the SVD's case)
+    if jac.dtype == np.float64 and weights.dtype == np.float64 and jac.shape[0] <= jac.shape[1]:
+        pinv = _weighted_dls_pinv_qr(jac, weights, lam_sq)
+        if pinv.size or not jac.size:  # (empty: not finite, or rank-deficient and undamped)
             return pinv
+    w_inv_sqrt = 1.0 / np.sqrt(weights)
     U, sigma, Vt = _svd(jac * w_inv_sqrt[None, :])
     if lam_sq > 0.0:
         gain = sigma / (sigma**2 + lam_sq)
@@ -138,10 +138,12 @@ def _reflect(
 
 @kernel(numba.float64[:, ::1](array_in(2), array_in(1), numba.float64))
 def _weighted_dls_pinv_qr(
-    jac: np.ndarray, w_inv_sqrt: np.ndarray, lam_sq: float
+    jac: np.ndarray, weights: np.ndarray, lam_sq: float
 ) -> np.ndarray:  # pragma: no cover (compiled)
-    r""":func:`weighted_dls_pinv` of a (k, m) ``jac`` (k ≤ m) from one Householder QR, or an
-    empty (0, k) array where it cannot be formed so (undamped and rank-deficient).
+    r""":func:`weighted_dls_pinv` of a (k, m) ``jac`` (k ≤ m) and the (m,) diagonal of W from
+    one Householder QR, or an empty (0, k) array where it cannot be formed so (``weights`` of
+    another size, an entry of ``jac`` not finite, or undamped and rank-deficient: the SVD's
+    cases).
 
     With :math:`A = J W^{-1/2}` and :math:`M = [A^T; \lambda I_k] = QR` ((m + k) × k; Aᵀ
     alone when λ = 0): :math:`M^T M = A A^T + \lambda^2 I = R^T R` and :math:`A^T R^{-1} =
@@ -149,6 +151,15 @@ def _weighted_dls_pinv_qr(
     with the condition number of A, not squared (as the SVD form), in one compiled call
     instead of LAPACK's SVD (agrees with it to ~1e-15 relative)."""
     k, m = jac.shape
+    if weights.shape[0] != m:
+        return np.zeros((0, k))
+    for i in range(k):
+        for j in range(m):
+            if not math.isfinite(jac[i, j]):
+                return np.zeros((0, k))
+    w_inv_sqrt = np.empty(m)
+    for j in range(m):
+        w_inv_sqrt[j] = 1.0 / math.sqrt(weights[j])  # IEEE's sqrt and quotient: numpy's bits
     rows = m + k if lam_sq > 0.0 else m
     M = np.zeros((rows, k))
     for i in range(k):
