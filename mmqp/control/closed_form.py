@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
+from .._jit import array_in, kernel
 from ..geometry.pinv import (
     damping_sq,
     dls_pinv,
@@ -120,13 +122,27 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
 
 def saturate(u: np.ndarray, params: Params) -> tuple[np.ndarray, bool]:
     """The paper's saturation: per-component clipping of v, ω and every q̇_i; and whether it
-    clipped. A u within its limits comes back as a copy without numpy's clip (compared as
-    Python floats: a handful of values)."""
-    limits = params.u_max(u.size - 2)
-    if all(-m <= x <= m for x, m in zip(u.tolist(), limits.tolist(), strict=True)):
-        return u.copy(), False  # NaN fails every comparison: it is clipped as before
-    clipped = np.clip(u, -limits, limits)
-    return clipped, bool(np.any(clipped != u))
+    clipped (:func:`clip_to_limits`)."""
+    clipped, changed, _ = clip_to_limits(u, params.u_max(u.size - 2))
+    return clipped, changed
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[::1], numba.boolean, numba.boolean))(array_in(1), array_in(1))
+)
+def clip_to_limits(
+    u: np.ndarray, limits: np.ndarray
+) -> tuple[np.ndarray, bool, bool]:  # pragma: no cover (compiled)
+    """u (n,) clipped to ±``limits`` (n,) as ``np.clip`` does (NaN kept), whether that changed
+    it (NaN counts as changed) and whether every entry of u is finite, in one compiled call."""
+    out = np.empty(u.shape[0])
+    changed, finite = False, True
+    for i in range(u.shape[0]):
+        x, m = u[i], limits[i]
+        out[i] = m if x > m else (-m if x < -m else x)
+        changed = changed or not out[i] == x
+        finite = finite and math.isfinite(x)
+    return out, changed, finite
 
 
 def closed_form_velocity(q: np.ndarray, sit: Situation, params: Params, n_arm: int) -> np.ndarray:

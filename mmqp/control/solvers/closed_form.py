@@ -7,10 +7,10 @@ from collections.abc import Sequence
 import mink
 import numpy as np
 
-from ...errors import InvalidInputError, all_finite
+from ...errors import InvalidInputError
 from ...params import Params
 from ...robot import Robot
-from ..closed_form import closed_form_velocity, saturate
+from ..closed_form import clip_to_limits, closed_form_velocity
 from ..situation import Situation
 from ..solution import Solution, Status
 
@@ -54,6 +54,7 @@ class ClosedFormSolver:
     ) -> None:
         refuse_extra_terms(self.name, tasks, constraints, limits)
         self.robot, self.params = robot, params
+        self._u_max = params.u_max(robot.n_arm)
 
     def solve(self, q: np.ndarray, sit: Situation) -> Solution:
         """The saturated law, a stop below r_min, or a stop on a non-finite velocity."""
@@ -61,10 +62,10 @@ class ClosedFormSolver:
         if sit.distance < sit.radii.r_min:
             return Solution(np.zeros(nu), Status.STOP, stop_reason(sit))
         raw = closed_form_velocity(q, sit, self.params, self.robot.n_arm)
-        if not all_finite(raw):
+        u, clipped, finite = clip_to_limits(raw, self._u_max)  # the paper's saturation
+        if not finite:
             reason = "closed form produced a non-finite velocity"
             return Solution(np.zeros(nu), Status.FALLBACK_STOP, reason)
-        u, clipped = saturate(raw, self.params)
         if clipped:
             return Solution(u, Status.SATURATED, "clipped to the limits: the paper's saturation")
         return Solution(u, Status.OK)
