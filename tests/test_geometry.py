@@ -713,13 +713,32 @@ def test_the_qr_kernel_takes_w_inverse_root_to_numpys_bits() -> None:
         weights = 10.0 ** rng.uniform(-5, 5, 8)
         J = rng.normal(size=(6, 8))
         root = 1.0 / np.sqrt(weights)
-        scaled = _weighted_dls_pinv_qr(J * root[None, :], np.ones(8), 0.0) * root[:, None]
-        np.testing.assert_array_equal(_weighted_dls_pinv_qr(J, weights, 0.0), scaled)
+        scaled = _weighted_dls_pinv_qr(J * root[None, :], np.ones(8), 0.0, 0.0) * root[:, None]
+        np.testing.assert_array_equal(_weighted_dls_pinv_qr(J, weights, 0.0, 0.0), scaled)
     J[0, 1] = np.nan
-    assert _weighted_dls_pinv_qr(J, np.ones(8), 1e-6).shape == (0, 6)
-    assert _weighted_dls_pinv_qr(J[:, :7], np.ones(8), 1e-6).shape == (0, 6)
+    assert _weighted_dls_pinv_qr(J, np.ones(8), 1e-6, 0.0).shape == (0, 6)
+    assert _weighted_dls_pinv_qr(J[:, :7], np.ones(8), 1e-6, 0.0).shape == (0, 6)
     with pytest.raises(np.linalg.LinAlgError):
         weighted_dls_pinv(J, np.ones(8), 1e-3, 1e-3, 0.0)
+
+
+def test_the_inverse_decides_its_damping_as_damping_sq_to_the_bit() -> None:
+    """weighted_dls_pinv without λ² (decided in its QR call where damping_sq's precheck can,
+    else by damping_sq) gives the same floats as with damping_sq's λ² given: far from a
+    singularity, near one (σ_min on both sides of ε) and exactly at one."""
+    from mmqp.geometry.pinv import damping_sq
+
+    rng = np.random.default_rng(24)
+    for trial in range(300):
+        k = int(rng.integers(1, 7))
+        U, _ = np.linalg.qr(rng.normal(size=(k, k)))
+        V, _ = np.linalg.qr(rng.normal(size=(8, k)))
+        sigma = np.sort(rng.uniform(0.5, 3.0, k))[::-1]
+        sigma[-1] = [0.0, 1e-4, 9.9e-4, 1.01e-3, 0.5][trial % 5]
+        J = (U * sigma) @ V.T
+        weights = 10.0 ** rng.uniform(-3, 3, 8)
+        given = weighted_dls_pinv(J, weights, 1e-3, 1e-2, damping_sq(J, 1e-3, 1e-2))
+        np.testing.assert_array_equal(weighted_dls_pinv(J, weights, 1e-3, 1e-2), given)
 
 
 def test_an_undamped_rank_deficient_inverse_is_the_pseudo_inverse() -> None:

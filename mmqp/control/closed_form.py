@@ -9,7 +9,6 @@ import numpy as np
 
 from .._jit import array_in, kernel
 from ..geometry.pinv import (
-    damping_sq,
     dls_pinv,
     weighted_dls_null_projector,
     weighted_dls_pinv,
@@ -103,8 +102,7 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
     eps, lam = params.epsilon, params.lambda_max
     w = sit.weights
     J = sit.jac_ee
-    lam_sq = damping_sq(J, eps, lam)  # J's λ², computed once
-    J_star = weighted_dls_pinv(J, w, eps, lam, lam_sq)
+    J_star = weighted_dls_pinv(J, w, eps, lam)
     u = J_star @ (sit.xdot_d + params.gains * sit.error)
     if sit.a_e > 0.0:
         J_p_star = weighted_dls_pinv(J[:3], w, eps, lam)
@@ -113,7 +111,7 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
         x0 = sit.repulsion
         J_0p = sit.jac_pr
         if params.avoidance == "null_space":
-            JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam, lam_sq, J_star)
+            JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam, pinv=J_star)
             u += sit.a_h * weighted_dls_pinv(JN, w, eps, lam) @ (x0 - J_0p @ J_star @ sit.xdot_d)
         else:
             u += sit.a_h * weighted_dls_pinv(J_0p, w, eps, lam) @ x0

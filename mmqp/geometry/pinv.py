@@ -94,16 +94,21 @@ def weighted_dls_pinv(
     Returns:
         The (m, k) weighted damped pseudo-inverse.
     """
-    if lam_sq is None:
-        lam_sq = damping_sq(jac, epsilon, lambda_max)
     # Computed from one Householder QR of [(J W^{-1/2})ᵀ; λI] (_weighted_dls_pinv_qr): the same
     # matrix as the normal-equation form, without squaring the condition number (which
     # matters with weights of 1e±5). With W = diag(1e-5, 1e-5, 1e5 …) (cond(J W^{-1/2}) ≈
     # 3e5) it is 7e-16 off the exact inverse where the SVD form below was 7e-11 off. That
     # form, J_W* = W^{-1/2} V Σ(Σ² + λ²)⁻¹ Uᵀ of the SVD J·W^{-1/2} = U Σ Vᵀ, remains for a
     # rank-deficient J undamped (its 1/σ zeroed: the pseudo-inverse).
-    if jac.dtype == np.float64 and weights.dtype == np.float64 and jac.shape[0] <= jac.shape[1]:
-        pinv = _weighted_dls_pinv_qr(jac, weights, lam_sq)
+    qr = jac.dtype == np.float64 and weights.dtype == np.float64 and jac.shape[0] <= jac.shape[1]
+    if qr and lam_sq is None:  # λ² = 0 decided in the same call where damping_sq's precheck can
+        pinv = _weighted_dls_pinv_qr(jac, weights, _UNKNOWN, epsilon * epsilon)
+        if pinv.size or not jac.size:
+            return pinv
+    if lam_sq is None:
+        lam_sq = damping_sq(jac, epsilon, lambda_max)
+    if qr:
+        pinv = _weighted_dls_pinv_qr(jac, weights, lam_sq, 0.0)
         if pinv.size or not jac.size:  # (empty: not finite, or rank-deficient and undamped)
             return pinv
     w_inv_sqrt = 1.0 / np.sqrt(weights)
@@ -115,6 +120,46 @@ def weighted_dls_pinv(
     else:
         gain = _safe_inverse(sigma)
     return (w_inv_sqrt[:, None] * Vt.T) @ (gain[:, None] * U.T)
+
+
+@kernel(numba.boolean(array_in(2), numba.float64))
+def least_singular_sq_above(matrix: np.ndarray, bound: float) -> bool:  # pragma: no cover
+    """Whether σ_min² of a (k, m) matrix is beyond doubt at least ``bound`` (≥ 0): the smaller
+    Gram matrix less (bound + 1e-8·(bound + its trace))·I has a Cholesky factor. That margin
+    is millions of times the rounding of the Gram matrix, of its factor and of
+    :func:`least_singular_sq`'s eigenvalue, so True implies ``least_singular_sq(matrix) ≥
+    bound``; False tells nothing (then compute it). A fraction of least_singular_sq's time
+    (no LAPACK call), for the qp mode's tick, where the arm is rarely near a singularity."""
+    k, m = matrix.shape
+    n = min(k, m)
+    gram = np.empty((n, n))  # its lower triangle, then the factor's
+    trace = 0.0
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            if k <= m:
+                for c in range(m):
+                    acc += matrix[i, c] * matrix[j, c]
+            else:
+                for c in range(k):
+                    acc += matrix[c, i] * matrix[c, j]
+            gram[i, j] = acc
+        trace += gram[i, i]
+    shift = bound + 1e-8 * (bound + trace)
+    for j in range(n):
+        d = gram[j, j] - shift
+        for c in range(j):
+            d -= gram[j, c] * gram[j, c]
+        if not d > 0.0:  # not positive definite (or not finite)
+            return False
+        d = math.sqrt(d)
+        gram[j, j] = d
+        for i in range(j + 1, n):
+            acc = gram[i, j]
+            for c in range(j):
+                acc -= gram[i, c] * gram[j, c]
+            gram[i, j] = acc / d
+    return True
 
 
 @kernel(
@@ -136,14 +181,20 @@ def _reflect(
             X[r, j] -= dot * V[r, c]
 
 
-@kernel(numba.float64[:, ::1](array_in(2), array_in(1), numba.float64))
+#: λ² not known yet for :func:`_weighted_dls_pinv_qr`.
+_UNKNOWN = -1.0
+
+
+@kernel(numba.float64[:, ::1](array_in(2), array_in(1), numba.float64, numba.float64))
 def _weighted_dls_pinv_qr(
-    jac: np.ndarray, weights: np.ndarray, lam_sq: float
+    jac: np.ndarray, weights: np.ndarray, lam_sq: float, bound: float
 ) -> np.ndarray:  # pragma: no cover (compiled)
     r""":func:`weighted_dls_pinv` of a (k, m) ``jac`` (k ≤ m) and the (m,) diagonal of W from
     one Householder QR, or an empty (0, k) array where it cannot be formed so (``weights`` of
     another size, an entry of ``jac`` not finite, or undamped and rank-deficient: the SVD's
-    cases).
+    cases). ``lam_sq`` :data:`_UNKNOWN`: λ² = 0 where :func:`least_singular_sq_above` of
+    ``jac`` and ``bound`` (ε²) holds (:func:`damping_sq`'s precheck), else empty (then
+    compute λ²).
 
     With :math:`A = J W^{-1/2}` and :math:`M = [A^T; \lambda I_k] = QR` ((m + k) × k; Aᵀ
     alone when λ = 0): :math:`M^T M = A A^T + \lambda^2 I = R^T R` and :math:`A^T R^{-1} =
@@ -157,6 +208,10 @@ def _weighted_dls_pinv_qr(
         for j in range(m):
             if not math.isfinite(jac[i, j]):
                 return np.zeros((0, k))
+    if lam_sq == _UNKNOWN:
+        if not least_singular_sq_above(jac, bound):
+            return np.zeros((0, k))
+        lam_sq = 0.0
     w_inv_sqrt = np.empty(m)
     for j in range(m):
         w_inv_sqrt[j] = 1.0 / math.sqrt(weights[j])  # IEEE's sqrt and quotient: numpy's bits
@@ -233,46 +288,6 @@ def least_singular_sq(matrix: np.ndarray) -> float:  # pragma: no cover (compile
     a = np.ascontiguousarray(matrix)
     gram = a @ a.T if a.shape[0] <= a.shape[1] else a.T @ a
     return max(np.linalg.eigvalsh(gram)[0], 0.0)
-
-
-@kernel(numba.boolean(array_in(2), numba.float64))
-def least_singular_sq_above(matrix: np.ndarray, bound: float) -> bool:  # pragma: no cover
-    """Whether σ_min² of a (k, m) matrix is beyond doubt at least ``bound`` (≥ 0): the smaller
-    Gram matrix less (bound + 1e-8·(bound + its trace))·I has a Cholesky factor. That margin
-    is millions of times the rounding of the Gram matrix, of its factor and of
-    :func:`least_singular_sq`'s eigenvalue, so True implies ``least_singular_sq(matrix) ≥
-    bound``; False tells nothing (then compute it). A fraction of least_singular_sq's time
-    (no LAPACK call), for the qp mode's tick, where the arm is rarely near a singularity."""
-    k, m = matrix.shape
-    n = min(k, m)
-    gram = np.empty((n, n))  # its lower triangle, then the factor's
-    trace = 0.0
-    for i in range(n):
-        for j in range(i + 1):
-            acc = 0.0
-            if k <= m:
-                for c in range(m):
-                    acc += matrix[i, c] * matrix[j, c]
-            else:
-                for c in range(k):
-                    acc += matrix[c, i] * matrix[c, j]
-            gram[i, j] = acc
-        trace += gram[i, i]
-    shift = bound + 1e-8 * (bound + trace)
-    for j in range(n):
-        d = gram[j, j] - shift
-        for c in range(j):
-            d -= gram[j, c] * gram[j, c]
-        if not d > 0.0:  # not positive definite (or not finite)
-            return False
-        d = math.sqrt(d)
-        gram[j, j] = d
-        for i in range(j + 1, n):
-            acc = gram[i, j]
-            for c in range(j):
-                acc -= gram[i, c] * gram[j, c]
-            gram[i, j] = acc / d
-    return True
 
 
 def weighted_dls_null_projector(
