@@ -365,38 +365,27 @@ def _distances(
     radius: np.ndarray | None,
     critical: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[PartDistances, float, int]:
-    """:func:`obstacle_distances`, written by one compiled call into arrays made here (an
-    array a kernel returns costs more). Given ``critical`` = ``(velocities, ee_distance,
-    d_hat)``: to the spheres' surfaces (:func:`~mmqp.geometry.spheres.with_radius` of them),
-    with the critical pair's unit vector d̂ written into ``d_hat`` (3,), and the speed [m/s]
-    of the nearest obstacle and the index of the least ``ee_distance`` (0.0 and 0 without)."""
-    n, n_seg = len(obstacles), len(robot.segment_sites)
-    outline = robot.outline_edges(params.pointed, params.alpha_mp)
-    size = n * (n_seg + len(outline))  # the most the footprint's columns can make
-    distance, closest, inside = np.empty(size), np.empty(3 * size), np.empty(n, np.bool_)
+    """:func:`obstacle_distances` in one compiled call. Given ``critical`` = ``(velocities,
+    ee_distance, d_hat)``: to the spheres' surfaces (:func:`~mmqp.geometry.spheres.with_radius`
+    of them), with the critical pair's unit vector d̂ written into ``d_hat`` (3,), and the
+    speed [m/s] of the nearest obstacle and the index of the least ``ee_distance`` (0.0 and 0
+    without)."""
     velocities, ee_distance, d_hat = _NO_CRITICAL if critical is None else critical
-    m, nearest, nearest_distance, speed, k = _obstacle_distances(
+    distance, closest, inside, nearest, nearest_distance, speed, k = _obstacle_distances(
         obstacles,
         _NO_RADIUS if radius is None else radius,
         robot.site_positions_view(q),
         robot.segment_sites,
-        outline,
+        robot.outline_edges(params.pointed, params.alpha_mp),
         q,
         robot.base.height,
         zone == 1,
         velocities,
         ee_distance,
-        distance,
-        closest,
-        inside,
         d_hat,
     )
-    if m * n != size:
-        distance, closest = distance[: m * n], closest[: 3 * m * n]
-    distances = PartDistances(
-        distance.reshape(n, m), closest.reshape(n, m, 3), inside, n_seg, nearest, nearest_distance
-    )
-    return distances, speed, k
+    n_seg = len(robot.segment_sites)
+    return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance), speed, k
 
 
 #: No critical pair for :func:`_distances`: velocities, ee_distance and d_hat, all empty.
@@ -404,7 +393,17 @@ _NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros(0))
 
 
 @kernel(
-    numba.types.Tuple((numba.int64, numba.int64, numba.float64, numba.float64, numba.int64))(
+    numba.types.Tuple(
+        (
+            numba.float64[:, ::1],
+            numba.float64[:, :, ::1],
+            numba.boolean[::1],
+            numba.int64,
+            numba.float64,
+            numba.float64,
+            numba.int64,
+        )
+    )(
         array_in(2),
         array_in(1),
         array_in(2),
@@ -415,9 +414,6 @@ _NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros(0))
         numba.boolean,
         array_in(2),
         array_in(1),
-        numba.float64[::1],
-        numba.float64[::1],
-        numba.boolean[::1],
         numba.float64[::1],
     ),
 )
@@ -432,23 +428,19 @@ def _obstacle_distances(
     zone1: bool,
     velocities: np.ndarray,
     ee_distance: np.ndarray,
-    distance: np.ndarray,
-    closest: np.ndarray,
-    inside: np.ndarray,
     d_hat: np.ndarray,
-) -> tuple[int, int, float, float, int]:  # pragma: no cover (compiled)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float, float, int]:  # pragma: no cover
     """:func:`_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty: points)
-    and :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``,
-    written into ``distance`` and ``closest`` (flat, room for every column) and ``inside``;
-    returns the columns m, ``nearest`` and ``nearest_distance``, then the speed and the index
-    below. With ``d_hat`` (3,) (not empty): to the surfaces, :func:`unit` (P_r − P_o) of the
-    nearest pair written into it, the speed |v| of its obstacle (``velocities`` (n, 3)) and
-    the index of the least of ``ee_distance`` (n ≥ 1,) (the first on a tie, as
-    ``np.argmin``)."""
+    and :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``:
+    ``distance`` (n, m), ``closest`` (n, m, 3), ``inside`` (n,), ``nearest`` and
+    ``nearest_distance``, then the speed and the index below. With ``d_hat`` (3,) (not
+    empty): to the surfaces, :func:`unit` (P_r − P_o) of the nearest pair written into it,
+    the speed |v| of its obstacle (``velocities`` (n, 3)) and the index of the least of
+    ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``)."""
     sees = _footprint_sees(obstacles, radius, height, zone1)
     edges = outline if sees.any() else outline[:0]  # no footprint columns at all
     n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
-    distance, closest = distance[: n * m].reshape((n, m)), closest[: 3 * n * m].reshape((n, m, 3))
+    distance, closest, inside = np.empty((n, m)), np.empty((n, m, 3)), np.empty(n, np.bool_)
     critical = d_hat.shape[0] == 3
     nearest, best = part_distances_into(
         obstacles,
@@ -465,7 +457,7 @@ def _obstacle_distances(
         inside,
     )
     if not critical or nearest < 0:
-        return m, nearest, best, 0.0, 0
+        return distance, closest, inside, nearest, best, 0.0, 0
     o, j = nearest // m, nearest % m
     gx, gy = closest[o, j, 0] - obstacles[o, 0], closest[o, j, 1] - obstacles[o, 1]
     gz = closest[o, j, 2] - obstacles[o, 2]
@@ -479,7 +471,7 @@ def _obstacle_distances(
         if ee_distance[i] < ee_distance[k]:
             k = i
     vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
-    return m, nearest, best, math.sqrt(vx * vx + vy * vy + vz * vz), k
+    return distance, closest, inside, nearest, best, math.sqrt(vx * vx + vy * vy + vz * vz), k
 
 
 def nearest_obstacle(
