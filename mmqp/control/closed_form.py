@@ -104,17 +104,19 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
     J = sit.jac_ee
     J_star = weighted_dls_pinv(J, w, eps, lam)
     u = J_star @ (sit.xdot_d + params.gains * sit.error)
-    if sit.a_e > 0.0:
+    critical = sit.critical
+    if critical.a_e > 0.0:
         J_p_star = weighted_dls_pinv(J[:3], w, eps, lam)
         u += J_p_star @ sit.ee_repulsion
-    if sit.a_h > 0.0:  # a_h > 0 implies d < r, hence a_v > 0
+    a_h = critical.a_h
+    if a_h > 0.0:  # a_h > 0 implies d < r, hence a_v > 0
         x0 = sit.repulsion
         J_0p = sit.jac_pr
         if params.avoidance == "null_space":
             JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam, pinv=J_star)
-            u += sit.a_h * weighted_dls_pinv(JN, w, eps, lam) @ (x0 - J_0p @ J_star @ sit.xdot_d)
+            u += a_h * weighted_dls_pinv(JN, w, eps, lam) @ (x0 - J_0p @ J_star @ sit.xdot_d)
         else:
-            u += sit.a_h * weighted_dls_pinv(J_0p, w, eps, lam) @ x0
+            u += a_h * weighted_dls_pinv(J_0p, w, eps, lam) @ x0
     return u
 
 

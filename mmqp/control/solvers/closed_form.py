@@ -59,7 +59,8 @@ class ClosedFormSolver:
     def solve(self, q: np.ndarray, sit: Situation) -> Solution:
         """The saturated law, a stop below r_min, or a stop on a non-finite velocity."""
         nu = self.robot.nu
-        if sit.distance < sit.radii.r_min:
+        critical = sit.critical
+        if critical.distance < critical.radii.r_min:
             return Solution(np.zeros(nu), Status.STOP, stop_reason(sit))
         raw = closed_form_velocity(q, sit, self.params, self.robot.n_arm)
         u, clipped, finite = clip_to_limits(raw, self._u_max)  # the paper's saturation
