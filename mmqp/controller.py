@@ -440,9 +440,10 @@ class Controller:
             u = clipped
         v, omega = u[:2].tolist()
         wheels = self.robot.wheel_speeds(v, omega)
-        left, right = wheels.tolist()
-        if self._wheel_checked and not max(abs(left), abs(right)) <= self._wheel_limit_tol:
-            return self._stop(solution, sit)
+        if self._wheel_checked:
+            left, right = wheels.tolist()
+            if not max(abs(left), abs(right)) <= self._wheel_limit_tol:
+                return self._stop(solution, sit)
         return Command(
             u=u,
             v=v,
