@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numba
 import numpy as np
@@ -22,7 +23,7 @@ from .situation import Situation
 LEVER_MIN = 0.05
 
 
-def rotation_lever(p_r_base: np.ndarray, d_hat_base: np.ndarray) -> float:
+def rotation_lever(p_r_base: Sequence[float], d_hat_base: Sequence[float]) -> float:
     r"""Denominator of Eq. (9), generalised to any footprint edge: :math:`p_x\hat d_y - p_y\hat d_x`.
 
     For P_r inside a pointed edge, :math:`\hat d` is the inward edge normal and this equals the
@@ -37,40 +38,42 @@ def rotation_lever(p_r_base: np.ndarray, d_hat_base: np.ndarray) -> float:
 
 def to_base_frame(
     q: np.ndarray, p_world: np.ndarray, d_world: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Planar P_r − P_mp and d̂ (renormalised) in the base frame of pose q[:3]."""
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Planar P_r − P_mp [m] and d̂ (renormalised) in the base frame of pose q[:3], as plain
+    floats (two planar vectors)."""
     (x, y, theta), (p_x, p_y), (d_x, d_y) = (
         q[:3].tolist(),
         p_world[:2].tolist(),
         d_world[:2].tolist(),
     )
-    c, s = math.cos(theta), math.sin(theta)  # plain floats: two planar vectors
-    p = np.array([c * (p_x - x) + s * (p_y - y), -s * (p_x - x) + c * (p_y - y)])
+    c, s = math.cos(theta), math.sin(theta)
+    p = (c * (p_x - x) + s * (p_y - y), -s * (p_x - x) + c * (p_y - y))
     e_x, e_y = c * d_x + s * d_y, -s * d_x + c * d_y
-    d = np.array([e_x, e_y])
     norm = math.hypot(e_x, e_y)
-    return p, (d / norm if norm > 1e-12 else d)
+    return p, ((e_x / norm, e_y / norm) if norm > 1e-12 else (e_x, e_y))
 
 
-def base_point_jacobian(theta: float, p_base: np.ndarray) -> np.ndarray:
+def base_point_jacobian(theta: float, p_base: Sequence[float]) -> np.ndarray:
     """Eq. (6): the 2×2 J₀ mapping [v, ω] to the planar velocity of a base point p (base frame)."""
     c, s = np.cos(theta), np.sin(theta)
     p_x, p_y = p_base
     return np.array([[c, -p_y * c - p_x * s], [s, p_x * c - p_y * s]])
 
 
-def base_repulsion(q: np.ndarray, sit: Situation, params: Params) -> np.ndarray:
-    """The repulsive [v, ω] of zone 1: Eq. (9) (rotation only, default) or Eq. (7).
+def base_repulsion(q: np.ndarray, sit: Situation, params: Params) -> tuple[float, float]:
+    """The repulsive (v, ω) of zone 1 in [m/s, rad/s]: Eq. (9) (rotation only, default) or
+    Eq. (7).
 
     Eq. (7) is ``J₀⁻¹·ẋ₀`` with J₀ of Eq. (6), inverted with the damped inverse of Eq. (12)
     (J₀ is singular for a point on the wheel axis).
     """
     p, d = to_base_frame(q, sit.p_r, sit.d_hat)
     if params.base_avoidance == "rotation":
-        return np.array([0.0, sit.a_v * params.v_rep / rotation_lever(p, d)])
+        return 0.0, sit.a_v * params.v_rep / rotation_lever(p, d)
     J0 = base_point_jacobian(float(q[2]), p)
     x0 = sit.a_v * params.v_rep * sit.d_hat[:2] / max(float(np.linalg.norm(sit.d_hat[:2])), 1e-12)
-    return dls_pinv(J0, params.epsilon, params.lambda_max) @ x0
+    dv, domega = (dls_pinv(J0, params.epsilon, params.lambda_max) @ x0).tolist()
+    return dv, domega
 
 
 def zone1_velocity(
