@@ -163,15 +163,49 @@ def test_pairs_left_unmeasured_could_not_have_come_within_the_cutoff(robot):
         q[3:] += rng.normal(0.0, 0.02, robot.n_arm)  # up to a few degrees a tick
         q[2] += 0.01
         robot.update(q)
-        before = skipping._far_d.copy()
+        before = skipping._seen_d.copy()
         a = skipping.compute_qp_inequalities(robot.configuration, 0.002)
         b = every.compute_qp_inequalities(robot.configuration, 0.002)
-        skipped += int(np.sum((before > 0) & (skipping._far_d == before)))
+        skipped += int(np.sum((before >= CUTOFF) & (skipping._seen_d == before)))
         assert (a.G is None) == (b.G is None)
         if a.G is not None:
             np.testing.assert_array_equal(a.G, b.G)
             np.testing.assert_array_equal(a.h, b.h)
     assert skipped > 0  # the skip did happen
+
+
+@pytest.mark.parametrize("r", [0.1, 0.25])
+def test_pairs_left_unmeasured_could_not_have_got_a_row(robot, r):
+    """A pair whose last distance and levers leave no command within one tick's acceleration
+    a way to its bound is not measured: along random arm motions and previous commands, slow
+    and fast, the rows equal those of measuring every pair every tick."""
+    skipping = _limit(robot, r=r, reachable_only=True)
+    every = _limit(robot, r=r, reachable_only=True)
+    every._skip = False
+    u_max = mmqp.Params().u_max(robot.n_arm)
+    rng = np.random.default_rng(11)
+    q = _folded(robot)
+    skipped = rows = 0
+    for tick in range(600):
+        q = q.copy()
+        q[3:] += rng.normal(0.0, 0.01, robot.n_arm)
+        q[2] += 0.01
+        robot.update(q)
+        scale = (0.02, 0.3, 1.0)[tick // 200]  # slow, then faster previous commands
+        u_prev = rng.uniform(-scale, scale, robot.nu) * u_max
+        for limit in (skipping, every):
+            limit.set_previous(u_prev)
+        before = skipping._seen_d.copy()
+        a = skipping.compute_qp_inequalities(robot.configuration, 0.002)
+        b = every.compute_qp_inequalities(robot.configuration, 0.002)
+        near = every._seen_d < CUTOFF  # (every pair near enough to measure is measured)
+        skipped += int(np.sum(near & (skipping._seen_d == before)))
+        assert (a.G is None) == (b.G is None)
+        if a.G is not None:
+            rows += a.G.shape[0]
+            np.testing.assert_array_equal(a.G, b.G)
+            np.testing.assert_array_equal(a.h, b.h)
+    assert skipped > 0 and rows > 0  # both happened
 
 
 @pytest.mark.parametrize("copy_of", ["deepcopy", "pickle"])

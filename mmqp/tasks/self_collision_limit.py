@@ -39,6 +39,17 @@ CUTOFF = 0.5
 #: Distance [m] up to which a pair beyond :data:`CUTOFF` is measured, so that it can be left
 #: unmeasured while its geoms cannot have moved within CUTOFF of each other.
 FAR = 1.5
+#: Least deceleration [m/s²] the braking term plans with, whatever the pair's reach.
+LEAST_DECELERATION = 0.1
+#: Closing speed [m/s] by which a command must stay short of a pair's bound for the pair to
+#: get no row (a bound met to within it counts as reachable).
+REACH_TOLERANCE = 1e-9
+#: Added to each bound of a row's entry in u [m/s per unit of u]: a dof that moves both geoms
+#: of a pair has a lever of 0, its entry of the row 0 only up to rounding.
+ROW_ROUNDING = 1e-9
+#: Error [m] of a distance MuJoCo measures (its convex solver's tolerance, with room): a
+#: bound from a measured distance is lowered by it.
+DISTANCE_TOLERANCE = 1e-5
 #: The inactive constraint (an immutable pair of Nones, one for every call).
 _INACTIVE = mink.Constraint()
 
@@ -59,9 +70,12 @@ class SelfCollisionLimit(mink.Limit):
     (:meth:`set_previous`) can reach, measured up to :data:`CUTOFF` (the bound is continuous
     in the distance: no row appears at r with a bound below the pair's closing speed). The braking term plans with ``share`` of the largest deceleration of the
     pair's distance that the acceleration limits allow, :math:`a = share\,\sum_i
-    |(\hat n^T (J_{P_1} - J_{P_2}) S)_i|\,\dot u_{max,i}` (at least 0.1 m/s²), with S the map
-    u → q̇ of the mobile base (q = [x, y, θ, arm]). The right-hand side is a velocity bound
-    times dt (the dt scaling mink's own ``CollisionAvoidanceLimit`` lacks).
+    |(\hat n^T (J_{P_1} - J_{P_2}) S)_i|\,\dot u_{max,i}` (at least
+    :data:`LEAST_DECELERATION`), with S the map u → q̇ of the mobile base (q = [x, y, θ, arm]).
+    The right-hand side is a velocity bound times dt (the dt scaling mink's own
+    ``CollisionAvoidanceLimit`` lacks). A pair is measured again only where its last distance
+    and the :attr:`levers` leave it possible that it is within CUTOFF or
+    (``reachable_only``) that a command gets to its bound (:func:`_near_pairs`).
 
     Args:
         model: The robot's MuJoCo model.
@@ -136,12 +150,18 @@ class SelfCollisionLimit(mink.Limit):
         self._skip = model.nq == model.nv  # hinges and slides: q and Δq share their indices
         #: (nv, n_pairs) per-dof bound of each pair's distance change [m/rad, m/m] (:meth:`_levers`).
         self.levers = self._levers(model, ids)
-        self._far_d = np.zeros(len(ids))  # the last distance measured beyond CUTOFF [m] (0: none)
-        self._far_q = np.zeros((len(ids), model.nv))
+        # Each pair's last distance measured [m] (-inf: none yet) and q there.
+        self._seen_d = np.full(len(ids), -np.inf)
+        self._seen_q = np.zeros((len(ids), model.nv))
         self.u_dot_max = np.asarray(u_dot_max, dtype=float)
         self._map = np.zeros((model.nv, self.u_dot_max.size))
         self._map[2, 1] = 1.0
         self._map[3:, 2:] = np.eye(model.nv - 3)
+        # (n_pairs, nu) bounds of |row·S| per unit of u at any heading (|cos θ|, |sin θ| ≤ 1).
+        bound_map = np.abs(self._map)
+        bound_map[:2, 0] = 1.0
+        self._levers_u = self.levers.T @ bound_map + ROW_ROUNDING
+        self._levers_q = self.levers.T.copy()  # (n_pairs, nv), each pair's levers in a row
         self._points = np.zeros((len(ids), 6))  # each measured pair's witness points [m]
         self._distance = np.zeros(len(ids))  # and its distance [m]
         self._near = np.zeros(len(ids), dtype=np.int64)  # the pairs to measure, then unused
@@ -210,11 +230,20 @@ class SelfCollisionLimit(mink.Limit):
             self._geoms,
             self._reach,
             qpos,
-            self._far_q,
-            self._far_d,
+            self._seen_q,
+            self._seen_d,
             self._moving,
             self._lever,
+            self._levers_q,
+            self._levers_u,
+            self.previous,
+            self.u_dot_max,
+            self.r_min,
+            self.r,
+            self.xi,
+            float(dt),
             self._skip,
+            self.reachable_only,
             self._near,
         )
         if n_near == 0:
@@ -230,8 +259,8 @@ class SelfCollisionLimit(mink.Limit):
             n_near,
             self._points,
             distance,
-            self._far_d,
-            self._far_q,
+            self._seen_d,
+            self._seen_q,
             qpos,
             self._dofs,
             self._geoms,
@@ -288,6 +317,15 @@ def self_collision_limits(
         array_in(1),
         array_in(2, numba.boolean),
         numba.float64,
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.boolean,
         numba.boolean,
         numba.int64[::1],
     )
@@ -297,20 +335,41 @@ def _near_pairs(
     geoms: np.ndarray,
     reach: np.ndarray,
     qpos: np.ndarray,
-    far_q: np.ndarray,
-    far_d: np.ndarray,
+    seen_q: np.ndarray,
+    seen_d: np.ndarray,
     moving: np.ndarray,
     lever: float,
+    levers_q: np.ndarray,
+    levers_u: np.ndarray,
+    previous: np.ndarray,
+    u_dot_max: np.ndarray,
+    r_min: float,
+    r: float,
+    xi: float,
+    dt: float,
     skip: bool,
+    reachable_only: bool,
     out: np.ndarray,
 ) -> int:  # pragma: no cover (compiled)
     """How many pairs to measure, written first into ``out`` (pairs,): those whose geoms
     (``geoms`` (pairs, 4), the first two columns) have bounding spheres within
-    :data:`CUTOFF` of each other and, with ``skip``, not measured farther than CUTOFF
-    so recently that the dofs moving one of their geoms (``moving`` (k, nv)) cannot have
-    brought them within it (``lever`` [m/rad] times the dofs' motion since ``far_q``, from
-    the distance ``far_d``; 0: not measured far)."""
-    k_pairs = geoms.shape[0]
+    :data:`CUTOFF` of each other, but for, with ``skip``, a pair whose last measured
+    distance ``seen_d`` (at ``seen_q``; −inf: none) leaves no doubt that
+
+    - it is still beyond CUTOFF (measured beyond it: ``lever`` [m/rad] times the motion of
+      the dofs moving one of its geoms, ``moving`` (pairs, nv), cannot have brought it
+      within), or
+    - with ``reachable_only``, it gets no row: its distance is at least d_lo = ``seen_d`` −
+      ``levers_q`` (pairs, nv)·|q − ``seen_q``| − :data:`DISTANCE_TOLERANCE` > r_min, and
+      its closing speed within one tick's acceleration of ``previous``, at most
+      Σ_i L_i·(|``previous``_i| + ``u_dot_max``_i·dt) with L = ``levers_u`` (pairs, nu)
+      (the bounds of |row·S|), stays :data:`REACH_TOLERANCE` below the
+      least bound d_lo allows, min(ξ·gap/(r − r_min), √(2·:data:`LEAST_DECELERATION`·gap))
+      with gap = d_lo − r_min (the bound grows with the distance and the deceleration).
+
+    The bounds on the distance hold only where the pair's bounding spheres are finite
+    (``reach`` [m])."""
+    k_pairs, nv, nu = geoms.shape[0], qpos.size, previous.size
     n = 0
     for k in range(k_pairs):
         a, b = geoms[k, 0], geoms[k, 1]
@@ -320,13 +379,25 @@ def _near_pairs(
         limit = reach[k] + CUTOFF
         if not dx * dx + dy * dy + dz * dz < limit * limit:
             continue
-        if skip and far_d[k] > 0.0:
+        if skip and seen_d[k] >= CUTOFF:
             moved = 0.0
-            for d in range(qpos.size):
+            for d in range(nv):
                 if moving[k, d]:
-                    moved += abs(qpos[d] - far_q[k, d])
-            if not far_d[k] - lever * moved < CUTOFF:
+                    moved += abs(qpos[d] - seen_q[k, d])
+            if not seen_d[k] - lever * moved < CUTOFF:
                 continue
+        if skip and reachable_only and seen_d[k] > -math.inf and reach[k] < math.inf:
+            low = seen_d[k] - DISTANCE_TOLERANCE
+            for d in range(nv):
+                low -= levers_q[k, d] * abs(qpos[d] - seen_q[k, d])
+            gap = low - r_min
+            if gap > 0.0:
+                fastest = 0.0
+                for i in range(nu):
+                    fastest += levers_u[k, i] * (abs(previous[i]) + u_dot_max[i] * dt)
+                least = min(xi * gap / (r - r_min), math.sqrt(2.0 * LEAST_DECELERATION * gap))
+                if fastest < least - REACH_TOLERANCE:
+                    continue
         out[n] = k
         n += 1
     return n
@@ -365,8 +436,8 @@ def _self_rows(
     n_near: int,
     fromto: np.ndarray,
     distance: np.ndarray,
-    far_d: np.ndarray,
-    far_q: np.ndarray,
+    seen_d: np.ndarray,
+    seen_q: np.ndarray,
     qpos: np.ndarray,
     dofs: np.ndarray,
     geoms: np.ndarray,
@@ -389,8 +460,8 @@ def _self_rows(
     """G rows −n̂ᵀ(J_P1 − J_P2) and h = dt·bound of the first ``n_near`` pairs of ``near``
     measured within :data:`CUTOFF` that get a row, written into the first rows of ``G``
     (pairs, nv) and ``h`` (pairs,) (their number returned), with witness points ``fromto``
-    (pairs, 6) at surface distances ``distance`` (pairs,); a pair measured farther is recorded
-    in ``far_d`` and ``far_q`` (at ``qpos``) instead, the others' ``far_d`` cleared. J at a
+    (pairs, 6) at surface distances ``distance`` (pairs,), each recorded in ``seen_d`` and
+    ``seen_q`` (at ``qpos``) for :func:`_near_pairs`. J at a
     point from MuJoCo's ``cdof`` as ``mj_jac`` builds it (``dofs`` (pairs, 2, nv) the dofs
     moving each geom, ``geoms`` (pairs, 4) the geoms and then their trees' root bodies, whose
     ``subtree_com`` the rows are taken about); S the base's map u → q̇, its heading entries
@@ -402,11 +473,10 @@ def _self_rows(
     n = 0
     for k in range(k_pairs):
         pair = near[k]
+        seen_d[pair] = distance[pair]
+        seen_q[pair] = qpos
         if not distance[pair] < CUTOFF:
-            far_d[pair] = distance[pair]
-            far_q[pair] = qpos
             continue
-        far_d[pair] = 0.0
         gx, gy, gz = (
             fromto[pair, 0] - fromto[pair, 3],
             fromto[pair, 1] - fromto[pair, 4],
@@ -445,8 +515,8 @@ def _self_rows(
         gap = distance[pair] - r_min
         bound = xi * gap / (r - r_min)
         if gap > 0.0:
-            bound = min(bound, math.sqrt(2.0 * max(share * reach, 0.1) * gap))
-        if reachable_only and -rate + reach * dt < bound - 1e-9:
+            bound = min(bound, math.sqrt(2.0 * max(share * reach, LEAST_DECELERATION) * gap))
+        if reachable_only and -rate + reach * dt < bound - REACH_TOLERANCE:
             continue
         for d in range(nv):
             G[n, d] = -row[d]
