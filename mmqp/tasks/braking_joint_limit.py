@@ -10,11 +10,12 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from .._buffers import ReadOnlyViews, read_only
 from .._jit import array_in, kernel
 from .joint_room_limit import JointRoomLimit
 
 
-class BrakingJointLimit(JointRoomLimit):
+class BrakingJointLimit(ReadOnlyViews, JointRoomLimit):
     r"""Joint-position limits a joint can still brake for: :class:`JointRoomLimit` and
 
     .. math::
@@ -32,6 +33,9 @@ class BrakingJointLimit(JointRoomLimit):
         gain: As :class:`JointRoomLimit`.
     """
 
+    #: Read-only views and the buffers they show (:class:`~mmqp._buffers.ReadOnlyViews`).
+    VIEWS = (("_h", "_h_buffer"),)
+
     def __init__(
         self, model: mujoco.MjModel, deceleration: npt.ArrayLike, gain: float = 0.95
     ) -> None:
@@ -44,14 +48,18 @@ class BrakingJointLimit(JointRoomLimit):
         self.deceleration = decel[self.indices] if self.projection_matrix is not None else decel
         if self.projection_matrix is not None:  # the limited joints' bounds, as the rows take them
             self._upper, self._lower = self.upper[self.indices], self.lower[self.indices]
+            self._h_buffer = np.empty(2 * self.indices.size)  # h, written in place
+            self._h = read_only(self._h_buffer)
+        #: The constraint of G and that view, made once (h is rewritten in place).
+        self._constraint: mink.Constraint | None = None
 
     def compute_qp_inequalities(
         self, configuration: mink.Configuration, dt: float
     ) -> mink.Constraint:
-        """The room, each bound also capped at dt·√(2·a·room)."""
+        """The room, each bound also capped at dt·√(2·a·room) (without an offset: read-only
+        arrays, h rewritten by the next call; the same constraint object every call)."""
         if self.projection_matrix is not None and not self._spent:
             q = configuration.data.qpos[self._rows]
-            h = np.empty(2 * q.size)  # (cheaper than an array a kernel returns)
             _capped_room(
                 q,
                 self._g_upper,
@@ -61,9 +69,12 @@ class BrakingJointLimit(JointRoomLimit):
                 self.gain,
                 self.deceleration,
                 float(dt),
-                h,
+                self._h_buffer,
             )
-            return mink.Constraint(self._G, h)
+            constraint = self._constraint
+            if constraint is None or constraint.h is not self._h:  # (a copy makes new views)
+                constraint = self._constraint = mink.Constraint(self._G, self._h)
+            return constraint
         constraint = super().compute_qp_inequalities(configuration, dt)
         if constraint.h is None:
             return constraint
