@@ -21,6 +21,8 @@ class MetricTask(mink.DampingTask):
 
     def __init__(self, model: mujoco.MjModel) -> None:
         super().__init__(model, np.ones(model.nv))
+        # Its error is zero: any gain gives the same rows (mink's 0), 1 spares a product a tick.
+        self.gain = 1.0
         self.weights_u = np.ones(model.nv - 1)
         self._zeros = np.zeros(model.nv)
         self._identity = np.eye(model.nv)
