@@ -1001,11 +1001,16 @@ def test_the_base_brakes_alone_for_what_it_adds_to_an_arm_parts_approach() -> No
     u_prev = np.zeros(ROBOT.nu)
     u_prev[:2] = 0.5, -1.5  # both drive the forearm towards the obstacle
 
+    # A box of `window` of acceleration about u: no velocity limit or jerk limit within it.
+    wide = AccelerationLimit(ROBOT.n_arm, 1e9, 1e9, 1e9, 1.0, 1.0, 1e9, u_dot_max)
+
     def forearm_pairs(obstacle, u, window):
         controller.reset(u)
         _, sit, _, _ = controller._observe(q, 0.0, obstacle[None], np.zeros((1, 3)))
-        box = (u - u_dot_max * window, u + u_dot_max * window)
-        pairs = base_braking_pairs(sit, n_seg, share, u_dot_max, box)
+        wide.set_previous(u)
+        box = wide.bounds(window)
+        np.testing.assert_array_equal(box, (u - u_dot_max * window, u + u_dot_max * window))
+        pairs = base_braking_pairs(sit, n_seg, share, wide, window)
         return sit.proximity, box, [p for p in pairs if p.part == 4]
 
     columns = {0: [0, 1], 1: [2]}  # the base's columns in q of v and ω

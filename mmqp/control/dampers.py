@@ -13,6 +13,7 @@ import numpy as np
 from .._jit import array_in, kernel
 from ..params import Params
 from ..robot import Robot
+from ..tasks.acceleration_limit import AccelerationLimit, acceleration_box
 from ..tasks.damper_limit import DamperPair
 from .proximity import Proximity
 from .situation import Situation, smooth_step
@@ -729,8 +730,8 @@ def base_braking_pairs(
     sit: Situation,
     n_segments: int,
     share: float,
-    u_dot_max: np.ndarray,
-    box: tuple[np.ndarray, np.ndarray],
+    motion: AccelerationLimit,
+    dt: float,
 ) -> list[DamperPair]:
     """Base braking dampers: the base alone can stop what it adds to an arm part's approach.
 
@@ -749,10 +750,10 @@ def base_braking_pairs(
     pay for driving on into the obstacle, since the lever of ω turns as the part goes round
     (``head_on-0018`` of the stress suite: ω at 1 rad/s first opened the gap, then closed
     it, while v drove on at 0.4 m/s). The bound is never below the least approach the
-    acceleration box ``box`` (this tick's (nu,) lower and upper bounds of u) reaches, and a
-    row whose bound the box cannot reach is left out: the rows appear only where they are
-    slack, so the command stays continuous. Each row has its input's columns of n̂ᵀJ_P alone
-    (v: x and y; ω: θ) and is an exit pair (a finite
+    acceleration box (this tick's bounds of u, :meth:`AccelerationLimit.bounds` of ``motion``
+    at dt) reaches, and a row whose bound the box cannot reach is left out: the rows appear
+    only where they are slack, so the command stays continuous. Each row has its input's
+    columns of n̂ᵀJ_P alone (v: x and y; ω: θ) and is an exit pair (a finite
     :attr:`~mmqp.tasks.damper_limit.DamperPair.exit_time`): it anticipates, and gives way
     before any braking damper when the dampers cannot all hold.
 
@@ -760,17 +761,17 @@ def base_braking_pairs(
         sit: The tick's situation (with :attr:`~Situation.proximity`).
         n_segments: The number of arm parts (the proximity's first columns).
         share: The braking share (``Params.braking_share``).
-        u_dot_max: (nu,) acceleration limits in [m/s², rad/s², …].
-        box: This tick's bounds of u from the acceleration limits (lower, upper), (nu,) each.
+        motion: The acceleration limit, its previous command and reverse allowance set for
+            this tick (its ``u_dot_max`` (nu,) in [m/s², rad/s², …] the inputs' decelerations).
+        dt: Control period in [s].
     """
     prox = sit.proximity
     if prox is None:
         return []
-    lower, upper = box
     found = np.empty((2 * prox.distance.shape[0] * n_segments, 5))
     k = _base_braking_candidates(
-        prox.distance, prox.r_min, prox.rows, n_segments, share, u_dot_max, lower, upper,
-        BASE_BRAKING_SPLIT, found,
+        prox.distance, prox.r_min, prox.rows, n_segments, share,
+        *motion.box_arguments(dt), BASE_BRAKING_SPLIT, found,
     )  # fmt: skip  # found[:k]: obstacle, part, gap, bound, input
     if not k:
         return []
@@ -814,6 +815,10 @@ BASE_BRAKING_SPLIT = True
         array_in(1),
         array_in(1),
         array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
         numba.boolean,
         numba.float64[:, ::1],
     )
@@ -824,15 +829,24 @@ def _base_braking_candidates(
     rows: np.ndarray,
     n_segments: int,
     share: float,
+    previous: np.ndarray,
+    acceleration: np.ndarray,
     u_dot_max: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
+    u_max: np.ndarray,
+    reverse_max: float,
+    jerk_time: float,
+    dt: float,
     split: bool,
     out: np.ndarray,
 ) -> int:  # pragma: no cover (compiled)
-    """The number k of pairs of :func:`base_braking_pairs` whose bound the box [lower, upper]
-    can reach, written into ``out[:k]`` ((2·n·n_segments, 5)) in row order: obstacle, part,
-    gap, bound, input (−1: v and ω together; with ``split``, 0: v alone, 1: ω alone)."""
+    """The number k of pairs of :func:`base_braking_pairs` whose bound the acceleration box
+    [lower, upper] can reach, written into ``out[:k]`` ((2·n·n_segments, 5)) in row order:
+    obstacle, part, gap, bound, input (−1: v and ω together; with ``split``, 0: v alone, 1: ω
+    alone). The box is :func:`~mmqp.tasks.acceleration_limit.acceleration_box` of ``previous``
+    … ``dt`` (:meth:`AccelerationLimit.box_arguments`), computed here: in the same compiled
+    call, not one of its own."""
+    box = acceleration_box(previous, acceleration, u_dot_max, u_max, reverse_max, jerk_time, dt)
+    lower, upper = box[0], box[1]
     n = distance.shape[0]
     k = 0
     for o in range(n):

@@ -121,14 +121,15 @@ class AccelerationLimit(UnicycleVelocityLimit):
         eases towards it at :data:`REVERSE_EASE` of v's deceleration limit, its acceleration
         ramping there at the jerk limit, and never past −v_max.
         """
-        box = _bounds(*self._state(dt, jerk))  # one (2, nu) array: one boxing, not two
+        box = acceleration_box(*self.box_arguments(dt, jerk))  # one (2, nu) array: one boxing
         return box[0], box[1]
 
-    def _state(
-        self, dt: float, jerk: bool
+    def box_arguments(
+        self, dt: float, jerk: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float, float]:
-        """The compiled bounds' arguments: the previous command and acceleration, the limits,
-        the reverse allowance, the jerk time (0: no jerk limit) and dt."""
+        """:func:`acceleration_box`'s arguments for :meth:`bounds`: the previous command and
+        acceleration, the limits, the reverse allowance, the jerk time (0: no jerk limit) and
+        dt (for a kernel that needs the box: it computes it without a call of its own)."""
         jerk_time = self.jerk_time if jerk and self.jerk_time > 0.0 else 0.0
         return (
             self.previous,
@@ -151,7 +152,7 @@ class AccelerationLimit(UnicycleVelocityLimit):
         turned = theta != self._theta  # (the rows' heading entries written with h)
         c, s = (math.cos(theta), math.sin(theta)) if turned else (1.0, 0.0)
         _inequalities(
-            *self._state(dt, self.jerk_on),
+            *self.box_arguments(dt, self.jerk_on),
             self.wheel_speed_max,
             self._P,
             self._rows,
@@ -190,7 +191,7 @@ def brake(u_prev: np.ndarray, u_dot_max: np.ndarray, dt: float) -> np.ndarray:
         numba.float64,
     )
 )
-def _bounds(
+def acceleration_box(
     previous: np.ndarray,
     acceleration: np.ndarray,
     u_dot_max: np.ndarray,
@@ -280,7 +281,7 @@ def _inequalities(
     rows (:func:`~mmqp.tasks.velocity_limit._write_heading`)."""
     if turned:
         _write_heading(P, rows, c, s, wheel_v)
-    box = _bounds(previous, acceleration, u_dot_max, u_max, reverse_max, jerk_time, dt)
+    box = acceleration_box(previous, acceleration, u_dot_max, u_max, reverse_max, jerk_time, dt)
     lower, upper = box[0], box[1]
     nu = previous.size
     for i in range(nu):

@@ -460,14 +460,8 @@ class QPSolver:
         self.allowance = reverse_allowance(sit, bounds, xi, u_max, exits, (x, y, theta))
         motion.reverse_max = self.allowance
         base = (
-            base_braking_pairs(
-                sit,
-                len(robot.segment_specs),
-                share,
-                u_dot_max,
-                motion.bounds(dt),  # the box of this tick, the allowance in it
-            )
-            if BASE_BRAKING and prox is not None  # (no box to compute without pairs)
+            base_braking_pairs(sit, len(robot.segment_specs), share, motion, dt)  # its box:
+            if BASE_BRAKING and prox is not None  # this tick's, the allowance in it
             else []
         )
         self.dampers.set_pairs(pairs + exits + lateral + base)
