@@ -945,31 +945,60 @@ def _best_across(
 ) -> tuple[float, float, float]:
     """The unit direction across the line (⊥ ``w``, (3,)) along which a point of Jacobian
     ``jac`` (3, nu) escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ, signed as ``offset`` (3,) (eight
-    directions tried), as plain floats (each step numpy's own arithmetic: the same bits)."""
+    directions over half a turn tried: ±e give the same speed), as plain floats. The
+    directions and the choice are compiled (:func:`_across_directions`, :func:`_fastest`:
+    IEEE products, sums, quotients and roots, the same bits as plain floats), the speeds
+    numpy's products (BLAS's bits)."""
     wx, wy, wz = w
+    directions = _across_directions(wx, wy, wz, _CS8)
+    speeds = np.abs(directions @ jac) @ u_max  # Σᵢ|eᵀJᵢ|·u_maxᵢ per direction
+    ox, oy, oz = offset
+    return _fastest(speeds, directions, ox, oy, oz)
+
+
+_ANGLES8 = np.arange(8) * (np.pi / 8)
+#: (8, 2) the eight directions' (cos, sin) over half a turn (numpy's cos and sin).
+_CS8 = np.column_stack([np.cos(_ANGLES8), np.sin(_ANGLES8)])
+_CS8.setflags(write=False)
+
+
+@kernel(numba.float64[:, ::1](numba.float64, numba.float64, numba.float64, array_in(2)))
+def _across_directions(
+    wx: float, wy: float, wz: float, cs: np.ndarray
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """(k, 3) the unit directions c·e1 + s·e2 across the line along the unit (wx, wy, wz)
+    for each (c, s) of ``cs`` (k, 2): e1 = ŵ × helper (normalised; the helper ẑ, or x̂ for a
+    line within acos(0.9) of the vertical) and e2 = ŵ × e1."""
     hx, hy, hz = (0.0, 0.0, 1.0) if abs(wz) < 0.9 else (1.0, 0.0, 0.0)
     ax, ay, az = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # w × helper
     norm = math.sqrt(ax * ax + ay * ay + az * az)
     ax, ay, az = ax / norm, ay / norm, az / norm  # e1
     bx, by, bz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # e2 = w × e1
-    # Half a turn (±e give the same speed), the eight directions in one product (a flat
-    # list: numpy reads it faster than a nested one).
-    directions: list[float] = []
-    for c, s in _CS8:
-        directions += (c * ax + s * bx, c * ay + s * by, c * az + s * bz)
-    rates = np.abs(np.array(directions).reshape(8, 3) @ jac)  # |eᵀJᵢ| per direction
+    out = np.empty((cs.shape[0], 3))
+    for i in range(cs.shape[0]):
+        c, s = cs[i, 0], cs[i, 1]
+        out[i, 0], out[i, 1], out[i, 2] = c * ax + s * bx, c * ay + s * by, c * az + s * bz
+    return out
+
+
+@kernel(
+    numba.types.UniTuple(numba.float64, 3)(
+        array_in(1), array_in(2), numba.float64, numba.float64, numba.float64
+    )
+)
+def _fastest(
+    speeds: np.ndarray, directions: np.ndarray, ox: float, oy: float, oz: float
+) -> tuple[float, float, float]:  # pragma: no cover (compiled)
+    """The first of ``directions`` (k, 3) whose speed (``speeds`` (k,)) beats every earlier
+    one's by more than 1e-12, signed as the offset (ox, oy, oz)."""
     best, speed = 0, -1.0
-    for k, v in enumerate((rates @ u_max).tolist()):
-        if v > speed + 1e-12:
-            best, speed = k, v
-    ex, ey, ez = directions[3 * best : 3 * best + 3]
-    ox, oy, oz = offset
-    return (-ex, -ey, -ez) if ex * ox + ey * oy + ez * oz < 0.0 else (ex, ey, ez)
-
-
-_ANGLES8 = np.arange(8) * (np.pi / 8)
-#: The eight directions' (cos, sin) over half a turn, as plain floats.
-_CS8 = list(zip(np.cos(_ANGLES8).tolist(), np.sin(_ANGLES8).tolist(), strict=True))
+    for k in range(speeds.shape[0]):
+        if speeds[k] > speed + 1e-12:
+            best, speed = k, speeds[k]
+    ex, ey, ez = directions[best, 0], directions[best, 1], directions[best, 2]
+    if ex * ox + ey * oy + ez * oz < 0.0:
+        return -ex, -ey, -ez
+    return ex, ey, ez
 
 
 def _leaning(offset: Sequence[float], lean: Sequence[float]) -> np.ndarray:
