@@ -608,3 +608,21 @@ def test_damper_step_keeps_distance_above_r_min(robot, configuration, dt, approa
         assert d1 == pytest.approx(predicted, rel=0, abs=2e-5)
     if h > 0.0:  # Control: a bound that forgets the dt lets the point through r_min.
         assert distance_after(G * (h / dt) / (G @ G)) < R_MIN
+
+
+def test_clik_target_has_numpys_bits():
+    """clik_target in plain floats: the same bits as numpy's ``xdot_d + gains * error`` with
+    ``[:3] += ee_repulsion``, for an array or three floats as the repulsion."""
+    from mmqp.tasks import clik_target
+
+    rng = np.random.default_rng(7)
+    for _ in range(20000):
+        xdot_d = rng.normal(size=6) * rng.choice([1e-6, 1e-2, 1.0, 1e3])
+        gains, error = rng.random(6) * 10.0, rng.normal(size=6) * rng.choice([1e-9, 1e-3, 1.0])
+        rep = rng.normal(size=3) * rng.choice([0.0, 1e-3, 1.0])
+        expected = xdot_d + gains * error
+        expected[:3] += rep
+        assert clik_target(xdot_d, gains, error, rep).tobytes() == expected.tobytes()
+        assert (
+            clik_target(xdot_d, gains, error, tuple(rep.tolist())).tobytes() == expected.tobytes()
+        )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import mink
 import mujoco
 import numpy as np
@@ -12,19 +14,41 @@ from .velocity_task import VelocityTask
 
 
 def clik_target(
-    xdot_d: np.ndarray, gains: np.ndarray, error: np.ndarray, ee_repulsion: np.ndarray
+    xdot_d: np.ndarray,
+    gains: np.ndarray,
+    error: np.ndarray,
+    ee_repulsion: np.ndarray | Sequence[float],
 ) -> np.ndarray:
-    r"""The commanded end-effector twist :math:`\dot x_d + K e + [a_e v_{rep} \hat d_{ee}; 0]`.
+    r"""The commanded end-effector twist :math:`\dot x_d + K e + [a_e v_{rep} \hat d_{ee}; 0]`
+    (a new array).
+
+    Plain floats in numpy's order, (ẋ_d + k·e) + repulsion entry by entry: the same bits as
+    ``xdot_d + gains * error`` then ``[:3] += ee_repulsion``, without numpy's calls on six
+    entries.
 
     Args:
-        xdot_d: (6,) reference twist in [m/s, rad/s].
-        gains: (6,) diagonal of K in [1/s].
-        error: (6,) pose error e of Eq. (18) in [m, rad].
-        ee_repulsion: (3,) the end-effector repulsion :math:`a_e v_{rep}\hat d_{ee}` in [m/s].
+        xdot_d: (6,) float64 reference twist in [m/s, rad/s].
+        gains: (6,) float64 diagonal of K in [1/s].
+        error: (6,) float64 pose error e of Eq. (18) in [m, rad].
+        ee_repulsion: (3,) the end-effector repulsion :math:`a_e v_{rep}\hat d_{ee}` in
+            [m/s] (an array or three floats).
     """
-    target = xdot_d + gains * error
-    target[:3] += ee_repulsion
-    return target
+    (x0, x1, x2, x3, x4, x5), (k0, k1, k2, k3, k4, k5), (e0, e1, e2, e3, e4, e5) = (
+        xdot_d.tolist(),
+        gains.tolist(),
+        error.tolist(),
+    )
+    r0, r1, r2 = ee_repulsion.tolist() if isinstance(ee_repulsion, np.ndarray) else ee_repulsion
+    return np.array(
+        [
+            x0 + k0 * e0 + r0,
+            x1 + k1 * e1 + r1,
+            x2 + k2 * e2 + r2,
+            x3 + k3 * e3,
+            x4 + k4 * e4,
+            x5 + k5 * e5,
+        ]
+    )
 
 
 class EndEffectorTask(VelocityTask):

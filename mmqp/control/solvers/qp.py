@@ -213,8 +213,10 @@ def ee_gains(sit: Situation) -> dict[int, float]:
     return gains
 
 
-def ee_repulsion(sit: Situation, v_rep: float, gains: dict[int, float]) -> np.ndarray:
-    """(3,) Σ_o a_e,o·v_rep·d̂_o over the obstacles, each with its own radii (``gains``:
+def ee_repulsion(
+    sit: Situation, v_rep: float, gains: dict[int, float]
+) -> tuple[float, float, float]:
+    """Σ_o a_e,o·v_rep·d̂_o over the obstacles (x, y, z), each with its own radii (``gains``:
     :func:`ee_gains`), capped at v_rep in [m/s] (continuous in the obstacles: no
     nearest-obstacle switch). Plain floats, in numpy's order (the sum from 0, then the norm as
     :func:`_norm_sq`)."""
@@ -227,7 +229,7 @@ def ee_repulsion(sit: Situation, v_rep: float, gains: dict[int, float]) -> np.nd
     if norm > v_rep:
         scale = v_rep / norm
         x, y, z = x * scale, y * scale, z * scale
-    return np.array([x, y, z])
+    return x, y, z
 
 
 def repulsion_pairs(
@@ -240,9 +242,10 @@ def repulsion_pairs(
     if prox is None:
         return []
     out = []
-    for o, part in pairs_where(prox.distance < prox.r):
-        d = float(prox.distance[o, part])
-        radii = Radii(float(prox.r_min[o, part]), float(prox.r_m[o, part]), float(prox.r[o, part]))
+    distance, r_min, r_m, r = prox.distance, prox.r_min, prox.r_m, prox.r
+    for o, part in pairs_where(distance < r):
+        d = distance.item(o, part)
+        radii = Radii(r_min.item(o, part), r_m.item(o, part), r.item(o, part))
         a_h = (1.0 - gains.get(o, 0.0)) * gain_end_effector(d, radii)
         if a_h > 0.0:
             point, normal = prox.point[o, part], prox.normal[o, part]
@@ -272,9 +275,11 @@ def yaw_rest(
     and a_h vanish at each pair's r, the steps at 0 margin and 0 speed."""
     speed = _norm_sq(sit.xdot_d)  # squared [m²/s²]
     rest = YAW_REST_SPEED**2 / (YAW_REST_SPEED**2 + speed)
-    near = [pair[4] for pair in pairs]  # every a_h (> 0) and a_e (≥ 0)
-    near.extend(gains.values())
-    clear = 1.0 - max(near, default=0.0)
+    clear = 1.0
+    if pairs or gains:
+        near = [pair[4] for pair in pairs]  # every a_h (> 0) and a_e (≥ 0)
+        near.extend(gains.values())
+        clear -= max(near)
     if len(sit.obstacles):  # every obstacle's least margin, the tool's included
         clear *= _least_clear_step(
             sit.obstacle_distance,
@@ -408,6 +413,9 @@ class QPSolver:
         # attempt, the fallbacks' included, keeps them.
         self.self_collision = self_collision_limits(model, params, robot.n_arm, xi)
         self.user_limits = (*self.self_collision, *limits)
+        # The terms every tick's primary QP has, in order (the same objects every tick).
+        self._limits = (self.motion, self.joints, self.dampers, *self.user_limits)
+        self._hard = (self.nonholonomic, *self.user_constraints)
         self._repulsion: list[PointVelocityTask] = []
         self._weights: np.ndarray | None = None
         self._share = math.nan  # the zone-2 share W was last blended for (NaN: none yet)
@@ -476,7 +484,7 @@ class QPSolver:
         """The tick's QP (with null_space, also the relaxed hold), its terms set for ``sit``."""
         p = self.params
         self._set_common(q, sit)
-        limits = (self.motion, self.joints, self.dampers, *self.user_limits)
+        limits, hard = self._limits, self._hard
         share = sit.blend_base
         lag = _norm_sq(sit.error)  # the end effector's lag behind its reference
         fade = LAG_SCALE**2 / (LAG_SCALE**2 + lag)
@@ -491,7 +499,6 @@ class QPSolver:
             *((self.calm,) if share < 1.0 else ()),
             *self.user_tasks,
         )
-        hard = (self.nonholonomic, *self.user_constraints)
         if share > 0.0:
             self.zone1._assign_velocity(
                 zone1_velocity(q, sit, p, self.robot.n_arm, repulsion=False)
@@ -562,12 +569,7 @@ class QPSolver:
         dampers relaxed, then a stop (zero: that solver has no acceleration limits)."""
         self._backend_s = 0.0
         self._set_common(q, sit)
-        attempt = Attempt(
-            Status.DAMPERS_RELAXED,
-            (self.metric,),
-            (self.nonholonomic, *self.user_constraints),
-            (self.motion, self.joints, self.dampers, *self.user_limits),
-        )
+        attempt = Attempt(Status.DAMPERS_RELAXED, (self.metric,), self._hard, self._limits)
         return self._first(q, [], [reason], self.assemble(q, attempt), braking=False)
 
     def _first(
