@@ -46,6 +46,12 @@ class PointVelocityTask(VelocityTask):
         if direction is not None:
             self.direction = np.asarray(direction, dtype=float).copy()
 
+    def _assign_point(self, body_id: int, p_world: np.ndarray, direction: np.ndarray) -> None:
+        """:meth:`set_point` for the controller's own values, taken without its checks and
+        copies: an int body id and (3,) float64 arrays the caller does not change afterwards
+        (kept, not copied). Values from outside mmqp go through :meth:`set_point`."""
+        self.body_id, self.point, self.direction = body_id, p_world, direction
+
     def set_projector(self, projector: np.ndarray | None) -> None:
         """Right factor N of the Jacobian (nv × nv), or None."""
         self.projector = projector

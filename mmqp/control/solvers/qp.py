@@ -249,7 +249,7 @@ def repulsion_pairs(
         a_h = (1.0 - gains.get(o, 0.0)) * gain_end_effector(d, radii)
         if a_h > 0.0:
             point, normal = prox.point[o, part], prox.normal[o, part]
-            out.append((int(prox.body[part]), point, normal, gain_repulsion(d, radii), a_h))
+            out.append((prox.body.item(part), point, normal, gain_repulsion(d, radii), a_h))
     return out
 
 
@@ -533,9 +533,10 @@ class QPSolver:
         the normal at a_v·v_rep."""
         while len(self._repulsion) < len(pairs):
             self._repulsion.append(PointVelocityTask(self.robot.model, along_direction=True))
+        v_rep = self.params.v_rep
         for task, (body, point, normal, a_v, a_h) in zip(self._repulsion, pairs, strict=False):
-            task.set_point(body, point, normal)
-            task._assign_velocity(np.array([a_v * self.params.v_rep]))
+            task._assign_point(body, point, normal)  # the tick's own arrays, not rewritten
+            task._assign_velocity(np.array([a_v * v_rep]))
             task._assign_cost(a_h)
         return self._repulsion[: len(pairs)]
 
