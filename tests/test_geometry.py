@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -463,6 +465,16 @@ def test_integrate_base_quarter_circle():
     out = integrate_base(np.zeros(3), 1.0, np.pi / 2, 1.0)
     r = 2.0 / np.pi
     np.testing.assert_allclose(out, [r, r, np.pi / 2], rtol=0, atol=1e-15)
+
+
+def test_base_step_trig_is_numpys():
+    """base_step's math.sin and math.cos give numpy's float64 sin and cos bit for bit (both the
+    C library's), over the headings and half-turns of a step."""
+    rng = np.random.default_rng(7)
+    for scale in (1e-3, 1.0, 4.0, 100.0):
+        x = rng.uniform(-scale, scale, 20000)
+        assert np.array_equal(np.sin(x), [math.sin(v) for v in x.tolist()])
+        assert np.array_equal(np.cos(x), [math.cos(v) for v in x.tolist()])
 
 
 # --------------------------------------------------------------------------- gains

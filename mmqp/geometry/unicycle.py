@@ -61,14 +61,15 @@ def base_step(
     x: float, y: float, theta: float, v: float, omega: float, dt: float
 ) -> tuple[float, float, float]:
     """:func:`integrate_base` of plain floats: the pose ``(x, y, θ)`` [m, m, rad] after the
-    step (numpy's sin and cos, as ever: the same floats)."""
+    step. ``math``'s sin and cos: the C library's, which numpy's float64 ufuncs call too (the
+    same floats, a microsecond a step less than numpy's scalar calls)."""
     dtheta = omega * dt
     # sin(Δθ/2)/(Δθ/2) is the chord factor; its series keeps the ω → 0 limit exact.
     half = 0.5 * dtheta
-    chord = 1.0 - half**2 / 6.0 if abs(half) < 1e-4 else np.sin(half) / half
+    chord = 1.0 - half**2 / 6.0 if abs(half) < 1e-4 else math.sin(half) / half
     heading = theta + half
     dist = v * dt * chord
-    return x + dist * np.cos(heading), y + dist * np.sin(heading), theta + dtheta
+    return x + dist * math.cos(heading), y + dist * math.sin(heading), theta + dtheta
 
 
 def kanayama(
