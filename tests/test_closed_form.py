@@ -502,6 +502,27 @@ def test_nearest_obstacle_matches_brute_force(robot, seed, zone):
         assert np.linalg.norm(p_r - p_o) == pytest.approx(d, abs=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(20))
+def test_critical_pair_is_nearest_obstacles_pair(robot, seed):
+    """The critical pair's P_r, footprint flag and body (from the compiled pass) are those of
+    nearest_obstacle on its own distances, and its end-effector pair the row of the least
+    ee_distance, bit for bit."""
+    rng = np.random.default_rng(300 + seed)
+    params = Params()
+    q = random_configuration(robot, rng)
+    obstacles = random_obstacles(q, rng)
+    sit = situation(robot, params, far_reference(robot, q), q, obstacles)
+    critical = sit.critical
+    d, p_r, _, on_base, _, body_id = nearest_obstacle(
+        robot, q, obstacles, sit.zone, params, critical.distances
+    )
+    assert (critical.distance, critical.on_base, critical.body_id) == (d, on_base, body_id)
+    np.testing.assert_array_equal(critical.p_r, p_r)
+    k = int(np.argmin(sit.ee_distance))
+    assert critical.distance_ee == sit.ee_distance[k]
+    np.testing.assert_array_equal(critical.d_hat_ee, sit.ee_normal[k])
+
+
 @pytest.mark.parametrize("seed", range(10))
 def test_observe_distance_and_directions(robot, seed):
     rng = np.random.default_rng(100 + seed)

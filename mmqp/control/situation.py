@@ -363,33 +363,40 @@ def _distances(
     zone: int,
     params: Params,
     radius: np.ndarray | None,
-    critical: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-) -> tuple[PartDistances, float, int]:
+    critical: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[PartDistances, bool, int, float, float]:
     """:func:`obstacle_distances` in one compiled call. Given ``critical`` = ``(velocities,
-    ee_distance, d_hat)``: to the spheres' surfaces (:func:`~mmqp.geometry.spheres.with_radius`
-    of them), with the critical pair's unit vector d̂ written into ``d_hat`` (3,), and the
-    speed [m/s] of the nearest obstacle and the index of the least ``ee_distance`` (0.0 and 0
-    without)."""
-    velocities, ee_distance, d_hat = _NO_CRITICAL if critical is None else critical
-    distance, closest, inside, nearest, nearest_distance, speed, k = _obstacle_distances(
-        obstacles,
-        _NO_RADIUS if radius is None else radius,
-        robot.site_positions_view(q),
-        robot.segment_sites,
-        robot.outline_edges(params.pointed, params.alpha_mp),
-        q,
-        robot.base.height,
-        zone == 1,
-        velocities,
-        ee_distance,
-        d_hat,
+    ee_distance, ee_normal, vectors)``: to the spheres' surfaces
+    (:func:`~mmqp.geometry.spheres.with_radius` of them), with the critical pair's P_r, d̂ and
+    the end effector's d̂_ee written into ``vectors`` (3, 3), and its ``on_base``, body id, the
+    speed [m/s] of the nearest obstacle and the least ``ee_distance`` [m] (False, 0, 0.0 and
+    0.0 without)."""
+    velocities, ee_distance, ee_normal, vectors = _NO_CRITICAL if critical is None else critical
+    distance, closest, inside, nearest, nearest_distance, on_base, body, speed, d_ee = (
+        _obstacle_distances(
+            obstacles,
+            _NO_RADIUS if radius is None else radius,
+            robot.site_positions_view(q),
+            robot.segment_sites,
+            robot.part_body_ids,
+            robot.outline_edges(params.pointed, params.alpha_mp),
+            q,
+            robot.base.height,
+            zone == 1,
+            velocities,
+            ee_distance,
+            ee_normal,
+            vectors,
+        )
     )
     n_seg = len(robot.segment_sites)
-    return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance), speed, k
+    distances = PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
+    return distances, on_base, body, speed, d_ee
 
 
-#: No critical pair for :func:`_distances`: velocities, ee_distance and d_hat, all empty.
-_NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+#: No critical pair for :func:`_distances`: velocities, ee_distance, ee_normal and vectors,
+#: all empty.
+_NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
 
 
 @kernel(
@@ -400,21 +407,25 @@ _NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros(0))
             numba.boolean[::1],
             numba.int64,
             numba.float64,
-            numba.float64,
+            numba.boolean,
             numba.int64,
+            numba.float64,
+            numba.float64,
         )
     )(
         array_in(2),
         array_in(1),
         array_in(2),
         array_in(2, numba.int64),
+        array_in(1, numba.int64),
         array_in(3),
         array_in(1),
         numba.float64,
         numba.boolean,
         array_in(2),
         array_in(1),
-        numba.float64[::1],
+        array_in(2),
+        numba.float64[:, ::1],
     ),
 )
 def _obstacle_distances(
@@ -422,26 +433,33 @@ def _obstacle_distances(
     radius: np.ndarray,
     sites: np.ndarray,
     segment_sites: np.ndarray,
+    part_body_ids: np.ndarray,
     outline: np.ndarray,
     q: np.ndarray,
     height: float,
     zone1: bool,
     velocities: np.ndarray,
     ee_distance: np.ndarray,
-    d_hat: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float, float, int]:  # pragma: no cover
+    ee_normal: np.ndarray,
+    vectors: np.ndarray,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, int, float, bool, int, float, float
+]:  # pragma: no cover (compiled)
     """:func:`_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty: points)
     and :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``:
     ``distance`` (n, m), ``closest`` (n, m, 3), ``inside`` (n,), ``nearest`` and
-    ``nearest_distance``, then the speed and the index below. With ``d_hat`` (3,) (not
-    empty): to the surfaces, :func:`unit` (P_r − P_o) of the nearest pair written into it,
-    the speed |v| of its obstacle (``velocities`` (n, 3)) and the index of the least of
-    ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``)."""
+    ``nearest_distance``, then the critical pair's below. With ``vectors`` (3, 3) (not
+    empty): to the surfaces; P_r (``closest`` of the nearest pair), :func:`unit` (P_r − P_o)
+    and the ``ee_normal`` (n, 3) row of the least of ``ee_distance`` (n ≥ 1,) (the first on a
+    tie, as ``np.argmin``) written into its rows; returned, whether P_r is on the footprint,
+    its body (``part_body_ids``: the segments', then the base's), the speed |v| of its
+    obstacle (``velocities`` (n, 3)) and that least ``ee_distance``."""
     sees = _footprint_sees(obstacles, radius, height, zone1)
     edges = outline if sees.any() else outline[:0]  # no footprint columns at all
-    n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
+    n_seg = segment_sites.shape[0]
+    n, m = obstacles.shape[0], n_seg + edges.shape[0]
     distance, closest, inside = np.empty((n, m)), np.empty((n, m, 3)), np.empty(n, np.bool_)
-    critical = d_hat.shape[0] == 3
+    critical = vectors.shape[0] == 3
     nearest, best = part_distances_into(
         obstacles,
         sites,
@@ -457,10 +475,12 @@ def _obstacle_distances(
         inside,
     )
     if not critical or nearest < 0:
-        return distance, closest, inside, nearest, best, 0.0, 0
+        return distance, closest, inside, nearest, best, False, 0, 0.0, 0.0
     o, j = nearest // m, nearest % m
-    gx, gy = closest[o, j, 0] - obstacles[o, 0], closest[o, j, 1] - obstacles[o, 1]
-    gz = closest[o, j, 2] - obstacles[o, 2]
+    on_base = j >= n_seg
+    p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]
+    p_r[0], p_r[1], p_r[2] = closest[o, j, 0], closest[o, j, 1], closest[o, j, 2]
+    gx, gy, gz = p_r[0] - obstacles[o, 0], p_r[1] - obstacles[o, 1], p_r[2] - obstacles[o, 2]
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)
     if norm > 1e-12:
         d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
@@ -470,8 +490,11 @@ def _obstacle_distances(
     for i in range(1, ee_distance.shape[0]):
         if ee_distance[i] < ee_distance[k]:
             k = i
+    d_hat_ee[0], d_hat_ee[1], d_hat_ee[2] = ee_normal[k, 0], ee_normal[k, 1], ee_normal[k, 2]
     vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
-    return distance, closest, inside, nearest, best, math.sqrt(vx * vx + vy * vy + vz * vz), k
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    body = part_body_ids[n_seg if on_base else j]
+    return distance, closest, inside, nearest, best, on_base, body, speed, ee_distance[k]
 
 
 def nearest_obstacle(
@@ -671,16 +694,13 @@ def critical_pair(
     # obstacle_distances to the surfaces (with_radius of them), nearest_obstacle's pair, its
     # d̂ and speed and the end effector's nearest obstacle (from the tick's pairs: the first
     # on a tie, to the centres or, for spheres, to the surfaces), in one compiled call.
-    d_hat = np.empty(3)
-    distances, v_obs, k = _distances(
-        robot, q, obstacles, sit.zone, params, radius, (sit.velocities, sit.ee_distance, d_hat)
-    )
+    vectors = np.empty((3, 3))  # P_r, d̂, d̂_ee
+    distances, on_base, body_id, v_obs, d_ee = _distances(
+        robot, q, obstacles, sit.zone, params, radius,
+        (sit.velocities, sit.ee_distance, sit.ee_normal, vectors),
+    )  # fmt: skip
     d = distances.nearest_distance
-    index, part = divmod(distances.nearest, distances.distance.shape[1])
-    on_base = part >= distances.n_segments
-    body_id = robot.base_body_id if on_base else int(robot.segment_body_ids[part])
-    p_r = distances.closest[index, part]
-    d_ee, d_hat_ee = float(sit.ee_distance[k]), sit.ee_normal[k].copy()
+    p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]  # (indexed: cheaper than unpacking)
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
         d, p_r, d_hat, on_base, body_id, d_ee, d_hat_ee, radii,
