@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from ..geometry.distances import _prism_distances, part_distances_into
+from ..geometry.distances import part_distances_into, prism_distances_into
 from ..params import Params
 from ..robot import Robot
 
@@ -522,12 +522,10 @@ def _proximity(
         obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_),
         radius[:0], distance[:, :n_seg], point[:, :n_seg], np.empty(n, np.bool_),
     )  # fmt: skip
-    base_distance, base_closest, base_normal = _prism_distances(
-        obstacles, outline, x, y, theta, height
+    base_normal = np.empty((n, 3))
+    prism_distances_into(
+        obstacles, outline, x, y, theta, height, distance[:, n_seg], point[:, n_seg], base_normal
     )
-    for o in range(n):
-        distance[o, n_seg] = base_distance[o]
-        point[o, n_seg] = base_closest[o]
     r_min = fields[1]  # raised to the floor below
     _pair_rows(
         point,

@@ -389,19 +389,21 @@ def outline_nearest(
     return inside, best, bx, by, ex, ey
 
 
-@kernel(
-    numba.types.Tuple((numba.float64[:], numba.float64[:, :], numba.float64[:, :]))(
-        array_in(2), array_in(3), numba.float64, numba.float64, numba.float64, numba.float64
-    ),
-)
-def _prism_distances(
-    points: np.ndarray, outline: np.ndarray, x: float, y: float, theta: float, height: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
-    """The arrays of :class:`PrismDistances`."""
+@numba.njit(cache=True, nogil=True)
+def prism_distances_into(
+    points: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    height: float,
+    distance: np.ndarray,
+    closest: np.ndarray,
+    normal: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """:func:`_prism_distances` written into ``distance`` (n,), ``closest`` (n, 3) and
+    ``normal`` (n, 3) (compiled: called from the tick's kernels)."""
     n = points.shape[0]
-    distance = np.empty(n)
-    closest = np.empty((n, 3))
-    normal = np.empty((n, 3))
     c, s = np.cos(theta), np.sin(theta)
     for i in range(n):
         wx, wy, z = points[i, 0] - x, points[i, 1] - y, points[i, 2]
@@ -438,4 +440,18 @@ def _prism_distances(
         normal[i, 0] = c * nx - s * ny
         normal[i, 1] = s * nx + c * ny
         normal[i, 2] = nz
+
+
+@kernel(
+    numba.types.Tuple((numba.float64[:], numba.float64[:, :], numba.float64[:, :]))(
+        array_in(2), array_in(3), numba.float64, numba.float64, numba.float64, numba.float64
+    ),
+)
+def _prism_distances(
+    points: np.ndarray, outline: np.ndarray, x: float, y: float, theta: float, height: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
+    """The arrays of :class:`PrismDistances`."""
+    n = points.shape[0]
+    distance, closest, normal = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+    prism_distances_into(points, outline, x, y, theta, height, distance, closest, normal)
     return distance, closest, normal
