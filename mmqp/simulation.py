@@ -318,7 +318,7 @@ def simulate(
             cmd.status.code,
             obstacles,
             critical.p_r,
-            sit.jac_ee @ u,
+            sit.jac_ee.dot(u),  # J·u: the BLAS gemv of @, with less dispatch
             tick_us,
             cmd.residuals.lateral,
             margins,
