@@ -514,7 +514,7 @@ def test_critical_pair_is_nearest_obstacles_pair(robot, seed):
     sit = situation(robot, params, far_reference(robot, q), q, obstacles)
     critical = sit.critical
     d, p_r, _, on_base, _, body_id = nearest_obstacle(
-        robot, q, obstacles, sit.zone, params, critical.distances
+        robot, q, obstacles, sit.zone, params, sit.distances
     )
     assert (critical.distance, critical.on_base, critical.body_id) == (d, on_base, body_id)
     np.testing.assert_array_equal(critical.p_r, p_r)

@@ -94,8 +94,6 @@ CRITICAL_DOC = {
     "a_e": "Activation gain a_e of the end-effector repulsion (Eq. 19).",
     "a_h": "Activation gain a_h of the homogeneous part (Eq. 20).",
     "v_obstacle": "Speed of the obstacle nearest the critical point [m/s].",
-    "distances": "Every obstacle's distances to the segments and footprint (None without "
-    "obstacles).",
 }
 
 
@@ -118,7 +116,6 @@ class CriticalPair(NamedTuple):
     a_e: float
     a_h: float
     v_obstacle: float
-    distances: PartDistances | None
 
 
 @dataclass(slots=True)
@@ -162,9 +159,9 @@ class Situation:
 
     The closed form's critical pair (:class:`CriticalPair`: ``distance``, ``p_r``, ``d_hat``,
     ``on_base``, ``body_id``, ``distance_ee``, ``d_hat_ee``, ``radii``, ``a_v``, ``a_e``,
-    ``a_h``, ``v_obstacle``, ``distances``) and ``jac_pr`` are properties computed on first
-    access: the ``qp`` mode does not use them (a tick's kinematics are computed again if the
-    robot has moved since).
+    ``a_h``, ``v_obstacle``) and ``jac_pr`` are properties computed on first access, and
+    ``distances`` on each: the ``qp`` mode does not use them (a tick's kinematics are computed
+    again if the robot has moved since).
     """
 
     zone: int
@@ -216,11 +213,15 @@ class Situation:
         """The closed form's critical pair and gains (:func:`critical_pair`), computed on first
         access: the ``qp`` mode does not use it."""
         if self._critical is None:
-            if self.critical_inputs is None:
-                raise ValueError("this Situation was built without its critical-pair inputs")
-            robot, params, q, p_ee = self.critical_inputs
+            robot, params, q, p_ee = self._inputs()
             self._critical = critical_pair(robot, params, q, p_ee, self)
         return self._critical
+
+    def _inputs(self) -> tuple[Robot, Params, np.ndarray, np.ndarray]:
+        """``critical_inputs``, refused when this Situation was built without them."""
+        if self.critical_inputs is None:
+            raise ValueError("this Situation was built without its critical-pair inputs")
+        return self.critical_inputs
 
     distance = property(lambda self: self.critical.distance, doc=CRITICAL_DOC["distance"])
     p_r = property(lambda self: self.critical.p_r, doc=CRITICAL_DOC["p_r"])
@@ -234,7 +235,16 @@ class Situation:
     a_e = property(lambda self: self.critical.a_e, doc=CRITICAL_DOC["a_e"])
     a_h = property(lambda self: self.critical.a_h, doc=CRITICAL_DOC["a_h"])
     v_obstacle = property(lambda self: self.critical.v_obstacle, doc=CRITICAL_DOC["v_obstacle"])
-    distances = property(lambda self: self.critical.distances, doc=CRITICAL_DOC["distances"])
+
+    @property
+    def distances(self) -> PartDistances | None:
+        """Every obstacle's distances to the segments and footprint, to the surfaces as the
+        critical pair's (None without obstacles), computed on each access: nothing in a tick
+        reads them."""
+        if not len(self.obstacles):
+            return None
+        robot, params, q, _ = self._inputs()
+        return _distances(robot, q, self.obstacles, self.zone, params, self.obstacle_radius, True)
 
     @property
     def jac_pr(self) -> np.ndarray:
@@ -353,7 +363,7 @@ def obstacle_distances(
     obstacles' centres; :func:`~mmqp.geometry.spheres.with_radius` takes the radii off): the
     footprint's columns for the obstacles it sees (:func:`footprint_sees`), none if it sees
     none (one compiled call)."""
-    return _distances(robot, q, obstacles, zone, params, radius)[0]
+    return _distances(robot, q, obstacles, zone, params, radius, False)
 
 
 def _distances(
@@ -363,40 +373,81 @@ def _distances(
     zone: int,
     params: Params,
     radius: np.ndarray | None,
-    critical: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
-) -> tuple[PartDistances, bool, int, float, float]:
-    """:func:`obstacle_distances` in one compiled call. Given ``critical`` = ``(velocities,
-    ee_distance, ee_normal, vectors)``: to the spheres' surfaces
-    (:func:`~mmqp.geometry.spheres.with_radius` of them), with the critical pair's P_r, d̂ and
-    the end effector's d̂_ee written into ``vectors`` (3, 3), and its ``on_base``, body id, the
-    speed [m/s] of the nearest obstacle and the least ``ee_distance`` [m] (False, 0, 0.0 and
-    0.0 without)."""
-    velocities, ee_distance, ee_normal, vectors = _NO_CRITICAL if critical is None else critical
-    distance, closest, inside, nearest, nearest_distance, on_base, body, speed, d_ee = (
-        _obstacle_distances(
-            obstacles,
-            _NO_RADIUS if radius is None else radius,
-            robot.site_positions_view(q),
-            robot.segment_sites,
-            robot.part_body_ids,
-            robot.outline_edges(params.pointed, params.alpha_mp),
-            q,
-            robot.base.height,
-            zone == 1,
-            velocities,
-            ee_distance,
-            ee_normal,
-            vectors,
-        )
-    )
+    surfaces: bool,
+) -> PartDistances:
+    """:func:`obstacle_distances`, to the spheres' surfaces if ``surfaces``
+    (:func:`~mmqp.geometry.spheres.with_radius` of them: the critical pair's)."""
+    distance, closest, inside, nearest, nearest_distance = _obstacle_distances(
+        obstacles, _NO_RADIUS if radius is None else radius, *_robot_inputs(robot, q, params),
+        zone == 1, surfaces,
+    )  # fmt: skip
     n_seg = len(robot.segment_sites)
-    distances = PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
-    return distances, on_base, body, speed, d_ee
+    return PartDistances(distance, closest, inside, n_seg, nearest, nearest_distance)
 
 
-#: No critical pair for :func:`_distances`: velocities, ee_distance, ee_normal and vectors,
-#: all empty.
-_NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
+def _robot_inputs(
+    robot: Robot, q: np.ndarray, params: Params
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """The robot's inputs of the distance kernels at ``q``: the sites' positions, the segments'
+    site pairs, the safety polygon's edges, q and the deck's height [m]."""
+    return (
+        robot.site_positions_view(q),
+        robot.segment_sites,
+        robot.outline_edges(params.pointed, params.alpha_mp),
+        q,
+        robot.base.height,
+    )
+
+
+#: numba's types of :func:`_tick_distances`' inputs: obstacles, radius, sites, segment sites,
+#: outline, q, height, zone1.
+_TICK_INPUTS = (
+    array_in(2),
+    array_in(1),
+    array_in(2),
+    array_in(2, numba.int64),
+    array_in(3),
+    array_in(1),
+    numba.float64,
+    numba.boolean,
+)
+
+
+@numba.njit(cache=True, nogil=True)
+def _tick_distances(
+    obstacles: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    q: np.ndarray,
+    height: float,
+    zone1: bool,
+    surfaces: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
+    """:func:`footprint_sees` (``radius`` (n,), or empty: points) and
+    :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``, to the
+    surfaces if ``surfaces``: ``distance`` (n, m), ``closest`` (n, m, 3), ``inside`` (n,),
+    ``nearest`` and ``nearest_distance`` (compiled: called from the kernels below)."""
+    sees = _footprint_sees(obstacles, radius, height, zone1)
+    edges = outline if sees.any() else outline[:0]  # no footprint columns at all
+    n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
+    distance, closest, inside = np.empty((n, m)), np.empty((n, m, 3)), np.empty(n, np.bool_)
+    nearest, best = part_distances_into(
+        obstacles,
+        sites,
+        segment_sites,
+        edges,
+        q[0],
+        q[1],
+        q[2],
+        sees,
+        radius if surfaces else radius[:0],
+        distance,
+        closest,
+        inside,
+    )
+    return distance, closest, inside, nearest, best
 
 
 @kernel(
@@ -407,75 +458,58 @@ _NO_CRITICAL = (np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)
             numba.boolean[::1],
             numba.int64,
             numba.float64,
-            numba.boolean,
-            numba.int64,
-            numba.float64,
-            numba.float64,
         )
-    )(
-        array_in(2),
-        array_in(1),
-        array_in(2),
-        array_in(2, numba.int64),
-        array_in(1, numba.int64),
-        array_in(3),
-        array_in(1),
-        numba.float64,
-        numba.boolean,
-        array_in(2),
-        array_in(1),
-        array_in(2),
-        numba.float64[:, ::1],
-    ),
+    )(*_TICK_INPUTS, numba.boolean),
 )
 def _obstacle_distances(
     obstacles: np.ndarray,
     radius: np.ndarray,
     sites: np.ndarray,
     segment_sites: np.ndarray,
-    part_body_ids: np.ndarray,
     outline: np.ndarray,
     q: np.ndarray,
     height: float,
     zone1: bool,
+    surfaces: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
+    """:func:`_distances`' arrays (:func:`_tick_distances`)."""
+    return _tick_distances(
+        obstacles, radius, sites, segment_sites, outline, q, height, zone1, surfaces
+    )
+
+
+@kernel(
+    numba.types.Tuple(
+        (numba.float64, numba.boolean, numba.int64, numba.float64, numba.float64)
+    )(*_TICK_INPUTS, array_in(1, numba.int64), array_in(2), array_in(1), array_in(2),
+      numba.float64[:, ::1]),
+)  # fmt: skip
+def _critical_distances(
+    obstacles: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    q: np.ndarray,
+    height: float,
+    zone1: bool,
+    part_body_ids: np.ndarray,
     velocities: np.ndarray,
     ee_distance: np.ndarray,
     ee_normal: np.ndarray,
     vectors: np.ndarray,
-) -> tuple[
-    np.ndarray, np.ndarray, np.ndarray, int, float, bool, int, float, float
-]:  # pragma: no cover (compiled)
-    """:func:`_distances`' arrays: :func:`footprint_sees` (``radius`` (n,), or empty: points)
-    and :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``:
-    ``distance`` (n, m), ``closest`` (n, m, 3), ``inside`` (n,), ``nearest`` and
-    ``nearest_distance``, then the critical pair's below. With ``vectors`` (3, 3) (not
-    empty): to the surfaces; P_r (``closest`` of the nearest pair), :func:`unit` (P_r − P_o)
-    and the ``ee_normal`` (n, 3) row of the least of ``ee_distance`` (n ≥ 1,) (the first on a
-    tie, as ``np.argmin``) written into its rows; returned, whether P_r is on the footprint,
-    its body (``part_body_ids``: the segments', then the base's), the speed |v| of its
-    obstacle (``velocities`` (n, 3)) and that least ``ee_distance``."""
-    sees = _footprint_sees(obstacles, radius, height, zone1)
-    edges = outline if sees.any() else outline[:0]  # no footprint columns at all
-    n_seg = segment_sites.shape[0]
-    n, m = obstacles.shape[0], n_seg + edges.shape[0]
-    distance, closest, inside = np.empty((n, m)), np.empty((n, m, 3)), np.empty(n, np.bool_)
-    critical = vectors.shape[0] == 3
-    nearest, best = part_distances_into(
-        obstacles,
-        sites,
-        segment_sites,
-        edges,
-        q[0],
-        q[1],
-        q[2],
-        sees,
-        radius if critical else radius[:0],
-        distance,
-        closest,
-        inside,
+) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
+    """The critical pair of :func:`_tick_distances` to the surfaces (its arrays are not
+    returned: a returned array costs more than the pass): P_r (``closest`` of the nearest
+    pair), :func:`unit` (P_r − P_o) and the ``ee_normal`` (n, 3) row of the least of
+    ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``) written into the rows of
+    ``vectors`` (3, 3); returned, ``nearest_distance``, whether P_r is on the footprint, its
+    body (``part_body_ids``: the segments', then the base's), the speed |v| of its obstacle
+    (``velocities`` (n, 3)) and that least ``ee_distance`` (at least one part)."""
+    _, closest, _, nearest, best = _tick_distances(
+        obstacles, radius, sites, segment_sites, outline, q, height, zone1, True
     )
-    if not critical or nearest < 0:
-        return distance, closest, inside, nearest, best, False, 0, 0.0, 0.0
+    n_seg, m = segment_sites.shape[0], closest.shape[1]
     o, j = nearest // m, nearest % m
     on_base = j >= n_seg
     p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]
@@ -494,7 +528,7 @@ def _obstacle_distances(
     vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     body = part_body_ids[n_seg if on_base else j]
-    return distance, closest, inside, nearest, best, on_base, body, speed, ee_distance[k]
+    return best, on_base, body, speed, ee_distance[k]
 
 
 def nearest_obstacle(
@@ -689,21 +723,21 @@ def critical_pair(
         return CriticalPair(
             _FAR, p_ee.copy(), _UP.copy(), False, 0, _FAR, _UP.copy(), radii,
             gain_repulsion(_FAR, radii), gain_end_effector(_FAR, radii),
-            gain_homogeneous(_FAR, _FAR, radii), 0.0, None,
+            gain_homogeneous(_FAR, _FAR, radii), 0.0,
         )  # fmt: skip
     # obstacle_distances to the surfaces (with_radius of them), nearest_obstacle's pair, its
     # d̂ and speed and the end effector's nearest obstacle (from the tick's pairs: the first
     # on a tie, to the centres or, for spheres, to the surfaces), in one compiled call.
     vectors = np.empty((3, 3))  # P_r, d̂, d̂_ee
-    distances, on_base, body_id, v_obs, d_ee = _distances(
-        robot, q, obstacles, sit.zone, params, radius,
-        (sit.velocities, sit.ee_distance, sit.ee_normal, vectors),
+    d, on_base, body_id, v_obs, d_ee = _critical_distances(
+        obstacles, _NO_RADIUS if radius is None else radius, *_robot_inputs(robot, q, params),
+        sit.zone == 1, robot.part_body_ids, sit.velocities, sit.ee_distance, sit.ee_normal,
+        vectors,
     )  # fmt: skip
-    d = distances.nearest_distance
     p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]  # (indexed: cheaper than unpacking)
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
         d, p_r, d_hat, on_base, body_id, d_ee, d_hat_ee, radii,
         gain_repulsion(d, radii), gain_end_effector(d_ee, radii),
-        gain_homogeneous(d, d_ee, radii), v_obs, distances,
+        gain_homogeneous(d, d_ee, radii), v_obs,
     )  # fmt: skip
