@@ -39,6 +39,7 @@ from mmqp.geometry import (
     zyz_rate_matrix,
     zyz_to_matrix,
 )
+from mmqp.geometry.unicycle import base_step
 
 finite = {"allow_nan": False, "allow_infinity": False}
 angle = st.floats(-np.pi, np.pi, **finite)
@@ -467,14 +468,22 @@ def test_integrate_base_quarter_circle():
     np.testing.assert_allclose(out, [r, r, np.pi / 2], rtol=0, atol=1e-15)
 
 
-def test_base_step_trig_is_numpys():
-    """base_step's math.sin and math.cos give numpy's float64 sin and cos bit for bit (both the
-    C library's), over the headings and half-turns of a step."""
+def test_base_step_is_the_exact_arc_of_a_unicycle():
+    """base_step moves the pose along the arc of radius v/ω: the chord 2·(v/ω)·sin(Δθ/2) at
+    heading θ + Δθ/2, to rounding, over random speeds, turn rates and headings (and the
+    straight line for ω = 0)."""
     rng = np.random.default_rng(7)
-    for scale in (1e-3, 1.0, 4.0, 100.0):
-        x = rng.uniform(-scale, scale, 20000)
-        assert np.array_equal(np.sin(x), [math.sin(v) for v in x.tolist()])
-        assert np.array_equal(np.cos(x), [math.cos(v) for v in x.tolist()])
+    for _ in range(2000):
+        x, y, theta = rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0), rng.uniform(-4.0, 4.0)
+        v, omega, dt = rng.uniform(-1.0, 1.0), rng.uniform(-2.0, 2.0), rng.uniform(1e-3, 0.5)
+        if rng.random() < 0.1:
+            omega = 0.0
+        out = base_step(x, y, theta, v, omega, dt)
+        dtheta = omega * dt
+        chord = v * dt if omega == 0.0 else 2.0 * (v / omega) * math.sin(0.5 * dtheta)
+        heading = theta + 0.5 * dtheta
+        expected = (x + chord * math.cos(heading), y + chord * math.sin(heading), theta + dtheta)
+        np.testing.assert_allclose(out, expected, rtol=0, atol=1e-14)
 
 
 # --------------------------------------------------------------------------- gains

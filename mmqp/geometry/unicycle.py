@@ -61,8 +61,9 @@ def base_step(
     x: float, y: float, theta: float, v: float, omega: float, dt: float
 ) -> tuple[float, float, float]:
     """:func:`integrate_base` of plain floats: the pose ``(x, y, θ)`` [m, m, rad] after the
-    step. ``math``'s sin and cos: the C library's, which numpy's float64 ufuncs call too (the
-    same floats, a microsecond a step less than numpy's scalar calls)."""
+    step. ``math``'s sin and cos (the C library's: a microsecond a step less than numpy's
+    scalar calls; on this project's x86-64 machines, without AVX-512, numpy's float64 sin and
+    cos give the same floats, so the logs did not change)."""
     dtheta = omega * dt
     # sin(Δθ/2)/(Δθ/2) is the chord factor; its series keeps the ω → 0 limit exact.
     half = 0.5 * dtheta
