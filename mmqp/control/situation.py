@@ -338,7 +338,7 @@ def _footprint_sees(
     obstacles: np.ndarray, radius: np.ndarray, height: float, zone1: bool
 ) -> np.ndarray:  # pragma: no cover (compiled)
     """:func:`footprint_sees` of (n, 3) centres, their (n,) radii (empty: points), compiled
-    (also called from :func:`_tick_distances`)."""
+    (also called from :func:`_obstacle_distances`)."""
     n = obstacles.shape[0]
     sees = np.empty(n, np.bool_)
     for o in range(n):
@@ -399,8 +399,8 @@ def _robot_inputs(
     )
 
 
-#: numba's types of :func:`_tick_distances`' inputs: obstacles, radius, sites, segment sites,
-#: outline, q, height, zone1.
+#: numba's types of :func:`_obstacle_distances`' inputs: obstacles, radius, sites, segment
+#: sites, outline, q, height, zone1.
 _TICK_INPUTS = (
     array_in(2),
     array_in(1),
@@ -411,43 +411,6 @@ _TICK_INPUTS = (
     numba.float64,
     numba.boolean,
 )
-
-
-@numba.njit(cache=True, nogil=True)
-def _tick_distances(
-    obstacles: np.ndarray,
-    radius: np.ndarray,
-    sites: np.ndarray,
-    segment_sites: np.ndarray,
-    outline: np.ndarray,
-    q: np.ndarray,
-    height: float,
-    zone1: bool,
-    surfaces: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
-    """:func:`footprint_sees` (``radius`` (n,), or empty: points) and
-    :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``, to the
-    surfaces if ``surfaces``: ``distance`` (n, m), ``closest`` (n, m, 3), ``inside`` (n,),
-    ``nearest`` and ``nearest_distance`` (compiled: called from the kernels below)."""
-    sees = _footprint_sees(obstacles, radius, height, zone1)
-    edges = outline if sees.any() else outline[:0]  # no footprint columns at all
-    n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
-    distance, closest, inside = np.empty((n, m)), np.empty((n, m, 3)), np.empty(n, np.bool_)
-    nearest, best = part_distances_into(
-        obstacles,
-        sites,
-        segment_sites,
-        edges,
-        q[0],
-        q[1],
-        q[2],
-        sees,
-        radius if surfaces else radius[:0],
-        distance,
-        closest,
-        inside,
-    )
-    return distance, closest, inside, nearest, best
 
 
 @kernel(
@@ -472,10 +435,30 @@ def _obstacle_distances(
     zone1: bool,
     surfaces: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
-    """:func:`_distances`' arrays (:func:`_tick_distances`)."""
-    return _tick_distances(
-        obstacles, radius, sites, segment_sites, outline, q, height, zone1, surfaces
+    """:func:`footprint_sees` (``radius`` (n,), or empty: points) and
+    :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``, to the
+    surfaces if ``surfaces``: ``distance`` (n, m), ``closest`` (n, m, 3), ``inside`` (n,),
+    ``nearest`` and ``nearest_distance`` (:func:`_distances`' arrays; also called from
+    :func:`_critical_distances`)."""
+    sees = _footprint_sees(obstacles, radius, height, zone1)
+    edges = outline if sees.any() else outline[:0]  # no footprint columns at all
+    n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
+    distance, closest, inside = np.empty((n, m)), np.empty((n, m, 3)), np.empty(n, np.bool_)
+    nearest, best = part_distances_into(
+        obstacles,
+        sites,
+        segment_sites,
+        edges,
+        q[0],
+        q[1],
+        q[2],
+        sees,
+        radius if surfaces else radius[:0],
+        distance,
+        closest,
+        inside,
     )
+    return distance, closest, inside, nearest, best
 
 
 @kernel(
@@ -499,14 +482,14 @@ def _critical_distances(
     ee_normal: np.ndarray,
     vectors: np.ndarray,
 ) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
-    """The critical pair of :func:`_tick_distances` to the surfaces (its arrays are not
+    """The critical pair of :func:`_obstacle_distances` to the surfaces (its arrays are not
     returned: a returned array costs more than the pass): P_r (``closest`` of the nearest
     pair), :func:`unit` (P_r − P_o) and the ``ee_normal`` (n, 3) row of the least of
     ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``) written into the rows of
     ``vectors`` (3, 3); returned, ``nearest_distance``, whether P_r is on the footprint, its
     body (``part_body_ids``: the segments', then the base's), the speed |v| of its obstacle
     (``velocities`` (n, 3)) and that least ``ee_distance`` (at least one part)."""
-    _, closest, _, nearest, best = _tick_distances(
+    _, closest, _, nearest, best = _obstacle_distances(
         obstacles, radius, sites, segment_sites, outline, q, height, zone1, True
     )
     n_seg, m = segment_sites.shape[0], closest.shape[1]
