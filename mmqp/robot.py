@@ -330,14 +330,15 @@ class Robot(ReadOnlyViews):
         return np.dot(self._jacp, self.map_at(float(q[2])))
 
     def jacobians_qu(
-        self, q: np.ndarray, body_id: int, p_world: np.ndarray
+        self, q: np.ndarray, body_ids: Sequence[int], points: Sequence[np.ndarray]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(3, nv) J_P in q̇ and (3, nu) J_P·S(θ) in u (:meth:`jacobian_u`) of a world point
-        on ``body_id``, both new arrays; no validation, for the hot loop."""
+        """(k, 3, nv) J_P in q̇ and (k, 3, nu) J_P·S(θ) in u (:meth:`jacobian_u`) of k world
+        points, each (3,) on its body, both new arrays; no validation, for the hot loop."""
         self._update(q)
-        jac_q = np.zeros((3, self.model.nv))
-        mujoco.mj_jac(self.model, self.data, jac_q, None, p_world, body_id)
-        return jac_q, np.dot(jac_q, self.map_at(float(q[2])))
+        jac_q = np.empty((len(body_ids), 3, self.model.nv))  # (mj_jac zeroes each first)
+        for jac, body_id, point in zip(jac_q, body_ids, points, strict=True):
+            mujoco.mj_jac(self.model, self.data, jac, None, point, body_id)
+        return jac_q, np.matmul(jac_q, self.map_at(float(q[2])))  # each J_P·S as np.dot's
 
     def map_at(self, theta: float) -> np.ndarray:
         """S(θ) of Eq. (2) (:meth:`base_map`), one buffer updated when θ changes (read-only)."""

@@ -238,6 +238,21 @@ def test_point_jacobian_matches_finite_differences(robot, body, seed):
     np.testing.assert_allclose(jac, fd_linear(robot, q, p_world), rtol=0, atol=JAC_ATOL)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_jacobians_of_many_points_are_each_points_own(robot, seed):
+    """``jacobians_qu`` of k points at once gives each point :meth:`Robot.jacobian_u`'s bits
+    in u, and MuJoCo's own J_P in q̇."""
+    rng = np.random.default_rng(seed)
+    q = random_q(rng)
+    bodies = [robot.body_id(b) for b in rng.choice(["base", *ARM_BODIES], size=5)]
+    points = list(rng.uniform(-1.5, 1.5, (5, 3)))
+    jac_q, jac = robot.jacobians_qu(q, bodies, points)
+    assert jac_q.shape == (5, 3, robot.model.nv) and jac.shape == (5, 3, robot.nu)
+    for i, (body, point) in enumerate(zip(bodies, points, strict=True)):
+        assert np.array_equal(jac[i], robot.jacobian_u(q, body, point))
+        assert np.array_equal(jac_q[i], robot._jacp)  # the buffer jacobian_u filled
+
+
 @settings(max_examples=50, deadline=None)
 @given(q=configurations, p=arrays(np.float64, 3, elements=st.floats(-3, 3, **finite)))
 def test_base_point_jacobian_is_eq_6(robot, q, p):

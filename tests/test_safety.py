@@ -1176,9 +1176,10 @@ def test_the_base_centre_kept_from_driving_into_an_obstacle_never_asks_beyond_v_
 
 
 def test_the_squeeze_exits_best_direction_is_the_eight_direction_search() -> None:
-    """The vectorised search of the squeeze exit's direction across the line
-    gives the plain loop's answer exactly (the eight directions over half a turn, the first
-    fastest within 1e-12, signed as the offset), on random Jacobians, lines and offsets."""
+    """The vectorised search of the squeeze exit's direction across the line, for many exits
+    at once, gives each the plain loop's answer exactly (the eight directions over half a
+    turn, the first fastest within 1e-12, signed as the offset), on random Jacobians, lines
+    and offsets."""
     import math
 
     from mmqp.control.dampers import _best_across
@@ -1198,9 +1199,14 @@ def test_the_squeeze_exits_best_direction_is_the_eight_direction_search() -> Non
 
     rng = np.random.default_rng(3)
     u_max = Params().u_max(ROBOT.n_arm)
+    jac = rng.normal(size=(300, 3, ROBOT.nu))
+    w = rng.normal(size=(300, 3))
+    w[::3] = [0.0, 0.1, 1.0]  # both helper axes
+    w /= np.linalg.norm(w, axis=1)[:, None]
+    offset = rng.normal(size=(300, 3))
+    best = _best_across(jac, w, u_max, offset)  # all at once, each as on its own
     for k in range(300):
-        jac = rng.normal(size=(3, ROBOT.nu))
-        w = rng.normal(size=3) if k % 3 else np.array([0.0, 0.1, 1.0])  # both helper axes
-        w /= np.linalg.norm(w)
-        offset = rng.normal(size=3)
-        assert np.array_equal(_best_across(jac, w, u_max, offset), reference(jac, w, u_max, offset))
+        assert np.array_equal(best[k], reference(jac[k], w[k], u_max, offset[k]))
+        assert np.array_equal(
+            _best_across(jac[k : k + 1], w[k : k + 1], u_max, offset[k : k + 1])[0], best[k]
+        )

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Sequence
 from typing import NamedTuple
 
 import numba
@@ -575,12 +574,12 @@ def squeeze_pairs(
     )  # found[:k]: each squeezed part, the pair (a, b) whose gap closes first and τ
     if not k:
         return []
-    exits = []
     margin = prox.distance - prox.r_min
     obstacles = sit.obstacles.tolist()
+    kept = []  # each exit's part, obstacles, nearer one, offset l, r_lat, r and rate [1/s]
+    bodies, points, lines, offsets = [], [], [], []  # its point's, for the stacked products
     for row in found[:k].tolist():
         part, a, b, tau = int(row[0]), int(row[1]), int(row[2]), row[3]
-        body = int(prox.body[part])
         (ax, ay, az), (bx, by, bz) = obstacles[a], obstacles[b]
         lx, ly, lz = bx - ax, by - ay, bz - az  # the line from a to b
         length = math.sqrt(lx * lx + ly * ly + lz * lz)  # numpy's sum for line @ line
@@ -597,7 +596,6 @@ def squeeze_pairs(
         # (P − P_a) @ ŵ as numpy sums it: from +0.0, in order (the same bits, −0.0 included)
         along = 0.0 + dx * wx + dy * wy + dz * wz
         ox, oy, oz = dx - along * wx, dy - along * wy, dz - along * wz  # off the line
-        offset = (ox, oy, oz)
         lateral = math.sqrt(ox * ox + oy * oy + oz * oz)
         # Faded in both ways: a part inside the band must leave at (r_lat − l)·(1/τ − 1/H), a
         # need 0 at the horizon; a part outside may approach at (l − r_lat)·(1/τ + 1/(H − τ)),
@@ -607,25 +605,33 @@ def squeeze_pairs(
             rate = 1.0 / tau + 1.0 / (SQUEEZE_HORIZON - tau)
         else:
             rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
-        jac_q, jac = robot.jacobians_qu(q, body, point)
-        normal = _leaning(offset, _best_across(jac, (wx, wy, wz), u_max, offset))
-        exits.append(
-            DamperPair(
-                body,
-                point,
-                normal,
-                lateral,
-                0.5 * (sit.velocities[a] + sit.velocities[b]),
-                r_lat,
-                max(r, r_lat + 1e-3),
-                nearer,
-                math.inf,
-                part,
-                1.0 / rate,
-                row=np.dot(normal, jac_q),  # (the damper limit's own product)
-            )
+        kept.append((part, a, b, nearer, lateral, r_lat, r, rate))
+        bodies.append(int(prox.body[part]))
+        points.append(point)
+        lines.append((wx, wy, wz))
+        offsets.append((ox, oy, oz))
+    if not kept:
+        return []
+    jac_q, jac = robot.jacobians_qu(q, bodies, points)
+    normals = _exit_normals(jac, np.array(lines), u_max, np.array(offsets))
+    rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
+    return [
+        DamperPair(
+            bodies[i],
+            points[i],
+            normals[i],
+            lateral,
+            0.5 * (sit.velocities[a] + sit.velocities[b]),
+            r_lat,
+            max(r, r_lat + 1e-3),
+            nearer,
+            math.inf,
+            part,
+            1.0 / rate,
+            row=rows[i],
         )
-    return exits
+        for i, (part, a, b, nearer, lateral, r_lat, r, rate) in enumerate(kept)
+    ]
 
 
 #: Time before a moving obstacle reaches a part along its path beyond which the part gets no
@@ -697,19 +703,21 @@ def path_exits(
     )  # found[:k]: o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
     if not k:
         return []
+    found = found[:k]
+    candidates = found.tolist()
+    bodies = [int(prox.body[int(c[1])]) for c in candidates]
+    points = [prox.point[int(c[0]), int(c[1])] for c in candidates]
+    jac_q, jac = robot.jacobians_qu(q, bodies, points)  # each computed once for them all
+    normals = _exit_normals(jac, found[:, 9:], u_max, found[:, 6:9])
+    rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
     exits = []
-    for candidate in found[:k].tolist():
+    for i, candidate in enumerate(candidates):
         o, part = int(candidate[0]), int(candidate[1])
         lateral, tau, r_lat, r = candidate[2:6]
-        offset, w = candidate[6:9], candidate[9:]
-        point = prox.point[o, part]
-        body = int(prox.body[part])
-        jac_q, jac = robot.jacobians_qu(q, body, point)
-        normal = _leaning(offset, _best_across(jac, w, u_max, offset))
         if lateral > r_lat:
             time = 1.0 / (1.0 / tau + 1.0 / (PATH_HORIZON - tau))
         else:
-            rate = normal @ jac  # P's rate along the normal per unit of u
+            rate = normals[i] @ jac[i]  # P's rate along the normal per unit of u
             row = np.abs(rate)
             need = min(
                 (r_lat - lateral) * (1.0 / tau - 1.0 / PATH_HORIZON),  # > 0: τ < H
@@ -719,8 +727,8 @@ def path_exits(
             time = (r_lat - lateral) / need if need > MOVABLE else HOLD_TIME
         exits.append(
             DamperPair(
-                body, point, normal, lateral, _AT_REST, r_lat, max(r, r_lat + 1e-3), o,
-                math.inf, part, time, np.dot(normal, jac_q),  # (the damper limit's own row)
+                bodies[i], points[i], normals[i], lateral, _AT_REST, r_lat, max(r, r_lat + 1e-3),
+                o, math.inf, part, time, rows[i],
             )
         )  # fmt: skip
     return exits
@@ -940,20 +948,29 @@ _AT_REST = np.zeros(3)
 _AT_REST.setflags(write=False)
 
 
+def _exit_normals(
+    jac: np.ndarray, w: np.ndarray, u_max: np.ndarray, offset: np.ndarray
+) -> np.ndarray:
+    """(k, 3) the normals of k lateral exits (:func:`squeeze_pairs`, :func:`path_exits`): each
+    exit's ``offset`` (k, 3) from its line (along the unit ``w`` (k, 3)) leaning within
+    :data:`SQUEEZE_LEAN` on its point's best escape across the line (:func:`_best_across`,
+    the point's Jacobian ``jac`` (k, 3, nu)), normalised (:func:`_lean`)."""
+    return _lean(_best_across(jac, w, u_max, offset), offset)
+
+
 def _best_across(
-    jac: np.ndarray, w: Sequence[float], u_max: np.ndarray, offset: Sequence[float]
-) -> tuple[float, float, float]:
-    """The unit direction across the line (⊥ ``w``, (3,)) along which a point of Jacobian
-    ``jac`` (3, nu) escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ, signed as ``offset`` (3,) (eight
-    directions over half a turn tried: ±e give the same speed), as plain floats. The
-    directions and the choice are compiled (:func:`_across_directions`, :func:`_fastest`:
-    IEEE products, sums, quotients and roots, the same bits as plain floats), the speeds
-    numpy's products (BLAS's bits)."""
-    wx, wy, wz = w
-    directions = _across_directions(wx, wy, wz, _CS8)
-    speeds = np.abs(directions @ jac) @ u_max  # Σᵢ|eᵀJᵢ|·u_maxᵢ per direction
-    ox, oy, oz = offset
-    return _fastest(speeds, directions, ox, oy, oz)
+    jac: np.ndarray, w: np.ndarray, u_max: np.ndarray, offset: np.ndarray
+) -> np.ndarray:
+    """(k, 3) for each of k points, the unit direction across its line (⊥ its ``w`` (k, 3))
+    along which the point, of Jacobian ``jac`` (k, 3, nu), escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ,
+    signed as its ``offset`` (k, 3) (eight directions over half a turn tried: ±e give the
+    same speed). The directions and the choice are compiled (:func:`_across_directions`,
+    :func:`_fastest`: IEEE products, sums, quotients and roots, the same bits as plain
+    floats), the speeds numpy's products (BLAS's bits, one stacked product for all points:
+    each the same as its own)."""
+    directions = _across_directions(w, _CS8)
+    speeds = np.abs(directions @ jac) @ u_max  # (k, 8) Σᵢ|eᵀJᵢ|·u_maxᵢ per direction
+    return _fastest(speeds, directions, offset)
 
 
 _ANGLES8 = np.arange(8) * (np.pi / 8)
@@ -962,53 +979,57 @@ _CS8 = np.column_stack([np.cos(_ANGLES8), np.sin(_ANGLES8)])
 _CS8.setflags(write=False)
 
 
-@kernel(numba.float64[:, ::1](numba.float64, numba.float64, numba.float64, array_in(2)))
-def _across_directions(
-    wx: float, wy: float, wz: float, cs: np.ndarray
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """(k, 3) the unit directions c·e1 + s·e2 across the line along the unit (wx, wy, wz)
-    for each (c, s) of ``cs`` (k, 2): e1 = ŵ × helper (normalised; the helper ẑ, or x̂ for a
-    line within acos(0.9) of the vertical) and e2 = ŵ × e1."""
-    hx, hy, hz = (0.0, 0.0, 1.0) if abs(wz) < 0.9 else (1.0, 0.0, 0.0)
-    ax, ay, az = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # w × helper
-    norm = math.sqrt(ax * ax + ay * ay + az * az)
-    ax, ay, az = ax / norm, ay / norm, az / norm  # e1
-    bx, by, bz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # e2 = w × e1
-    out = np.empty((cs.shape[0], 3))
-    for i in range(cs.shape[0]):
-        c, s = cs[i, 0], cs[i, 1]
-        out[i, 0], out[i, 1], out[i, 2] = c * ax + s * bx, c * ay + s * by, c * az + s * bz
+@kernel(numba.float64[:, :, ::1](array_in(2), array_in(2)))
+def _across_directions(w: np.ndarray, cs: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """(k, c, 3) for each of k lines along the unit ``w`` (k, 3), the unit directions
+    c·e1 + s·e2 across it for each (c, s) of ``cs`` (c, 2): e1 = ŵ × helper (normalised; the
+    helper ẑ, or x̂ for a line within acos(0.9) of the vertical) and e2 = ŵ × e1."""
+    out = np.empty((w.shape[0], cs.shape[0], 3))
+    for j in range(w.shape[0]):
+        wx, wy, wz = w[j, 0], w[j, 1], w[j, 2]
+        hx, hy, hz = (0.0, 0.0, 1.0) if abs(wz) < 0.9 else (1.0, 0.0, 0.0)
+        ax, ay, az = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # w × helper
+        norm = math.sqrt(ax * ax + ay * ay + az * az)
+        ax, ay, az = ax / norm, ay / norm, az / norm  # e1
+        bx, by, bz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # e2 = w × e1
+        for i in range(cs.shape[0]):
+            c, s = cs[i, 0], cs[i, 1]
+            out[j, i, 0], out[j, i, 1] = c * ax + s * bx, c * ay + s * by
+            out[j, i, 2] = c * az + s * bz
     return out
 
 
-@kernel(
-    numba.types.UniTuple(numba.float64, 3)(
-        array_in(1), array_in(2), numba.float64, numba.float64, numba.float64
-    )
-)
+@kernel(numba.float64[:, ::1](array_in(2), array_in(3), array_in(2)))
 def _fastest(
-    speeds: np.ndarray, directions: np.ndarray, ox: float, oy: float, oz: float
-) -> tuple[float, float, float]:  # pragma: no cover (compiled)
-    """The first of ``directions`` (k, 3) whose speed (``speeds`` (k,)) beats every earlier
-    one's by more than 1e-12, signed as the offset (ox, oy, oz)."""
-    best, speed = 0, -1.0
-    for k in range(speeds.shape[0]):
-        if speeds[k] > speed + 1e-12:
-            best, speed = k, speeds[k]
-    ex, ey, ez = directions[best, 0], directions[best, 1], directions[best, 2]
-    if ex * ox + ey * oy + ez * oz < 0.0:
-        return -ex, -ey, -ez
-    return ex, ey, ez
+    speeds: np.ndarray, directions: np.ndarray, offset: np.ndarray
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """(k, 3) for each of k points, the first of its ``directions`` (k, c, 3) whose speed
+    (``speeds`` (k, c)) beats every earlier one's by more than 1e-12, signed as its
+    ``offset`` (k, 3)."""
+    out = np.empty((speeds.shape[0], 3))
+    for j in range(speeds.shape[0]):
+        best, speed = 0, -1.0
+        for i in range(speeds.shape[1]):
+            if speeds[j, i] > speed + 1e-12:
+                best, speed = i, speeds[j, i]
+        ex, ey, ez = directions[j, best, 0], directions[j, best, 1], directions[j, best, 2]
+        flip = ex * offset[j, 0] + ey * offset[j, 1] + ez * offset[j, 2] < 0.0
+        out[j, 0], out[j, 1], out[j, 2] = (-ex, -ey, -ez) if flip else (ex, ey, ez)
+    return out
 
 
-def _leaning(offset: Sequence[float], lean: Sequence[float]) -> np.ndarray:
-    """(3,) the unit vector of ``offset`` + :data:`SQUEEZE_LEAN`·``lean`` (plain floats, in
-    numpy's order for ``d / ‖d‖``)."""
-    ox, oy, oz = offset
-    lx, ly, lz = lean
-    dx, dy, dz = ox + SQUEEZE_LEAN * lx, oy + SQUEEZE_LEAN * ly, oz + SQUEEZE_LEAN * lz
-    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-    return np.array([dx / norm, dy / norm, dz / norm])
+@kernel(numba.float64[:, ::1](array_in(2), array_in(2)))
+def _lean(lean: np.ndarray, offset: np.ndarray) -> np.ndarray:  # pragma: no cover (compiled)
+    """(k, 3) the unit vectors of each ``offset`` + :data:`SQUEEZE_LEAN`·``lean`` (k, 3)
+    (numpy's order for ``d / ‖d‖``)."""
+    out = np.empty((offset.shape[0], 3))
+    for j in range(offset.shape[0]):
+        dx = offset[j, 0] + SQUEEZE_LEAN * lean[j, 0]
+        dy = offset[j, 1] + SQUEEZE_LEAN * lean[j, 1]
+        dz = offset[j, 2] + SQUEEZE_LEAN * lean[j, 2]
+        norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+        out[j, 0], out[j, 1], out[j, 2] = dx / norm, dy / norm, dz / norm
+    return out
 
 
 def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
