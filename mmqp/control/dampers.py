@@ -560,78 +560,41 @@ def squeeze_pairs(
     prox = sit.proximity
     if prox is None or prox.distance.shape[0] < 2:
         return []
-    found = np.empty((prox.distance.shape[1], 4))
+    found = np.empty((prox.distance.shape[1], 17))
     k = _squeeze_candidates(
         sit.obstacles,
         sit.velocities,
         prox.distance,
         prox.r_min,
+        prox.r,
         prox.normal,
+        prox.point,
         SQUEEZE_REACH,
         SQUEEZE_COS,
         SQUEEZE_HORIZON,
+        xi,
+        dt,
         found,
-    )  # found[:k]: each squeezed part, the pair (a, b) whose gap closes first and τ
+    )  # found[:k]: part, a, b, nearer, lateral, r_lat, r, exit time, ŵ, offset, velocity
     if not k:
         return []
-    margin = prox.distance - prox.r_min
-    obstacles = sit.obstacles.tolist()
-    kept = []  # each exit's part, obstacles, nearer one, offset l, r_lat, r and rate [1/s]
-    bodies, points, lines, offsets = [], [], [], []  # its point's, for the stacked products
-    for row in found[:k].tolist():
-        part, a, b, tau = int(row[0]), int(row[1]), int(row[2]), row[3]
-        (ax, ay, az), (bx, by, bz) = obstacles[a], obstacles[b]
-        lx, ly, lz = bx - ax, by - ay, bz - az  # the line from a to b
-        length = math.sqrt(lx * lx + ly * ly + lz * lz)  # numpy's sum for line @ line
-        wx, wy, wz = lx / length, ly / length, lz / length  # ŵ
-        nearer = a if margin[a, part] <= margin[b, part] else b
-        point = prox.point[nearer, part]
-        r_lat = max(float(prox.r_min[a, part]), float(prox.r_min[b, part])) + DAMPER_BUFFER
-        r = max(float(prox.r[a, part]), float(prox.r[b, part])) + DAMPER_BUFFER
-        tau = max(tau, (r - r_lat) / xi, dt)
-        if tau >= SQUEEZE_HORIZON:
-            continue
-        px, py, pz = point.tolist()
-        dx, dy, dz = px - ax, py - ay, pz - az
-        # (P − P_a) @ ŵ as numpy sums it: from +0.0, in order (the same bits, −0.0 included)
-        along = 0.0 + dx * wx + dy * wy + dz * wz
-        ox, oy, oz = dx - along * wx, dy - along * wy, dz - along * wz  # off the line
-        lateral = math.sqrt(ox * ox + oy * oy + oz * oz)
-        # Faded in both ways: a part inside the band must leave at (r_lat − l)·(1/τ − 1/H), a
-        # need 0 at the horizon; a part outside may approach at (l − r_lat)·(1/τ + 1/(H − τ)),
-        # unbounded at the horizon. Both tend to the gap over τ as the squeeze closes, and to
-        # 0 as l tends to r_lat.
-        if lateral > r_lat:
-            rate = 1.0 / tau + 1.0 / (SQUEEZE_HORIZON - tau)
-        else:
-            rate = 1.0 / tau - 1.0 / SQUEEZE_HORIZON  # > 0: τ < H
-        kept.append((part, a, b, nearer, lateral, r_lat, r, rate))
-        bodies.append(int(prox.body[part]))
-        points.append(point)
-        lines.append((wx, wy, wz))
-        offsets.append((ox, oy, oz))
-    if not kept:
-        return []
-    jac_q, jac = robot.jacobians_qu(q, bodies, points)
-    normals = _exit_normals(jac, np.array(lines), u_max, np.array(offsets))
+    found = found[:k]
+    exits = found.tolist()
+    bodies = [int(prox.body[int(e[0])]) for e in exits]
+    points = [prox.point[int(e[3]), int(e[0])] for e in exits]
+    jac_q, jac = robot.jacobians_qu(q, bodies, points)  # each computed once for them all
+    normals = _exit_normals(jac, found[:, 8:11], u_max, found[:, 11:14])
     rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
-    return [
-        DamperPair(
-            bodies[i],
-            points[i],
-            normals[i],
-            lateral,
-            0.5 * (sit.velocities[a] + sit.velocities[b]),
-            r_lat,
-            max(r, r_lat + 1e-3),
-            nearer,
-            math.inf,
-            part,
-            1.0 / rate,
-            row=rows[i],
-        )
-        for i, (part, a, b, nearer, lateral, r_lat, r, rate) in enumerate(kept)
-    ]
+    pairs = []
+    for i, e in enumerate(exits):
+        part, nearer, lateral, r_lat, r, time = int(e[0]), int(e[3]), e[4], e[5], e[6], e[7]
+        pairs.append(
+            DamperPair(
+                bodies[i], points[i], normals[i], lateral, found[i, 14:], r_lat,
+                max(r, r_lat + 1e-3), nearer, math.inf, part, time, rows[i],
+            )
+        )  # fmt: skip
+    return pairs
 
 
 #: Time before a moving obstacle reaches a part along its path beyond which the part gets no
@@ -1361,7 +1324,11 @@ def _damper_bounds(
         array_in(2),
         array_in(2),
         array_in(2),
+        array_in(2),
         array_in(3),
+        array_in(3),
+        numba.float64,
+        numba.float64,
         numba.float64,
         numba.float64,
         numba.float64,
@@ -1373,17 +1340,25 @@ def _squeeze_candidates(
     velocities: np.ndarray,
     distance: np.ndarray,
     r_min: np.ndarray,
+    r: np.ndarray,
     normal: np.ndarray,
+    point: np.ndarray,
     reach: float,
     cos_max: float,
     horizon: float,
+    xi: float,
+    dt: float,
     found: np.ndarray,
 ) -> int:  # pragma: no cover (compiled)
-    """The number k of squeezed parts, their rows written into ``found[:k]`` ((m, 4)), in
-    order: the part, the two obstacles a < b that squeeze it (:func:`squeeze_pairs`) whose
-    gap closes to r_min,a + r_min,b first, and that time τ [s]. A pair squeezes a part when
-    both are within ``reach`` of margin, their normals there are further apart than
-    ``cos_max`` and their gap closes within ``horizon`` [s]."""
+    """The number k of squeeze exits (:func:`squeeze_pairs`), their rows written into
+    ``found[:k]`` ((m, 17)), in part order: the part, the two obstacles a < b that squeeze it
+    whose gap closes to r_min,a + r_min,b first, the nearer of them (the lesser margin: the
+    exit's point is its pair's), the point's offset l from the line [m], r_lat and r (the
+    pairs' larger, with :data:`DAMPER_BUFFER`) [m], the exit time [s], the line's direction
+    ŵ (3,), the offset (3,) [m] and the obstacles' mean velocity (3,) [m/s]. A pair squeezes a
+    part when both are within ``reach`` of margin, their normals there are further apart
+    than ``cos_max`` and their gap closes within ``horizon`` [s]; its τ is at least
+    (r − r_lat)/ξ and dt, and a part whose τ is then ``horizon`` or more gets no exit."""
     n, m = distance.shape
     out = np.full((m, 3), -1.0)
     for a in range(n):
@@ -1417,7 +1392,37 @@ def _squeeze_candidates(
                     out[j, 0], out[j, 1], out[j, 2] = a, b, tau
     k = 0
     for j in range(m):
-        if out[j, 0] >= 0.0:
-            found[k, 0], found[k, 1], found[k, 2], found[k, 3] = j, out[j, 0], out[j, 1], out[j, 2]
-            k += 1
+        if out[j, 0] < 0.0:
+            continue
+        a, b = int(out[j, 0]), int(out[j, 1])
+        ax, ay, az = obstacles[a, 0], obstacles[a, 1], obstacles[a, 2]
+        lx, ly, lz = obstacles[b, 0] - ax, obstacles[b, 1] - ay, obstacles[b, 2] - az
+        length = math.sqrt(lx * lx + ly * ly + lz * lz)  # numpy's sum for line @ line
+        wx, wy, wz = lx / length, ly / length, lz / length  # ŵ
+        near = a if distance[a, j] - r_min[a, j] <= distance[b, j] - r_min[b, j] else b
+        r_lat = max(r_min[a, j], r_min[b, j]) + DAMPER_BUFFER
+        r_out = max(r[a, j], r[b, j]) + DAMPER_BUFFER
+        tau = max(max(out[j, 2], (r_out - r_lat) / xi), dt)
+        if tau >= horizon:
+            continue
+        dx, dy, dz = point[near, j, 0] - ax, point[near, j, 1] - ay, point[near, j, 2] - az
+        # (P − P_a) @ ŵ as numpy sums it: from +0.0, in order (the same bits, −0.0 included)
+        along = 0.0 + dx * wx + dy * wy + dz * wz
+        ox, oy, oz = dx - along * wx, dy - along * wy, dz - along * wz  # off the line
+        lateral = math.sqrt(ox * ox + oy * oy + oz * oz)
+        # Faded in both ways: a part inside the band must leave at (r_lat − l)·(1/τ − 1/H), a
+        # need 0 at the horizon; a part outside may approach at (l − r_lat)·(1/τ + 1/(H − τ)),
+        # unbounded at the horizon. Both tend to the gap over τ as the squeeze closes, and to
+        # 0 as l tends to r_lat.
+        if lateral > r_lat:
+            rate = 1.0 / tau + 1.0 / (horizon - tau)
+        else:
+            rate = 1.0 / tau - 1.0 / horizon  # > 0: τ < H
+        found[k, 0], found[k, 1], found[k, 2], found[k, 3] = j, a, b, near
+        found[k, 4], found[k, 5], found[k, 6], found[k, 7] = lateral, r_lat, r_out, 1.0 / rate
+        found[k, 8], found[k, 9], found[k, 10] = wx, wy, wz
+        found[k, 11], found[k, 12], found[k, 13] = ox, oy, oz
+        for i in range(3):
+            found[k, 14 + i] = 0.5 * (velocities[a, i] + velocities[b, i])
+        k += 1
     return k
