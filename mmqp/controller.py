@@ -279,6 +279,7 @@ class Controller:
             floor,
             self._a_prev,
             tick.radius,
+            not self._qp,  # the closed forms read the critical pair every tick
         )
         self._observed_keys = tick.keys
         return q, sit, t, obstacles

@@ -759,6 +759,33 @@ def test_critical_pair_is_that_of_its_own_tick_whenever_it_is_read(robot, q_home
     assert lazy.distance < 1.0 and lazy.a_v >= 0.0  # a real pair, not the no-obstacle default
 
 
+@pytest.mark.parametrize("zones", [False, True])
+@pytest.mark.parametrize("radius", [None, 0.1])
+def test_eager_critical_pair_is_the_lazy_one_bit_for_bit(robot, q_home, zones, radius):
+    """The critical pair observe computes in the pairs' compiled call (``critical=True``, the
+    closed forms' ticks) is the one :func:`critical_pair` computes on first access, to the
+    bit, on random states and obstacles, in zone 1 (the footprint sees every obstacle) and
+    the others."""
+    rng = np.random.default_rng(7)
+    params = Params(zones=zones)
+    for _ in range(40):
+        q = q_home.copy()
+        q[:3] += rng.uniform(-0.5, 0.5, 3)
+        q[3:] += rng.uniform(-0.3, 0.3, robot.n_arm)
+        n = int(rng.integers(1, 5))
+        points = q[:3] * [1.0, 1.0, 0.0] + rng.uniform([-1.5, -1.5, 0.0], [1.5, 1.5, 1.5], (n, 3))
+        speeds = rng.uniform(-0.5, 0.5, (n, 3))
+        radii = None if radius is None else rng.uniform(0.0, radius, n)
+        ref = far_reference(robot, q) if zones else hold_reference(robot, q)
+        args = (robot, params, ref, q, 0.5, points, speeds, rng.uniform(-0.2, 0.2, robot.nu))
+        eager = observe(*args, radius=radii, critical=True)
+        lazy = observe(*args, radius=radii)
+        assert eager._critical is not None and lazy._critical is None
+        for a, b in zip(eager.critical, lazy.critical, strict=True):
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+        assert eager.zone == lazy.zone == (1 if zones else 3)
+
+
 def test_situation_replace_sets_fields_and_critical_names(robot, q_home):
     """``Situation.replace`` changes fields and the critical pair's names alike, leaves the
     original untouched, and names an unknown field."""

@@ -11,6 +11,7 @@ towards an obstacle gets the larger radius; moving away or past it, the smaller)
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba
@@ -127,12 +128,21 @@ def tick_pairs(
     radius: np.ndarray | None = None,
     ee: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None,
     views: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
-) -> tuple[Proximity, np.ndarray, np.ndarray, np.ndarray]:
+    critical_zone: int | None = None,
+) -> tuple[
+    Proximity,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    tuple[tuple[float, bool, int, float, float], np.ndarray] | None,
+]:
     """:func:`proximity` and, given ``ee`` = ``(p_ee, jac_ee, r_min_floor)``, :func:`ee_pairs`
     (its distances to the spheres' surfaces with ``radius``) in one compiled call: the pairs
     and the end effector's (n,) distances, (n, 3) normals and (n, 3) radii (empty without
     ``ee``). ``views``: the robot's :meth:`~mmqp.robot.Robot.kinematics_views` at q, if the
-    caller has them already (else they are asked for)."""
+    caller has them already (else they are asked for). Given ``ee`` and the tick's zone
+    ``critical_zone``, the closed form's critical pair in the same call (its
+    :func:`_critical_distances`: the scalars and the (3, 3) P_r, d̂, d̂_ee), else None."""
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
     sites, _, cdof, com = robot.kinematics_views(q) if views is None else views
     constants = _constants(robot, params)
@@ -146,7 +156,8 @@ def tick_pairs(
     else:
         p_ee, jac_ee, ee_floor = ee
         ee_vectors = np.empty((2, n, 3))  # the end effector's normals and radii
-    _proximity(
+    critical = _NO_CRITICAL if ee is None or critical_zone is None else np.empty((3, 3))
+    found = _proximity(
         obstacles,
         velocities,
         _NO_RADIUS if radius is None else radius,
@@ -176,6 +187,9 @@ def tick_pairs(
         jac_ee,
         _NO_EE_FLOOR if ee_floor is None else ee_floor,
         ee_vectors,
+        critical_zone == 1,
+        robot.part_body_ids,
+        critical,
     )
     # fields: distance, r_min, r_m, r, closing, deceleration; worst: worst_distance,
     # worst_r_min, the end effector's distances (indexed: cheaper than unpacking an array)
@@ -184,8 +198,10 @@ def tick_pairs(
         fields[3], fields[4], fields[5], worst[0], worst[1], rows_q,
     )  # fmt: skip
     if ee is None:
-        return (pairs, *_NO_EE_PAIRS)
-    return pairs, worst[2], ee_vectors[0], ee_vectors[1]
+        return (pairs, *_NO_EE_PAIRS, None)
+    return (
+        pairs, worst[2], ee_vectors[0], ee_vectors[1], None if critical is _NO_CRITICAL else (found, critical)
+    )  # fmt: skip
 
 
 def _constants(robot: Robot, params: Params) -> tuple:
@@ -223,6 +239,7 @@ _NO_RADIUS = _NO_EE_FLOOR  # points
 _NO_EE = (np.zeros(0), np.zeros((6, 0)), None)
 _NO_EE_PAIRS = (np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))  # empty: never written
 _NO_EE_VECTORS = np.zeros((2, 0, 3))  # likewise
+_NO_CRITICAL = np.zeros((0, 3))  # no critical pair asked for
 
 
 def ee_pairs(
@@ -438,8 +455,141 @@ def _ee_pairs(
         radii[o, 0], radii[o, 1], radii[o, 2] = r_min, 0.5 * (r_min + r), r
 
 
+@kernel(numba.boolean[::1](array_in(2), array_in(1), numba.float64, numba.boolean))
+def _footprint_sees(
+    obstacles: np.ndarray, radius: np.ndarray, height: float, zone1: bool
+) -> np.ndarray:  # pragma: no cover (compiled)
+    """:func:`~mmqp.control.situation.footprint_sees` of (n, 3) centres, their (n,) radii (empty: points), compiled
+    (also called from :func:`_obstacle_distances`)."""
+    n = obstacles.shape[0]
+    sees = np.empty(n, np.bool_)
+    for o in range(n):
+        bottom = obstacles[o, 2] if radius.size == 0 else obstacles[o, 2] - radius[o]
+        sees[o] = zone1 or bottom < height
+    return sees
+
+
+#: numba's types of :func:`_obstacle_distances`' inputs: obstacles, radius, sites, segment
+#: sites, outline, q, height, zone1.
+_TICK_INPUTS = (
+    array_in(2),
+    array_in(1),
+    array_in(2),
+    array_in(2, numba.int64),
+    array_in(3),
+    array_in(1),
+    numba.float64,
+    numba.boolean,
+)
+
+
 @kernel(
-    numba.void(
+    numba.types.Tuple(
+        (
+            numba.float64[:, ::1],
+            numba.float64[:, :, ::1],
+            numba.boolean[::1],
+            numba.int64,
+            numba.float64,
+        )
+    )(*_TICK_INPUTS, numba.boolean),
+)
+def _obstacle_distances(
+    obstacles: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    q: np.ndarray,
+    height: float,
+    zone1: bool,
+    surfaces: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
+    """:func:`~mmqp.control.situation.footprint_sees` (``radius`` (n,), or empty: points) and
+    :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``, to the
+    surfaces if ``surfaces``: ``distance`` (n, m), ``closest`` (n, m, 3), ``inside`` (n,),
+    ``nearest`` and ``nearest_distance`` (:func:`~mmqp.control.situation.obstacle_distances`'
+    arrays; also called from :func:`_critical_distances`)."""
+    sees = _footprint_sees(obstacles, radius, height, zone1)
+    edges = outline if sees.any() else outline[:0]  # no footprint columns at all
+    n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
+    distance, closest, inside = np.empty((n, m)), np.empty((n, m, 3)), np.empty(n, np.bool_)
+    nearest, best = part_distances_into(
+        obstacles,
+        sites,
+        segment_sites,
+        edges,
+        q[0],
+        q[1],
+        q[2],
+        sees,
+        radius if surfaces else radius[:0],
+        distance,
+        closest,
+        inside,
+    )
+    return distance, closest, inside, nearest, best
+
+
+#: numba's type of the critical pair's scalars (:func:`_critical_distances`).
+_CRITICAL = numba.types.Tuple(
+    (numba.float64, numba.boolean, numba.int64, numba.float64, numba.float64)
+)
+
+
+@kernel(
+    _CRITICAL(*_TICK_INPUTS, array_in(1, numba.int64), array_in(2), array_in(1), array_in(2),
+      numba.float64[:, ::1]),
+)  # fmt: skip
+def _critical_distances(
+    obstacles: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    q: np.ndarray,
+    height: float,
+    zone1: bool,
+    part_body_ids: np.ndarray,
+    velocities: np.ndarray,
+    ee_distance: np.ndarray,
+    ee_normal: np.ndarray,
+    vectors: np.ndarray,
+) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
+    """The critical pair of :func:`_obstacle_distances` to the surfaces (its arrays are not
+    returned: a returned array costs more than the pass): P_r (``closest`` of the nearest
+    pair), :func:`unit` (P_r − P_o) and the ``ee_normal`` (n, 3) row of the least of
+    ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``) written into the rows of
+    ``vectors`` (3, 3); returned, ``nearest_distance``, whether P_r is on the footprint, its
+    body (``part_body_ids``: the segments', then the base's), the speed |v| of its obstacle
+    (``velocities`` (n, 3)) and that least ``ee_distance`` (at least one part)."""
+    _, closest, _, nearest, best = _obstacle_distances(
+        obstacles, radius, sites, segment_sites, outline, q, height, zone1, True
+    )
+    n_seg, m = segment_sites.shape[0], closest.shape[1]
+    o, j = nearest // m, nearest % m
+    on_base = j >= n_seg
+    p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]
+    p_r[0], p_r[1], p_r[2] = closest[o, j, 0], closest[o, j, 1], closest[o, j, 2]
+    gx, gy, gz = p_r[0] - obstacles[o, 0], p_r[1] - obstacles[o, 1], p_r[2] - obstacles[o, 2]
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if norm > 1e-12:
+        d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
+    else:
+        d_hat[0], d_hat[1], d_hat[2] = 0.0, 0.0, 1.0
+    k = 0
+    for i in range(1, ee_distance.shape[0]):
+        if ee_distance[i] < ee_distance[k]:
+            k = i
+    d_hat_ee[0], d_hat_ee[1], d_hat_ee[2] = ee_normal[k, 0], ee_normal[k, 1], ee_normal[k, 2]
+    vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    body = part_body_ids[n_seg if on_base else j]
+    return best, on_base, body, speed, ee_distance[k]
+
+
+@kernel(
+    _CRITICAL(
         array_in(2),
         array_in(2),
         array_in(1),
@@ -469,6 +619,9 @@ def _ee_pairs(
         array_in(2),
         array_in(1),
         numba.float64[:, :, ::1],
+        numba.boolean,
+        array_in(1, numba.int64),
+        numba.float64[:, ::1],
     ),
 )
 def _proximity(
@@ -501,7 +654,10 @@ def _proximity(
     jac_ee: np.ndarray,
     ee_floor: np.ndarray,
     ee_vectors: np.ndarray,
-) -> None:  # pragma: no cover (compiled)
+    zone1: bool,
+    part_body_ids: np.ndarray,
+    critical: np.ndarray,
+) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
     """The fields of :class:`Proximity` in one call: the segments' and the base's distances
     at the base pose ``q[:3]``, each pair's rows (:func:`_pair_rows`) and its radii, r_min no
     lower than ``floor`` where ``floor`` has the pairs' shape. Written, packed, into five
@@ -512,7 +668,10 @@ def _proximity(
     spheres' surfaces (the part of least margin is the centre's). Given an end effector
     (``p_ee`` (3,), not empty), :func:`_ee_pairs` of ``p_ee``, ``jac_ee`` and ``ee_floor``
     written into ``worst[2]`` (its distances, to the surfaces likewise) and the (2, n, 3)
-    ``ee_vectors`` (its normals and radii) too."""
+    ``ee_vectors`` (its normals and radii) too. Given ``critical`` (3, 3), not empty (and
+    the end effector), the closed form's critical pair too: :func:`_critical_distances` in
+    the zone ``zone1`` says, with ``part_body_ids``, its vectors written into ``critical``
+    and its scalars returned (zeros without it)."""
     n = obstacles.shape[0]
     x, y, theta = q[0], q[1], q[2]
     n_seg = segment_sites.shape[0]
@@ -576,3 +735,9 @@ def _proximity(
         if radius.size:
             for o in range(n):
                 worst[2, o] -= radius[o]
+    if critical.shape[0] == 0:
+        return 0.0, False, 0, 0.0, 0.0
+    return _critical_distances(
+        obstacles, radius, sites, segment_sites, outline, q, height, zone1, part_body_ids,
+        velocities, worst[2], ee_vectors[0], critical,
+    )  # fmt: skip

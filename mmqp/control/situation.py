@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from .._jit import array_in, kernel
 from ..errors import as_vector
-from ..geometry.distances import PartDistances, part_distances_into
+from ..geometry.distances import PartDistances
 from ..geometry.gains import (
     Radii,
     gain_end_effector,
@@ -34,7 +34,13 @@ from ..geometry.trajectories import (
 )
 from ..params import Params
 from ..robot import Robot
-from .proximity import Proximity, tick_pairs
+from .proximity import (
+    Proximity,
+    _critical_distances,
+    _footprint_sees,
+    _obstacle_distances,
+    tick_pairs,
+)
 
 _FAR = 1e9  # distance reported when there is no obstacle [m]
 _UP = np.array([0.0, 0.0, 1.0])  # fallback direction (copied, never handed out)
@@ -333,20 +339,6 @@ def footprint_sees(
     return _footprint_sees(obstacles, radii, float(height), zone == 1)
 
 
-@kernel(numba.boolean[::1](array_in(2), array_in(1), numba.float64, numba.boolean))
-def _footprint_sees(
-    obstacles: np.ndarray, radius: np.ndarray, height: float, zone1: bool
-) -> np.ndarray:  # pragma: no cover (compiled)
-    """:func:`footprint_sees` of (n, 3) centres, their (n,) radii (empty: points), compiled
-    (also called from :func:`_obstacle_distances`)."""
-    n = obstacles.shape[0]
-    sees = np.empty(n, np.bool_)
-    for o in range(n):
-        bottom = obstacles[o, 2] if radius.size == 0 else obstacles[o, 2] - radius[o]
-        sees[o] = zone1 or bottom < height
-    return sees
-
-
 _NO_RADIUS = np.zeros(0)  # points
 _NO_RADIUS.setflags(write=False)
 
@@ -399,121 +391,6 @@ def _robot_inputs(
     )
 
 
-#: numba's types of :func:`_obstacle_distances`' inputs: obstacles, radius, sites, segment
-#: sites, outline, q, height, zone1.
-_TICK_INPUTS = (
-    array_in(2),
-    array_in(1),
-    array_in(2),
-    array_in(2, numba.int64),
-    array_in(3),
-    array_in(1),
-    numba.float64,
-    numba.boolean,
-)
-
-
-@kernel(
-    numba.types.Tuple(
-        (
-            numba.float64[:, ::1],
-            numba.float64[:, :, ::1],
-            numba.boolean[::1],
-            numba.int64,
-            numba.float64,
-        )
-    )(*_TICK_INPUTS, numba.boolean),
-)
-def _obstacle_distances(
-    obstacles: np.ndarray,
-    radius: np.ndarray,
-    sites: np.ndarray,
-    segment_sites: np.ndarray,
-    outline: np.ndarray,
-    q: np.ndarray,
-    height: float,
-    zone1: bool,
-    surfaces: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:  # pragma: no cover (compiled)
-    """:func:`footprint_sees` (``radius`` (n,), or empty: points) and
-    :func:`~mmqp.geometry.distances.distances_to_parts` at the base pose ``q[:3]``, to the
-    surfaces if ``surfaces``: ``distance`` (n, m), ``closest`` (n, m, 3), ``inside`` (n,),
-    ``nearest`` and ``nearest_distance`` (:func:`_distances`' arrays; also called from
-    :func:`_critical_distances`)."""
-    sees = _footprint_sees(obstacles, radius, height, zone1)
-    edges = outline if sees.any() else outline[:0]  # no footprint columns at all
-    n, m = obstacles.shape[0], segment_sites.shape[0] + edges.shape[0]
-    distance, closest, inside = np.empty((n, m)), np.empty((n, m, 3)), np.empty(n, np.bool_)
-    nearest, best = part_distances_into(
-        obstacles,
-        sites,
-        segment_sites,
-        edges,
-        q[0],
-        q[1],
-        q[2],
-        sees,
-        radius if surfaces else radius[:0],
-        distance,
-        closest,
-        inside,
-    )
-    return distance, closest, inside, nearest, best
-
-
-@kernel(
-    numba.types.Tuple(
-        (numba.float64, numba.boolean, numba.int64, numba.float64, numba.float64)
-    )(*_TICK_INPUTS, array_in(1, numba.int64), array_in(2), array_in(1), array_in(2),
-      numba.float64[:, ::1]),
-)  # fmt: skip
-def _critical_distances(
-    obstacles: np.ndarray,
-    radius: np.ndarray,
-    sites: np.ndarray,
-    segment_sites: np.ndarray,
-    outline: np.ndarray,
-    q: np.ndarray,
-    height: float,
-    zone1: bool,
-    part_body_ids: np.ndarray,
-    velocities: np.ndarray,
-    ee_distance: np.ndarray,
-    ee_normal: np.ndarray,
-    vectors: np.ndarray,
-) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
-    """The critical pair of :func:`_obstacle_distances` to the surfaces (its arrays are not
-    returned: a returned array costs more than the pass): P_r (``closest`` of the nearest
-    pair), :func:`unit` (P_r − P_o) and the ``ee_normal`` (n, 3) row of the least of
-    ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``) written into the rows of
-    ``vectors`` (3, 3); returned, ``nearest_distance``, whether P_r is on the footprint, its
-    body (``part_body_ids``: the segments', then the base's), the speed |v| of its obstacle
-    (``velocities`` (n, 3)) and that least ``ee_distance`` (at least one part)."""
-    _, closest, _, nearest, best = _obstacle_distances(
-        obstacles, radius, sites, segment_sites, outline, q, height, zone1, True
-    )
-    n_seg, m = segment_sites.shape[0], closest.shape[1]
-    o, j = nearest // m, nearest % m
-    on_base = j >= n_seg
-    p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]
-    p_r[0], p_r[1], p_r[2] = closest[o, j, 0], closest[o, j, 1], closest[o, j, 2]
-    gx, gy, gz = p_r[0] - obstacles[o, 0], p_r[1] - obstacles[o, 1], p_r[2] - obstacles[o, 2]
-    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if norm > 1e-12:
-        d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
-    else:
-        d_hat[0], d_hat[1], d_hat[2] = 0.0, 0.0, 1.0
-    k = 0
-    for i in range(1, ee_distance.shape[0]):
-        if ee_distance[i] < ee_distance[k]:
-            k = i
-    d_hat_ee[0], d_hat_ee[1], d_hat_ee[2] = ee_normal[k, 0], ee_normal[k, 1], ee_normal[k, 2]
-    vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
-    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-    body = part_body_ids[n_seg if on_base else j]
-    return best, on_base, body, speed, ee_distance[k]
-
-
 def nearest_obstacle(
     robot: Robot,
     q: np.ndarray,
@@ -557,6 +434,7 @@ def observe(
     r_min_floor: tuple[np.ndarray, np.ndarray] | None = None,
     a_prev: np.ndarray | None = None,
     radius: np.ndarray | None = None,
+    critical: bool = False,
 ) -> Situation:
     """Build the tick's :class:`Situation` from the state, the time and the obstacles.
 
@@ -575,6 +453,8 @@ def observe(
         a_prev: (nu,) the acceleration that led to u_prev (zero if omitted).
         radius: (n,) the obstacles' radii in [m] (spheres: distances to their surfaces);
             points if omitted.
+        critical: Compute the closed form's critical pair now, in the pairs' compiled call
+            (the same pair as on first access, for the modes that read it every tick).
     """
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
     views = robot.kinematics_views(q)
@@ -601,7 +481,7 @@ def observe(
     if len(obstacles):
         floor, ee_floor = (None, None) if r_min_floor is None else r_min_floor
         # proximity and ee_pairs (to the surfaces with radius) in one compiled call
-        pairs, ee_distance, ee_normal, ee_radii = tick_pairs(
+        pairs, ee_distance, ee_normal, ee_radii, found = tick_pairs(
             robot,
             q,
             robot.map_at(float(q[2])),
@@ -613,10 +493,11 @@ def observe(
             radius,
             (p_ee, jac_ee, ee_floor),
             views,
+            zone if critical else None,
         )
         per_obstacle, r_mins = pairs.worst_distance, pairs.worst_r_min
     else:
-        per_obstacle, r_mins, pairs = np.zeros(0), np.zeros(0), None
+        per_obstacle, r_mins, pairs, found = np.zeros(0), np.zeros(0), None, None
         ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
     base_ref = (  # Reference.base at the tick's s, ṡ
         base_reference_at(reference.base_start, reference.base_goal, params.k_path, s, s_dot)
@@ -624,7 +505,7 @@ def observe(
         else _NO_BASE_REFERENCE
     )
     # In the fields' order, not by keyword: 1 µs a tick cheaper.
-    return Situation(
+    sit = Situation(
         zone,  # zone
         zone_weights(zone, robot.n_arm, params),  # weights
         T_ee,  # T_ee
@@ -648,6 +529,9 @@ def observe(
         radius,  # obstacle_radius
         (robot, params, q.copy(), p_ee.copy()),  # critical_inputs
     )
+    if found is not None:
+        sit._critical = _critical_of(params, *found)
+    return sit
 
 
 @kernel(
@@ -712,11 +596,20 @@ def critical_pair(
     # d̂ and speed and the end effector's nearest obstacle (from the tick's pairs: the first
     # on a tie, to the centres or, for spheres, to the surfaces), in one compiled call.
     vectors = np.empty((3, 3))  # P_r, d̂, d̂_ee
-    d, on_base, body_id, v_obs, d_ee = _critical_distances(
+    found = _critical_distances(
         obstacles, _NO_RADIUS if radius is None else radius, *_robot_inputs(robot, q, params),
         sit.zone == 1, robot.part_body_ids, sit.velocities, sit.ee_distance, sit.ee_normal,
         vectors,
     )  # fmt: skip
+    return _critical_of(params, found, vectors)
+
+
+def _critical_of(
+    params: Params, found: tuple[float, bool, int, float, float], vectors: np.ndarray
+) -> CriticalPair:
+    """The :class:`CriticalPair` of :func:`~mmqp.control.proximity._critical_distances`'
+    scalars ``found`` and its (3, 3) ``vectors`` P_r, d̂, d̂_ee: the radii and the gains."""
+    d, on_base, body_id, v_obs, d_ee = found
     p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]  # (indexed: cheaper than unpacking)
     radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
