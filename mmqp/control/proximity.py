@@ -156,41 +156,18 @@ def tick_pairs(
     else:
         p_ee, jac_ee, ee_floor = ee
         ee_vectors = np.empty((2, n, 3))  # the end effector's normals and radii
-    critical = _NO_CRITICAL if ee is None or critical_zone is None else np.empty((3, 3))
-    found = _proximity(
-        obstacles,
-        velocities,
-        _NO_RADIUS if radius is None else radius,
-        sites,
-        segment_sites,
-        outline,
-        q,
-        height,
-        cdof,
-        com,
-        roots,
-        dofs,
-        S,
-        u_prev,
-        u_dot_max,
-        r_inf,
-        r_sup,
-        v_inf,
-        v_sup,
-        floor,
-        fields,
-        vectors,
-        rows,
-        rows_q,
-        worst,
-        p_ee,
-        jac_ee,
-        _NO_EE_FLOOR if ee_floor is None else ee_floor,
-        ee_vectors,
-        critical_zone == 1,
-        robot.part_body_ids,
-        critical,
-    )
+    args = (
+        obstacles, velocities, _NO_RADIUS if radius is None else radius, sites, segment_sites,
+        outline, q, height, cdof, com, roots, dofs, S, u_prev, u_dot_max, r_inf, r_sup, v_inf,
+        v_sup, floor, fields, vectors, rows, rows_q, worst, p_ee, jac_ee,
+        _NO_EE_FLOOR if ee_floor is None else ee_floor, ee_vectors,
+    )  # fmt: skip
+    if ee is None or critical_zone is None:
+        _proximity(*args)
+        critical = None
+    else:  # P_r, d̂, d̂_ee
+        critical = np.empty((3, 3))
+        found = _proximity_and_critical(*args, critical_zone == 1, robot.part_body_ids, critical)
     # fields: distance, r_min, r_m, r, closing, deceleration; worst: worst_distance,
     # worst_r_min, the end effector's distances (indexed: cheaper than unpacking an array)
     pairs = Proximity(
@@ -200,7 +177,7 @@ def tick_pairs(
     if ee is None:
         return (pairs, *_NO_EE_PAIRS, None)
     return (
-        pairs, worst[2], ee_vectors[0], ee_vectors[1], None if critical is _NO_CRITICAL else (found, critical)
+        pairs, worst[2], ee_vectors[0], ee_vectors[1], None if critical is None else (found, critical)
     )  # fmt: skip
 
 
@@ -239,7 +216,6 @@ _NO_RADIUS = _NO_EE_FLOOR  # points
 _NO_EE = (np.zeros(0), np.zeros((6, 0)), None)
 _NO_EE_PAIRS = (np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))  # empty: never written
 _NO_EE_VECTORS = np.zeros((2, 0, 3))  # likewise
-_NO_CRITICAL = np.zeros((0, 3))  # no critical pair asked for
 
 
 def ee_pairs(
@@ -588,42 +564,41 @@ def _critical_distances(
     return best, on_base, body, speed, ee_distance[k]
 
 
-@kernel(
-    _CRITICAL(
-        array_in(2),
-        array_in(2),
-        array_in(1),
-        array_in(2),
-        array_in(2, numba.int64),
-        array_in(3),
-        array_in(1),
-        numba.float64,
-        array_in(2),
-        array_in(2),
-        array_in(1, numba.int64),
-        array_in(2, numba.boolean),
-        array_in(2),
-        array_in(1),
-        array_in(1),
-        numba.float64,
-        numba.float64,
-        numba.float64,
-        numba.float64,
-        array_in(2),
-        numba.float64[:, :, ::1],
-        numba.float64[:, :, :, ::1],
-        numba.float64[:, :, ::1],
-        numba.float64[:, :, ::1],
-        numba.float64[:, ::1],
-        array_in(1),
-        array_in(2),
-        array_in(1),
-        numba.float64[:, :, ::1],
-        numba.boolean,
-        array_in(1, numba.int64),
-        numba.float64[:, ::1],
-    ),
+#: numba's types of :func:`_proximity`'s inputs (and the first of :func:`_proximity_and_critical`).
+_PROXIMITY_INPUTS = (
+    array_in(2),
+    array_in(2),
+    array_in(1),
+    array_in(2),
+    array_in(2, numba.int64),
+    array_in(3),
+    array_in(1),
+    numba.float64,
+    array_in(2),
+    array_in(2),
+    array_in(1, numba.int64),
+    array_in(2, numba.boolean),
+    array_in(2),
+    array_in(1),
+    array_in(1),
+    numba.float64,
+    numba.float64,
+    numba.float64,
+    numba.float64,
+    array_in(2),
+    numba.float64[:, :, ::1],
+    numba.float64[:, :, :, ::1],
+    numba.float64[:, :, ::1],
+    numba.float64[:, :, ::1],
+    numba.float64[:, ::1],
+    array_in(1),
+    array_in(2),
+    array_in(1),
+    numba.float64[:, :, ::1],
 )
+
+
+@kernel(numba.void(*_PROXIMITY_INPUTS))
 def _proximity(
     obstacles: np.ndarray,
     velocities: np.ndarray,
@@ -654,10 +629,7 @@ def _proximity(
     jac_ee: np.ndarray,
     ee_floor: np.ndarray,
     ee_vectors: np.ndarray,
-    zone1: bool,
-    part_body_ids: np.ndarray,
-    critical: np.ndarray,
-) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
+) -> None:  # pragma: no cover (compiled)
     """The fields of :class:`Proximity` in one call: the segments' and the base's distances
     at the base pose ``q[:3]``, each pair's rows (:func:`_pair_rows`) and its radii, r_min no
     lower than ``floor`` where ``floor`` has the pairs' shape. Written, packed, into five
@@ -668,10 +640,7 @@ def _proximity(
     spheres' surfaces (the part of least margin is the centre's). Given an end effector
     (``p_ee`` (3,), not empty), :func:`_ee_pairs` of ``p_ee``, ``jac_ee`` and ``ee_floor``
     written into ``worst[2]`` (its distances, to the surfaces likewise) and the (2, n, 3)
-    ``ee_vectors`` (its normals and radii) too. Given ``critical`` (3, 3), not empty (and
-    the end effector), the closed form's critical pair too: :func:`_critical_distances` in
-    the zone ``zone1`` says, with ``part_body_ids``, its vectors written into ``critical``
-    and its scalars returned (zeros without it)."""
+    ``ee_vectors`` (its normals and radii) too."""
     n = obstacles.shape[0]
     x, y, theta = q[0], q[1], q[2]
     n_seg = segment_sites.shape[0]
@@ -735,8 +704,51 @@ def _proximity(
         if radius.size:
             for o in range(n):
                 worst[2, o] -= radius[o]
-    if critical.shape[0] == 0:
-        return 0.0, False, 0, 0.0, 0.0
+
+
+@kernel(
+    _CRITICAL(*_PROXIMITY_INPUTS, numba.boolean, array_in(1, numba.int64), numba.float64[:, ::1])
+)
+def _proximity_and_critical(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    q: np.ndarray,
+    height: float,
+    cdof: np.ndarray,
+    com: np.ndarray,
+    roots: np.ndarray,
+    dofs: np.ndarray,
+    S: np.ndarray,
+    u_prev: np.ndarray,
+    u_dot_max: np.ndarray,
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+    floor: np.ndarray,
+    fields: np.ndarray,
+    vectors: np.ndarray,
+    rows: np.ndarray,
+    rows_q: np.ndarray,
+    worst: np.ndarray,
+    p_ee: np.ndarray,
+    jac_ee: np.ndarray,
+    ee_floor: np.ndarray,
+    ee_vectors: np.ndarray,
+    zone1: bool,
+    part_body_ids: np.ndarray,
+    critical: np.ndarray,
+) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
+    """:func:`_proximity` (with an end effector) and the closed form's critical pair in one
+    call: :func:`_critical_distances` in zone 1 or not (``zone1``), from the pairs' end
+    effector, P_r, d̂, d̂_ee written into ``critical`` (3, 3), the scalars returned."""
+    _proximity(
+        obstacles, velocities, radius, sites, segment_sites, outline, q, height, cdof, com, roots, dofs, S, u_prev, u_dot_max, r_inf, r_sup, v_inf, v_sup, floor, fields, vectors, rows, rows_q, worst, p_ee, jac_ee, ee_floor, ee_vectors,
+    )  # fmt: skip
     return _critical_distances(
         obstacles, radius, sites, segment_sites, outline, q, height, zone1, part_body_ids,
         velocities, worst[2], ee_vectors[0], critical,
