@@ -445,17 +445,16 @@ class Controller:
             left, right = wheels.tolist()
             if not max(abs(left), abs(right)) <= self._wheel_limit_tol:
                 return self._stop(solution, sit)
-        # In the fields' order, not by keyword: ~0.6 µs a tick cheaper.
         return Command(
-            u,  # u
-            v,  # v
-            omega,  # omega
-            u[2:].copy(),  # qdot
-            wheels,  # wheel_speeds
-            status,  # status
-            reason,  # reason
-            solution.residuals,  # residuals
-            {  # info
+            u=u,
+            v=v,
+            omega=omega,
+            qdot=u[2:].copy(),
+            wheel_speeds=wheels,
+            status=status,
+            reason=reason,
+            residuals=solution.residuals,
+            info={
                 "situation": sit,
                 "n_dampers": solution.n_dampers,
                 "damper_slack": solution.damper_slack,
