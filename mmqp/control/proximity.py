@@ -435,8 +435,8 @@ def _ee_pairs(
 def _footprint_sees(
     obstacles: np.ndarray, radius: np.ndarray, height: float, zone1: bool
 ) -> np.ndarray:  # pragma: no cover (compiled)
-    """:func:`~mmqp.control.situation.footprint_sees` of (n, 3) centres, their (n,) radii (empty: points), compiled
-    (also called from :func:`_obstacle_distances`)."""
+    """:func:`~mmqp.control.situation.footprint_sees` of (n, 3) centres, their (n,) radii
+    (empty: points), compiled (also called from :func:`_obstacle_distances`)."""
     n = obstacles.shape[0]
     sees = np.empty(n, np.bool_)
     for o in range(n):
