@@ -141,8 +141,8 @@ def tick_pairs(
     and the end effector's (n,) distances, (n, 3) normals and (n, 3) radii (empty without
     ``ee``). ``views``: the robot's :meth:`~mmqp.robot.Robot.kinematics_views` at q, if the
     caller has them already (else they are asked for). Given ``ee`` and the tick's zone
-    ``critical_zone``, the closed form's critical pair in the same call (its
-    :func:`_critical_distances`: the scalars and the (3, 3) P_r, d̂, d̂_ee), else None."""
+    ``critical_zone``, the closed form's critical pair right after, from the arrays at hand
+    (:func:`_critical_distances`: the scalars and the (3, 3) P_r, d̂, d̂_ee), else None."""
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
     sites, _, cdof, com = robot.kinematics_views(q) if views is None else views
     constants = _constants(robot, params)
@@ -162,12 +162,7 @@ def tick_pairs(
         v_sup, floor, fields, vectors, rows, rows_q, worst, p_ee, jac_ee,
         _NO_EE_FLOOR if ee_floor is None else ee_floor, ee_vectors,
     )  # fmt: skip
-    if ee is None or critical_zone is None:
-        _proximity(*args)
-        critical = None
-    else:  # P_r, d̂, d̂_ee
-        critical = np.empty((3, 3))
-        found = _proximity_and_critical(*args, critical_zone == 1, robot.part_body_ids, critical)
+    _proximity(*args)
     # fields: distance, r_min, r_m, r, closing, deceleration; worst: worst_distance,
     # worst_r_min, the end effector's distances (indexed: cheaper than unpacking an array)
     pairs = Proximity(
@@ -176,9 +171,15 @@ def tick_pairs(
     )  # fmt: skip
     if ee is None:
         return (pairs, *_NO_EE_PAIRS, None)
-    return (
-        pairs, worst[2], ee_vectors[0], ee_vectors[1], None if critical is None else (found, critical)
-    )  # fmt: skip
+    critical = None
+    if critical_zone is not None:  # from the end effector's pairs just written
+        found_vectors = np.empty((3, 3))  # P_r, d̂, d̂_ee
+        found = _critical_distances(
+            obstacles, args[2], sites, segment_sites, outline, q, height, critical_zone == 1,
+            robot.part_body_ids, velocities, worst[2], ee_vectors[0], found_vectors,
+        )  # fmt: skip
+        critical = (found, found_vectors)
+    return pairs, worst[2], ee_vectors[0], ee_vectors[1], critical
 
 
 def _constants(robot: Robot, params: Params) -> tuple:
@@ -564,7 +565,7 @@ def _critical_distances(
     return best, on_base, body, speed, ee_distance[k]
 
 
-#: numba's types of :func:`_proximity`'s inputs (and the first of :func:`_proximity_and_critical`).
+#: numba's types of :func:`_proximity`'s inputs.
 _PROXIMITY_INPUTS = (
     array_in(2),
     array_in(2),
@@ -704,52 +705,3 @@ def _proximity(
         if radius.size:
             for o in range(n):
                 worst[2, o] -= radius[o]
-
-
-@kernel(
-    _CRITICAL(*_PROXIMITY_INPUTS, numba.boolean, array_in(1, numba.int64), numba.float64[:, ::1])
-)
-def _proximity_and_critical(
-    obstacles: np.ndarray,
-    velocities: np.ndarray,
-    radius: np.ndarray,
-    sites: np.ndarray,
-    segment_sites: np.ndarray,
-    outline: np.ndarray,
-    q: np.ndarray,
-    height: float,
-    cdof: np.ndarray,
-    com: np.ndarray,
-    roots: np.ndarray,
-    dofs: np.ndarray,
-    S: np.ndarray,
-    u_prev: np.ndarray,
-    u_dot_max: np.ndarray,
-    r_inf: float,
-    r_sup: float,
-    v_inf: float,
-    v_sup: float,
-    floor: np.ndarray,
-    fields: np.ndarray,
-    vectors: np.ndarray,
-    rows: np.ndarray,
-    rows_q: np.ndarray,
-    worst: np.ndarray,
-    p_ee: np.ndarray,
-    jac_ee: np.ndarray,
-    ee_floor: np.ndarray,
-    ee_vectors: np.ndarray,
-    zone1: bool,
-    part_body_ids: np.ndarray,
-    critical: np.ndarray,
-) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
-    """:func:`_proximity` (with an end effector) and the closed form's critical pair in one
-    call: :func:`_critical_distances` in zone 1 or not (``zone1``), from the pairs' end
-    effector, P_r, d̂, d̂_ee written into ``critical`` (3, 3), the scalars returned."""
-    _proximity(
-        obstacles, velocities, radius, sites, segment_sites, outline, q, height, cdof, com, roots, dofs, S, u_prev, u_dot_max, r_inf, r_sup, v_inf, v_sup, floor, fields, vectors, rows, rows_q, worst, p_ee, jac_ee, ee_floor, ee_vectors,
-    )  # fmt: skip
-    return _critical_distances(
-        obstacles, radius, sites, segment_sites, outline, q, height, zone1, part_body_ids,
-        velocities, worst[2], ee_vectors[0], critical,
-    )  # fmt: skip
