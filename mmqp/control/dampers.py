@@ -1031,20 +1031,10 @@ def reverse_allowance(
     (x, y, θ)) count the same way. It does not depend on the previous command (no feedback within a tick).
     """
     x, y, theta = base_pose
-    c, s = math.cos(theta), math.sin(theta)
-    ex, ey, _ = sit.error[:3].tolist()
-    hx, hy = c, s  # what v does at the tool in the plane: ĥ
-    if REVERSE_LAG_BEYOND_TURN:  # the base's own (v, ω) for the tool's error e: v = ĥ⊥·e/‖ĥ⊥‖²
-        wx, wy = sit.jac_ee[:2, 1].tolist()  # ω's: ẑ × (p_ee − x_b)
-        ww = wx * wx + wy * wy
-        if ww > 1e-12:
-            k = (hx * wx + hy * wy) / ww
-            hx, hy = hx - k * wx, hy - k * wy  # ĥ⊥: ĥ with ω's column projected out
-            scale = 1.0 / max(hx * hx + hy * hy, REVERSE_LAG_SIN**2)
-            hx, hy = scale * hx, scale * hy
-    allowance = smooth_step(-(ex * hx + ey * hy) / REVERSE_LAG)  # the lag reversing reduces
+    allowance = _lag_reverse(sit.error, sit.jac_ee, theta, REVERSE_LAG_BEYOND_TURN)
     if bounds is not None:
         allowance = max(allowance, bounds.reverse)
+    c, s = math.cos(theta), math.sin(theta)
     for pair in exits or ():
         (nx, ny, _), (px, py, _) = pair.normal.tolist(), pair.point.tolist()
         row_v = nx * c + ny * s  # n̂·ĥ: ±1 for a deck exit (its normal is ∓ the heading)
@@ -1056,6 +1046,28 @@ def reverse_allowance(
         width = max(0.5 * offer, REVERSE_WIDTH)
         allowance = max(allowance, smooth_step((need - 0.5 * offer) / width) * -row_v)
     return float(u_max[0]) * allowance
+
+
+@kernel(numba.float64(array_in(1), array_in(2), numba.float64, numba.boolean))
+def _lag_reverse(
+    error: np.ndarray, jac_ee: np.ndarray, theta: float, beyond_turn: bool
+) -> float:  # pragma: no cover (compiled)
+    """The share in [0, 1] of v_max the tool's lag asks the base to reverse at
+    (:func:`reverse_allowance`): a smooth step over :data:`REVERSE_LAG` of the lag against
+    ĥ, the heading θ [rad] (with ``beyond_turn``, :data:`REVERSE_LAG_BEYOND_TURN`: ĥ⊥/‖ĥ⊥‖²,
+    ĥ with ω's column of ``jac_ee`` (6, nu) projected out), of the pose error ``error`` (6,)
+    [m] (plain IEEE operations and libm's cos and sin, the same bits as Python's floats)."""
+    hx, hy = math.cos(theta), math.sin(theta)  # what v does at the tool in the plane: ĥ
+    if beyond_turn:  # the base's own (v, ω) for the tool's error e: v = ĥ⊥·e/‖ĥ⊥‖²
+        wx, wy = jac_ee[0, 1], jac_ee[1, 1]  # ω's: ẑ × (p_ee − x_b)
+        ww = wx * wx + wy * wy
+        if ww > 1e-12:
+            k = (hx * wx + hy * wy) / ww
+            hx, hy = hx - k * wx, hy - k * wy  # ĥ⊥: ĥ with ω's column projected out
+            scale = 1.0 / max(hx * hx + hy * hy, REVERSE_LAG_SIN * REVERSE_LAG_SIN)
+            hx, hy = scale * hx, scale * hy
+    x = min(max(-(error[0] * hx + error[1] * hy) / REVERSE_LAG, 0.0), 1.0)  # smooth_step's
+    return x * x * (3.0 - 2.0 * x)
 
 
 def _close(a: list[float], b: list[float]) -> bool:
