@@ -680,12 +680,12 @@ def path_exits(
         if lateral > r_lat:
             time = 1.0 / (1.0 / tau + 1.0 / (PATH_HORIZON - tau))
         else:
-            rate = normals[i] @ jac[i]  # P's rate along the normal per unit of u
+            rate = normals[i].dot(jac[i])  # P's rate along the normal per unit of u
             row = np.abs(rate)
             need = min(
                 (r_lat - lateral) * (1.0 / tau - 1.0 / PATH_HORIZON),  # > 0: τ < H
-                share * float(row @ u_max),
-                float(rate @ sit.u_prev) + 0.5 * dt * float(row @ u_dot_max),
+                share * float(row.dot(u_max)),
+                float(rate.dot(sit.u_prev)) + 0.5 * dt * float(row.dot(u_dot_max)),
             )
             time = (r_lat - lateral) / need if need > MOVABLE else HOLD_TIME
         exits.append(
@@ -1041,7 +1041,7 @@ def reverse_allowance(
         if row_v >= 0.0:
             continue
         row_w = -nx * (py - y) + ny * (px - x)  # n̂·(ẑ × (P − x_b))
-        need = float(pair.normal @ pair.obstacle_velocity) - pair.allowed_approach(xi)
+        need = float(pair.normal.dot(pair.obstacle_velocity)) - pair.allowed_approach(xi)
         offer = abs(row_w) * float(u_max[1])
         width = max(0.5 * offer, REVERSE_WIDTH)
         allowance = max(allowance, smooth_step((need - 0.5 * offer) / width) * -row_v)

@@ -121,7 +121,7 @@ class ObstacleDamperLimit(mink.Limit):
         """(n_pairs,) the bound on −ḋ of each pair in [m/s]: its allowed approach − n̂ᵀv_o."""
         return np.array(
             [
-                p.allowed_approach(self.xi) - float(p.normal @ p.obstacle_velocity)
+                p.allowed_approach(self.xi) - float(p.normal.dot(p.obstacle_velocity))
                 for p in self.pairs
             ]
         )
