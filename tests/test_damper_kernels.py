@@ -34,6 +34,7 @@ def test_the_lag_reverse_kernel_has_the_bits_of_plain_floats() -> None:
         jac_ee = rng.normal(size=(6, 8)) * rng.choice([1e-7, 1e-3, 1.0])
         theta = float(rng.uniform(-50.0, 50.0) if i % 2 else rng.uniform(-4.0, 4.0))
         for beyond_turn in (True, False):
-            got = dampers._lag_reverse(error, jac_ee, theta, beyond_turn)
+            c, s = math.cos(theta), math.sin(theta)
+            got = dampers._lag_reverse(error, jac_ee, c, s, beyond_turn)
             want = _lag_reverse_in_floats(error, jac_ee, theta, beyond_turn)
             assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)

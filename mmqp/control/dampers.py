@@ -1031,10 +1031,10 @@ def reverse_allowance(
     (x, y, θ)) count the same way. It does not depend on the previous command (no feedback within a tick).
     """
     x, y, theta = base_pose
-    allowance = _lag_reverse(sit.error, sit.jac_ee, theta, REVERSE_LAG_BEYOND_TURN)
+    c, s = math.cos(theta), math.sin(theta)
+    allowance = _lag_reverse(sit.error, sit.jac_ee, c, s, REVERSE_LAG_BEYOND_TURN)
     if bounds is not None:
         allowance = max(allowance, bounds.reverse)
-    c, s = math.cos(theta), math.sin(theta)
     for pair in exits or ():
         (nx, ny, _), (px, py, _) = pair.normal.tolist(), pair.point.tolist()
         row_v = nx * c + ny * s  # n̂·ĥ: ±1 for a deck exit (its normal is ∓ the heading)
@@ -1048,16 +1048,17 @@ def reverse_allowance(
     return float(u_max[0]) * allowance
 
 
-@kernel(numba.float64(array_in(1), array_in(2), numba.float64, numba.boolean))
+@kernel(numba.float64(array_in(1), array_in(2), numba.float64, numba.float64, numba.boolean))
 def _lag_reverse(
-    error: np.ndarray, jac_ee: np.ndarray, theta: float, beyond_turn: bool
+    error: np.ndarray, jac_ee: np.ndarray, c: float, s: float, beyond_turn: bool
 ) -> float:  # pragma: no cover (compiled)
     """The share in [0, 1] of v_max the tool's lag asks the base to reverse at
     (:func:`reverse_allowance`): a smooth step over :data:`REVERSE_LAG` of the lag against
-    ĥ, the heading θ [rad] (with ``beyond_turn``, :data:`REVERSE_LAG_BEYOND_TURN`: ĥ⊥/‖ĥ⊥‖²,
-    ĥ with ω's column of ``jac_ee`` (6, nu) projected out), of the pose error ``error`` (6,)
-    [m] (plain IEEE operations and libm's cos and sin, the same bits as Python's floats)."""
-    hx, hy = math.cos(theta), math.sin(theta)  # what v does at the tool in the plane: ĥ
+    ĥ = (c, s) = (cos θ, sin θ) of the heading θ (with ``beyond_turn``,
+    :data:`REVERSE_LAG_BEYOND_TURN`: ĥ⊥/‖ĥ⊥‖², ĥ with ω's column of ``jac_ee`` (6, nu)
+    projected out), of the pose error ``error`` (6,) [m] (plain IEEE operations: the same
+    bits as Python's floats)."""
+    hx, hy = c, s  # what v does at the tool in the plane: ĥ
     if beyond_turn:  # the base's own (v, ω) for the tool's error e: v = ĥ⊥·e/‖ĥ⊥‖²
         wx, wy = jac_ee[0, 1], jac_ee[1, 1]  # ω's: ẑ × (p_ee − x_b)
         ww = wx * wx + wy * wy
