@@ -79,6 +79,7 @@ class EndEffectorTask(VelocityTask):
             names = [model.site(i).name for i in range(model.nsite)]
             raise unknown_name("site", site, names)
         self._jac = np.zeros((6, model.nv))
+        self._jac_p, self._jac_r = self._jac[:3], self._jac[3:]  # MuJoCo writes these views
 
     def set_clik(
         self, xdot_d: np.ndarray, gains: np.ndarray, error: np.ndarray, ee_repulsion: np.ndarray
@@ -88,12 +89,11 @@ class EndEffectorTask(VelocityTask):
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         """(rows, nv) site Jacobian in the model's velocity coordinates (a new array)."""
-        jac = self._jac
         if self.rows == 6:
             mujoco.mj_jacSite(
-                configuration.model, configuration.data, jac[:3], jac[3:], self.site_id
+                configuration.model, configuration.data, self._jac_p, self._jac_r, self.site_id
             )
-            return jac.copy()
+            return self._jac.copy()
         # The linear rows alone (MuJoCo computes them as with the angular ones).
-        mujoco.mj_jacSite(configuration.model, configuration.data, jac[:3], None, self.site_id)
-        return jac[:3].copy()
+        mujoco.mj_jacSite(configuration.model, configuration.data, self._jac_p, None, self.site_id)
+        return self._jac_p.copy()
