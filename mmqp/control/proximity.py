@@ -19,6 +19,7 @@ import numpy as np
 
 from .._jit import array_in, kernel
 from ..geometry.distances import part_distances_into, prism_distances_into
+from ..geometry.gains import cosine_step, homogeneous_gain, radii_of, repulsion_gain
 from ..params import Params
 from ..robot import Robot
 
@@ -134,7 +135,7 @@ def tick_pairs(
     np.ndarray,
     np.ndarray,
     np.ndarray,
-    tuple[tuple[float, bool, int, float, float], np.ndarray] | None,
+    tuple[CriticalScalars, np.ndarray] | None,
 ]:
     """:func:`proximity` and, given ``ee`` = ``(p_ee, jac_ee, r_min_floor)``, :func:`ee_pairs`
     (its distances to the spheres' surfaces with ``radius``) in one compiled call: the pairs
@@ -176,7 +177,8 @@ def tick_pairs(
         found_vectors = np.empty((3, 3))  # P_r, d̂, d̂_ee
         found = _critical_distances(
             obstacles, args[2], sites, segment_sites, outline, q, height, critical_zone == 1,
-            robot.part_body_ids, velocities, worst[2], ee_vectors[0], found_vectors,
+            robot.part_body_ids, velocities, worst[2], ee_vectors[0], found_vectors, r_inf,
+            r_sup, v_inf, v_sup,
         )  # fmt: skip
         critical = (found, found_vectors)
     return pairs, worst[2], ee_vectors[0], ee_vectors[1], critical
@@ -508,15 +510,16 @@ def _obstacle_distances(
     return distance, closest, inside, nearest, best
 
 
-#: numba's type of the critical pair's scalars (:func:`_critical_distances`).
-_CRITICAL = numba.types.Tuple(
-    (numba.float64, numba.boolean, numba.int64, numba.float64, numba.float64)
-)
+#: The critical pair's scalars (:func:`_critical_distances`): d, on_base, body, v_obstacle,
+#: d_ee, r_min, r_m, r, a_v, a_e, a_h.
+CriticalScalars = tuple[float, bool, int, float, float, float, float, float, float, float, float]
+#: numba's type of them.
+_CRITICAL = numba.types.Tuple((numba.float64, numba.boolean, numba.int64, *(numba.float64,) * 8))
 
 
 @kernel(
     _CRITICAL(*_TICK_INPUTS, array_in(1, numba.int64), array_in(2), array_in(1), array_in(2),
-      numba.float64[:, ::1]),
+      numba.float64[:, ::1], numba.float64, numba.float64, numba.float64, numba.float64),
 )  # fmt: skip
 def _critical_distances(
     obstacles: np.ndarray,
@@ -532,14 +535,20 @@ def _critical_distances(
     ee_distance: np.ndarray,
     ee_normal: np.ndarray,
     vectors: np.ndarray,
-) -> tuple[float, bool, int, float, float]:  # pragma: no cover (compiled)
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+) -> CriticalScalars:  # pragma: no cover (compiled)
     """The critical pair of :func:`_obstacle_distances` to the surfaces (its arrays are not
     returned: a returned array costs more than the pass): P_r (``closest`` of the nearest
     pair), :func:`unit` (P_r − P_o) and the ``ee_normal`` (n, 3) row of the least of
     ``ee_distance`` (n ≥ 1,) (the first on a tie, as ``np.argmin``) written into the rows of
     ``vectors`` (3, 3); returned, ``nearest_distance``, whether P_r is on the footprint, its
     body (``part_body_ids``: the segments', then the base's), the speed |v| of its obstacle
-    (``velocities`` (n, 3)) and that least ``ee_distance`` (at least one part)."""
+    (``velocities`` (n, 3)), that least ``ee_distance`` (at least one part), then the radii
+    r_min, r_m, r of that speed (:func:`~mmqp.geometry.gains.safety_radii` of r_inf … v_sup)
+    and the gains a_v, a_e, a_h of the two distances."""
     _, closest, _, nearest, best = _obstacle_distances(
         obstacles, radius, sites, segment_sites, outline, q, height, zone1, True
     )
@@ -562,7 +571,13 @@ def _critical_distances(
     vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     body = part_body_ids[n_seg if on_base else j]
-    return best, on_base, body, speed, ee_distance[k]
+    d_ee = ee_distance[k]
+    r_min, r_m, r = radii_of(speed, r_inf, r_sup, v_inf, v_sup)
+    a_v, a_e, a_h = (
+        repulsion_gain(best, r_min, r), cosine_step(d_ee, r_m, r),
+        homogeneous_gain(best, d_ee, r_m, r),
+    )  # fmt: skip
+    return best, on_base, body, speed, d_ee, r_min, r_m, r, a_v, a_e, a_h
 
 
 #: numba's types of :func:`_proximity`'s inputs.

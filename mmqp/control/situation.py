@@ -35,6 +35,7 @@ from ..geometry.trajectories import (
 from ..params import Params
 from ..robot import Robot
 from .proximity import (
+    CriticalScalars,
     Proximity,
     _critical_distances,
     _footprint_sees,
@@ -530,7 +531,7 @@ def observe(
         (robot, params, q.copy(), p_ee.copy()),  # critical_inputs
     )
     if found is not None:
-        sit._critical = _critical_of(params, *found)
+        sit._critical = _critical_of(*found)
     return sit
 
 
@@ -599,21 +600,18 @@ def critical_pair(
     found = _critical_distances(
         obstacles, _NO_RADIUS if radius is None else radius, *_robot_inputs(robot, q, params),
         sit.zone == 1, robot.part_body_ids, sit.velocities, sit.ee_distance, sit.ee_normal,
-        vectors,
+        vectors, params.r_inf, params.r_sup, params.v_inf, params.v_sup,
     )  # fmt: skip
-    return _critical_of(params, found, vectors)
+    return _critical_of(found, vectors)
 
 
-def _critical_of(
-    params: Params, found: tuple[float, bool, int, float, float], vectors: np.ndarray
-) -> CriticalPair:
+def _critical_of(found: CriticalScalars, vectors: np.ndarray) -> CriticalPair:
     """The :class:`CriticalPair` of :func:`~mmqp.control.proximity._critical_distances`'
-    scalars ``found`` and its (3, 3) ``vectors`` P_r, d̂, d̂_ee: the radii and the gains."""
-    d, on_base, body_id, v_obs, d_ee = found
+    scalars ``found`` (its radii and gains included) and its (3, 3) ``vectors`` P_r, d̂,
+    d̂_ee."""
+    d, on_base, body_id, v_obs, d_ee, r_min, r_m, r, a_v, a_e, a_h = found
     p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]  # (indexed: cheaper than unpacking)
-    radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
-        d, p_r, d_hat, on_base, body_id, d_ee, d_hat_ee, radii,
-        gain_repulsion(d, radii), gain_end_effector(d_ee, radii),
-        gain_homogeneous(d, d_ee, radii), v_obs,
+        d, p_r, d_hat, on_base, body_id, d_ee, d_hat_ee, Radii(r_min, r_m, r), a_v, a_e, a_h,
+        v_obs,
     )  # fmt: skip

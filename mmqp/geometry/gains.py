@@ -5,6 +5,12 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
+
+from .._jit import kernel
+
+_F8 = numba.float64
+
 
 class Radii(NamedTuple):
     """The three distances of the safety zone, all in [m]: r_min < r_m < r."""
@@ -26,21 +32,62 @@ def safety_radii(
         v_inf: Lower speed breakpoint in [m/s].
         v_sup: Upper speed breakpoint in [m/s].
     """
+    return Radii(*radii_of(v_obstacle, r_inf, r_sup, v_inf, v_sup))
+
+
+@kernel(numba.types.UniTuple(_F8, 3)(_F8, _F8, _F8, _F8, _F8))
+def radii_of(
+    v_obstacle: float, r_inf: float, r_sup: float, v_inf: float, v_sup: float
+) -> tuple[float, float, float]:  # pragma: no cover (compiled)
+    """:func:`safety_radii` as plain floats ``(r_min, r_m, r)`` [m], compiled (also called
+    from the tick's kernels)."""
     ratio = (v_obstacle - v_inf) / (v_sup - v_inf)
-    # min(max(ratio, 0.0), 1.0) without the builtins' calls (the same object, NaN kept)
-    ratio = 0.0 if 0.0 > ratio else (1.0 if 1.0 < ratio else ratio)
-    r_min = float(r_inf + ratio * (r_sup - r_inf))
+    ratio = 0.0 if 0.0 > ratio else (1.0 if 1.0 < ratio else ratio)  # NaN kept
+    r_min = r_inf + ratio * (r_sup - r_inf)
     r = 4.0 / 3.0 * r_min
-    return Radii(r_min, 0.5 * (r_min + r), r)
+    return r_min, 0.5 * (r_min + r), r
 
 
-def _cosine_step(d: float, r_m: float, r: float) -> float:
-    """1 for d ≤ r_m, 0 for d ≥ r, ½(1 + cos(π(d − r_m)/(r − r_m))) in between."""
+@kernel(_F8(_F8))
+def libm_square(x: float) -> float:  # pragma: no cover (compiled)
+    """x², as CPython's ``x ** 2`` computes it (libm's ``pow(x, 2.0)``), in a kernel: LLVM
+    turns a constant exponent 2.0 into x·x, which differs from pow by an ulp for about one
+    input in a thousand; an exponent it cannot fold (2 for any finite x, NaN with x) keeps
+    the call."""
+    return x ** (2.0 + 0.0 * x)
+
+
+@kernel(_F8(_F8, _F8, _F8))
+def cosine_step(d: float, r_m: float, r: float) -> float:  # pragma: no cover (compiled)
+    """1 for d ≤ r_m, 0 for d ≥ r, ½(1 + cos(π(d − r_m)/(r − r_m))) in between (compiled:
+    also called from the tick's kernels)."""
     if d <= r_m:
         return 1.0
     if d >= r:
         return 0.0
     return 0.5 * (1.0 + math.cos(math.pi * (d - r_m) / (r - r_m)))
+
+
+@kernel(_F8(_F8, _F8, _F8))
+def repulsion_gain(d: float, r_min: float, r: float) -> float:  # pragma: no cover (compiled)
+    """:func:`gain_repulsion` of the radii r_min, r [m] (compiled: also called from the
+    tick's kernels)."""
+    if d >= r:
+        return 0.0
+    if d <= r_min:
+        return 1.0
+    return libm_square((d - r) / (r_min - r))
+
+
+@kernel(_F8(_F8, _F8, _F8, _F8))
+def homogeneous_gain(
+    d: float, d_ee: float, r_m: float, r: float
+) -> float:  # pragma: no cover (compiled)
+    """:func:`gain_homogeneous` of the radii r_m, r [m] (compiled: also called from the
+    tick's kernels)."""
+    if d_ee <= r_m:
+        return 0.0
+    return cosine_step(d, r_m, r)
 
 
 def gain_repulsion(d: float, radii: Radii) -> float:
@@ -50,11 +97,7 @@ def gain_repulsion(d: float, radii: Radii) -> float:
         d: Distance from the nearest obstacle to the robot's links or base in [m].
         radii: The safety radii.
     """
-    if d >= radii.r:
-        return 0.0
-    if d <= radii.r_min:
-        return 1.0
-    return float(((d - radii.r) / (radii.r_min - radii.r)) ** 2)
+    return repulsion_gain(d, radii.r_min, radii.r)
 
 
 def gain_end_effector(d_ee: float, radii: Radii) -> float:
@@ -64,7 +107,7 @@ def gain_end_effector(d_ee: float, radii: Radii) -> float:
         d_ee: Distance from the nearest obstacle to the end effector in [m].
         radii: The safety radii.
     """
-    return _cosine_step(d_ee, radii.r_m, radii.r)
+    return cosine_step(d_ee, radii.r_m, radii.r)
 
 
 def gain_homogeneous(d: float, d_ee: float, radii: Radii) -> float:
@@ -75,6 +118,4 @@ def gain_homogeneous(d: float, d_ee: float, radii: Radii) -> float:
         d_ee: Distance from the nearest obstacle to the end effector in [m].
         radii: The safety radii.
     """
-    if d_ee <= radii.r_m:
-        return 0.0
-    return _cosine_step(d, radii.r_m, radii.r)
+    return homogeneous_gain(d, d_ee, radii.r_m, radii.r)
