@@ -1,4 +1,4 @@
-"""The compiled scalar laws (radii, gains) have the bits of CPython's arithmetic on the same formulas."""
+"""The compiled scalar laws (radii, gains, time law) have the bits of CPython's arithmetic on the same formulas."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from mmqp.geometry.gains import (
     repulsion_gain,
     safety_radii,
 )
+from mmqp.geometry.trajectories import quintic
 
 
 def test_libm_square_is_cpythons_power_of_two():
@@ -57,3 +58,16 @@ def _cosine_step(x: float, r_m: float, r: float) -> float:
     if x <= r_m:
         return 1.0
     return 0.0 if x >= r else 0.5 * (1.0 + math.cos(math.pi * (x - r_m) / (r - r_m)))
+
+
+def test_quintic_has_cpythons_bits():
+    """The compiled time law against its formula in CPython (pow for the powers), 20 000
+    times, the clipped ends included."""
+    rng = np.random.default_rng(2)
+    for duration, x in rng.uniform(0.0, 1.0, (20_000, 2)).tolist():
+        duration = 0.5 + 40.0 * duration
+        t = (1.2 * x - 0.1) * duration
+        tau = min(max(t / duration, 0.0), 1.0)
+        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+        s_dot = 30.0 * tau**2 * (1.0 - tau) ** 2 / duration
+        assert quintic(t, duration) == (s, s_dot)

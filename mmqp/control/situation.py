@@ -460,16 +460,15 @@ def observe(
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
     views = robot.kinematics_views(q)
     sites, frames, _, _ = views
-    s, s_dot = quintic(t, reference.duration)
     T_ee, error, xdot_d = np.empty((4, 4)), np.empty(6), np.empty(6)
-    dx, dy = _ee_terms(
+    dx, dy, s, s_dot = _ee_terms(
         sites,
         frames,
         robot.ee_site_id,
         reference.ee_start,
         reference.ee_target,
-        s,
-        s_dot,
+        t,
+        reference.duration,
         T_ee,
         error,
         xdot_d,
@@ -536,7 +535,7 @@ def observe(
 
 
 @kernel(
-    numba.types.UniTuple(numba.float64, 2)(
+    numba.types.UniTuple(numba.float64, 4)(
         array_in(2),
         array_in(2),
         numba.int64,
@@ -555,17 +554,20 @@ def _ee_terms(
     ee: int,
     x_start: np.ndarray,
     x_goal: np.ndarray,
-    s: float,
-    s_dot: float,
+    t: float,
+    duration: float,
     T_ee: np.ndarray,
     error: np.ndarray,
     xdot_d: np.ndarray,
-) -> tuple[float, float]:  # pragma: no cover (compiled)
-    """The end effector's share of a tick, written in place: its pose ``T_ee`` (4, 4) (row
-    ``ee`` of MuJoCo's ``site_xpos`` and ``site_xmat``), the reference twist ``xdot_d`` (6,)
-    (:func:`~mmqp.geometry.trajectories.ee_reference` at the time law's s, ṡ) and the pose
-    error ``error`` (6,) of Eq. (18) in [m, rad]; returns the planar offset x_t − x, y_t − y
-    [m] from the end effector to the target."""
+) -> tuple[float, float, float, float]:  # pragma: no cover (compiled)
+    """The end effector's share of a tick at t [s] of a reference of ``duration`` [s], written
+    in place: its pose ``T_ee`` (4, 4) (row ``ee`` of MuJoCo's ``site_xpos`` and
+    ``site_xmat``), the reference twist ``xdot_d`` (6,)
+    (:func:`~mmqp.geometry.trajectories.ee_reference`) and the pose error ``error`` (6,) of
+    Eq. (18) in [m, rad]; returns the planar offset x_t − x, y_t − y [m] from the end
+    effector to the target and the time law's s, ṡ [1/s]
+    (:func:`~mmqp.geometry.trajectories.quintic`)."""
+    s, s_dot = quintic(t, duration)
     position, rotation = np.empty(3), np.empty((3, 3))
     ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, xdot_d)
     for i in range(3):
@@ -576,7 +578,7 @@ def _ee_terms(
         error[i] = position[i] - sites[ee, i]
     T_ee[3, 3] = 1.0
     error[3], error[4], error[5] = orientation_error_of(T_ee[:3, :3], rotation)
-    return x_goal[0] - sites[ee, 0], x_goal[1] - sites[ee, 1]
+    return x_goal[0] - sites[ee, 0], x_goal[1] - sites[ee, 1], s, s_dot
 
 
 def critical_pair(

@@ -9,13 +9,16 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+from .gains import libm_square
 from .rotations import zyz_matrix_from_trig
 
 
-def quintic(t: float, duration: float) -> tuple[float, float]:
+@kernel(numba.types.UniTuple(numba.float64, 2)(numba.float64, numba.float64))
+def quintic(t: float, duration: float) -> tuple[float, float]:  # pragma: no cover (compiled)
     """Quintic time law s(t) = 10τ³ − 15τ⁴ + 6τ⁵, τ = t/T clipped to [0, 1], and ds/dt.
 
-    Zero velocity and acceleration at both ends.
+    Zero velocity and acceleration at both ends. Compiled (also called from the tick's
+    kernels), with CPython's bits: the powers are libm's ``pow``, as ``**`` in CPython.
 
     Args:
         t: Time in [s].
@@ -24,10 +27,11 @@ def quintic(t: float, duration: float) -> tuple[float, float]:
     Returns:
         ``(s, s_dot)`` with s_dot in [1/s].
     """
-    tau = min(max(t / duration, 0.0), 1.0)
-    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
-    s_dot = 30.0 * tau**2 * (1.0 - tau) ** 2 / duration
-    return float(s), float(s_dot)
+    tau = t / duration
+    tau = 0.0 if 0.0 > tau else (1.0 if 1.0 < tau else tau)  # min(max(τ, 0), 1), NaN kept
+    s = tau**3.0 * (10.0 - 15.0 * tau + 6.0 * libm_square(tau))
+    s_dot = 30.0 * libm_square(tau) * libm_square(1.0 - tau) / duration
+    return s, s_dot
 
 
 class EEReference(NamedTuple):
