@@ -35,6 +35,7 @@ from ..geometry.trajectories import (
 from ..params import Params
 from ..robot import Robot
 from .proximity import (
+    CriticalScalars,
     Proximity,
     _critical_distances,
     _footprint_sees,
@@ -459,16 +460,15 @@ def observe(
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
     views = robot.kinematics_views(q)
     sites, frames, _, _ = views
-    s, s_dot = quintic(t, reference.duration)
     T_ee, error, xdot_d = np.empty((4, 4)), np.empty(6), np.empty(6)
-    dx, dy = _ee_terms(
+    dx, dy, s, s_dot = _ee_terms(
         sites,
         frames,
         robot.ee_site_id,
         reference.ee_start,
         reference.ee_target,
-        s,
-        s_dot,
+        t,
+        reference.duration,
         T_ee,
         error,
         xdot_d,
@@ -530,12 +530,12 @@ def observe(
         (robot, params, q.copy(), p_ee.copy()),  # critical_inputs
     )
     if found is not None:
-        sit._critical = _critical_of(params, *found)
+        sit._critical = _critical_of(*found)
     return sit
 
 
 @kernel(
-    numba.types.UniTuple(numba.float64, 2)(
+    numba.types.UniTuple(numba.float64, 4)(
         array_in(2),
         array_in(2),
         numba.int64,
@@ -554,17 +554,20 @@ def _ee_terms(
     ee: int,
     x_start: np.ndarray,
     x_goal: np.ndarray,
-    s: float,
-    s_dot: float,
+    t: float,
+    duration: float,
     T_ee: np.ndarray,
     error: np.ndarray,
     xdot_d: np.ndarray,
-) -> tuple[float, float]:  # pragma: no cover (compiled)
-    """The end effector's share of a tick, written in place: its pose ``T_ee`` (4, 4) (row
-    ``ee`` of MuJoCo's ``site_xpos`` and ``site_xmat``), the reference twist ``xdot_d`` (6,)
-    (:func:`~mmqp.geometry.trajectories.ee_reference` at the time law's s, ṡ) and the pose
-    error ``error`` (6,) of Eq. (18) in [m, rad]; returns the planar offset x_t − x, y_t − y
-    [m] from the end effector to the target."""
+) -> tuple[float, float, float, float]:  # pragma: no cover (compiled)
+    """The end effector's share of a tick at t [s] of a reference of ``duration`` [s], written
+    in place: its pose ``T_ee`` (4, 4) (row ``ee`` of MuJoCo's ``site_xpos`` and
+    ``site_xmat``), the reference twist ``xdot_d`` (6,)
+    (:func:`~mmqp.geometry.trajectories.ee_reference`) and the pose error ``error`` (6,) of
+    Eq. (18) in [m, rad]; returns the planar offset x_t − x, y_t − y [m] from the end
+    effector to the target and the time law's s, ṡ [1/s]
+    (:func:`~mmqp.geometry.trajectories.quintic`)."""
+    s, s_dot = quintic(t, duration)
     position, rotation = np.empty(3), np.empty((3, 3))
     ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, xdot_d)
     for i in range(3):
@@ -575,7 +578,7 @@ def _ee_terms(
         error[i] = position[i] - sites[ee, i]
     T_ee[3, 3] = 1.0
     error[3], error[4], error[5] = orientation_error_of(T_ee[:3, :3], rotation)
-    return x_goal[0] - sites[ee, 0], x_goal[1] - sites[ee, 1]
+    return x_goal[0] - sites[ee, 0], x_goal[1] - sites[ee, 1], s, s_dot
 
 
 def critical_pair(
@@ -599,21 +602,18 @@ def critical_pair(
     found = _critical_distances(
         obstacles, _NO_RADIUS if radius is None else radius, *_robot_inputs(robot, q, params),
         sit.zone == 1, robot.part_body_ids, sit.velocities, sit.ee_distance, sit.ee_normal,
-        vectors,
+        vectors, params.r_inf, params.r_sup, params.v_inf, params.v_sup,
     )  # fmt: skip
-    return _critical_of(params, found, vectors)
+    return _critical_of(found, vectors)
 
 
-def _critical_of(
-    params: Params, found: tuple[float, bool, int, float, float], vectors: np.ndarray
-) -> CriticalPair:
+def _critical_of(found: CriticalScalars, vectors: np.ndarray) -> CriticalPair:
     """The :class:`CriticalPair` of :func:`~mmqp.control.proximity._critical_distances`'
-    scalars ``found`` and its (3, 3) ``vectors`` P_r, d̂, d̂_ee: the radii and the gains."""
-    d, on_base, body_id, v_obs, d_ee = found
+    scalars ``found`` (its radii and gains included) and its (3, 3) ``vectors`` P_r, d̂,
+    d̂_ee."""
+    d, on_base, body_id, v_obs, d_ee, r_min, r_m, r, a_v, a_e, a_h = found
     p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]  # (indexed: cheaper than unpacking)
-    radii = safety_radii(v_obs, params.r_inf, params.r_sup, params.v_inf, params.v_sup)
     return CriticalPair(
-        d, p_r, d_hat, on_base, body_id, d_ee, d_hat_ee, radii,
-        gain_repulsion(d, radii), gain_end_effector(d_ee, radii),
-        gain_homogeneous(d, d_ee, radii), v_obs,
+        d, p_r, d_hat, on_base, body_id, d_ee, d_hat_ee, Radii(r_min, r_m, r), a_v, a_e, a_h,
+        v_obs,
     )  # fmt: skip
