@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import cProfile
+import pstats
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import mink
@@ -116,3 +119,85 @@ def time_ticks(scenario: Scenario, solver: str, backend: str, repeat: int = 3) -
             stages.append(controller.stages)
             yardsticks.append(yardstick.tick())
     return Timing(np.array(ticks), np.array(yardsticks), np.array(stages) * 1e6)
+
+
+@dataclass(frozen=True)
+class CallProfile:
+    """Python-level calls a tick (cProfile's count: Python functions, builtins, compiled
+    kernels' dispatchers) of a replayed run and of the yardstick.
+
+    The calls explain the ratio: a call costs about the same in a tick and in the yardstick
+    (~1 µs on the machine the docs quote), so the tick's ratio follows the ratio of the calls.
+
+    Attributes:
+        calls_per_tick: The controller's calls a tick.
+        yardstick_calls_per_tick: A bare ``mink.solve_ik``'s (:class:`Yardstick`).
+        top: The functions of most own time, as ``(function, calls a tick, own µs a tick)``;
+            the µs are inflated by the profiler (compare them with each other only).
+    """
+
+    calls_per_tick: float
+    yardstick_calls_per_tick: float
+    top: tuple[tuple[str, float, float], ...]
+
+    @property
+    def ratio(self) -> float:
+        """The controller's calls a tick over the yardstick's."""
+        return self.calls_per_tick / self.yardstick_calls_per_tick
+
+
+#: Ticks a profile leaves out at the start of a replay (caches filled, kernels dispatched once).
+PROFILE_WARMUP = 100
+
+
+def profile_ticks(scenario: Scenario, solver: str, backend: str, top: int = 12) -> CallProfile:
+    """Count the Python-level calls of every ``Controller.step`` of a closed-loop run (replayed
+    as :func:`time_ticks` does, after :data:`PROFILE_WARMUP` unprofiled ticks) and of as many
+    yardstick solves, under ``cProfile``.
+
+    Args:
+        scenario: The scenario.
+        solver: ``"closed_form"``, ``"qp_equivalent"`` or ``"qp"``.
+        backend: QP backend name.
+        top: How many functions of most own time to list.
+    """
+    log = simulate(scenario, solver=solver, backend=backend).log
+    states = [(q, t, *scenario.obstacle_state(t)) for q, t in zip(log["q"], log["t"], strict=True)]
+    warmup = min(PROFILE_WARMUP, len(states) // 2)
+    controller = Controller.from_scenario(scenario, solver=solver, backend=backend)
+    for q, t, obstacles, velocities in states[:warmup]:
+        controller.step(q, t, obstacles, velocities)
+    profiled = states[warmup:]
+    profile = cProfile.Profile()
+    profile.enable()
+    for q, t, obstacles, velocities in profiled:
+        controller.step(q, t, obstacles, velocities)
+    profile.disable()
+    stats = pstats.Stats(profile)
+    yardstick = Yardstick(controller.robot, backend, scenario.dt)
+    for _ in range(warmup):
+        yardstick.tick()
+    ruler = cProfile.Profile()
+    ruler.enable()
+    for _ in profiled:
+        yardstick.tick()
+    ruler.disable()
+    n = len(profiled)
+    own = sorted(stats.stats.items(), key=lambda item: -item[1][2])[:top]  # type: ignore[attr-defined]
+    rows = tuple((_label(*key), row[1] / n, row[2] / n * 1e6) for key, row in own)
+    ruler_calls = pstats.Stats(ruler).total_calls  # type: ignore[attr-defined]
+    return CallProfile(stats.total_calls / n, ruler_calls / n, rows)  # type: ignore[attr-defined]
+
+
+def _label(filename: str, line: int, name: str) -> str:
+    """``package/module.py:line(name)`` (the path from the last ``site-packages`` or from
+    mmqp's parent), or the builtin's name."""
+    if filename == "~":
+        return name
+    path = Path(filename)
+    parts = path.parts
+    if "site-packages" in parts:
+        parts = parts[len(parts) - parts[::-1].index("site-packages") :]
+    elif Path(__file__).parent in path.parents:
+        parts = path.relative_to(Path(__file__).parent.parent).parts
+    return f"{'/'.join(parts)}:{line}({name})"

@@ -20,6 +20,7 @@ from .errors import (
 from .scenario import MAX_TICKS, Scenario, check_ticks, list_scenarios, load_scenario
 
 if TYPE_CHECKING:
+    from .benchmark import CallProfile
     from .simulation import Result
 
 # The controller's modules (MuJoCo, mink, qpsolvers, the compiled kernels) are imported by
@@ -113,6 +114,16 @@ def build_parser() -> argparse.ArgumentParser:
         default=3,
         help="replays of the closed-loop run per solver and backend, their ticks pooled "
         "(default 3)",
+    )
+    bench.add_argument(
+        "--profile",
+        type=int,
+        nargs="?",
+        const=12,
+        default=None,
+        metavar="N",
+        help="also replay the run once under cProfile: Python calls a tick beside the "
+        "yardstick's, and the N functions of most own time (default 12)",
     )
     _output_options(bench, "print one JSON object per run")
     _add_sweep_parser(sub)
@@ -413,7 +424,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .benchmark import BUDGET_RATIO, time_ticks
+    from .benchmark import BUDGET_RATIO, profile_ticks, time_ticks
 
     scenario = _scenario(args)
     solvers, backends = _split(args.solvers), _split(args.backends)
@@ -424,6 +435,8 @@ def _bench(args: argparse.Namespace) -> int:
             )
     if args.repeat < 1:
         raise InvalidInputError(f"--repeat must be an integer >= 1, got {args.repeat}")
+    if args.profile is not None and args.profile < 0:
+        raise InvalidInputError(f"--profile must be an integer >= 0, got {args.profile}")
     if not args.json:
         print(
             f"{scenario.name}: Controller.step() wall time per tick, one core, dt = {scenario.dt} s,"
@@ -437,8 +450,22 @@ def _bench(args: argparse.Namespace) -> int:
     for solver in solvers:
         for backend in backends if solver != "closed_form" else backends[:1]:
             timing = time_ticks(scenario, solver, backend, args.repeat)
-            row = {"scenario": scenario.name, "solver": solver, "backend": backend}
+            row: dict[str, object] = {
+                "scenario": scenario.name,
+                "solver": solver,
+                "backend": backend,
+            }
             row.update(timing.summary())
+            profile = None
+            if args.profile is not None:
+                profile = profile_ticks(scenario, solver, backend, args.profile)
+                row["calls_per_tick"] = profile.calls_per_tick
+                row["yardstick_calls_per_tick"] = profile.yardstick_calls_per_tick
+                row["calls_ratio"] = profile.ratio
+                row["profile"] = [
+                    {"function": name, "calls_per_tick": calls, "own_us_per_tick": own}
+                    for name, calls, own in profile.top
+                ]
             if args.json:
                 print(json.dumps(row))
             else:
@@ -458,12 +485,27 @@ def _bench(args: argparse.Namespace) -> int:
                         for name in ("observe", "terms", "backend", "guard")
                     )
                 )
+                if profile is not None:
+                    _print_profile(profile)
     if not args.json:
         print(
             f"  budget: ratio ≤ {BUDGET_RATIO:.2f} (a tick under 100 µs where the bare solve_ik "
             "takes 80 µs); the ratio carries across machines, the microseconds do not"
         )
     return EXIT_OK
+
+
+def _print_profile(profile: CallProfile) -> None:
+    """The bench's ``--profile`` lines under a row: the calls a tick and the top functions."""
+    pad = "  " + " " * 25
+    print(
+        f"{pad}calls a tick (cProfile): {profile.calls_per_tick:.0f}, the yardstick's "
+        f"{profile.yardstick_calls_per_tick:.0f} (ratio {profile.ratio:.2f})"
+    )
+    if profile.top:
+        print(f"{pad}most own time (µs a tick, inflated by the profiler; calls a tick):")
+    for name, calls, own in profile.top:
+        print(f"{pad}  {own:6.1f}  {calls:5.2f}  {name}")
 
 
 def _view(args: argparse.Namespace) -> int:

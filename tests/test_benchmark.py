@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mmqp
-from mmqp.benchmark import BUDGET_RATIO, Timing, Yardstick, time_ticks
+from mmqp.benchmark import BUDGET_RATIO, Timing, Yardstick, profile_ticks, time_ticks
 from mmqp.controller import Controller
 from mmqp.scenario import load_scenario
 
@@ -73,3 +73,16 @@ def test_summary_is_median_p99_max_and_the_ratio_of_medians():
     assert summary["yardstick_us_median"] == 20.0
     assert summary["ratio"] == pytest.approx(50.5 / 20.0)
     assert BUDGET_RATIO == pytest.approx(1.25)
+
+
+def test_the_profile_counts_every_tick_once(scenario):
+    """Each replayed tick calls Controller.step once: the profile's per-tick figures divide by
+    the profiled ticks (the warm-up left out), and its top rows are in order of own time."""
+    profile = profile_ticks(scenario, "closed_form", "daqp", top=200)
+    steps = [row for row in profile.top if row[0].endswith("(step)") and "controller.py" in row[0]]
+    assert [calls for _, calls, _ in steps] == [1.0]
+    own = [row[2] for row in profile.top]
+    assert own == sorted(own, reverse=True)
+    assert profile.calls_per_tick > sum(calls for _, calls, _ in profile.top[:3])
+    assert profile.ratio == profile.calls_per_tick / profile.yardstick_calls_per_tick
+    assert len(profile_ticks(scenario, "closed_form", "daqp", top=3).top) == 3

@@ -383,6 +383,22 @@ def test_bench_table_names_the_yardstick_and_the_budget(capsys):
     assert "budget: ratio ≤ 1.25" in out
 
 
+def test_bench_profile_reports_the_calls_a_tick(capsys):
+    argv = ["bench", "example1_equal", "--solvers", "closed_form", *FAST, "--repeat", "1"]
+    assert main([*argv, "--profile", "4", "--json"]) == EXIT_OK
+    row = json.loads(capsys.readouterr().out)
+    assert row["calls_ratio"] == pytest.approx(
+        row["calls_per_tick"] / row["yardstick_calls_per_tick"]
+    )
+    assert len(row["profile"]) == 4
+    assert {"function", "calls_per_tick", "own_us_per_tick"} == set(row["profile"][0])
+    assert main([*argv, "--profile"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "calls a tick (cProfile)" in out and "the yardstick's" in out
+    assert main([*argv, "--profile", "-1"]) == EXIT_BAD_INPUT
+    assert "--profile must be an integer >= 0, got -1" in capsys.readouterr().err
+
+
 def test_bench_rejects_a_repeat_below_one(capsys):
     assert main(["bench", "example1_equal", "--repeat", "0"]) == EXIT_BAD_INPUT
     assert "--repeat must be an integer >= 1, got 0" in capsys.readouterr().err
