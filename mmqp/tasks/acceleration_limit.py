@@ -101,6 +101,12 @@ class AccelerationLimit(UnicycleVelocityLimit):
             np.zeros(nu) if acceleration is None else np.asarray(acceleration, float).reshape(nu)
         )
 
+    def _assign_previous(self, u_prev: np.ndarray, acceleration: np.ndarray) -> None:
+        """:meth:`set_previous` for the controller's own values, taken without its conversions:
+        (nu,) float64 arrays the caller does not change afterwards (kept, not copied). Values
+        from outside mmqp go through :meth:`set_previous`."""
+        self.previous, self.previous_acceleration = u_prev, acceleration
+
     def brake(self, dt: float) -> np.ndarray:
         """(nu,) the braking command from the previous one (:func:`brake`)."""
         return brake(self.previous, self.u_dot_max, dt)

@@ -182,6 +182,11 @@ class SelfCollisionLimit(mink.Limit):
         """The previous command u (nu,) in [m/s, rad/s …]: which pairs' bounds can bind."""
         self.previous = np.asarray(u_prev, dtype=float).reshape(self.u_dot_max.size)
 
+    def _assign_previous(self, u_prev: np.ndarray) -> None:
+        """:meth:`set_previous` for the controller's own values, taken without its conversion:
+        a (nu,) float64 array the caller does not change afterwards (kept, not copied)."""
+        self.previous = u_prev
+
     def _levers(self, model: mujoco.MjModel, ids: list[tuple[int, int]]) -> np.ndarray:
         """(nv, n_pairs) how far in [m] each pair's surface distance moves, at most, per radian
         (per metre for a slide) of each dof: 0 for a dof that moves both geoms or neither

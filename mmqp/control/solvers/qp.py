@@ -443,11 +443,13 @@ class QPSolver:
             self._set_metric(blended_weights(sit, params, robot.n_arm))
             self._share = sit.blend_priority
         u_prev, u_max, u_dot_max = sit.u_prev, motion.u_max, motion.u_dot_max
-        motion.set_previous(u_prev, sit.a_prev)
+        # The situation's u_prev and a_prev are its own (nu,) float64 arrays, never written
+        # in place: the terms keep them as they are.
+        motion._assign_previous(u_prev, sit.a_prev)
         for limit in self.self_collision:
-            limit.set_previous(u_prev)
+            limit._assign_previous(u_prev)
         motion.jerk_on = True
-        self.smooth._assign_velocity(u_prev.copy())
+        self.smooth._assign_velocity(u_prev)
         xi, prox, share = self.dampers.xi, sit.proximity, params.braking_share
         bounds = (
             None
@@ -537,7 +539,7 @@ class QPSolver:
     # ----------------------------------------------------------------- build and solve
     def assemble(self, q: np.ndarray, attempt: Attempt) -> TickProblem:
         """The QP in u of one attempt (the kinematics at q already computed)."""
-        S = self.robot.map_at(float(q[2])).copy()  # the robot reuses its buffer
+        S = self.robot.map_at(q.item(2)).copy()  # the robot reuses its buffer
         return assemble(
             self.configuration,
             S,
@@ -642,7 +644,8 @@ class QPSolver:
         n_dampers: int,
     ) -> Solution:
         """The solution of ``problem`` with its status, the reasons so far and its residuals."""
-        reasons += [note] if note else []
+        if note:
+            reasons.append(note)
         return Solution(u, status, "; ".join(reasons), self.residuals(problem, u), n_dampers)
 
     def _with_motion(self, problem: TickProblem) -> TickProblem:
