@@ -18,7 +18,7 @@ from .control.assemble import TickProblem
 from .control.backends import check_backend
 from .control.proximity import release_fall
 from .control.situation import Reference, Situation, observe
-from .control.solution import Residuals, Solution, Status
+from .control.solution import NO_RESIDUALS, Residuals, Solution, Status
 from .control.solvers import SOLVERS, QPSolver, make_solver
 from .environment.scene import Scene
 from .environment.surroundings import Surroundings, check_cloud, check_radius, rekey
@@ -70,7 +70,7 @@ class Command:
     wheel_speeds: np.ndarray
     status: Status
     reason: str = ""
-    residuals: Residuals = field(default_factory=Residuals)
+    residuals: Residuals = NO_RESIDUALS
     info: dict[str, Any] = field(default_factory=dict)
 
 
@@ -478,7 +478,7 @@ class Controller:
             wheel_speeds=self.robot.wheel_speeds(float(u[0]), float(u[1])),
             status=Status.FALLBACK_STOP,
             reason=f"{solution.reason}; {note}" if solution.reason else note,
-            residuals=Residuals(),
+            residuals=NO_RESIDUALS,
             info={
                 "situation": sit,
                 "n_dampers": solution.n_dampers,

@@ -274,7 +274,7 @@ class Robot(ReadOnlyViews):
             and q.tobytes() == self._q_cached
         ):
             return q
-        q = self.check_q(q)
+        q = as_vector(q, self.nq, "q")  # (check_q's, one call fewer every tick)
         self._update(q)
         return q
 
@@ -315,8 +315,13 @@ class Robot(ReadOnlyViews):
     def ee_jacobian(self, q: npt.ArrayLike) -> np.ndarray:
         """(6, nu) end-effector Jacobian in u: world linear velocity, then angular velocity."""
         q = self.update(q)
+        return self.ee_jacobian_at(self.map_at(float(q[2])))
+
+    def ee_jacobian_at(self, S: np.ndarray) -> np.ndarray:
+        """:meth:`ee_jacobian` at the q of the last query, given its S(θ) (:meth:`map_at`): no
+        validation, for the hot loop (after :meth:`kinematics_views` at the tick's q)."""
         mujoco.mj_jacSite(self.model, self.data, self._jac_lin, self._jac_ang, self._ee_id)
-        return np.dot(self._jac6, self.map_at(float(q[2])))
+        return np.dot(self._jac6, S)
 
     def point_jacobian(self, q: npt.ArrayLike, body: str, p_world: npt.ArrayLike) -> np.ndarray:
         """(3, nu) Jacobian J₀ (Eqs. 6, 13) of a world point rigidly attached to ``body``."""

@@ -67,11 +67,13 @@ def base_repulsion(q: np.ndarray, sit: Situation, params: Params) -> tuple[float
     Eq. (7) is ``J₀⁻¹·ẋ₀`` with J₀ of Eq. (6), inverted with the damped inverse of Eq. (12)
     (J₀ is singular for a point on the wheel axis).
     """
-    p, d = to_base_frame(q, sit.p_r, sit.d_hat)
+    critical = sit.critical
+    p, d = to_base_frame(q, critical.p_r, critical.d_hat)
     if params.base_avoidance == "rotation":
-        return 0.0, sit.a_v * params.v_rep / rotation_lever(p, d)
+        return 0.0, critical.a_v * params.v_rep / rotation_lever(p, d)
     J0 = base_point_jacobian(float(q[2]), p)
-    x0 = sit.a_v * params.v_rep * sit.d_hat[:2] / max(float(np.linalg.norm(sit.d_hat[:2])), 1e-12)
+    d_hat = critical.d_hat[:2]
+    x0 = critical.a_v * params.v_rep * d_hat / max(float(np.linalg.norm(d_hat)), 1e-12)
     dv, domega = (dls_pinv(J0, params.epsilon, params.lambda_max) @ x0).tolist()
     return dv, domega
 
@@ -85,7 +87,7 @@ def zone1_velocity(
     v, omega = kanayama(
         q[:3], ref.pose, ref.v, ref.omega, params.k_x, params.k_y, params.k_theta, params.kanayama
     )
-    if repulsion and sit.a_v > 0.0:
+    if repulsion and sit.critical.a_v > 0.0:
         dv, domega = base_repulsion(q, sit, params)
         v, omega = v + dv, omega + domega
     u = np.zeros(2 + n_arm)

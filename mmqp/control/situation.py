@@ -274,12 +274,14 @@ class Situation:
     @property
     def ee_repulsion(self) -> np.ndarray:
         """(3,) the end-effector repulsion a_e·v_rep·d̂_ee of Eq. (19) in [m/s]."""
-        return (self.a_e * self.v_rep) * self.d_hat_ee
+        critical = self.critical
+        return (critical.a_e * self.v_rep) * critical.d_hat_ee
 
     @property
     def repulsion(self) -> np.ndarray:
         """(3,) the critical point's repulsive velocity ẋ₀ = a_v·v_rep·d̂₀ (Eq. 13) in [m/s]."""
-        return (self.a_v * self.v_rep) * self.d_hat
+        critical = self.critical
+        return (critical.a_v * self.v_rep) * critical.d_hat
 
 
 def zone_of(planar_distance: float, params: Params) -> int:
@@ -295,7 +297,10 @@ def zone_of(planar_distance: float, params: Params) -> int:
 
 def smooth_step(x: float) -> float:
     """3x² − 2x³ on [0, 1], 0 below, 1 above: continuous with its slope."""
-    x = min(max(x, 0.0), 1.0)
+    if x <= 0.0:  # (comparisons, not min/max: the same values, two calls fewer)
+        return 0.0
+    if x >= 1.0:
+        return 1.0
     return x * x * (3.0 - 2.0 * x)
 
 
@@ -477,14 +482,15 @@ def observe(
     planar = math.hypot(dx, dy)  # CPython's hypot (numba's is libm's)
     zone = zone_of(planar, params)
     blend_base, blend_priority = zone_blend(planar, params)
-    jac_ee = robot.ee_jacobian(q)
+    S = robot.map_at(float(q[2]))
+    jac_ee = robot.ee_jacobian_at(S)  # at q: its kinematics_views above
     if len(obstacles):
         floor, ee_floor = (None, None) if r_min_floor is None else r_min_floor
         # proximity and ee_pairs (to the surfaces with radius) in one compiled call
         pairs, ee_distance, ee_normal, ee_radii, found = tick_pairs(
             robot,
             q,
-            robot.map_at(float(q[2])),
+            S,
             u_prev,
             obstacles,
             velocities,

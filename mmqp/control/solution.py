@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import NamedTuple
 
@@ -61,6 +61,10 @@ class Residuals(NamedTuple):
     inequality: float = 0.0
 
 
+#: The zero residuals (a NamedTuple: immutable, one shared default rather than one a tick).
+NO_RESIDUALS = Residuals()
+
+
 @dataclass(slots=True)
 class Solution:
     """One solver's answer for a tick, before the controller's guard.
@@ -80,7 +84,7 @@ class Solution:
     u: np.ndarray
     status: Status
     reason: str = ""
-    residuals: Residuals = field(default_factory=Residuals)
+    residuals: Residuals = NO_RESIDUALS
     n_dampers: int = 0
     damper_slack: float = 0.0
     backend_s: float = 0.0
