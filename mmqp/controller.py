@@ -426,8 +426,9 @@ class Controller:
     def _guard(self, solution: Solution, sit: Situation) -> Command:
         """Never NaN, never above the limits: round-off is clipped and reported, anything else stops."""
         u, status, reason = np.asarray(solution.u, float), solution.status, solution.reason
-        ok, clipped, excess, over = _check_limits(  # acceleration limits: the qp mode's only
-            u, self._u_prev, self._u_max, self._u_max_tol, self._u_step, self._qp
+        clipped = np.empty(u.shape[0])  # (written by the kernel: cheaper than an array it returns)
+        ok, excess, over = _check_limits(  # acceleration limits: the qp mode's only
+            u, self._u_prev, self._u_max, self._u_max_tol, self._u_step, self._qp, clipped
         )
         if not ok:
             return self._stop(solution, sit)
@@ -501,8 +502,14 @@ def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
 
 
 @kernel(
-    numba.types.Tuple((numba.boolean, numba.float64[:], numba.float64, numba.float64))(
-        array_in(1), array_in(1), array_in(1), array_in(1), array_in(1), numba.boolean
+    numba.types.Tuple((numba.boolean, numba.float64, numba.float64))(
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        numba.boolean,
+        numba.float64[::1],
     )
 )
 def _check_limits(
@@ -512,22 +519,22 @@ def _check_limits(
     u_max_tol: np.ndarray,
     u_step: np.ndarray,
     accelerations: bool,
-) -> tuple[bool, np.ndarray, float, float]:  # pragma: no cover (compiled)
+    out: np.ndarray,
+) -> tuple[bool, float, float]:  # pragma: no cover (compiled)
     """The guard's check of a command u (nu,): whether it may be sent (finite, within the
     velocity limits ``u_max`` to the tolerance ``u_max_tol`` and, with ``accelerations``,
-    within one tick's change ``u_step`` of ``u_prev`` to :data:`LIMIT_RTOL` of that window);
-    u with the round-off clipped; the round-off above a velocity limit and above an
-    acceleration limit (≤ 0: none)."""
+    within one tick's change ``u_step`` of ``u_prev`` to :data:`LIMIT_RTOL` of that window),
+    the round-off above a velocity limit and above an acceleration limit (≤ 0: none); u with
+    the round-off clipped is written into ``out`` (nu,)."""
     nu = u.shape[0]
-    out = np.empty(nu)
     excess = 0.0
     for i in range(nu):
         if not abs(u[i]) <= u_max_tol[i]:  # also NaN
-            return False, out, 0.0, 0.0
+            return False, 0.0, 0.0
         excess = max(excess, abs(u[i]) - u_max[i])
         out[i] = min(max(u[i], -u_max[i]), u_max[i])
     if not accelerations:
-        return True, out, excess, 0.0
+        return True, excess, 0.0
     over, slack = -np.inf, np.inf
     for i in range(nu):
         lower = max(-u_max[i], u_prev[i] - u_step[i])
@@ -535,10 +542,10 @@ def _check_limits(
         slack = min(slack, (upper - lower) * LIMIT_RTOL + 1e-12)
         over = max(over, out[i] - upper, lower - out[i])
     if over > slack:
-        return False, out, excess, over
+        return False, excess, over
     if over > _ROUNDING:
         for i in range(nu):
             lower = max(-u_max[i], u_prev[i] - u_step[i])
             upper = min(u_max[i], u_prev[i] + u_step[i])
             out[i] = min(max(out[i], lower), upper)
-    return True, out, excess, over
+    return True, excess, over
