@@ -274,7 +274,7 @@ class Robot(ReadOnlyViews):
             and q.tobytes() == self._q_cached
         ):
             return q
-        q = as_vector(q, self.nq, "q")  # (check_q's, one call fewer every tick)
+        q = self.check_q(q)
         self._update(q)
         return q
 

@@ -58,15 +58,14 @@ class ClosedFormSolver:
 
     def solve(self, q: np.ndarray, sit: Situation) -> Solution:
         """The saturated law, a stop below r_min, or a stop on a non-finite velocity."""
-        nu = self.robot.nu
         critical = sit.critical
         if critical.distance < critical.radii.r_min:
-            return Solution(np.zeros(nu), Status.STOP, stop_reason(sit))
+            return Solution(np.zeros(self.robot.nu), Status.STOP, stop_reason(sit))
         raw = closed_form_velocity(q, sit, self.params, self.robot.n_arm)
         u, clipped, finite = clip_to_limits(raw, self._u_max)  # the paper's saturation
         if not finite:
             reason = "closed form produced a non-finite velocity"
-            return Solution(np.zeros(nu), Status.FALLBACK_STOP, reason)
+            return Solution(np.zeros(self.robot.nu), Status.FALLBACK_STOP, reason)
         if clipped:
             return Solution(u, Status.SATURATED, "clipped to the limits: the paper's saturation")
         return Solution(u, Status.OK)
