@@ -91,6 +91,16 @@ class Timing:
         }
 
 
+def replay_states(
+    scenario: Scenario, solver: str, backend: str
+) -> list[tuple[np.ndarray, float, np.ndarray, np.ndarray]]:
+    """The closed-loop run's ``Controller.step`` arguments, tick by tick: ``(q, t, obstacles,
+    obstacle velocities)`` of a simulation of ``scenario`` (a fresh controller replaying them
+    makes the run's calls, in the same order)."""
+    log = simulate(scenario, solver=solver, backend=backend).log
+    return [(q, t, *scenario.obstacle_state(t)) for q, t in zip(log["q"], log["t"], strict=True)]
+
+
 def time_ticks(scenario: Scenario, solver: str, backend: str, repeat: int = 3) -> Timing:
     """Time every ``Controller.step`` of a closed-loop run, each followed by a yardstick solve.
 
@@ -106,8 +116,7 @@ def time_ticks(scenario: Scenario, solver: str, backend: str, repeat: int = 3) -
         backend: QP backend name.
         repeat: Replays; their ticks are pooled.
     """
-    log = simulate(scenario, solver=solver, backend=backend).log
-    states = [(q, t, *scenario.obstacle_state(t)) for q, t in zip(log["q"], log["t"], strict=True)]
+    states = replay_states(scenario, solver, backend)
     ticks, yardsticks, stages = [], [], []
     for _ in range(repeat):
         controller = Controller.from_scenario(scenario, solver=solver, backend=backend)
@@ -126,8 +135,9 @@ class CallProfile:
     """Python-level calls a tick (cProfile's count: Python functions, builtins, compiled
     kernels' dispatchers) of a replayed run and of the yardstick.
 
-    The calls explain the ratio: a call costs about the same in a tick and in the yardstick
-    (~1 µs on the machine the docs quote), so the tick's ratio follows the ratio of the calls.
+    A call costs about as much in a tick as in the yardstick (~1 µs on the machine the docs
+    quote): the tick's ratio followed the ratio of the calls to within ~25 % in every run
+    measured (docs/performance.md).
 
     Attributes:
         calls_per_tick: The controller's calls a tick.
@@ -161,8 +171,7 @@ def profile_ticks(scenario: Scenario, solver: str, backend: str, top: int = 12) 
         backend: QP backend name.
         top: How many functions of most own time to list.
     """
-    log = simulate(scenario, solver=solver, backend=backend).log
-    states = [(q, t, *scenario.obstacle_state(t)) for q, t in zip(log["q"], log["t"], strict=True)]
+    states = replay_states(scenario, solver, backend)
     warmup = min(PROFILE_WARMUP, len(states) // 2)
     controller = Controller.from_scenario(scenario, solver=solver, backend=backend)
     for q, t, obstacles, velocities in states[:warmup]:
