@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import cProfile
+import math
 import pstats
 import time
 from dataclasses import dataclass
@@ -17,14 +18,20 @@ from .robot import Robot
 from .scenario import Scenario
 from .simulation import simulate
 
-#: The issue's budget: a ``qp`` tick under 100 µs where a bare ``mink.solve_ik`` takes 80 µs.
-BUDGET_RATIO = 100.0 / 80.0
+#: The targets of a tick's median as a ratio to the yardstick's, per solver, over whole runs
+#: (docs/performance.md, "Targets").
+TARGET_RATIO = {"qp": 0.5, "closed_form": 0.5}
+#: The target of a ``qp`` tick's median on the ticks with active dampers (≥ 1 obstacle
+#: damper row in its QP), as a ratio to the yardstick's median over the same ticks.
+TARGET_ACTIVE_RATIO = 0.7
+#: The target of a run's p99 over its median, on a quiet core.
+TARGET_P99_OVER_MEDIAN = 2.0
 
 
 class Yardstick:
     """A bare ``mink.solve_ik``: the end-effector frame task and two limits on the robot's model.
 
-    The yardstick the tick budget is stated against: a configuration limit and a velocity
+    The yardstick the tick's targets are stated against: a configuration limit and a velocity
     limit (the arm joints at π/2 rad/s), the target circling 5 cm around the start pose once
     every 2 s, so that no solve repeats the last. :meth:`tick` times the task update and the
     solve, as a controller tick is timed.
@@ -64,21 +71,39 @@ class Yardstick:
 
 @dataclass(frozen=True)
 class Timing:
-    """Wall times in [µs] of a run's ticks and of the yardstick solves interleaved with them."""
+    """Wall times in [µs] of a run's ticks and of the yardstick solves interleaved with them.
+
+    Attributes:
+        tick_us: (n,) each tick's wall time.
+        yardstick_us: (n,) the yardstick solve timed right after each tick.
+        stages_us: (n, 4) each tick's :class:`~mmqp.controller.Stages`, or None.
+        active: (n,) whether each tick's QP had at least one obstacle damper row, or None.
+    """
 
     tick_us: np.ndarray
     yardstick_us: np.ndarray
     stages_us: np.ndarray | None = None
+    active: np.ndarray | None = None
 
     def summary(self) -> dict[str, Any]:
         """Ticks; median, p99, p99.9 and max of the ticks; the yardstick's median; their ratio;
-        the median of each stage of a tick (:class:`~mmqp.controller.Stages`) and its ratio."""
+        the median of each stage of a tick (:class:`~mmqp.controller.Stages`) and its ratio;
+        the ticks with active dampers, their median and its ratio to the yardstick's median
+        over the same ticks (NaN without such ticks)."""
         median, yardstick = float(np.median(self.tick_us)), float(np.median(self.yardstick_us))
         stages = {}
         if self.stages_us is not None:
             for name, column in zip(Stages._fields, self.stages_us.T, strict=True):
                 stages[f"{name}_us_median"] = float(np.median(column))
                 stages[f"{name}_ratio"] = float(np.median(column)) / yardstick
+        active = np.zeros(self.tick_us.size, bool) if self.active is None else self.active
+        n_active = int(np.count_nonzero(active))
+        active_median = float(np.median(self.tick_us[active])) if n_active else math.nan
+        stages["active_ticks"] = n_active
+        stages["active_us_median"] = active_median
+        stages["active_ratio"] = (
+            active_median / float(np.median(self.yardstick_us[active])) if n_active else math.nan
+        )
         return {
             "ticks": int(self.tick_us.size),
             "tick_us_median": median,
@@ -117,17 +142,20 @@ def time_ticks(scenario: Scenario, solver: str, backend: str, repeat: int = 3) -
         repeat: Replays; their ticks are pooled.
     """
     states = replay_states(scenario, solver, backend)
-    ticks, yardsticks, stages = [], [], []
+    ticks, yardsticks, stages, active = [], [], [], []
     for _ in range(repeat):
         controller = Controller.from_scenario(scenario, solver=solver, backend=backend)
         yardstick = Yardstick(controller.robot, backend, scenario.dt)
         for q, t, obstacles, velocities in states:
             start = time.perf_counter()
-            controller.step(q, t, obstacles, velocities)
+            command = controller.step(q, t, obstacles, velocities)
             ticks.append((time.perf_counter() - start) * 1e6)
             stages.append(controller.stages)
+            active.append(command.info.get("n_dampers", 0) > 0)
             yardsticks.append(yardstick.tick())
-    return Timing(np.array(ticks), np.array(yardsticks), np.array(stages) * 1e6)
+    return Timing(
+        np.array(ticks), np.array(yardsticks), np.array(stages) * 1e6, np.array(active, dtype=bool)
+    )
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .errors import (
     InvalidInputError,
@@ -97,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
         "mink.solve_ik",
         description="Time Controller.step over a closed-loop run of the scenario; each tick is "
         "followed by one bare mink.solve_ik (one frame task, two limits), the yardstick of the "
-        "tick budget (100 µs where that solve takes 80: a ratio of 1.25).",
+        "tick's targets: a median of 0.5× its median for qp and closed_form over whole runs, "
+        "0.7× for qp on the ticks with active dampers, and a p99 within 2× the median.",
     )
     bench.add_argument(
         "scenario",
@@ -424,7 +425,13 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .benchmark import BUDGET_RATIO, profile_ticks, time_ticks
+    from .benchmark import (
+        TARGET_ACTIVE_RATIO,
+        TARGET_P99_OVER_MEDIAN,
+        TARGET_RATIO,
+        profile_ticks,
+        time_ticks,
+    )
 
     scenario = _scenario(args)
     solvers, backends = _split(args.solvers), _split(args.backends)
@@ -447,6 +454,7 @@ def _bench(args: argparse.Namespace) -> int:
             f"  {'solver':<14s} {'backend':<9s} {'ticks':>6s} {'median':>9s} {'p99':>9s} "
             f"{'p99.9':>9s} {'max':>9s} {'solve_ik':>9s} {'ratio':>6s}"
         )
+    verdicts: list[str] = []
     for solver in solvers:
         for backend in backends if solver != "closed_form" else backends[:1]:
             timing = time_ticks(scenario, solver, backend, args.repeat)
@@ -485,14 +493,46 @@ def _bench(args: argparse.Namespace) -> int:
                         for name in ("observe", "terms", "backend", "guard")
                     )
                 )
+                if row["active_ticks"]:
+                    print(
+                        f"  {'':25s}ticks with active dampers: {row['active_ticks']}, median "
+                        f"{row['active_us_median']:.0f}µs (ratio {row['active_ratio']:.2f})"
+                    )
                 if profile is not None:
                     _print_profile(profile)
+            verdicts.append(
+                _verdict(row, TARGET_RATIO, TARGET_ACTIVE_RATIO, TARGET_P99_OVER_MEDIAN)
+            )
     if not args.json:
+        targets = ", ".join(f"{name} ≤ {ratio:.2f}" for name, ratio in TARGET_RATIO.items())
         print(
-            f"  budget: ratio ≤ {BUDGET_RATIO:.2f} (a tick under 100 µs where the bare solve_ik "
-            "takes 80 µs); the ratio carries across machines, the microseconds do not"
+            f"  targets (ratio of medians): {targets} over whole runs, qp ≤ "
+            f"{TARGET_ACTIVE_RATIO:.2f} on ticks with active dampers, p99 ≤ "
+            f"{TARGET_P99_OVER_MEDIAN:.0f}× the median; the ratio carries across machines, "
+            "the microseconds do not"
         )
+        for verdict in verdicts:
+            print(f"    {verdict}")
     return EXIT_OK
+
+
+def _verdict(
+    row: dict[str, Any], ratios: dict[str, float], active: float, p99_over_median: float
+) -> str:
+    """One bench row against the targets, e.g. ``qp/daqp: ratio 1.32 > 0.50 (missed) …``."""
+    parts = []
+    target = ratios.get(str(row["solver"]))
+    if target is not None:
+        met = "met" if row["ratio"] <= target else "missed"
+        parts.append(f"ratio {row['ratio']:.2f} vs ≤ {target:.2f} ({met})")
+    if row["solver"] == "qp" and row["active_ticks"]:
+        met = "met" if row["active_ratio"] <= active else "missed"
+        parts.append(f"active {row['active_ratio']:.2f} vs ≤ {active:.2f} ({met})")
+    spread = row["tick_us_p99"] / row["tick_us_median"]
+    met = "met" if spread <= p99_over_median else "missed"
+    parts.append(f"p99/median {spread:.2f} vs ≤ {p99_over_median:.0f} ({met})")
+    name = row["solver"] if row["solver"] == "closed_form" else f"{row['solver']}/{row['backend']}"
+    return f"{name}: " + ", ".join(parts)
 
 
 def _print_profile(profile: CallProfile) -> None:

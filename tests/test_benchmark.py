@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 import mmqp
-from mmqp.benchmark import BUDGET_RATIO, Timing, Yardstick, profile_ticks, time_ticks
+from mmqp.benchmark import Timing, Yardstick, profile_ticks, time_ticks
 from mmqp.controller import Controller
 from mmqp.scenario import load_scenario
 
@@ -33,6 +34,23 @@ def test_time_ticks_pools_the_replays(scenario):
     ticks = round(scenario.duration / scenario.dt) + 1
     assert timing.tick_us.shape == timing.yardstick_us.shape == (2 * ticks,)
     assert np.all(timing.tick_us > 0) and np.all(timing.yardstick_us > 0)
+
+
+def test_the_active_ticks_are_those_whose_command_had_dampers(scenario):
+    """A tick counts as active iff its command reports an obstacle damper (Example 1's arm
+    passes the obstacle, so some do and some do not); the closed form has none."""
+    log = mmqp.simulate(scenario, solver="qp").log
+    controller = Controller.from_scenario(scenario, solver="qp")
+    expected = [
+        controller.step(q, t, *scenario.obstacle_state(t)).info["n_dampers"] > 0
+        for q, t in zip(log["q"], log["t"], strict=True)
+    ]
+    timing = time_ticks(scenario, "qp", "daqp", repeat=1)
+    assert timing.active is not None
+    assert timing.active.tolist() == expected
+    assert 0 < timing.summary()["active_ticks"] < timing.tick_us.size
+    closed = time_ticks(scenario, "closed_form", "daqp", repeat=1).summary()
+    assert closed["active_ticks"] == 0 and math.isnan(closed["active_ratio"])
 
 
 def test_the_stages_of_a_tick_add_up_to_the_tick(scenario):
@@ -72,7 +90,20 @@ def test_summary_is_median_p99_max_and_the_ratio_of_medians():
     assert summary["tick_us_max"] == 100.0
     assert summary["yardstick_us_median"] == 20.0
     assert summary["ratio"] == pytest.approx(50.5 / 20.0)
-    assert BUDGET_RATIO == pytest.approx(1.25)
+    assert summary["active_ticks"] == 0 and math.isnan(summary["active_ratio"])
+
+
+def test_the_active_ticks_ratio_is_over_those_ticks_alone():
+    """The ticks with active dampers against the yardstick's solves right after them."""
+    ticks, yardstick = np.arange(1.0, 101.0), np.full(100, 20.0)
+    yardstick[90:] = 40.0
+    active = np.zeros(100, bool)
+    active[90:] = True  # ticks 91..100, their yardstick 40 µs
+    summary = Timing(ticks, yardstick, active=active).summary()
+    assert summary["active_ticks"] == 10
+    assert summary["active_us_median"] == 95.5
+    assert summary["active_ratio"] == pytest.approx(95.5 / 40.0)
+    assert summary["ratio"] == pytest.approx(50.5 / 20.0)  # the whole run's, unchanged
 
 
 def test_the_profile_counts_every_tick_once(scenario):

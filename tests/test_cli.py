@@ -376,11 +376,15 @@ def test_bench_reports_median_and_p99(capsys, repeat):
         assert row["ratio"] == pytest.approx(row["tick_us_median"] / row["yardstick_us_median"])
 
 
-def test_bench_table_names_the_yardstick_and_the_budget(capsys):
-    assert main(["bench", "example1_equal", "--solvers", "qp", *FAST, "--repeat", "1"]) == EXIT_OK
+def test_bench_table_names_the_yardstick_and_the_targets(capsys):
+    argv = ["bench", "example1_equal", "--solvers", "qp,closed_form", *FAST, "--repeat", "1"]
+    assert main(argv) == EXIT_OK
     out = capsys.readouterr().out
     assert "solve_ik" in out and "ratio" in out
-    assert "budget: ratio ≤ 1.25" in out
+    assert "targets (ratio of medians): qp ≤ 0.50, closed_form ≤ 0.50" in out
+    verdicts = [line.strip() for line in out.splitlines() if line.startswith("    qp/daqp: ")]
+    assert len(verdicts) == 1 and "vs ≤ 0.50 (" in verdicts[0] and "p99/median" in verdicts[0]
+    assert any(line.startswith("    closed_form: ratio ") for line in out.splitlines())
 
 
 def test_bench_profile_reports_the_calls_a_tick(capsys):
