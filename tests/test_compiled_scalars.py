@@ -9,6 +9,7 @@ import numpy as np
 from mmqp.geometry.gains import (
     Radii,
     cosine_step,
+    cpython_hypot,
     gain_end_effector,
     gain_homogeneous,
     gain_repulsion,
@@ -18,7 +19,7 @@ from mmqp.geometry.gains import (
     repulsion_gain,
     safety_radii,
 )
-from mmqp.geometry.trajectories import quintic
+from mmqp.geometry.trajectories import base_path_point, base_reference_at, quintic
 
 
 def test_libm_square_is_cpythons_power_of_two():
@@ -71,3 +72,71 @@ def test_quintic_has_cpythons_bits():
         s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
         s_dot = 30.0 * tau**2 * (1.0 - tau) ** 2 / duration
         assert quintic(t, duration) == (s, s_dot)
+
+
+def test_cpython_hypot_is_cpythons_math_hypot():
+    """The compiled hypot against ``math.hypot`` (CPython 3.11's vector_norm; libm's hypot
+    differs in the last bit for about one input in a thousand), 400 000 inputs over 16
+    decades and the edge values (zeros, subnormals, the largest double, inf, NaN)."""
+    rng = np.random.default_rng(3)
+    n = 200_000
+    scale = 10.0 ** rng.integers(-8, 8, (2, n))
+    xs, ys = np.concatenate([rng.normal(size=(2, n)) * scale, rng.uniform(-3, 3, (2, n))], 1)
+    pairs = list(zip(xs.tolist(), ys.tolist(), strict=True))
+    assert [cpython_hypot(x, y) for x, y in pairs] == [math.hypot(x, y) for x, y in pairs]
+    assert any(np.hypot(x, y) != math.hypot(x, y) for x, y in pairs[:20_000])  # (told apart)
+    edges = [0.0, -0.0, 5e-324, -5e-324, 3e-320, 1e-310, 2.2250738585072014e-308, 1e-300]
+    edges += [1.0, -4.0, 1e300, 1.7976931348623157e308, -1.7976931348623157e308, math.inf]
+    edges += [-math.inf, math.nan]
+    for x in edges:
+        for y in edges:
+            expected = math.hypot(x, y)
+            got = cpython_hypot(x, y)
+            assert got == expected or (math.isnan(got) and math.isnan(expected))
+
+
+def _base_reference_python(
+    pose_i: np.ndarray, pose_f: np.ndarray, k: float, s: float, s_dot: float
+) -> tuple[list[float], list[float], float, float]:
+    """Eqs. (4)–(5) and the base reference in CPython's arithmetic (the code the compiled
+    one replaced): the path's six values, the pose, v_r, ω_r."""
+    (xi, yi, thi), (xf, yf, thf) = pose_i.tolist(), pose_f.tolist()
+    ax, bx = k * math.cos(thf) - 3.0 * xf, k * math.cos(thi) + 3.0 * xi
+    ay, by = k * math.sin(thf) - 3.0 * yf, k * math.sin(thi) + 3.0 * yi
+    r = s - 1.0
+    p0, p1, p2, p3 = -(r**3), s**3, s * s * r, s * r * r
+    d0, d1, d2, d3 = -3.0 * r * r, 3.0 * s * s, 3.0 * s * s - 2.0 * s, 3.0 * s * s - 4.0 * s + 1.0
+    c0, c1, c2, c3 = -6.0 * r, 6.0 * s, 6.0 * s - 2.0, 6.0 * s - 4.0
+    path = [
+        p0 * xi + p1 * xf + p2 * ax + p3 * bx, p0 * yi + p1 * yf + p2 * ay + p3 * by,
+        d0 * xi + d1 * xf + d2 * ax + d3 * bx, d0 * yi + d1 * yf + d2 * ay + d3 * by,
+        c0 * xi + c1 * xf + c2 * ax + c3 * bx, c0 * yi + c1 * yf + c2 * ay + c3 * by,
+    ]  # fmt: skip
+    speed_s = math.hypot(path[2], path[3])
+    if speed_s > 1e-12:
+        theta = math.atan2(path[3], path[2])
+        curvature = (path[2] * path[5] - path[3] * path[4]) / speed_s**3
+    else:
+        theta, curvature = float(pose_i[2] if s < 0.5 else pose_f[2]), 0.0
+    v_r = speed_s * s_dot
+    return path, [path[0], path[1], theta], v_r, curvature * v_r
+
+
+def test_base_reference_has_cpythons_bits():
+    """The compiled base path and reference against the same formulas in CPython (pow for
+    the cubes, math.hypot), 20 000 random paths and times, the ends (s = 0, 1) and a path
+    that stands still (the start and end headings kept)."""
+    rng = np.random.default_rng(4)
+    cases = []
+    for row in rng.uniform(-1.0, 1.0, (20_000, 9)).tolist():
+        pose_i = np.array([3.0 * row[0], 3.0 * row[1], math.pi * row[2]])
+        pose_f = np.array([3.0 * row[3], 3.0 * row[4], math.pi * row[5]])
+        cases.append((pose_i, pose_f, 1.0 + row[6], 0.5 + 0.6 * row[7], row[8]))
+    still = np.array([1.0, 2.0, 0.3])
+    cases += [(cases[0][0], cases[0][1], 1.2, s, 0.1) for s in (0.0, 1.0)]
+    cases += [(still, np.array([1.0, 2.0, -0.4]), 0.0, s, 0.2) for s in (0.2, 0.8)]
+    for pose_i, pose_f, k, s, s_dot in cases:
+        path, pose, v_r, omega_r = _base_reference_python(pose_i, pose_f, k, s, s_dot)
+        assert base_path_point(pose_i, pose_f, k, s).ravel().tolist() == path
+        reference = base_reference_at(pose_i, pose_f, k, s, s_dot)
+        assert (reference.pose.tolist(), reference.v, reference.omega) == (pose, v_r, omega_r)

@@ -1,8 +1,13 @@
 """The tick's glue takes shortcuts that must give the same bits as the general calls."""
 
+import math
+
 import numpy as np
 
-from mmqp.control.situation import smooth_step
+from mmqp.control.situation import Reference, observe, smooth_step
+from mmqp.geometry.rotations import orientation_error
+from mmqp.geometry.trajectories import BaseReference
+from mmqp.params import Params
 from mmqp.robot import Robot
 
 
@@ -25,3 +30,54 @@ def test_smooth_step_is_the_clamped_polynomial_bit_for_bit():
         expected = clamped * clamped * (3.0 - 2.0 * clamped)
         assert np.float64(smooth_step(x)).tobytes() == np.float64(expected).tobytes()
     assert np.isnan(smooth_step(float("nan")))
+
+
+def test_tick_references_are_the_python_chain_bit_for_bit():
+    """observe's one compiled call for the references against the calls it replaced: the
+    end-effector reference and pose error, math.hypot of the planar offset, the zone and the
+    blend's smooth steps (in CPython), and the base reference where zone 1 or its blend needs
+    it (zeros elsewhere), at random postures, times and zone parameters."""
+    robot = Robot.mir100_ur10()
+    rng = np.random.default_rng(2)
+    for i in range(300):
+        zone2 = rng.uniform(0.2, 0.8)
+        zone1 = zone2 + rng.uniform(0.2, 2.0)
+        blend = rng.uniform(0.01, 0.49) * (zone1 - zone2)
+        params = Params(
+            zones=i % 5 != 0, zone1_distance=zone1, zone2_distance=zone2, zone_blend=blend
+        )
+        q = robot.home + rng.uniform(-1.0, 1.0, robot.nq)
+        target = rng.uniform(-1.0, 1.0, 6) * [3.0, 3.0, 1.0, 3.0, 3.0, 3.0]
+        reference = Reference(
+            rng.uniform(-1.0, 1.0, 6), target, q[:3] + 0.1, rng.uniform(-2.0, 2.0, 3), 10.0
+        )
+        t = rng.uniform(-1.0, 12.0)
+        sit = observe(robot, params, reference, q, t, np.zeros((0, 3)), np.zeros((0, 3)))
+        T_ee = robot.ee_pose(q)
+        ref = reference.ee(t)
+        planar = math.hypot(target[0] - T_ee[0, 3], target[1] - T_ee[1, 3])
+        zone = 3 if not params.zones else (1 if planar > params.zone1_distance else
+                                           (2 if planar > params.zone2_distance else 3))  # fmt: skip
+        b = params.zone_blend
+        shares = (
+            (smooth_step((planar - params.zone1_distance + b) / (2.0 * b)),
+             smooth_step((planar - params.zone2_distance + b) / (2.0 * b)))
+            if params.zones else (0.0, 0.0)
+        )  # fmt: skip
+        assert (sit.zone, sit.blend_base, sit.blend_priority) == (zone, *shares)
+        assert sit.T_ee.tobytes() == T_ee.tobytes()
+        assert sit.xdot_d.tobytes() == ref.velocity.tobytes()
+        error = np.concatenate(
+            [ref.position - T_ee[:3, 3], orientation_error(T_ee[:3, :3], ref.rotation)]
+        )
+        assert sit.error.tobytes() == error.tobytes()
+        if zone == 1 or shares[0] > 0.0:
+            expected = reference.base(t, params.k_path)
+        else:
+            expected = BaseReference(np.zeros(3), 0.0, 0.0)
+        got = sit.base_ref
+        assert (got.pose.tobytes(), got.v, got.omega) == (
+            expected.pose.tobytes(),
+            expected.v,
+            expected.omega,
+        )

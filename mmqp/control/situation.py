@@ -17,6 +17,7 @@ from ..errors import as_vector
 from ..geometry.distances import PartDistances
 from ..geometry.gains import (
     Radii,
+    cpython_hypot,
     gain_end_effector,
     gain_homogeneous,
     gain_repulsion,
@@ -27,7 +28,7 @@ from ..geometry.trajectories import (
     BaseReference,
     EEReference,
     base_reference,
-    base_reference_at,
+    base_reference_into,
     ee_reference,
     ee_reference_into,
     quintic,
@@ -286,11 +287,20 @@ class Situation:
 
 def zone_of(planar_distance: float, params: Params) -> int:
     """Section 3.3: zone 1 if d_t > zone1_distance, 2 if > zone2_distance, else 3."""
-    if not params.zones:
+    return _zone_at(planar_distance, params.zones, params.zone1_distance, params.zone2_distance)
+
+
+@kernel(numba.int64(numba.float64, numba.boolean, numba.float64, numba.float64))
+def _zone_at(
+    planar_distance: float, zones: bool, zone1_distance: float, zone2_distance: float
+) -> int:  # pragma: no cover (compiled)
+    """:func:`zone_of` of the parameters' ``zones``, ``zone1_distance`` and ``zone2_distance``
+    [m] (compiled: also called from the tick's kernel)."""
+    if not zones:
         return 3
-    if planar_distance > params.zone1_distance:
+    if planar_distance > zone1_distance:
         return 1
-    if planar_distance > params.zone2_distance:
+    if planar_distance > zone2_distance:
         return 2
     return 3
 
@@ -304,14 +314,34 @@ def smooth_step(x: float) -> float:
     return x * x * (3.0 - 2.0 * x)
 
 
+#: :func:`smooth_step` compiled from its source (for the tick's kernel; the same bits).
+_smooth_step = kernel(numba.float64(numba.float64))(smooth_step)
+
+
 def zone_blend(planar_distance: float, params: Params) -> tuple[float, float]:
     """The qp mode's zone shares (zone 1's, zone 2's against zone 3's) at d_t [m]: smooth steps
     over ±``zone_blend`` around each boundary; (0, 0) without zones."""
-    if not params.zones:
+    return _blend_at(
+        planar_distance, params.zones, params.zone1_distance, params.zone2_distance,
+        params.zone_blend,
+    )  # fmt: skip
+
+
+@kernel(
+    numba.types.UniTuple(numba.float64, 2)(
+        numba.float64, numba.boolean, numba.float64, numba.float64, numba.float64
+    )
+)
+def _blend_at(
+    planar_distance: float, zones: bool, zone1_distance: float, zone2_distance: float, b: float
+) -> tuple[float, float]:  # pragma: no cover (compiled)
+    """:func:`zone_blend` of the parameters' ``zones``, ``zone1_distance``,
+    ``zone2_distance`` and ``zone_blend`` b [m] (compiled: also called from the tick's
+    kernel)."""
+    if not zones:
         return 0.0, 0.0
-    b = params.zone_blend
-    base = smooth_step((planar_distance - params.zone1_distance + b) / (2.0 * b))
-    priority = smooth_step((planar_distance - params.zone2_distance + b) / (2.0 * b))
+    base = _smooth_step((planar_distance - zone1_distance + b) / (2.0 * b))
+    priority = _smooth_step((planar_distance - zone2_distance + b) / (2.0 * b))
     return base, priority
 
 
@@ -465,8 +495,8 @@ def observe(
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
     views = robot.kinematics_views(q)
     sites, frames, _, _ = views
-    T_ee, error, xdot_d = np.empty((4, 4)), np.empty(6), np.empty(6)
-    dx, dy, s, s_dot = _ee_terms(
+    T_ee, error, xdot_d, base_pose = np.empty((4, 4)), np.empty(6), np.empty(6), np.empty(3)
+    zone, blend_base, blend_priority, on_path, v_r, omega_r = _tick_references(
         sites,
         frames,
         robot.ee_site_id,
@@ -474,14 +504,19 @@ def observe(
         reference.ee_target,
         t,
         reference.duration,
+        reference.base_start,
+        reference.base_goal,
+        params.k_path,
+        params.zones,
+        params.zone1_distance,
+        params.zone2_distance,
+        params.zone_blend,
         T_ee,
         error,
         xdot_d,
+        base_pose,
     )
     p_ee = T_ee[:3, 3]
-    planar = math.hypot(dx, dy)  # CPython's hypot (numba's is libm's)
-    zone = zone_of(planar, params)
-    blend_base, blend_priority = zone_blend(planar, params)
     S = robot.map_at(float(q[2]))
     jac_ee = robot.ee_jacobian_at(S)  # at q: its kinematics_views above
     if len(obstacles):
@@ -505,11 +540,7 @@ def observe(
     else:
         per_obstacle, r_mins, pairs, found = np.zeros(0), np.zeros(0), None, None
         ee_distance, ee_normal, ee_radii = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
-    base_ref = (  # Reference.base at the tick's s, ṡ
-        base_reference_at(reference.base_start, reference.base_goal, params.k_path, s, s_dot)
-        if zone == 1 or blend_base > 0.0
-        else _NO_BASE_REFERENCE
-    )
+    base_ref = BaseReference(base_pose, v_r, omega_r) if on_path else _NO_BASE_REFERENCE
     # In the fields' order, not by keyword: 1 µs a tick cheaper.
     sit = Situation(
         zone,  # zone
@@ -541,7 +572,9 @@ def observe(
 
 
 @kernel(
-    numba.types.UniTuple(numba.float64, 4)(
+    numba.types.Tuple(
+        (numba.int64, numba.float64, numba.float64, numba.boolean, numba.float64, numba.float64)
+    )(
         array_in(2),
         array_in(2),
         numba.int64,
@@ -549,12 +582,20 @@ def observe(
         array_in(1),
         numba.float64,
         numba.float64,
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.boolean,
+        numba.float64,
+        numba.float64,
+        numba.float64,
         numba.float64[:, ::1],
+        numba.float64[::1],
         numba.float64[::1],
         numba.float64[::1],
     )
 )
-def _ee_terms(
+def _tick_references(
     sites: np.ndarray,
     frames: np.ndarray,
     ee: int,
@@ -562,17 +603,28 @@ def _ee_terms(
     x_goal: np.ndarray,
     t: float,
     duration: float,
+    base_start: np.ndarray,
+    base_goal: np.ndarray,
+    k_path: float,
+    zones: bool,
+    zone1_distance: float,
+    zone2_distance: float,
+    zone_blend: float,
     T_ee: np.ndarray,
     error: np.ndarray,
     xdot_d: np.ndarray,
-) -> tuple[float, float, float, float]:  # pragma: no cover (compiled)
-    """The end effector's share of a tick at t [s] of a reference of ``duration`` [s], written
-    in place: its pose ``T_ee`` (4, 4) (row ``ee`` of MuJoCo's ``site_xpos`` and
-    ``site_xmat``), the reference twist ``xdot_d`` (6,)
-    (:func:`~mmqp.geometry.trajectories.ee_reference`) and the pose error ``error`` (6,) of
-    Eq. (18) in [m, rad]; returns the planar offset x_t − x, y_t − y [m] from the end
-    effector to the target and the time law's s, ṡ [1/s]
-    (:func:`~mmqp.geometry.trajectories.quintic`)."""
+    base_pose: np.ndarray,
+) -> tuple[int, float, float, bool, float, float]:  # pragma: no cover (compiled)
+    """The references' share of a tick at t [s] of a :class:`Reference` (its poses and
+    ``duration`` [s]), with the parameters' zones (``zones``, the distances [m] and
+    ``k_path`` [m]), in one call. Written in place: the end effector's pose ``T_ee`` (4, 4)
+    (row ``ee`` of MuJoCo's ``site_xpos`` and ``site_xmat``), the reference twist ``xdot_d``
+    (6,) (:func:`~mmqp.geometry.trajectories.ee_reference`), the pose error ``error`` (6,) of
+    Eq. (18) in [m, rad] and, in zone 1 or its blend, the base reference's pose ``base_pose``
+    (3,). Returned: the zone (:func:`zone_of`) and the blend's shares (:func:`zone_blend`) of
+    the planar distance from the end effector to the target, whether the base reference was
+    written, and its v_r [m/s] and ω_r [rad/s]
+    (:func:`~mmqp.geometry.trajectories.base_reference_at`; 0 if not written)."""
     s, s_dot = quintic(t, duration)
     position, rotation = np.empty(3), np.empty((3, 3))
     ee_reference_into(x_start, x_goal, s, s_dot, position, rotation, xdot_d)
@@ -584,7 +636,15 @@ def _ee_terms(
         error[i] = position[i] - sites[ee, i]
     T_ee[3, 3] = 1.0
     error[3], error[4], error[5] = orientation_error_of(T_ee[:3, :3], rotation)
-    return x_goal[0] - sites[ee, 0], x_goal[1] - sites[ee, 1], s, s_dot
+    planar = cpython_hypot(x_goal[0] - sites[ee, 0], x_goal[1] - sites[ee, 1])  # d_t [m]
+    zone = _zone_at(planar, zones, zone1_distance, zone2_distance)
+    blend_base, blend_priority = _blend_at(
+        planar, zones, zone1_distance, zone2_distance, zone_blend
+    )
+    if zone == 1 or blend_base > 0.0:  # only zone 1 uses the base reference
+        v_r, omega_r = base_reference_into(base_start, base_goal, k_path, s, s_dot, base_pose)
+        return zone, blend_base, blend_priority, True, v_r, omega_r
+    return zone, blend_base, blend_priority, False, 0.0, 0.0
 
 
 def critical_pair(

@@ -57,6 +57,69 @@ def libm_square(x: float) -> float:  # pragma: no cover (compiled)
     return x ** (2.0 + 0.0 * x)
 
 
+#: Veltkamp's splitting constant 2**27 + 1 (a double's 53 bits into two halves of 26).
+_SPLIT = 134217729.0
+
+
+@kernel(_F8(_F8, _F8))
+def cpython_hypot(x: float, y: float) -> float:  # pragma: no cover (compiled)
+    """√(x² + y²) as CPython 3.11's ``math.hypot(x, y)`` computes it (``vector_norm`` of
+    Modules/mathmodule.c, step for step), in a kernel: numba's ``math.hypot`` is libm's,
+    which differs from it in the last bit for some inputs. Exact squares and sums (Dekker's
+    products, Neumaier's sums) and one differential correction of the square root."""
+    x, y = abs(x), abs(y)
+    top = max(x, y)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if top == 0.0:
+        return top
+    max_e = math.frexp(top)[1]
+    csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
+    if max_e < -1023:  # a subnormal largest: divided by it, not scaled (no overflow)
+        for value in (x, y):
+            value = value / top
+            value = value * value
+            old = csum
+            csum += value
+            frac1 += (old - csum) + value
+        return top * math.sqrt(csum - 1.0 + frac1)
+    scale = math.ldexp(1.0, -max_e)  # exact: into [0.5, 1)
+    for value in (x, y):
+        value *= scale
+        t = value * _SPLIT
+        hi = t - (t - value)
+        lo = value - hi
+        square = hi * hi
+        old = csum
+        csum += square
+        frac1 += (old - csum) + square
+        square = 2.0 * hi * lo
+        old = csum
+        csum += square
+        frac2 += (old - csum) + square
+        frac3 += lo * lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
+    t = h * _SPLIT
+    hi = t - (t - h)
+    lo = h - hi
+    square = -hi * hi
+    old = csum
+    csum += square
+    frac1 += (old - csum) + square
+    square = -2.0 * hi * lo
+    old = csum
+    csum += square
+    frac2 += (old - csum) + square
+    square = -lo * lo
+    old = csum
+    csum += square
+    frac3 += (old - csum) + square
+    residual = csum - 1.0 + (frac1 + frac2 + frac3)
+    return (h + residual / (2.0 * h)) / scale
+
+
 @kernel(_F8(_F8, _F8, _F8))
 def cosine_step(d: float, r_m: float, r: float) -> float:  # pragma: no cover (compiled)
     """1 for d ≤ r_m, 0 for d ≥ r, ½(1 + cos(π(d − r_m)/(r − r_m))) in between (compiled:

@@ -9,7 +9,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from .gains import libm_square
+from .gains import cpython_hypot, libm_square
 from .rotations import zyz_matrix_from_trig
 
 
@@ -119,28 +119,32 @@ class BaseReference(NamedTuple):
 
 def base_path_point(pose_i: np.ndarray, pose_f: np.ndarray, k: float, s: float) -> np.ndarray:
     """Eq. (4): the (3, 2) array of [x, y] and its first and second s-derivatives at s."""
-    return np.array(_base_path_point(pose_i.tolist(), pose_f.tolist(), float(k), float(s)))
+    return np.array(_base_path_point(pose_i, pose_f, float(k), float(s))).reshape(3, 2)
 
 
+@kernel(
+    numba.types.UniTuple(numba.float64, 6)(array_in(1), array_in(1), numba.float64, numba.float64)
+)
 def _base_path_point(
-    pose_i: list[float], pose_f: list[float], k: float, s: float
-) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
-    """:func:`base_path_point` in plain floats: ``((x, y), (x', y'), (x'', y''))``."""
-    xi, yi, thi = pose_i
-    xf, yf, thf = pose_f
+    pose_i: np.ndarray, pose_f: np.ndarray, k: float, s: float
+) -> tuple[float, float, float, float, float, float]:  # pragma: no cover (compiled)
+    """:func:`base_path_point` in plain floats: ``(x, y, x', y', x'', y'')`` (compiled, with
+    CPython's bits: the cubes are libm's ``pow``, as ``**`` in CPython)."""
+    xi, yi, thi = pose_i[0], pose_i[1], pose_i[2]
+    xf, yf, thf = pose_f[0], pose_f[1], pose_f[2]
     # Eq. (5): the coefficients α, β per axis.
     ax, bx = k * math.cos(thf) - 3.0 * xf, k * math.cos(thi) + 3.0 * xi
     ay, by = k * math.sin(thf) - 3.0 * yf, k * math.sin(thi) + 3.0 * yi
     # Basis -(s-1)^3, s^3, s^2(s-1), s(s-1)^2 and its first and second derivatives.
     r = s - 1.0
-    p0, p1, p2, p3 = -(r**3), s**3, s * s * r, s * r * r
+    p0, p1, p2, p3 = -(r**3.0), s**3.0, s * s * r, s * r * r
     d0, d1, d2, d3 = -3.0 * r * r, 3.0 * s * s, 3.0 * s * s - 2.0 * s, 3.0 * s * s - 4.0 * s + 1.0
     c0, c1, c2, c3 = -6.0 * r, 6.0 * s, 6.0 * s - 2.0, 6.0 * s - 4.0
     return (
-        (p0 * xi + p1 * xf + p2 * ax + p3 * bx, p0 * yi + p1 * yf + p2 * ay + p3 * by),
-        (d0 * xi + d1 * xf + d2 * ax + d3 * bx, d0 * yi + d1 * yf + d2 * ay + d3 * by),
-        (c0 * xi + c1 * xf + c2 * ax + c3 * bx, c0 * yi + c1 * yf + c2 * ay + c3 * by),
-    )
+        p0 * xi + p1 * xf + p2 * ax + p3 * bx, p0 * yi + p1 * yf + p2 * ay + p3 * by,
+        d0 * xi + d1 * xf + d2 * ax + d3 * bx, d0 * yi + d1 * yf + d2 * ay + d3 * by,
+        c0 * xi + c1 * xf + c2 * ax + c3 * bx, c0 * yi + c1 * yf + c2 * ay + c3 * by,
+    )  # fmt: skip
 
 
 def base_reference(
@@ -166,13 +170,30 @@ def base_reference_at(
 ) -> BaseReference:
     """:func:`base_reference` at the time law's s and ṡ [1/s] (:func:`quintic`), for a tick
     that has them already."""
-    p, dp, ddp = _base_path_point(pose_i.tolist(), pose_f.tolist(), float(k), s)
-    speed_s = math.hypot(dp[0], dp[1])  # |dp/ds| in [m]
+    pose = np.empty(3)
+    v_r, omega_r = base_reference_into(pose_i, pose_f, float(k), s, s_dot, pose)
+    return BaseReference(pose, v_r, omega_r)
+
+
+@kernel(
+    numba.types.UniTuple(numba.float64, 2)(
+        array_in(1), array_in(1), numba.float64, numba.float64, numba.float64, numba.float64[::1]
+    )
+)
+def base_reference_into(
+    pose_i: np.ndarray, pose_f: np.ndarray, k: float, s: float, s_dot: float, pose: np.ndarray
+) -> tuple[float, float]:  # pragma: no cover (compiled)
+    """:func:`base_reference_at` written into ``pose`` (3,), returning v_r [m/s] and ω_r
+    [rad/s] (compiled: also called from the tick's kernels; CPython's bits, its hypot
+    included)."""
+    x, y, dx, dy, ddx, ddy = _base_path_point(pose_i, pose_f, k, s)
+    speed_s = cpython_hypot(dx, dy)  # |dp/ds| in [m]
     if speed_s > 1e-12:
-        theta = math.atan2(dp[1], dp[0])
-        curvature = (dp[0] * ddp[1] - dp[1] * ddp[0]) / speed_s**3  # [1/m]
+        theta = math.atan2(dy, dx)
+        curvature = (dx * ddy - dy * ddx) / speed_s**3.0  # [1/m]
     else:  # straight-in-place: keep the start or end heading
-        theta = float(pose_i[2] if s < 0.5 else pose_f[2])
+        theta = pose_i[2] if s < 0.5 else pose_f[2]
         curvature = 0.0
     v_r = speed_s * s_dot
-    return BaseReference(np.array([p[0], p[1], theta]), v_r, curvature * v_r)
+    pose[0], pose[1], pose[2] = x, y, theta
+    return v_r, curvature * v_r
