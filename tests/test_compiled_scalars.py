@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -83,7 +84,11 @@ def test_cpython_hypot_is_cpythons_math_hypot():
     scale = 10.0 ** rng.integers(-8, 8, (2, n))
     xs, ys = np.concatenate([rng.normal(size=(2, n)) * scale, rng.uniform(-3, 3, (2, n))], 1)
     pairs = list(zip(xs.tolist(), ys.tolist(), strict=True))
-    assert [cpython_hypot(x, y) for x, y in pairs] == [math.hypot(x, y) for x, y in pairs]
+    got, expected = (np.array([f(x, y) for x, y in pairs]) for f in (cpython_hypot, math.hypot))
+    if sys.version_info[:2] == (3, 11):  # the version whose vector_norm the kernel follows
+        assert got.tolist() == expected.tolist()
+    else:  # another CPython may round its own way: within one unit in the last place
+        assert np.all(np.abs(got - expected) <= np.spacing(expected))
     assert any(np.hypot(x, y) != math.hypot(x, y) for x, y in pairs[:20_000])  # (told apart)
     edges = [0.0, -0.0, 5e-324, -5e-324, 3e-320, 1e-310, 2.2250738585072014e-308, 1e-300]
     edges += [1.0, -4.0, 1e300, 1.7976931348623157e308, -1.7976931348623157e308, math.inf]
@@ -92,7 +97,11 @@ def test_cpython_hypot_is_cpythons_math_hypot():
         for y in edges:
             expected = math.hypot(x, y)
             got = cpython_hypot(x, y)
-            assert got == expected or (math.isnan(got) and math.isnan(expected))
+            assert (
+                got == expected
+                or (math.isnan(got) and math.isnan(expected))
+                or (sys.version_info[:2] != (3, 11) and abs(got - expected) <= math.ulp(expected))
+            )
 
 
 def _base_reference_python(
