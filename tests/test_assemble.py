@@ -544,3 +544,38 @@ def test_build_problem_does_not_change_the_controller(robot):
     fresh.step(q, 1.0, obstacles)
     np.testing.assert_array_equal(again.u, fresh.step(q, 1.0 + controller.dt, obstacles).u)
     assert first.status == "ok"
+
+
+def test_an_annihilated_equality_is_listed_but_not_computed(robot, monkeypatch):
+    """``annihilated`` (the qp mode's Pfaffian task) leaves the problem, its terms' rows and its
+    residuals as they are with the Pfaffian stacked and dropped by S, and never computes it."""
+    from mmqp.control.assemble import assemble
+    from mmqp.tasks import NonholonomicTask
+
+    calls = []
+    original = NonholonomicTask.compute_jacobian
+
+    def counted(task, configuration):
+        calls.append(task)
+        return original(task, configuration)
+
+    rng = np.random.default_rng(11)
+    for avoidance in ("null_space", "additive"):
+        controller, q, sit = random_state(robot, rng, avoidance, zone=3)
+        solver = controller._solver
+        attempt = solver.primary(q, sit)[0]
+        args = (solver.configuration, solver.robot.map_at(q[2]).copy(), solver.dt)
+        terms = (attempt.tasks, attempt.constraints, attempt.limits, solver._scale)
+        stacked = assemble(*args, *terms)
+        monkeypatch.setattr(NonholonomicTask, "compute_jacobian", counted)
+        skipped = assemble(*args, *terms, annihilated=(solver.nonholonomic,))
+        monkeypatch.undo()
+        assert calls == []
+        assert [(t.name, t.kind, t.rows) for t in skipped.terms] == [
+            (t.name, t.kind, t.rows) for t in stacked.terms
+        ]
+        for name in ("P", "q", "G", "h", "A", "b"):
+            np.testing.assert_array_equal(getattr(skipped, name), getattr(stacked, name), name)
+        u = rng.normal(0.0, 0.5, robot.nu)  # any command: residuals of its own size
+        rows = solver.nonholonomic.compute_jacobian(solver.configuration)
+        assert skipped.residuals(u, rows) == stacked.residuals(u, rows)

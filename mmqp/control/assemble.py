@@ -3,7 +3,10 @@ r"""Terms → the tick's QP in u = [v, ω, q̇]: each mink task's and limit's ow
 Generic over any ``mink.Task`` (cost or equality) and ``mink.Limit``: mmqp's own terms and a
 user's go through the same code. With the non-holonomic map S the Pfaffian equality
 :math:`A(q)\Delta q = 0` holds identically (:math:`A S = 0`): its rows vanish and are left out,
-one variable fewer than the problem in Δq, and the same minimiser.
+one variable fewer than the problem in Δq, and the same minimiser. A caller that knows an
+equality to be such (its own Pfaffian task) names it ``annihilated``: it is not even
+computed, and its residual is measured from its rows the caller already has
+(:meth:`TickProblem.residuals`).
 """
 
 from __future__ import annotations
@@ -180,7 +183,9 @@ class TickProblem(qpsolvers.Problem):
         return H, f, M[:k], bu[:end], bl[:end], sense[:end]
 
     def residuals(self, u: np.ndarray, pfaffian: np.ndarray) -> tuple[float, float, float]:
-        """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` for the Pfaffian row a (nv,)."""
+        """``(|a·S u|, max |A u − b|, max(G u − h, 0))``: ``pfaffian`` (k ≥ 1, nv) the rows of the
+        equalities ``assemble`` left out as ``annihilated`` (their own Jacobians at the tick's
+        q), a its first, the Pfaffian row; the equality residual counts them with A's rows."""
         R, v, r, m, _ = self._stacks
         return row_residuals(R, v, r, m, self.S, self.dt, pfaffian, u)
 
@@ -217,6 +222,7 @@ def assemble(
     constraints: Sequence[mink.Task] = (),
     limits: Sequence[mink.Limit] = (),
     scale: np.ndarray | None = None,
+    annihilated: Sequence[mink.Task] = (),
 ) -> TickProblem:
     """The QP in u of ``tasks`` (costs), ``constraints`` (equalities) and ``limits``.
 
@@ -232,6 +238,9 @@ def assemble(
         constraints: Tasks held as equalities, ``J Δq = −α e``.
         limits: Any mink limit, ``G Δq ≤ h``.
         scale: Optional (nu,) preconditioner stored with the problem.
+        annihilated: Those of ``constraints`` that S annihilates identically, ``A(q) S(q) = 0``
+            with a zero error at every q (the Pfaffian of the base S maps): listed among the
+            terms with no rows, their rows and errors not computed (the rows would be left out).
     """
     nv = S.shape[0]
     parts: list[tuple[str, mink.Task | mink.Limit, int]] = []
@@ -275,6 +284,9 @@ def assemble(
         n_cost += residual[1].size
     n_equal = 0
     for task in constraints:
+        if task in annihilated:
+            parts.append(("equality", task, 0))
+            continue
         _, velocity, own_dt = kinds.get(type(task)) or _kind(task)
         if own_dt and dt_set is not None:
             task.dt = dt_set  # type: ignore[attr-defined]

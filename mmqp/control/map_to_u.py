@@ -116,7 +116,7 @@ def map_to_u(
         numba.int64,
         array_in(2),
         numba.float64,
-        array_in(1),
+        array_in(2),
         array_in(1),
     )
 )
@@ -127,21 +127,27 @@ def row_residuals(
     m: int,
     S: np.ndarray,
     dt: float,
-    pfaffian: np.ndarray,
+    annihilated: np.ndarray,
     u: np.ndarray,
 ) -> tuple[float, float, float]:  # pragma: no cover (compiled)
     """``(|a·S u|, max |A u − b|, max(G u − h, 0))`` of u against the rows of :func:`map_to_u`
-    (the same stacks), a the Pfaffian row (nv,): the lateral velocity [m/s] and the equality
-    and inequality residuals, in u's units (rows divided by dt)."""
+    (the same stacks) and ``annihilated`` (k ≥ 1, nv), the rows of the equalities ``A Δq = 0``
+    left out of them as S annihilates them, a its first (the Pfaffian row): the lateral
+    velocity [m/s] and the equality (these rows included) and inequality residuals, in u's
+    units (rows divided by dt)."""
     nv = S.shape[0]
     qdot = np.zeros(nv)  # S·u
     for k in range(nv):
         for j in range(u.size):
             qdot[k] += S[k, j] * u[j]
-    lateral = 0.0
-    for k in range(nv):
-        lateral += pfaffian[k] * qdot[k]
-    equality, inequality = 0.0, 0.0
+    lateral, equality, inequality = 0.0, 0.0, 0.0
+    for i in range(annihilated.shape[0]):
+        s = 0.0
+        for k in range(nv):
+            s += annihilated[i, k] * qdot[k]
+        if i == 0:
+            lateral = s
+        equality = max(equality, abs(s))
     for i in range(r, R.shape[0]):
         s = v[i] / dt if i < r + m else -v[i] / dt  # rows R·Δq = −v or ≤ v, Δq = S u dt
         for k in range(nv):

@@ -548,6 +548,7 @@ class QPSolver:
             attempt.constraints,
             attempt.limits,
             self._scale,
+            (self.nonholonomic,),  # its row S(θ) annihilates: computed once, for the residuals
         )
 
     def build(self, q: np.ndarray, sit: Situation) -> TickProblem:
@@ -756,5 +757,5 @@ class QPSolver:
 
     def residuals(self, problem: TickProblem, u: np.ndarray) -> Residuals:
         """The command's lateral velocity (the Pfaffian row times S(θ)·u) and QP residuals."""
-        row = self.nonholonomic.compute_jacobian(self.configuration)[0]
-        return Residuals(*problem.residuals(u, row))
+        rows = self.nonholonomic.compute_jacobian(self.configuration)
+        return Residuals(*problem.residuals(u, rows))
