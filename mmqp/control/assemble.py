@@ -307,17 +307,12 @@ def assemble(
             rhs.append(h)
             n = h.size
         parts.append(("inequality", limit, n))
+    # Stacked in new arrays (terms may hand out buffers they rewrite next tick; the problem
+    # keeps its own copy): every row; the right-hand sides, then the costs.
+    R = np.concatenate(rows) if rows else np.zeros((0, nv))
     rhs += costs
-    values = _stack(rhs)
+    values = np.concatenate(rhs) if rhs else np.zeros(0)
     if values.dtype is not _FLOAT64:  # a user's integer costs
         values = values.astype(np.float64)
-    stacks = (_stack(rows, nv), values, n_cost, n_equal, mu)
+    stacks = (R, values, n_cost, n_equal, mu)
     return TickProblem(stacks, dense, parts, scale, S, dt)
-
-
-def _stack(blocks: list[np.ndarray], width: int | None = None) -> np.ndarray:
-    """The blocks stacked (rows) in a new array, or an empty (0, width) / (0,) array (terms may
-    hand out buffers they rewrite next tick; the problem keeps its own copy)."""
-    if not blocks:
-        return np.zeros((0, width)) if width is not None else np.zeros(0)
-    return blocks[0].copy() if len(blocks) == 1 else np.concatenate(blocks)
