@@ -602,7 +602,12 @@ def _stretched_towards_an_unreachable_target(monkeypatch, damping: float | None)
         monkeypatch.setattr(mmqp.control.solvers.qp, "ARM_SINGULAR_DAMPING", damping)
     # The yaw cost at full weight (no rest fade): the base does not turn the arm's reach to
     # the target, which stays beyond it (with the fade, the base turns and reaches it).
-    monkeypatch.setattr(mmqp.control.solvers.qp, "yaw_rest", lambda sit, pairs, gains: 0.0)
+    repulsion = mmqp.control.solvers.qp.repulsion
+    monkeypatch.setattr(
+        mmqp.control.solvers.qp,
+        "repulsion",
+        lambda sit, v_rep: repulsion(sit, v_rep)._replace(yaw_rest=0.0),
+    )
     robot = mmqp.Robot.mir100_ur10()
     q = robot.home.copy()
     q[3:] = [np.pi / 2, 1.13, 0.0, 0.34, np.pi / 2, -1.56]
@@ -643,20 +648,22 @@ def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot, s
         YAW_CLEAR_MARGIN,
         YAW_CLEAR_SPEED,
         YAW_REST_SPEED,
-        ee_gains,
-        yaw_rest,
+        repulsion,
     )
+
+    def yaw_rest(sit):
+        return repulsion(sit, sit.v_rep).yaw_rest
 
     controller = mmqp.Controller(robot, solver="qp")
     q = robot.home.copy()
     sit = controller._observe(q, 0.0, np.zeros((0, 3)), None)[1]
-    assert yaw_rest(sit, [], ee_gains(sit)) == 1.0
+    assert yaw_rest(sit) == 1.0
     moving = dataclasses.replace(sit, xdot_d=np.r_[YAW_REST_SPEED, 0.0, 0.0, 0.0, 0.0, 0.0])
-    assert yaw_rest(moving, [], ee_gains(moving)) == pytest.approx(0.5, rel=1e-12)
+    assert yaw_rest(moving) == pytest.approx(0.5, rel=1e-12)
     p_ee = sit.T_ee[:3, 3]
     velocity = [[0.0, speed, 0.0]]
     far = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, 2.0])], velocity)[1]
-    assert yaw_rest(far, [], ee_gains(far)) == 1.0
+    assert yaw_rest(far) == 1.0
     # below the tool (above it, the wrist is nearer)
     near = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, -0.125])], velocity)[1]
     r_min, r_m, r = near.ee_radii[0].tolist()
@@ -672,10 +679,14 @@ def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot, s
     )
     expected = (1.0 - a_e) * smooth_step(margin / width)
     assert 0.0 < expected < 1.0
-    assert yaw_rest(near, [], ee_gains(near)) == pytest.approx(expected, rel=1e-12)
-    assert (
-        yaw_rest(near, [(0, p_ee, np.zeros(3), 0.0, 1.0)], ee_gains(near)) == 0.0
-    )  # a link repulsion at 1
+    assert yaw_rest(near) == pytest.approx(expected, rel=1e-12)
+    prox = near.proximity
+    distance = prox.distance.copy()
+    distance[0, 0] = prox.r_m[0, 0]  # a link repulsion at 1 (the tool beyond its r)
+    linked = dataclasses.replace(
+        near, proximity=prox._replace(distance=distance), ee_distance=near.ee_radii[:, 2] + 0.1
+    )
+    assert yaw_rest(linked) == 0.0
 
 
 def test_a_base_turned_away_during_an_escape_closes_the_last_centimetres() -> None:

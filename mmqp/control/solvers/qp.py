@@ -13,7 +13,7 @@ import numpy as np
 import qpsolvers
 
 from ..._jit import array_in, kernel
-from ...geometry.gains import Radii, gain_end_effector, gain_repulsion
+from ...geometry.gains import cosine_step, repulsion_gain
 from ...geometry.pinv import dls_damping_sq, least_singular_sq, least_singular_sq_above
 from ...params import Params
 from ...robot import Robot
@@ -42,7 +42,7 @@ from ..dampers import (
     reverse_allowance,
     squeeze_pairs,
 )
-from ..proximity import pairs_where
+from ..proximity import Proximity
 from ..situation import Situation, zone_weights
 from ..solution import Residuals, Solution, Status
 
@@ -200,98 +200,6 @@ def blended_weights(sit: Situation, params: Params, n_arm: int) -> np.ndarray:
     return np.array([w_mp, w_mp] + [w_a] * n_arm)
 
 
-def ee_gains(sit: Situation) -> dict[int, float]:
-    """a_e of every obstacle within its own r of the end effector, by obstacle (the others' is
-    0): computed once a tick for the end-effector repulsion, the link repulsion's a_h and the
-    yaw's rest fade."""
-    gains = {}
-    radii = sit.ee_radii.tolist()
-    for o, d in enumerate(sit.ee_distance.tolist()):
-        _, r_m, r = radii[o]
-        if d < r:  # a_e > 0 there
-            gains[o] = gain_end_effector(d, Radii(0.0, r_m, r))
-    return gains
-
-
-def ee_repulsion(
-    sit: Situation, v_rep: float, gains: dict[int, float]
-) -> tuple[float, float, float]:
-    """Σ_o a_e,o·v_rep·d̂_o over the obstacles (x, y, z), each with its own radii (``gains``:
-    :func:`ee_gains`), capped at v_rep in [m/s] (continuous in the obstacles: no
-    nearest-obstacle switch). Plain floats, in numpy's order (the sum from 0, then the norm as
-    :func:`_norm_sq`)."""
-    x = y = z = 0.0
-    for o, a_e in gains.items():
-        k = a_e * v_rep
-        nx, ny, nz = sit.ee_normal[o].tolist()
-        x, y, z = x + k * nx, y + k * ny, z + k * nz
-    norm = math.sqrt(x * x + y * y + z * z)
-    if norm > v_rep:
-        scale = v_rep / norm
-        x, y, z = x * scale, y * scale, z * scale
-    return x, y, z
-
-
-def repulsion_pairs(
-    sit: Situation, gains: dict[int, float]
-) -> list[tuple[int, np.ndarray, np.ndarray, float, float]]:
-    """``(body, point, normal, a_v, a_h)`` of every pair inside its own r: the link repulsion
-    per pair, with a_h = (1 − a_e of its obstacle, ``gains``: :func:`ee_gains`)·the raised
-    cosine of d (0 when the end effector is within r_m, as the paper's a_h, and continuous)."""
-    prox = sit.proximity
-    if prox is None:
-        return []
-    out = []
-    distance, r_min, r_m, r = prox.distance, prox.r_min, prox.r_m, prox.r
-    for o, part in pairs_where(distance < r):
-        d = distance.item(o, part)
-        radii = Radii(r_min.item(o, part), r_m.item(o, part), r.item(o, part))
-        a_h = (1.0 - gains.get(o, 0.0)) * gain_end_effector(d, radii)
-        if a_h > 0.0:
-            point, normal = prox.point[o, part], prox.normal[o, part]
-            out.append((prox.body.item(part), point, normal, gain_repulsion(d, radii), a_h))
-    return out
-
-
-def _norm_sq(vector: np.ndarray) -> float:
-    """‖v‖² of the first three entries of a float64 ``vector``, as plain floats: the terms
-    summed in numpy's order for ``v[:3] @ v[:3]`` (the same bits, checked on 3·10⁵ random
-    vectors), without its slices and call."""
-    x, y, z = vector[:3].tolist()
-    return x * x + y * y + z * z
-
-
-def yaw_rest(
-    sit: Situation,
-    pairs: list[tuple[int, np.ndarray, np.ndarray, float, float]],
-    gains: dict[int, float],
-) -> float:
-    """rest·clear in [0, 1]: the share of the yaw cost that fades while the end effector's
-    reference is at rest (:data:`YAW_REST_SPEED`) and nothing is near: clear = (1 − the largest
-    a_e and a_h; ``pairs`` the tick's :func:`repulsion_pairs`, ``gains`` its :func:`ee_gains`)
-    times the least, over the obstacles, of the smooth step of its margin over
-    :data:`YAW_CLEAR_MARGIN` (with :data:`YAW_CLEAR_BY_SPEED`, times the smooth step of its
-    speed over :data:`YAW_CLEAR_SPEED`, at least :data:`YAW_CLEAR_LEAST`). Continuous: a_e
-    and a_h vanish at each pair's r, the steps at 0 margin and 0 speed."""
-    speed = _norm_sq(sit.xdot_d)  # squared [m²/s²]
-    rest = YAW_REST_SPEED**2 / (YAW_REST_SPEED**2 + speed)
-    clear = 1.0
-    if pairs or gains:
-        near = [pair[4] for pair in pairs]  # every a_h (> 0) and a_e (≥ 0)
-        near.extend(gains.values())
-        clear -= max(near)
-    if len(sit.obstacles):  # every obstacle's least margin, the tool's included
-        clear *= _least_clear_step(
-            sit.obstacle_distance,
-            sit.obstacle_r_min,
-            sit.ee_distance,
-            sit.ee_radii,
-            sit.velocities,
-            YAW_CLEAR_BY_SPEED,
-        )
-    return rest * clear
-
-
 @kernel(
     numba.float64(array_in(1), array_in(1), array_in(1), array_in(2), array_in(2), numba.boolean)
 )
@@ -303,7 +211,7 @@ def _least_clear_step(
     velocities: np.ndarray,
     by_speed: bool,
 ) -> float:  # pragma: no cover (compiled)
-    """:func:`yaw_rest`'s least, over the n (≥ 1) obstacles, of the smooth step of each one's
+    """:func:`repulsion`'s least, over the n (≥ 1) obstacles, of the smooth step of each one's
     margin [m] (the least of its part's, ``distance`` − ``r_min``, and the tool's,
     ``ee_distance`` − ``ee_radii[:, 0]``) over its width: :data:`YAW_CLEAR_MARGIN`, with
     ``by_speed`` times the smooth step of its speed (``velocities`` (n, 3) [m/s]) over
@@ -328,6 +236,157 @@ def _least_clear_step(
         if o == 0 or step < least:
             least = step
     return least
+
+
+class Repulsion(NamedTuple):
+    """The tick's repulsion (:func:`repulsion`): the link repulsion's pairs and gains, the end
+    effector's repulsion and the yaw's rest fade.
+
+    Attributes:
+        pairs: (k,) int64 index o·m + part (of the (n, m) pairs) of every pair inside its own
+            r with a_h > 0, in row order.
+        gains: (k, 2) each of those pairs' a_v and a_h: a_h = (1 − a_e of its obstacle)·the
+            raised cosine of d (0 when the end effector is within r_m, as the paper's a_h,
+            and continuous).
+        ee: Σ_o a_e,o·v_rep·d̂_o over the obstacles (x, y, z) in [m/s], each with its own
+            radii, capped at v_rep (continuous in the obstacles: no nearest-obstacle switch).
+        yaw_rest: rest·clear in [0, 1]: the share of the yaw cost that fades while the end
+            effector's reference is at rest (:data:`YAW_REST_SPEED`) and nothing is near:
+            clear = (1 − the largest a_e and a_h) times the least, over the obstacles, of the
+            smooth step of its margin over :data:`YAW_CLEAR_MARGIN` (with
+            :data:`YAW_CLEAR_BY_SPEED`, times the smooth step of its speed over
+            :data:`YAW_CLEAR_SPEED`, at least :data:`YAW_CLEAR_LEAST`). Continuous: a_e and
+            a_h vanish at each pair's r, the steps at 0 margin and 0 speed.
+    """
+
+    pairs: np.ndarray
+    gains: np.ndarray
+    ee: tuple[float, float, float]
+    yaw_rest: float
+
+
+#: The pairs' arrays of a tick without obstacles (no pairs).
+_NO_PAIRS = np.zeros((0, 0))
+
+
+def repulsion(sit: Situation, v_rep: float) -> Repulsion:
+    """The tick's :class:`Repulsion` at the repulsive speed ``v_rep`` [m/s], each obstacle's
+    a_e (0 beyond its r for the end effector) computed once for the end-effector repulsion,
+    the pairs' a_h and the yaw's rest fade: one compiled pass over the pairs."""
+    prox = sit.proximity
+    distance, r_min, r_m, r = (
+        (_NO_PAIRS,) * 4 if prox is None else (prox.distance, prox.r_min, prox.r_m, prox.r)
+    )
+    pairs, gains, x, y, z, rest = _repulsion_pass(
+        distance,
+        r_min,
+        r_m,
+        r,
+        sit.ee_distance,
+        sit.ee_radii,
+        sit.ee_normal,
+        sit.obstacle_distance,
+        sit.obstacle_r_min,
+        sit.velocities,
+        sit.xdot_d,
+        v_rep,
+        YAW_CLEAR_BY_SPEED,
+    )
+    return Repulsion(pairs, gains, (x, y, z), rest)
+
+
+def _norm_sq(vector: np.ndarray) -> float:
+    """‖v‖² of the first three entries of a float64 ``vector``, as plain floats: the terms
+    summed in numpy's order for ``v[:3] @ v[:3]`` (the same bits, checked on 3·10⁵ random
+    vectors), without its slices and call."""
+    x, y, z = vector[:3].tolist()
+    return x * x + y * y + z * z
+
+
+#: YAW_REST_SPEED² [m²/s²] as CPython computes it (a kernel's constant square is x·x, not pow).
+_YAW_REST_SPEED_SQ = YAW_REST_SPEED**2
+
+
+@kernel(
+    numba.types.Tuple((numba.int64[::1], numba.float64[:, ::1], *(numba.float64,) * 4))(
+        *(array_in(2),) * 4,
+        array_in(1),
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(1),
+        array_in(2),
+        array_in(1),
+        numba.float64,
+        numba.boolean,
+    )
+)
+def _repulsion_pass(
+    distance: np.ndarray,
+    r_min: np.ndarray,
+    r_m: np.ndarray,
+    r: np.ndarray,
+    ee_distance: np.ndarray,
+    ee_radii: np.ndarray,
+    ee_normal: np.ndarray,
+    obstacle_distance: np.ndarray,
+    obstacle_r_min: np.ndarray,
+    velocities: np.ndarray,
+    xdot_d: np.ndarray,
+    v_rep: float,
+    by_speed: bool,
+) -> tuple[np.ndarray, np.ndarray, float, float, float, float]:  # pragma: no cover (compiled)
+    """:func:`repulsion`'s pass: the pairs' (n, m) ``distance`` [m] and radii, each obstacle's
+    ``ee_distance`` (n,), ``ee_radii`` (n, 3) and ``ee_normal`` (n, 3) for the end effector,
+    its least margin's ``obstacle_distance`` and ``obstacle_r_min`` (n,), its ``velocities``
+    (n, 3) [m/s], the reference twist ``xdot_d`` (6,) and v_rep [m/s]; returns the pairs, their
+    gains, the end-effector repulsion (x, y, z) and the yaw rest of :class:`Repulsion`. Python's
+    max and the sums in its order, written out (the same bits as its Python form)."""
+    n, m = distance.shape[0], distance.shape[1]
+    n_ee = ee_distance.shape[0]
+    a_e = np.zeros(n_ee)
+    within = np.zeros(n_ee, dtype=np.bool_)
+    x = y = z = 0.0  # the end-effector repulsion, summed over the obstacles in order
+    for o in range(n_ee):
+        d, r_o = ee_distance[o], ee_radii[o, 2]
+        if d < r_o:  # a_e > 0 there
+            within[o] = True
+            a_e[o] = cosine_step(d, ee_radii[o, 1], r_o)
+            k = a_e[o] * v_rep
+            x, y, z = x + k * ee_normal[o, 0], y + k * ee_normal[o, 1], z + k * ee_normal[o, 2]
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm > v_rep:
+        scale = v_rep / norm
+        x, y, z = x * scale, y * scale, z * scale
+    pairs = np.empty(n * m, dtype=np.int64)
+    gains = np.empty((n * m, 2))
+    k = 0
+    for o in range(n):
+        for part in range(m):
+            d, r_p = distance[o, part], r[o, part]
+            if d < r_p:
+                a_h = (1.0 - a_e[o]) * cosine_step(d, r_m[o, part], r_p)
+                if a_h > 0.0:
+                    pairs[k] = o * m + part
+                    gains[k, 0] = repulsion_gain(d, r_min[o, part], r_p)
+                    gains[k, 1] = a_h
+                    k += 1
+    # the nearest gain, as Python's max over every a_h, then every obstacle's a_e within r
+    near, found = 0.0, False
+    for i in range(k):
+        if not found or gains[i, 1] > near:
+            near, found = gains[i, 1], True
+    for o in range(n_ee):
+        if within[o] and (not found or a_e[o] > near):
+            near, found = a_e[o], True
+    v0, v1, v2 = xdot_d[0], xdot_d[1], xdot_d[2]
+    rest = _YAW_REST_SPEED_SQ / (_YAW_REST_SPEED_SQ + (v0 * v0 + v1 * v1 + v2 * v2))
+    clear = 1.0 - near if found else 1.0
+    if n_ee:  # every obstacle's least margin, the tool's included
+        clear *= _least_clear_step(
+            obstacle_distance, obstacle_r_min, ee_distance, ee_radii, velocities, by_speed
+        )
+    return pairs[:k].copy(), gains[:k].copy(), x, y, z, rest * clear
 
 
 class QPSolver:
@@ -484,12 +543,11 @@ class QPSolver:
         share = sit.blend_base
         lag = _norm_sq(sit.error)  # the end effector's lag behind its reference
         fade = LAG_SCALE**2 / (LAG_SCALE**2 + lag)
-        gains = ee_gains(sit)
-        pairs = repulsion_pairs(sit, gains)
-        fade *= 1.0 - yaw_rest(sit, pairs, gains)
+        rep = repulsion(sit, p.v_rep)
+        fade *= 1.0 - rep.yaw_rest
         self.calm._assign_cost(self._yaw_mask * (self._yaw_cost * (1.0 - share) * fade))
         costs: tuple[mink.Task, ...] = (
-            *self._repulsion_tasks(pairs),
+            *self._repulsion_tasks(sit.proximity, rep),
             self.metric,
             self.smooth,
             *((self.calm,) if share < 1.0 else ()),
@@ -504,7 +562,7 @@ class QPSolver:
             costs = (self.zone1, self.arm_rest, *costs)
         if share == 1.0:
             return [Attempt(Status.OK, costs, hard, limits)]
-        target = clik_target(sit.xdot_d, p.gains, sit.error, ee_repulsion(sit, p.v_rep, gains))
+        target = clik_target(sit.xdot_d, p.gains, sit.error, rep.ee)
         self.ee._assign_velocity(target)
         damping = arm_damping(sit.jac_ee)
         if damping > 0.0:
@@ -522,19 +580,23 @@ class QPSolver:
             self.ee._assign_cost(1.0 - share)
         return [Attempt(Status.OK, (self.ee, *costs), hard, limits)]
 
-    def _repulsion_tasks(
-        self, pairs: list[tuple[int, np.ndarray, np.ndarray, float, float]]
-    ) -> list[PointVelocityTask]:
-        """One task per pair inside its r (:func:`repulsion_pairs`), moving its point along
-        the normal at a_v·v_rep."""
-        while len(self._repulsion) < len(pairs):
+    def _repulsion_tasks(self, prox: Proximity | None, rep: Repulsion) -> list[PointVelocityTask]:
+        """One task per pair of ``rep`` (:func:`repulsion`, pairs of ``prox``), moving its point
+        along the normal at a_v·v_rep."""
+        k = rep.pairs.shape[0]
+        if not k or prox is None:  # (no pairs without obstacles)
+            return []
+        while len(self._repulsion) < k:
             self._repulsion.append(PointVelocityTask(self.robot.model, along_direction=True))
-        v_rep = self.params.v_rep
-        for task, (body, point, normal, a_v, a_h) in zip(self._repulsion, pairs, strict=False):
-            task._assign_point(body, point, normal)  # the tick's own arrays, not rewritten
+        v_rep, m = self.params.v_rep, prox.distance.shape[1]
+        body, point, normal = prox.body, prox.point, prox.normal
+        pairs = zip(self._repulsion, rep.pairs.tolist(), rep.gains.tolist(), strict=False)
+        for task, index, (a_v, a_h) in pairs:
+            o, part = divmod(index, m)  # the point and normal: views, not rewritten
+            task._assign_point(body.item(part), point[o, part], normal[o, part])
             task._assign_velocity(np.array([a_v * v_rep]))
             task._assign_cost(a_h)
-        return self._repulsion[: len(pairs)]
+        return self._repulsion[:k]
 
     # ----------------------------------------------------------------- build and solve
     def assemble(self, q: np.ndarray, attempt: Attempt) -> TickProblem:
