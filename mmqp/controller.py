@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import operator
 import time
 from collections.abc import Sequence
@@ -31,6 +32,7 @@ from .errors import (
     unknown_name,
 )
 from .geometry.rotations import pose_to_vector
+from .geometry.unicycle import wheel_speed_matrix
 from .params import Params
 from .robot import Robot
 from .scenario import Scenario
@@ -179,12 +181,17 @@ class Controller:
         self._u_max = self.params.u_max(robot.n_arm)
         self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
         self._u_step = self.params.u_dot_max(robot.n_arm) * self.dt  # the largest Δu a tick
-        self._wheel_limit_tol = self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
+        self._wheel_limit_tol = (  # the paper's law has no wheel limit
+            self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
+            if solver != "closed_form"
+            else math.inf
+        )
+        base = robot.base  # Robot.wheel_speeds' matrix, the inverse of Eq. (3)
+        self._wheel_inv = wheel_speed_matrix(base.wheel_radius, base.wheel_separation)
         lower, upper = robot.joint_range.T
         self._joint_lower = (lower - JOINT_TOLERANCE).tolist()  # [rad], plain floats
         self._joint_upper = (upper + JOINT_TOLERANCE).tolist()
         self._qp = isinstance(self._solver, QPSolver)  # acceleration and joint limits
-        self._wheel_checked = solver != "closed_form"  # the paper's law has no wheel limit
 
     @classmethod
     def from_scenario(
@@ -427,8 +434,16 @@ class Controller:
         """Never NaN, never above the limits: round-off is clipped and reported, anything else stops."""
         u, status, reason = np.asarray(solution.u, float), solution.status, solution.reason
         clipped = np.empty(u.shape[0])  # (written by the kernel: cheaper than an array it returns)
-        ok, excess, over = _check_limits(  # acceleration limits: the qp mode's only
-            u, self._u_prev, self._u_max, self._u_max_tol, self._u_step, self._qp, clipped
+        ok, excess, over, v, omega, wheels = _check_limits(  # acceleration limits: qp mode's only
+            u,
+            self._u_prev,
+            self._u_max,
+            self._u_max_tol,
+            self._u_step,
+            self._qp,
+            self._wheel_inv,
+            self._wheel_limit_tol,
+            clipped,
         )
         if not ok:
             return self._stop(solution, sit)
@@ -440,12 +455,6 @@ class Controller:
             reason = f"{reason}; {note}" if reason else note
         if excess > 0.0 or over > _ROUNDING:
             u = clipped
-        v, omega = u[:2].tolist()
-        wheels = self.robot.wheel_speeds(v, omega)
-        if self._wheel_checked:
-            left, right = wheels.tolist()
-            if not max(abs(left), abs(right)) <= self._wheel_limit_tol:
-                return self._stop(solution, sit)
         return Command(
             u=u,
             v=v,
@@ -502,13 +511,24 @@ def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
 
 
 @kernel(
-    numba.types.Tuple((numba.boolean, numba.float64, numba.float64))(
+    numba.types.Tuple(
+        (
+            numba.boolean,
+            numba.float64,
+            numba.float64,
+            numba.float64,
+            numba.float64,
+            numba.float64[::1],
+        )
+    )(
         array_in(1),
         array_in(1),
         array_in(1),
         array_in(1),
         array_in(1),
         numba.boolean,
+        array_in(2),
+        numba.float64,
         numba.float64[::1],
     )
 )
@@ -519,33 +539,47 @@ def _check_limits(
     u_max_tol: np.ndarray,
     u_step: np.ndarray,
     accelerations: bool,
+    wheel_inv: np.ndarray,
+    wheel_tol: float,
     out: np.ndarray,
-) -> tuple[bool, float, float]:  # pragma: no cover (compiled)
+) -> tuple[bool, float, float, float, float, np.ndarray]:  # pragma: no cover (compiled)
     """The guard's check of a command u (nu,): whether it may be sent (finite, within the
-    velocity limits ``u_max`` to the tolerance ``u_max_tol`` and, with ``accelerations``,
-    within one tick's change ``u_step`` of ``u_prev`` to :data:`LIMIT_RTOL` of that window),
-    the round-off above a velocity limit and above an acceleration limit (≤ 0: none); u with
-    the round-off clipped is written into ``out`` (nu,)."""
+    velocity limits ``u_max`` to the tolerance ``u_max_tol``, with ``accelerations`` within one
+    tick's change ``u_step`` of ``u_prev`` to :data:`LIMIT_RTOL` of that window, and its wheel
+    speeds ``wheel_inv`` (2, 2) · [v, ω] within ``wheel_tol`` [rad/s]), the round-off above a
+    velocity limit and above an acceleration limit (≤ 0: none), and the command's v, ω and
+    wheel speeds [ω_l, ω_r] (those of u with its round-off clipped where the guard clips it);
+    u with the round-off clipped is written into ``out`` (nu,)."""
     nu = u.shape[0]
     excess = 0.0
     for i in range(nu):
         if not abs(u[i]) <= u_max_tol[i]:  # also NaN
-            return False, 0.0, 0.0
+            return False, 0.0, 0.0, 0.0, 0.0, np.zeros(2)
         excess = max(excess, abs(u[i]) - u_max[i])
         out[i] = min(max(u[i], -u_max[i]), u_max[i])
-    if not accelerations:
-        return True, excess, 0.0
-    over, slack = -np.inf, np.inf
-    for i in range(nu):
-        lower = max(-u_max[i], u_prev[i] - u_step[i])
-        upper = min(u_max[i], u_prev[i] + u_step[i])
-        slack = min(slack, (upper - lower) * LIMIT_RTOL + 1e-12)
-        over = max(over, out[i] - upper, lower - out[i])
-    if over > slack:
-        return False, excess, over
-    if over > _ROUNDING:
+    over = -np.inf
+    if accelerations:
+        slack = np.inf
         for i in range(nu):
             lower = max(-u_max[i], u_prev[i] - u_step[i])
             upper = min(u_max[i], u_prev[i] + u_step[i])
-            out[i] = min(max(out[i], lower), upper)
-    return True, excess, over
+            slack = min(slack, (upper - lower) * LIMIT_RTOL + 1e-12)
+            over = max(over, out[i] - upper, lower - out[i])
+        if over > slack:
+            return False, excess, over, 0.0, 0.0, np.zeros(2)
+        if over > _ROUNDING:
+            for i in range(nu):
+                lower = max(-u_max[i], u_prev[i] - u_step[i])
+                upper = min(u_max[i], u_prev[i] + u_step[i])
+                out[i] = min(max(out[i], lower), upper)
+    else:
+        over = 0.0
+    sent = out if excess > 0.0 or over > _ROUNDING else u  # the guard's command
+    v, omega = sent[0], sent[1]
+    wheels = np.empty(2)
+    wheels[0] = wheel_inv[0, 0] * v + wheel_inv[0, 1] * omega
+    wheels[1] = wheel_inv[1, 0] * v + wheel_inv[1, 1] * omega
+    left, right = abs(wheels[0]), abs(wheels[1])
+    if not (left if left >= right else right) <= wheel_tol:  # (Python's max of the two)
+        return False, excess, over, v, omega, wheels
+    return True, excess, over, v, omega, wheels

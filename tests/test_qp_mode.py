@@ -468,6 +468,33 @@ def test_guard_reports_the_round_off_it_clips(robot):
     np.testing.assert_array_equal(cmd.u, np.zeros(robot.nu))
 
 
+@pytest.mark.parametrize("solver", ["qp", "closed_form"])
+def test_guard_sends_the_wheel_speeds_of_its_command_and_stops_above_their_limit(robot, solver):
+    """The guard's wheel speeds are Robot.wheel_speeds' of the command it sends (the same bits),
+    its v and ω the command's; a command whose wheels exceed wheel_speed_max (to LIMIT_RTOL)
+    stops the qp mode's tick (the closed form, the paper's law, has no wheel limit)."""
+    params = mmqp.Params(wheel_speed_max=10.0)  # below the wheels' speed at v_max and ω_max
+    controller = mmqp.Controller(robot, params, solver=solver)
+    sit = controller._observe(robot.home.copy(), 0.0, np.zeros((0, 3)), None)[1]
+    rng, u_max, stops = np.random.default_rng(3), params.u_max(robot.n_arm), 0
+    for _ in range(300):
+        u_prev = rng.uniform(-1.0, 1.0, robot.nu) * u_max
+        controller.reset(u_prev)
+        u = u_prev + rng.uniform(-1.0, 1.0, robot.nu) * controller._u_step
+        u = np.clip(u, -u_max, u_max)
+        cmd = controller._guard(Solution(u, Status.OK), sit)
+        wheels = robot.wheel_speeds(float(u[0]), float(u[1]))
+        if solver == "qp" and np.abs(wheels).max() > params.wheel_speed_max * (1.0 + 1e-6):
+            assert cmd.status is Status.FALLBACK_STOP
+            stops += 1
+            continue
+        assert cmd.status is Status.OK and cmd.u.tobytes() == u.tobytes()
+        assert (cmd.v, cmd.omega) == (float(u[0]), float(u[1]))
+        assert cmd.wheel_speeds.tobytes() == wheels.tobytes()
+        assert cmd.qdot.tobytes() == u[2:].tobytes()
+    assert (stops > 0) == (solver == "qp")
+
+
 def test_an_iterative_backends_no_solution_is_checked_by_an_exact_one(monkeypatch):
     """clarabel (or osqp, proxqp) reporting no solution on a QP that quadprog solves: the tick
     takes quadprog's solution, says so, and does not relax its dampers."""
