@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import operator
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -189,8 +188,7 @@ class Controller:
         base = robot.base  # Robot.wheel_speeds' matrix, the inverse of Eq. (3)
         self._wheel_inv = wheel_speed_matrix(base.wheel_radius, base.wheel_separation)
         lower, upper = robot.joint_range.T
-        self._joint_lower = (lower - JOINT_TOLERANCE).tolist()  # [rad], plain floats
-        self._joint_upper = (upper + JOINT_TOLERANCE).tolist()
+        self._joint_lower, self._joint_upper = lower - JOINT_TOLERANCE, upper + JOINT_TOLERANCE
         self._qp = isinstance(self._solver, QPSolver)  # acceleration and joint limits
 
     @classmethod
@@ -328,18 +326,14 @@ class Controller:
 
     def _check_joints(self, q: np.ndarray) -> None:
         """The ``qp`` mode keeps every joint in its range; a q outside it is the caller's error."""
-        arm = q[3:].tolist()
-        lower, upper = self._joint_lower, self._joint_upper  # widened by JOINT_TOLERANCE
-        if all(map(operator.le, lower, arm)) and all(map(operator.le, arm, upper)):
+        i = _first_outside(q, self._joint_lower, self._joint_upper)  # widened by JOINT_TOLERANCE
+        if i < 0:
             return  # (q is finite, and has n_arm joints after the base: validated)
-        for i, (value, low, high) in enumerate(zip(arm, lower, upper, strict=True)):
-            if low <= value <= high:
-                continue
-            low, high = self.robot.joint_range[i].tolist()
-            raise InvalidInputError(
-                f"q[{3 + i}] (arm joint {i + 1}) = {value:.6g} rad is outside its range "
-                f"[{low:.6g}, {high:.6g}] rad; the qp mode starts inside the joint limits"
-            )
+        low, high = self.robot.joint_range[i].tolist()
+        raise InvalidInputError(
+            f"q[{3 + i}] (arm joint {i + 1}) = {q.item(3 + i):.6g} rad is outside its range "
+            f"[{low:.6g}, {high:.6g}] rad; the qp mode starts inside the joint limits"
+        )
 
     def _hold(self, q: np.ndarray) -> Reference:
         """The reference that holds the end-effector pose and the base pose of q."""
@@ -433,8 +427,9 @@ class Controller:
     def _guard(self, solution: Solution, sit: Situation) -> Command:
         """Never NaN, never above the limits: round-off is clipped and reported, anything else stops."""
         u, status, reason = np.asarray(solution.u, float), solution.status, solution.reason
-        clipped = np.empty(u.shape[0])  # (written by the kernel: cheaper than an array it returns)
-        ok, excess, over, v, omega, wheels = _check_limits(  # acceleration limits: qp mode's only
+        # written by the kernel (cheaper than arrays it returns): u clipped, the wheel speeds
+        clipped, wheels = np.empty(u.shape[0]), np.empty(2)
+        ok, excess, over, v, omega = _check_limits(  # acceleration limits: the qp mode's only
             u,
             self._u_prev,
             self._u_max,
@@ -444,6 +439,7 @@ class Controller:
             self._wheel_inv,
             self._wheel_limit_tol,
             clipped,
+            wheels,
         )
         if not ok:
             return self._stop(solution, sit)
@@ -455,20 +451,22 @@ class Controller:
             reason = f"{reason}; {note}" if reason else note
         if excess > 0.0 or over > _ROUNDING:
             u = clipped
+        info = {
+            "situation": sit,
+            "n_dampers": solution.n_dampers,
+            "damper_slack": solution.damper_slack,
+        }
+        # In the fields' order, not by keyword: 0.5 µs a tick cheaper.
         return Command(
-            u=u,
-            v=v,
-            omega=omega,
-            qdot=u[2:].copy(),
-            wheel_speeds=wheels,
-            status=status,
-            reason=reason,
-            residuals=solution.residuals,
-            info={
-                "situation": sit,
-                "n_dampers": solution.n_dampers,
-                "damper_slack": solution.damper_slack,
-            },
+            u,  # u
+            v,  # v
+            omega,  # omega
+            u[2:].copy(),  # qdot
+            wheels,  # wheel_speeds
+            status,  # status
+            reason,  # reason
+            solution.residuals,  # residuals
+            info,  # info
         )
 
     def _stop(self, solution: Solution, sit: Situation) -> Command:
@@ -511,16 +509,7 @@ def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
 
 
 @kernel(
-    numba.types.Tuple(
-        (
-            numba.boolean,
-            numba.float64,
-            numba.float64,
-            numba.float64,
-            numba.float64,
-            numba.float64[::1],
-        )
-    )(
+    numba.types.Tuple((numba.boolean, *(numba.float64,) * 4))(
         array_in(1),
         array_in(1),
         array_in(1),
@@ -529,6 +518,7 @@ def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
         numba.boolean,
         array_in(2),
         numba.float64,
+        numba.float64[::1],
         numba.float64[::1],
     )
 )
@@ -542,19 +532,21 @@ def _check_limits(
     wheel_inv: np.ndarray,
     wheel_tol: float,
     out: np.ndarray,
-) -> tuple[bool, float, float, float, float, np.ndarray]:  # pragma: no cover (compiled)
+    wheels: np.ndarray,
+) -> tuple[bool, float, float, float, float]:  # pragma: no cover (compiled)
     """The guard's check of a command u (nu,): whether it may be sent (finite, within the
     velocity limits ``u_max`` to the tolerance ``u_max_tol``, with ``accelerations`` within one
     tick's change ``u_step`` of ``u_prev`` to :data:`LIMIT_RTOL` of that window, and its wheel
     speeds ``wheel_inv`` (2, 2) · [v, ω] within ``wheel_tol`` [rad/s]), the round-off above a
-    velocity limit and above an acceleration limit (≤ 0: none), and the command's v, ω and
-    wheel speeds [ω_l, ω_r] (those of u with its round-off clipped where the guard clips it);
-    u with the round-off clipped is written into ``out`` (nu,)."""
+    velocity limit and above an acceleration limit (≤ 0: none), and the command's v and ω
+    (those of u with its round-off clipped where the guard clips it); u with the round-off
+    clipped is written into ``out`` (nu,), the command's wheel speeds [ω_l, ω_r] into
+    ``wheels`` (2,)."""
     nu = u.shape[0]
     excess = 0.0
     for i in range(nu):
         if not abs(u[i]) <= u_max_tol[i]:  # also NaN
-            return False, 0.0, 0.0, 0.0, 0.0, np.zeros(2)
+            return False, 0.0, 0.0, 0.0, 0.0
         excess = max(excess, abs(u[i]) - u_max[i])
         out[i] = min(max(u[i], -u_max[i]), u_max[i])
     over = -np.inf
@@ -566,7 +558,7 @@ def _check_limits(
             slack = min(slack, (upper - lower) * LIMIT_RTOL + 1e-12)
             over = max(over, out[i] - upper, lower - out[i])
         if over > slack:
-            return False, excess, over, 0.0, 0.0, np.zeros(2)
+            return False, excess, over, 0.0, 0.0
         if over > _ROUNDING:
             for i in range(nu):
                 lower = max(-u_max[i], u_prev[i] - u_step[i])
@@ -576,10 +568,21 @@ def _check_limits(
         over = 0.0
     sent = out if excess > 0.0 or over > _ROUNDING else u  # the guard's command
     v, omega = sent[0], sent[1]
-    wheels = np.empty(2)
     wheels[0] = wheel_inv[0, 0] * v + wheel_inv[0, 1] * omega
     wheels[1] = wheel_inv[1, 0] * v + wheel_inv[1, 1] * omega
     left, right = abs(wheels[0]), abs(wheels[1])
     if not (left if left >= right else right) <= wheel_tol:  # (Python's max of the two)
-        return False, excess, over, v, omega, wheels
-    return True, excess, over, v, omega, wheels
+        return False, excess, over, v, omega
+    return True, excess, over, v, omega
+
+
+@kernel(numba.int64(array_in(1), array_in(1), array_in(1)))
+def _first_outside(
+    q: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> int:  # pragma: no cover (compiled)
+    """The first arm joint i of q (nq,) (q[3 + i]) outside [``lower[i]``, ``upper[i]``] [rad],
+    −1 if none."""
+    for i in range(lower.shape[0]):
+        if not lower[i] <= q[3 + i] <= upper[i]:
+            return i
+    return -1

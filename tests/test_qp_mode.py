@@ -495,6 +495,24 @@ def test_guard_sends_the_wheel_speeds_of_its_command_and_stops_above_their_limit
     assert (stops > 0) == (solver == "qp")
 
 
+def test_the_joint_check_finds_the_first_joint_outside_its_widened_range(robot):
+    """_first_outside is the first arm joint with not low ≤ q ≤ high (−1: none), on random
+    configurations and on the widened range's edges."""
+    from mmqp.controller import JOINT_TOLERANCE, _first_outside
+
+    lower, upper = robot.joint_range.T
+    lower, upper = lower - JOINT_TOLERANCE, upper + JOINT_TOLERANCE
+    rng = np.random.default_rng(5)
+    for k in range(3000):
+        q = robot.home.copy()
+        q[3:] = rng.uniform(lower - 0.01, upper + 0.01)
+        if k % 3 == 0:  # exactly on an edge
+            i = int(rng.integers(robot.n_arm))
+            q[3 + i] = (lower if k % 2 else upper)[i]
+        outside = [i for i in range(robot.n_arm) if not lower[i] <= q[3 + i] <= upper[i]]
+        assert _first_outside(q, lower, upper) == (outside[0] if outside else -1)
+
+
 def test_an_iterative_backends_no_solution_is_checked_by_an_exact_one(monkeypatch):
     """clarabel (or osqp, proxqp) reporting no solution on a QP that quadprog solves: the tick
     takes quadprog's solution, says so, and does not relax its dampers."""
