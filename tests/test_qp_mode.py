@@ -468,6 +468,51 @@ def test_guard_reports_the_round_off_it_clips(robot):
     np.testing.assert_array_equal(cmd.u, np.zeros(robot.nu))
 
 
+@pytest.mark.parametrize("solver", ["qp", "closed_form"])
+def test_guard_sends_the_wheel_speeds_of_its_command_and_stops_above_their_limit(robot, solver):
+    """The guard's wheel speeds are Robot.wheel_speeds' of the command it sends (the same bits),
+    its v and ω the command's; a command whose wheels exceed wheel_speed_max (to LIMIT_RTOL)
+    stops the qp mode's tick (the closed form, the paper's law, has no wheel limit)."""
+    params = mmqp.Params(wheel_speed_max=10.0)  # below the wheels' speed at v_max and ω_max
+    controller = mmqp.Controller(robot, params, solver=solver)
+    sit = controller._observe(robot.home.copy(), 0.0, np.zeros((0, 3)), None)[1]
+    rng, u_max, stops = np.random.default_rng(3), params.u_max(robot.n_arm), 0
+    for _ in range(300):
+        u_prev = rng.uniform(-1.0, 1.0, robot.nu) * u_max
+        controller.reset(u_prev)
+        u = u_prev + rng.uniform(-1.0, 1.0, robot.nu) * controller._u_step
+        u = np.clip(u, -u_max, u_max)
+        cmd = controller._guard(Solution(u, Status.OK), sit)
+        wheels = robot.wheel_speeds(float(u[0]), float(u[1]))
+        if solver == "qp" and np.abs(wheels).max() > params.wheel_speed_max * (1.0 + 1e-6):
+            assert cmd.status is Status.FALLBACK_STOP
+            stops += 1
+            continue
+        assert cmd.status is Status.OK and cmd.u.tobytes() == u.tobytes()
+        assert (cmd.v, cmd.omega) == (float(u[0]), float(u[1]))
+        assert cmd.wheel_speeds.tobytes() == wheels.tobytes()
+        assert cmd.qdot.tobytes() == u[2:].tobytes()
+    assert (stops > 0) == (solver == "qp")
+
+
+def test_the_joint_check_finds_the_first_joint_outside_its_widened_range(robot):
+    """_first_outside is the first arm joint with not low ≤ q ≤ high (−1: none), on random
+    configurations and on the widened range's edges."""
+    from mmqp.controller import JOINT_TOLERANCE, _first_outside
+
+    lower, upper = robot.joint_range.T
+    lower, upper = lower - JOINT_TOLERANCE, upper + JOINT_TOLERANCE
+    rng = np.random.default_rng(5)
+    for k in range(3000):
+        q = robot.home.copy()
+        q[3:] = rng.uniform(lower - 0.01, upper + 0.01)
+        if k % 3 == 0:  # exactly on an edge
+            i = int(rng.integers(robot.n_arm))
+            q[3 + i] = (lower if k % 2 else upper)[i]
+        outside = [i for i in range(robot.n_arm) if not lower[i] <= q[3 + i] <= upper[i]]
+        assert _first_outside(q, lower, upper) == (outside[0] if outside else -1)
+
+
 def test_an_iterative_backends_no_solution_is_checked_by_an_exact_one(monkeypatch):
     """clarabel (or osqp, proxqp) reporting no solution on a QP that quadprog solves: the tick
     takes quadprog's solution, says so, and does not relax its dampers."""
@@ -602,7 +647,12 @@ def _stretched_towards_an_unreachable_target(monkeypatch, damping: float | None)
         monkeypatch.setattr(mmqp.control.solvers.qp, "ARM_SINGULAR_DAMPING", damping)
     # The yaw cost at full weight (no rest fade): the base does not turn the arm's reach to
     # the target, which stays beyond it (with the fade, the base turns and reaches it).
-    monkeypatch.setattr(mmqp.control.solvers.qp, "yaw_rest", lambda sit, pairs, gains: 0.0)
+    repulsion = mmqp.control.solvers.qp.repulsion
+    monkeypatch.setattr(
+        mmqp.control.solvers.qp,
+        "repulsion",
+        lambda sit, v_rep: repulsion(sit, v_rep)._replace(yaw_rest=0.0),
+    )
     robot = mmqp.Robot.mir100_ur10()
     q = robot.home.copy()
     q[3:] = [np.pi / 2, 1.13, 0.0, 0.34, np.pi / 2, -1.56]
@@ -643,20 +693,22 @@ def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot, s
         YAW_CLEAR_MARGIN,
         YAW_CLEAR_SPEED,
         YAW_REST_SPEED,
-        ee_gains,
-        yaw_rest,
+        repulsion,
     )
+
+    def yaw_rest(sit):
+        return repulsion(sit, sit.v_rep).yaw_rest
 
     controller = mmqp.Controller(robot, solver="qp")
     q = robot.home.copy()
     sit = controller._observe(q, 0.0, np.zeros((0, 3)), None)[1]
-    assert yaw_rest(sit, [], ee_gains(sit)) == 1.0
+    assert yaw_rest(sit) == 1.0
     moving = dataclasses.replace(sit, xdot_d=np.r_[YAW_REST_SPEED, 0.0, 0.0, 0.0, 0.0, 0.0])
-    assert yaw_rest(moving, [], ee_gains(moving)) == pytest.approx(0.5, rel=1e-12)
+    assert yaw_rest(moving) == pytest.approx(0.5, rel=1e-12)
     p_ee = sit.T_ee[:3, 3]
     velocity = [[0.0, speed, 0.0]]
     far = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, 2.0])], velocity)[1]
-    assert yaw_rest(far, [], ee_gains(far)) == 1.0
+    assert yaw_rest(far) == 1.0
     # below the tool (above it, the wrist is nearer)
     near = controller._observe(q, 0.0, [p_ee + np.array([0.0, 0.0, -0.125])], velocity)[1]
     r_min, r_m, r = near.ee_radii[0].tolist()
@@ -672,10 +724,14 @@ def test_the_yaw_cost_fades_while_the_reference_rests_with_nothing_near(robot, s
     )
     expected = (1.0 - a_e) * smooth_step(margin / width)
     assert 0.0 < expected < 1.0
-    assert yaw_rest(near, [], ee_gains(near)) == pytest.approx(expected, rel=1e-12)
-    assert (
-        yaw_rest(near, [(0, p_ee, np.zeros(3), 0.0, 1.0)], ee_gains(near)) == 0.0
-    )  # a link repulsion at 1
+    assert yaw_rest(near) == pytest.approx(expected, rel=1e-12)
+    prox = near.proximity
+    distance = prox.distance.copy()
+    distance[0, 0] = prox.r_m[0, 0]  # a link repulsion at 1 (the tool beyond its r)
+    linked = dataclasses.replace(
+        near, proximity=prox._replace(distance=distance), ee_distance=near.ee_radii[:, 2] + 0.1
+    )
+    assert yaw_rest(linked) == 0.0
 
 
 def test_a_base_turned_away_during_an_escape_closes_the_last_centimetres() -> None:
