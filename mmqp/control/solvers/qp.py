@@ -102,7 +102,8 @@ ROTATION_COST = 1.0
 #: turning is "needed" when the tool falls behind (e.g. around an obstacle), not while it tracks.
 LAG_SCALE = 0.1
 #: Speed of the end effector's reference [m/s] below which the yaw cost fades out while
-#: nothing is near (:func:`yaw_rest`: its share 1 − rest·clear, rest = 1/(1 + (‖ẋ_d‖/this)²)).
+#: nothing is near (:func:`repulsion`'s ``yaw_rest``: the share 1 − rest·clear,
+#: rest = 1/(1 + (‖ẋ_d‖/this)²)).
 #: A moving reference or a repulsion may ask more than the tool can follow (a demand the base
 #: should not spin to shave); a reference at rest with nothing near only asks the tool to
 #: close its error, which the base's yaw then serves at the task's rate (a base turned away
