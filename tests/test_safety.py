@@ -534,10 +534,13 @@ def test_an_edge_ahead_in_its_lane_keeps_an_obstacle_from_having_passed() -> Non
     behind the obstacle (along −0.07 at clearance r) or ahead of it (+0.4)."""
     from mmqp.control.dampers import _lane_passed
 
-    assert _lane_passed([-1.0, 1.0, -1.0], [-0.5, 1.0, 1.0], 0.0, 0.2)
-    assert not _lane_passed([-1.0, 2.0, -1.0], [-0.5, 1.0, 1.0], 0.0, 0.2)
-    assert not _lane_passed([-1.0, 2.0, -1.0], [-0.5, 1.0, 1.0], 0.5, 0.2)  # ρ: its front
-    assert not _lane_passed([-1.0, -1.0, 0.1], [-0.5, 1.0, 0.1], 0.0, 0.2)  # a vertex ahead
+    def passed(along: list[float], clear: list[float], rho: float) -> bool:
+        return _lane_passed(np.array(along), np.array(clear), rho, 0.2)
+
+    assert passed([-1.0, 1.0, -1.0], [-0.5, 1.0, 1.0], 0.0)
+    assert not passed([-1.0, 2.0, -1.0], [-0.5, 1.0, 1.0], 0.0)
+    assert not passed([-1.0, 2.0, -1.0], [-0.5, 1.0, 1.0], 0.5)  # ρ: its front
+    assert not passed([-1.0, -1.0, 0.1], [-0.5, 1.0, 0.1], 0.0)  # a vertex ahead
 
 
 @pytest.mark.parametrize("in_lane", [False, True])

@@ -10,12 +10,13 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+from ..geometry.gains import cpython_hypot
 from ..params import Params
 from ..robot import Robot
 from ..tasks.acceleration_limit import AccelerationLimit, acceleration_box
 from ..tasks.damper_limit import DamperPair
 from .proximity import Proximity
-from .situation import Situation, smooth_step
+from .situation import Situation, _smooth_step, smooth_step
 
 #: Least deceleration a braking damper plans with [m/s²]. Where a point can barely move along
 #: the normal (the base's side beside its centre), the robot can neither approach nor escape
@@ -198,66 +199,47 @@ def exit_pairs(
     constant of the plain damper (ξ [m/s] the damper speed), and dt [s].
     """
     prox = sit.proximity
-    v_z = sit.velocities[:, 2].tolist()  # [m/s]
-    descending = [o for o, vz in enumerate(v_z) if vz < 0.0]
-    if prox is None or not descending:
+    if prox is None:
         return []
-    deck = robot.base.height
-    radii = [0.0] * len(v_z) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
-    coming = []  # (the cheap tests first: each only leaves an obstacle out)
-    for o in descending:
-        (ox, oy, oz), vz, rho = sit.obstacles[o].tolist(), v_z[o], radii[o]
-        h = oz - deck - rho  # a sphere's underside
-        if h <= 0.0:
-            continue
-        r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
-        r = float(prox.r[o, -1]) + DAMPER_BUFFER
-        tau = max(max(h - r_min, 0.0) / -vz, (r - r_min) / xi, dt)
-        if tau < EXIT_HORIZON:
-            coming.append((o, ox, oy, rho, r_min, r, tau))
-    if not coming:
-        return []
-    x, y, theta = q[:3].tolist()
-    c, s = math.cos(theta), math.sin(theta)
-    edges = robot.outline_edges(params.pointed, params.alpha_mp)
-    pairs = []
-    for o, ox, oy, rho, r_min, r, tau in coming:
-        dx, dy = ox - x, oy - y
-        xl, yl = c * dx + s * dy, -s * dx + c * dy
-        span = _x_span(edges, yl)
-        if span is None:
-            continue
-        front, rear = xl - span[1], span[0] - xl  # signed: positive beyond that end
-        front, rear = front - rho, rear - rho
-        distance, end, sign = (front, span[1], -1.0) if front >= rear else (rear, span[0], 1.0)
-        if distance >= r:
-            continue
-        point = np.array([x + c * end - s * yl, y + s * end + c * yl, deck])
-        normal = np.array([sign * c, sign * s, 0.0])
-        tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)  # 1/τ − 1/horizon: 0 at the horizon
-        pairs.append(_base_exit(robot, sit, o, point, normal, distance, r_min, r, tau))
-    return pairs
-
-
-def _base_exit(
-    robot: Robot,
-    sit: Situation,
-    o: int,
-    point: np.ndarray,
-    normal: np.ndarray,
-    distance: float,
-    r_min: float,
-    r: float,
-    exit_time: float,
-    leeway: float = 0.0,
-) -> DamperPair:
-    """An exit pair of the base (its prism's column of the proximity pairs) against obstacle o."""
-    assert sit.proximity is not None
-    part = int(sit.proximity.distance.shape[1] - 1)
-    return DamperPair(
-        robot.base_body_id, point, normal, distance, sit.velocities[o], r_min, r, o, math.inf,
-        part, exit_time, None, leeway,
+    n = sit.obstacles.shape[0]
+    found = np.empty((n, _EXIT_COLUMNS))
+    k = _deck_exits(
+        sit.obstacles, sit.velocities, _radii(sit), prox.r_min, prox.r, q,
+        robot.outline_edges(params.pointed, params.alpha_mp), robot.base.height, xi, dt, found,
     )  # fmt: skip
+    return _base_exits(robot, sit, found[:k]) if k else []
+
+
+#: The columns of a base exit written by :func:`_deck_exits` and :func:`_crossing_exits`:
+#: obstacle, point (3,) [m], normal (3,), distance, r_min and r [m], exit time [s], leeway
+#: [m/s], and 1 where the pair feeds forward no obstacle velocity (else 0).
+_EXIT_COLUMNS = 13
+#: No radii: every obstacle a point (a kernel's radii of length 0).
+_NO_RADII = np.zeros(0)
+_NO_RADII.setflags(write=False)
+
+
+def _radii(sit: Situation) -> np.ndarray:
+    """The tick's obstacle radii (n,) [m], or :data:`_NO_RADII` for point obstacles."""
+    return _NO_RADII if sit.obstacle_radius is None else sit.obstacle_radius
+
+
+def _base_exits(robot: Robot, sit: Situation, found: np.ndarray) -> list[DamperPair]:
+    """The base's exit pairs (its prism's column of the proximity pairs) of a kernel's rows
+    ``found`` (k, :data:`_EXIT_COLUMNS`), in order."""
+    assert sit.proximity is not None
+    body, part = robot.base_body_id, sit.proximity.distance.shape[1] - 1
+    pairs = []
+    for row, values in zip(found, found.tolist(), strict=True):
+        o = int(values[0])
+        velocity = _AT_REST if values[12] else sit.velocities[o]
+        pairs.append(
+            DamperPair(
+                body, row[1:4], row[4:7], values[7], velocity, values[8], values[9], o, math.inf,
+                part, values[10], None, values[11],
+            )
+        )  # fmt: skip
+    return pairs
 
 
 #: Whether an obstacle the base cannot outrun, coming along a line near its heading, gets a
@@ -340,159 +322,39 @@ def crossing_exits(
     prox = sit.proximity
     if prox is None:
         return []
-    deck = robot.base.height
-    fast = []  # (a loop, not a comprehension: no function call of its own)
-    for o, (vx, vy, _) in enumerate(sit.velocities.tolist()):
-        speed = math.hypot(vx, vy)
-        if speed >= CROSSING_SPEED:
-            fast.append((o, vx, vy, speed))
-    if not fast:
-        return []
-    radii = (
-        [0.0] * len(sit.obstacles) if sit.obstacle_radius is None else sit.obstacle_radius.tolist()
-    )
-    obstacles = sit.obstacles.tolist()
-    moving = []  # fast enough, and at the base's height (its underside below the deck)
-    for o, vx, vy, speed in fast:
-        oz, rho = obstacles[o][2], radii[o]
-        if not (oz - rho >= deck or oz + rho <= 0.0):
-            moving.append((o, vx, vy, speed))
-    if not moving:
-        return []
-    x, y, theta = q[:3].tolist()
-    c, s = math.cos(theta), math.sin(theta)
-    vertices = robot.outline_edges(params.pointed, params.alpha_mp)[:, 0].tolist()
-    v_max = float(u_max[0])
-    lateral = math.sin(CROSSING_ANGLE)
-    pairs = []
-    for o, vx, vy, speed in moving:  # speed ≥ CROSSING_SPEED; the cheap tests first
-        ox, oy, _ = obstacles[o]
-        rho = radii[o]
-        dx, dy = ox - x, oy - y
-        oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
-        wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
-        ahead = wx * oxl + wy * oyl
-        along = [wx * px + wy * py - ahead for px, py in vertices]
-        if max(along) < -rho:
-            continue  # the obstacle has passed the outline
-        nx, ny = -wy, wx  # n̂ ⊥ ŵ
-        line = nx * oxl + ny * oyl
-        across = [nx * px + ny * py - line for px, py in vertices]
-        r_min = float(prox.r_min[o, -1]) + DAMPER_BUFFER
-        r = float(prox.r[o, -1]) + DAMPER_BUFFER
-        plus, minus = min(across) - rho, -max(across) - rho  # each side's clearance
-        if max(plus, minus) >= r:
-            continue  # the line passes r beyond the outline: nothing to clear
-        sign = 1.0 if plus >= minus else -1.0  # the side nearer across: cleared first
-        if CROSSING_PASSED_IN_LANE and _lane_passed(
-            along, [sign * a - rho for a in across], rho, r
-        ):
-            continue
-        arrival = max(min(along) - rho - r_min, 0.0) / speed
-        tau = max(arrival, (r - r_min) / xi, dt)
-        if tau >= EXIT_HORIZON:
-            continue
-        outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
-        if SLOW_EXITS or outrun <= 0.0:
-            fade_run = 1.0
-        else:
-            fade_run = smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
-        fade_angle = smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
-        fade = fade_run * fade_angle
-        if fade_run <= 0.0 or (fade <= 0.0 and not TURN_EXITS):
-            continue
-        # (read here: an obstacle rarely gets this far)
-        arm = max([px for px, _ in vertices])  # the outline's front end on its centre line [m]
-        omega_max, share = float(u_max[1]), params.braking_share
-        v_dot, omega_dot = params.v_dot_max, params.omega_dot_max
-        v0, w0 = sit.u_prev[:2].tolist()
-        a0 = float(sit.a_prev[0])
-        horizon_fade = 1.0 - tau / EXIT_HORIZON
-        tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)
-        if TURN_EXITS and fade_angle < 1.0 and wx != 0.0:
-            # Do not drive into it: the base's centre moves away along ŵ (the obstacle's
-            # motion) at up to share of its best outrun, faded in by the time left and the
-            # outrun and out by the angle, its rate changed from the previous command's by at
-            # most half what the jerk window allows (a braking within the limits, no jump).
-            row_v = wx  # ḋ along ŵ per unit v
-            pace = min(share * v_max, speed) if SLOW_EXITS else share * v_max * fade_run
-            target = pace * abs(wx) * horizon_fade * (1.0 - fade_angle)
-            # The next v within the jerk window: v0 + (a0 ± v̇_max·dt/jerk_time)·dt (half of it),
-            # the acceleration along ŵ never beyond its limit v̇_max (already braking at it).
-            swing = 0.5 * v_dot * min(dt / jerk_time, 1.0)
-            along_a = min(math.copysign(a0, row_v) + swing, v_dot)
-            need = min(target, row_v * v0 + dt * abs(row_v) * along_a)
-            away = np.array([c * wx - s * wy, s * wx + c * wy, 0.0])  # ŵ, world
-            point = np.array([x, y, 0.5 * deck])
-            time = HOLD_TIME if need <= MOVABLE else 1.0 / need
-            pair = _base_exit(robot, sit, o, point, away, r_min - 1.0, r_min, r, time,
-                              max(-need, 0.0))  # fmt: skip
-            pair.obstacle_velocity = np.zeros(3)
-            pairs.append(pair)
-        if TURN_EXITS and fade_angle < 1.0 and ny != 0.0:
-            # Turn first: the heading turned off the line by CROSSING_ANGLE, the way that
-            # makes driving away from the obstacle (along ŵ: reversing from one head-on)
-            # carry the base to the nearer side, within half the time left.
-            turn = sign
-            gain = abs(wx)  # d(sin of the angle)/dt per rad/s
-            angle = -turn * wy * math.copysign(1.0, wx)  # grows as the base turns by `turn`
-            deficit = lateral - angle
-            if deficit > 0.0 and gain > 0.0:
-                t_turn = max(0.5 * tau / fade_run, dt)
-                need = min(
-                    arm * deficit / (gain * t_turn),
-                    share * arm * omega_max,
-                    max(arm * turn * w0 + 0.5 * dt * arm * omega_dot, 0.0),
-                )
-                time = arm * deficit / gain / need if need > MOVABLE else HOLD_TIME
-                # A pair on the front end of the centre line along the base's lateral axis:
-                # its rate is arm·ω (v moves it along the heading), its gap the turn still to
-                # make. Like every pair it feeds forward its obstacle's velocity along its
-                # normal: once the base has turned, a faster obstacle asks a faster turn.
-                point = np.array([x + c * arm, y + s * arm, 0.5 * deck])
-                lateral_dir = np.array([-s * turn, c * turn, 0.0])
-                pairs.append(
-                    _base_exit(robot, sit, o, point, lateral_dir,
-                               r_min - arm * deficit / gain, r_min, r, time)
-                )  # fmt: skip
-        if fade <= 0.0:
-            continue
-        tau = tau / fade
-        normal = np.array([sign * (c * nx - s * ny), sign * (s * nx + c * ny), 0.0])
-        leeway_share = (1.0 - fade_angle) if TURN_EXITS else 0.0
-        for (px, py), offset in zip(vertices, across, strict=True):
-            clearance = sign * offset - rho
-            if clearance >= r:
-                continue
-            time = tau
-            if clearance < r_min:
-                # The need at most ``share`` of the most the vertex can do along n̂ (v along
-                # the heading, ω about the centre), as the braking dampers plan, and at most
-                # its rate under the previous command plus half a tick's acceleration: an
-                # exit asks the base to accelerate out, never for more than it can this tick.
-                row_v, row_w = sign * nx, sign * (-nx * py + ny * px)  # ṡ per unit v, ω
-                capacity = share * (abs(row_v) * v_max + abs(row_w) * omega_max)
-                reach = 0.5 * dt * (abs(row_v) * v_dot + abs(row_w) * omega_dot)
-                need = min((r_min - clearance) / tau, capacity, row_v * v0 + row_w * w0 + reach)
-                # A need that vanishes holds the clearance (ṡ ≥ 0), never a least rate: two
-                # vertices on one side, across the centre, then ask ω ≥ ε and ω ≤ −ε.
-                time = (r_min - clearance) / need if need > MOVABLE else HOLD_TIME
-            row_v, row_w = sign * nx, sign * (-nx * py + ny * px)
-            leeway = leeway_share * (abs(row_v) * v_max + abs(row_w) * omega_max)
-            point = np.array([x + c * px - s * py, y + s * px + c * py, 0.5 * deck])
-            pairs.append(
-                _base_exit(robot, sit, o, point, normal, clearance, r_min, r, time, leeway)
-            )
-    return pairs
+    edges = robot.outline_edges(params.pointed, params.alpha_mp)
+    found = np.empty((sit.obstacles.shape[0] * (edges.shape[0] + 2), _EXIT_COLUMNS))
+    k = _crossing_exits(
+        sit.obstacles, sit.velocities, _radii(sit), prox.r_min, prox.r, q, edges,
+        robot.base.height, u_max, sit.u_prev, sit.a_prev, params.braking_share,
+        params.v_dot_max, params.omega_dot_max, math.sin(CROSSING_ANGLE), xi, dt, jerk_time,
+        TURN_EXITS, SLOW_EXITS, CROSSING_PASSED_IN_LANE, found,
+    )  # fmt: skip
+    return _base_exits(robot, sit, found[:k]) if k else []
 
 
-def _lane_passed(along: list[float], clear: list[float], rho: float, r: float) -> bool:
+@numba.njit(cache=True, nogil=True, inline="always")
+def _first_max(a: float, b: float) -> float:  # pragma: no cover (compiled)
+    """Python's ``max(a, b)``: b only if b > a (the first of equals, 0.0 and −0.0 included)."""
+    return b if b > a else a
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _first_min(a: float, b: float) -> float:  # pragma: no cover (compiled)
+    """Python's ``min(a, b)``: b only if b < a (the first of equals, 0.0 and −0.0 included)."""
+    return b if b < a else a
+
+
+@numba.njit(cache=True, nogil=True)
+def _lane_passed(
+    along: np.ndarray, clear: np.ndarray, rho: float, r: float
+) -> bool:  # pragma: no cover (compiled)
     """Whether an obstacle has passed every point of the outline in its lane: each point of
     the polygon (vertices ``along`` ŵ from its centre and ``clear`` of its line on the side
-    cleared, in order [m]) whose clearance is below r lies behind it (along < −ρ). Along and
-    clearance are linear on each edge, so an edge's farthest point ahead within the lane is
-    a vertex or where the edge crosses the lane's border."""
-    n = len(along)
+    cleared, (n,) in order [m]) whose clearance is below r lies behind it (along < −ρ). Along
+    and clearance are linear on each edge, so an edge's farthest point ahead within the lane
+    is a vertex or where the edge crosses the lane's border."""
+    n = along.shape[0]
     for i in range(n):
         a0, c0, a1, c1 = along[i], clear[i], along[(i + 1) % n], clear[(i + 1) % n]
         if c0 < r and a0 >= -rho:
@@ -500,6 +362,286 @@ def _lane_passed(along: list[float], clear: list[float], rho: float, r: float) -
         if (c0 < r) != (c1 < r) and a0 + (r - c0) / (c1 - c0) * (a1 - a0) >= -rho:
             return False
     return True
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _exit_row(
+    out: np.ndarray,
+    k: int,
+    o: int,
+    px: float,
+    py: float,
+    pz: float,
+    nx: float,
+    ny: float,
+    distance: float,
+    r_min: float,
+    r: float,
+    time: float,
+    leeway: float,
+    at_rest: bool,
+) -> int:  # pragma: no cover (compiled)
+    """Row k of a base exit (:data:`_EXIT_COLUMNS`; its normal horizontal) into ``out``: k + 1."""
+    out[k, 0], out[k, 1], out[k, 2], out[k, 3] = o, px, py, pz
+    out[k, 4], out[k, 5], out[k, 6] = nx, ny, 0.0
+    out[k, 7], out[k, 8], out[k, 9], out[k, 10], out[k, 11] = distance, r_min, r, time, leeway
+    out[k, 12] = 1.0 if at_rest else 0.0
+    return k + 1
+
+
+@kernel(
+    numba.int64(
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(3),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64[:, ::1],
+    )
+)
+def _deck_exits(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    radii: np.ndarray,
+    r_min: np.ndarray,
+    r: np.ndarray,
+    q: np.ndarray,
+    edges: np.ndarray,
+    deck: float,
+    xi: float,
+    dt: float,
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of exit pairs of :func:`exit_pairs`, written into ``out[:k]`` ((n,
+    :data:`_EXIT_COLUMNS`)) in obstacle order: the tick's obstacles (n, 3) [m], their
+    ``velocities`` (n, 3) [m/s] and ``radii`` (n,) or (0,) [m], the proximity's r_min and r
+    (n, m) [m] (the base their last column), q, the outline's ``edges`` (e, 2, 2) in the base
+    frame [m] and the deck's height [m]. Python's floats step for step (its max and min)."""
+    n, m = r_min.shape
+    x, y = q[0], q[1]
+    c, s = math.cos(q[2]), math.sin(q[2])
+    k = 0
+    for o in range(n):
+        vz = velocities[o, 2]
+        if not vz < 0.0:
+            continue
+        rho = radii[o] if radii.shape[0] else 0.0
+        h = obstacles[o, 2] - deck - rho  # a sphere's underside
+        if h <= 0.0:
+            continue
+        pair_r_min = r_min[o, m - 1] + DAMPER_BUFFER
+        pair_r = r[o, m - 1] + DAMPER_BUFFER
+        tau = _first_max(_first_max(h - pair_r_min, 0.0) / -vz, (pair_r - pair_r_min) / xi)
+        tau = _first_max(tau, dt)
+        if not tau < EXIT_HORIZON:
+            continue
+        dx, dy = obstacles[o, 0] - x, obstacles[o, 1] - y
+        xl, yl = c * dx + s * dy, -s * dx + c * dy
+        # Where the line y = yl (base frame) enters and leaves the convex outline.
+        crossings, enter, leave = 0, 0.0, 0.0
+        for i in range(edges.shape[0]):
+            ax, ay, bx, by = edges[i, 0, 0], edges[i, 0, 1], edges[i, 1, 0], edges[i, 1, 1]
+            if (ay - yl) * (by - yl) <= 0.0 and ay != by:
+                at = ax + (yl - ay) * (bx - ax) / (by - ay)
+                if crossings:
+                    enter, leave = _first_min(enter, at), _first_max(leave, at)
+                else:
+                    enter, leave = at, at
+                crossings += 1
+        if crossings < 2 or leave - enter <= 0.0:
+            continue  # beside the outline
+        front, rear = xl - leave, enter - xl  # signed: positive beyond that end
+        front, rear = front - rho, rear - rho
+        distance, end, sign = (front, leave, -1.0) if front >= rear else (rear, enter, 1.0)
+        if distance >= pair_r:
+            continue
+        tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)  # 1/τ − 1/horizon: 0 at the horizon
+        k = _exit_row(out, k, o, x + c * end - s * yl, y + s * end + c * yl, deck, sign * c,
+                      sign * s, distance, pair_r_min, pair_r, tau, 0.0, False)  # fmt: skip
+    return k
+
+
+@kernel(
+    numba.int64(
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(3),
+        numba.float64,
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.boolean,
+        numba.boolean,
+        numba.boolean,
+        numba.float64[:, ::1],
+    )
+)
+def _crossing_exits(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    radii: np.ndarray,
+    pair_r_min: np.ndarray,
+    pair_r: np.ndarray,
+    q: np.ndarray,
+    edges: np.ndarray,
+    deck: float,
+    u_max: np.ndarray,
+    u_prev: np.ndarray,
+    a_prev: np.ndarray,
+    share: float,
+    v_dot: float,
+    omega_dot: float,
+    lateral: float,
+    xi: float,
+    dt: float,
+    jerk_time: float,
+    turn_exits: bool,
+    slow_exits: bool,
+    passed_in_lane: bool,
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of exit pairs of :func:`crossing_exits`, written into ``out[:k]`` ((n·(e +
+    2), :data:`_EXIT_COLUMNS`)) in its order (per obstacle: the centre kept from driving into
+    it, the turn exit, the vertex exits): the arguments as :func:`_deck_exits`' and
+    :func:`crossing_exits`', ``share``, ``v_dot`` and ``omega_dot`` the parameters' braking
+    share and base accelerations, ``lateral`` sin(:data:`CROSSING_ANGLE`) and the flags
+    :data:`TURN_EXITS`, :data:`SLOW_EXITS` and :data:`CROSSING_PASSED_IN_LANE`. Python's
+    floats step for step (CPython's hypot, its max and min)."""
+    n, m = pair_r_min.shape
+    e = edges.shape[0]
+    along, across, clear = np.empty(e), np.empty(e), np.empty(e)
+    x, y = q[0], q[1]
+    c, s = math.cos(q[2]), math.sin(q[2])
+    v_max, omega_max = u_max[0], u_max[1]
+    k = 0
+    for o in range(n):
+        vx, vy = velocities[o, 0], velocities[o, 1]
+        speed = cpython_hypot(vx, vy)
+        if not speed >= CROSSING_SPEED:
+            continue
+        oz, rho = obstacles[o, 2], radii[o] if radii.shape[0] else 0.0
+        if oz - rho >= deck or oz + rho <= 0.0:
+            continue  # not at the base's height
+        dx, dy = obstacles[o, 0] - x, obstacles[o, 1] - y
+        oxl, oyl = c * dx + s * dy, -s * dx + c * dy  # the obstacle in the base frame
+        wx, wy = (c * vx + s * vy) / speed, (-s * vx + c * vy) / speed  # ŵ, base frame
+        ahead = wx * oxl + wy * oyl
+        nx, ny = -wy, wx  # n̂ ⊥ ŵ
+        line = nx * oxl + ny * oyl
+        for i in range(e):
+            px, py = edges[i, 0, 0], edges[i, 0, 1]
+            along[i] = wx * px + wy * py - ahead
+            across[i] = nx * px + ny * py - line
+        first, last, low, high = along[0], along[0], across[0], across[0]
+        for i in range(1, e):
+            first, last = _first_min(first, along[i]), _first_max(last, along[i])
+            low, high = _first_min(low, across[i]), _first_max(high, across[i])
+        if last < -rho:
+            continue  # the obstacle has passed the outline
+        r_min = pair_r_min[o, m - 1] + DAMPER_BUFFER
+        r = pair_r[o, m - 1] + DAMPER_BUFFER
+        plus, minus = low - rho, -high - rho  # each side's clearance
+        if _first_max(plus, minus) >= r:
+            continue  # the line passes r beyond the outline: nothing to clear
+        sign = 1.0 if plus >= minus else -1.0  # the side nearer across: cleared first
+        if passed_in_lane:
+            for i in range(e):
+                clear[i] = sign * across[i] - rho
+            if _lane_passed(along, clear, rho, r):
+                continue
+        arrival = _first_max(first - rho - r_min, 0.0) / speed
+        tau = _first_max(_first_max(arrival, (r - r_min) / xi), dt)
+        if tau >= EXIT_HORIZON:
+            continue
+        outrun = v_max * abs(wx)  # the base's sustained escape along ŵ
+        if slow_exits or outrun <= 0.0:
+            fade_run = 1.0
+        else:
+            fade_run = _smooth_step((speed - 0.5 * outrun) / (0.5 * outrun))
+        fade_angle = _smooth_step(abs(wy) / lateral)  # abs(n̂·ĥ) = |ŵ_y|
+        fade = fade_run * fade_angle
+        if fade_run <= 0.0 or (fade <= 0.0 and not turn_exits):
+            continue
+        arm = edges[0, 0, 0]  # the outline's front end on its centre line [m]
+        for i in range(1, e):
+            arm = _first_max(arm, edges[i, 0, 0])
+        v0, w0, a0 = u_prev[0], u_prev[1], a_prev[0]
+        horizon_fade = 1.0 - tau / EXIT_HORIZON
+        tau = tau * EXIT_HORIZON / (EXIT_HORIZON - tau)
+        if turn_exits and fade_angle < 1.0 and wx != 0.0:
+            # Do not drive into it (crossing_exits): the centre moves away along ŵ.
+            row_v = wx  # ḋ along ŵ per unit v
+            pace = _first_min(share * v_max, speed) if slow_exits else share * v_max * fade_run
+            target = pace * abs(wx) * horizon_fade * (1.0 - fade_angle)
+            # The next v within the jerk window: v0 + (a0 ± v̇_max·dt/jerk_time)·dt (half of it),
+            # the acceleration along ŵ never beyond its limit v̇_max (already braking at it).
+            swing = 0.5 * v_dot * _first_min(dt / jerk_time, 1.0)
+            along_a = _first_min(math.copysign(a0, row_v) + swing, v_dot)
+            need = _first_min(target, row_v * v0 + dt * abs(row_v) * along_a)
+            time = HOLD_TIME if need <= MOVABLE else 1.0 / need
+            k = _exit_row(out, k, o, x, y, 0.5 * deck, c * wx - s * wy, s * wx + c * wy,
+                          r_min - 1.0, r_min, r, time, _first_max(-need, 0.0), True)  # fmt: skip
+        if turn_exits and fade_angle < 1.0 and ny != 0.0:
+            # Turn first (crossing_exits): the heading turned off the line by CROSSING_ANGLE
+            # within half the time left; a pair on the front end of the centre line along the
+            # base's lateral axis, its rate arm·ω, its gap the turn still to make.
+            turn = sign
+            gain = abs(wx)  # d(sin of the angle)/dt per rad/s
+            angle = -turn * wy * math.copysign(1.0, wx)  # grows as the base turns by `turn`
+            deficit = lateral - angle
+            if deficit > 0.0 and gain > 0.0:
+                t_turn = _first_max(0.5 * tau / fade_run, dt)
+                need = _first_min(
+                    _first_min(arm * deficit / (gain * t_turn), share * arm * omega_max),
+                    _first_max(arm * turn * w0 + 0.5 * dt * arm * omega_dot, 0.0),
+                )
+                time = arm * deficit / gain / need if need > MOVABLE else HOLD_TIME
+                k = _exit_row(out, k, o, x + c * arm, y + s * arm, 0.5 * deck, -s * turn,
+                              c * turn, r_min - arm * deficit / gain, r_min, r, time, 0.0,
+                              False)  # fmt: skip
+        if fade <= 0.0:
+            continue
+        tau = tau / fade
+        normal_x, normal_y = sign * (c * nx - s * ny), sign * (s * nx + c * ny)
+        leeway_share = (1.0 - fade_angle) if turn_exits else 0.0
+        for i in range(e):
+            px, py = edges[i, 0, 0], edges[i, 0, 1]
+            clearance = sign * across[i] - rho
+            if clearance >= r:
+                continue
+            row_v, row_w = sign * nx, sign * (-nx * py + ny * px)  # ṡ per unit v, ω
+            time = tau
+            if clearance < r_min:
+                # The need at most ``share`` of the most the vertex can do along n̂, and at
+                # most its rate under the previous command plus half a tick's acceleration.
+                capacity = share * (abs(row_v) * v_max + abs(row_w) * omega_max)
+                reach = 0.5 * dt * (abs(row_v) * v_dot + abs(row_w) * omega_dot)
+                need = _first_min(
+                    _first_min((r_min - clearance) / tau, capacity),
+                    row_v * v0 + row_w * w0 + reach,
+                )
+                # A need that vanishes holds the clearance (ṡ ≥ 0), never a least rate.
+                time = (r_min - clearance) / need if need > MOVABLE else HOLD_TIME
+            leeway = leeway_share * (abs(row_v) * v_max + abs(row_w) * omega_max)
+            k = _exit_row(out, k, o, x + c * px - s * py, y + s * px + c * py, 0.5 * deck,
+                          normal_x, normal_y, clearance, r_min, r, time, leeway, False)  # fmt: skip
+    return k
 
 
 #: Cosine between two pairs' normals below which their obstacles may squeeze the part between
@@ -993,17 +1135,6 @@ def _lean(lean: np.ndarray, offset: np.ndarray) -> np.ndarray:  # pragma: no cov
         norm = math.sqrt(dx * dx + dy * dy + dz * dz)
         out[j, 0], out[j, 1], out[j, 2] = dx / norm, dy / norm, dz / norm
     return out
-
-
-def _x_span(edges: np.ndarray, yl: float) -> tuple[float, float] | None:
-    """Where the line y = yl (base frame) enters and leaves the convex outline, or None."""
-    xs = []
-    for (ax, ay), (bx, by) in edges.tolist():
-        if (ay - yl) * (by - yl) <= 0.0 and ay != by:
-            xs.append(ax + (yl - ay) * (bx - ax) / (by - ay))
-    if len(xs) < 2 or max(xs) - min(xs) <= 0.0:
-        return None
-    return min(xs), max(xs)
 
 
 def reverse_allowance(
