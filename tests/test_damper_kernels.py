@@ -392,3 +392,24 @@ def test_a_scene_without_proximity_or_obstacles_gives_no_base_exits() -> None:
     for empty in (SimpleNamespace(**{**vars(sit), "proximity": None}),):
         assert dampers.exit_pairs(empty, q, robot, params, 0.5, 0.002) == []
         assert dampers.crossing_exits(empty, q, robot, params, u_max, 0.5, 0.002) == []
+
+
+def test_the_leaned_exit_normals_have_the_bits_of_the_lean_in_floats() -> None:
+    """:func:`mmqp.control.dampers._exit_normals` (the best direction leaned on in the same
+    compiled call) against the best direction, then the lean as it was written (its own
+    kernel then): offset + SQUEEZE_LEAN·best over its norm, in Python's floats."""
+    rng = np.random.default_rng(5)
+    nu = 8
+    for _ in range(300):
+        k = int(rng.integers(1, 7))
+        jac = rng.normal(size=(k, 3, nu)) * rng.choice([1e-6, 1.0])
+        w = rng.normal(size=(k, 3))
+        w /= np.linalg.norm(w, axis=1)[:, None]
+        offset = rng.normal(size=(k, 3)) * rng.choice([0.0, 1e-3, 0.02, 0.5])
+        u_max = rng.uniform(0.5, 2.0, nu)
+        best = dampers._best_across(jac, w, u_max, offset)
+        got = dampers._exit_normals(jac, w, u_max, offset)
+        for j in range(k):
+            d = [o + dampers.SQUEEZE_LEAN * b for o, b in zip(offset[j], best[j], strict=True)]
+            norm = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            assert got[j].tobytes() == np.array([x / norm for x in d]).tobytes()

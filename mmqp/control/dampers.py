@@ -1059,23 +1059,24 @@ def _exit_normals(
     """(k, 3) the normals of k lateral exits (:func:`squeeze_pairs`, :func:`path_exits`): each
     exit's ``offset`` (k, 3) from its line (along the unit ``w`` (k, 3)) leaning within
     :data:`SQUEEZE_LEAN` on its point's best escape across the line (:func:`_best_across`,
-    the point's Jacobian ``jac`` (k, 3, nu)), normalised (:func:`_lean`)."""
-    return _lean(_best_across(jac, w, u_max, offset), offset)
+    the point's Jacobian ``jac`` (k, 3, nu)), normalised."""
+    return _best_across(jac, w, u_max, offset, True)
 
 
 def _best_across(
-    jac: np.ndarray, w: np.ndarray, u_max: np.ndarray, offset: np.ndarray
+    jac: np.ndarray, w: np.ndarray, u_max: np.ndarray, offset: np.ndarray, lean: bool = False
 ) -> np.ndarray:
     """(k, 3) for each of k points, the unit direction across its line (⊥ its ``w`` (k, 3))
     along which the point, of Jacobian ``jac`` (k, 3, nu), escapes fastest, Σᵢ|eᵀJᵢ|·u_maxᵢ,
     signed as its ``offset`` (k, 3) (eight directions over half a turn tried: ±e give the
-    same speed). The directions and the choice are compiled (:func:`_across_directions`,
-    :func:`_fastest`: IEEE products, sums, quotients and roots, the same bits as plain
-    floats), the speeds numpy's products (BLAS's bits, one stacked product for all points:
-    each the same as its own)."""
+    same speed); with ``lean``, the offset leaning on it instead (:func:`_fastest`). The
+    directions and the choice are compiled (:func:`_across_directions`, :func:`_fastest`:
+    IEEE products, sums, quotients and roots, the same bits as plain floats), the speeds
+    numpy's products (BLAS's bits, one stacked product for all points: each the same as its
+    own)."""
     directions = _across_directions(w, _CS8)
     speeds = np.abs(directions @ jac) @ u_max  # (k, 8) Σᵢ|eᵀJᵢ|·u_maxᵢ per direction
-    return _fastest(speeds, directions, offset)
+    return _fastest(speeds, directions, offset, lean)
 
 
 _ANGLES8 = np.arange(8) * (np.pi / 8)
@@ -1104,13 +1105,14 @@ def _across_directions(w: np.ndarray, cs: np.ndarray) -> np.ndarray:  # pragma: 
     return out
 
 
-@kernel(numba.float64[:, ::1](array_in(2), array_in(3), array_in(2)))
+@kernel(numba.float64[:, ::1](array_in(2), array_in(3), array_in(2), numba.boolean))
 def _fastest(
-    speeds: np.ndarray, directions: np.ndarray, offset: np.ndarray
+    speeds: np.ndarray, directions: np.ndarray, offset: np.ndarray, lean: bool
 ) -> np.ndarray:  # pragma: no cover (compiled)
     """(k, 3) for each of k points, the first of its ``directions`` (k, c, 3) whose speed
     (``speeds`` (k, c)) beats every earlier one's by more than 1e-12, signed as its
-    ``offset`` (k, 3)."""
+    ``offset`` (k, 3); with ``lean``, the unit vector of the offset + :data:`SQUEEZE_LEAN`
+    times that direction instead (numpy's order for ``d / ‖d‖``)."""
     out = np.empty((speeds.shape[0], 3))
     for j in range(speeds.shape[0]):
         best, speed = 0, -1.0
@@ -1118,22 +1120,15 @@ def _fastest(
             if speeds[j, i] > speed + 1e-12:
                 best, speed = i, speeds[j, i]
         ex, ey, ez = directions[j, best, 0], directions[j, best, 1], directions[j, best, 2]
-        flip = ex * offset[j, 0] + ey * offset[j, 1] + ez * offset[j, 2] < 0.0
-        out[j, 0], out[j, 1], out[j, 2] = (-ex, -ey, -ez) if flip else (ex, ey, ez)
-    return out
-
-
-@kernel(numba.float64[:, ::1](array_in(2), array_in(2)))
-def _lean(lean: np.ndarray, offset: np.ndarray) -> np.ndarray:  # pragma: no cover (compiled)
-    """(k, 3) the unit vectors of each ``offset`` + :data:`SQUEEZE_LEAN`·``lean`` (k, 3)
-    (numpy's order for ``d / ‖d‖``)."""
-    out = np.empty((offset.shape[0], 3))
-    for j in range(offset.shape[0]):
-        dx = offset[j, 0] + SQUEEZE_LEAN * lean[j, 0]
-        dy = offset[j, 1] + SQUEEZE_LEAN * lean[j, 1]
-        dz = offset[j, 2] + SQUEEZE_LEAN * lean[j, 2]
-        norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-        out[j, 0], out[j, 1], out[j, 2] = dx / norm, dy / norm, dz / norm
+        if ex * offset[j, 0] + ey * offset[j, 1] + ez * offset[j, 2] < 0.0:
+            ex, ey, ez = -ex, -ey, -ez
+        if lean:
+            ex = offset[j, 0] + SQUEEZE_LEAN * ex
+            ey = offset[j, 1] + SQUEEZE_LEAN * ey
+            ez = offset[j, 2] + SQUEEZE_LEAN * ez
+            norm = math.sqrt(ex * ex + ey * ey + ez * ez)
+            ex, ey, ez = ex / norm, ey / norm, ez / norm
+        out[j, 0], out[j, 1], out[j, 2] = ex, ey, ez
     return out
 
 
