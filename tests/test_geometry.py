@@ -444,6 +444,44 @@ def test_kanayama_wraps_the_heading_error():
     assert omega == pytest.approx(np.sin(-0.2), abs=1e-12)
 
 
+def _kanayama_in_python(pose, pose_ref, v_ref, omega_ref, k_x, k_y, k_theta, paper):
+    """Eq. (8) as the Python of mmqp 7b61082 computed it (CPython's math): the oracle of the
+    compiled law."""
+    (x, y, theta), (x_r, y_r, theta_r) = pose, pose_ref
+    c, s = math.cos(theta), math.sin(theta)
+    dx, dy = x_r - x, y_r - y
+    e_x, e_y = c * dx + s * dy, -s * dx + c * dy
+    e_theta = math.atan2(math.sin(theta_r - theta), math.cos(theta_r - theta))
+    v = v_ref * math.cos(e_theta) + k_x * e_x
+    if paper:
+        return v, omega_ref + v_ref * k_y * e_y + k_theta * math.sin(e_theta)
+    return v, omega_ref + v_ref * (k_y * e_y + k_theta * math.sin(e_theta))
+
+
+@pytest.mark.parametrize("form", ["paper", "original"])
+def test_kanayama_is_bit_for_bit_the_python_law(form):
+    """The compiled law (libm's sin, cos and atan2, as CPython's math) gives the same floats
+    as the Python it replaced, on random poses, references and gains."""
+    rng = np.random.default_rng(8)
+    edges = [
+        (np.zeros(3), np.zeros(3)),
+        (np.array([1.0, -2.0, np.pi]), np.array([1.0, -2.0, -np.pi])),
+    ]
+    for k in range(20_000):
+        pose, pose_ref = rng.uniform(-10.0, 10.0, 3), rng.uniform(-10.0, 10.0, 3)
+        pose[2], pose_ref[2] = rng.uniform(-4.0, 4.0, 2)
+        if k < len(edges):  # no error, and a heading error of exactly 2π
+            pose, pose_ref = edges[k]
+        args = rng.uniform(-2.0, 2.0, 2).tolist() + rng.uniform(0.0, 5.0, 3).tolist()
+        expected = _kanayama_in_python(pose.tolist(), pose_ref.tolist(), *args, form == "paper")
+        assert kanayama(pose, pose_ref, *args, form=form) == expected
+
+
+def test_kanayama_refuses_poses_of_another_size():
+    with pytest.raises(ValueError, match="poses"):
+        kanayama(np.zeros(4), np.zeros(3), 1.0, 0.0, 1.0, 1.0, 1.0)
+
+
 def test_base_map_structure():
     theta = 0.9
     S = base_map(theta, 6)

@@ -14,7 +14,7 @@ from ..geometry.pinv import (
     weighted_dls_null_projector,
     weighted_dls_pinv,
 )
-from ..geometry.unicycle import kanayama
+from ..geometry.unicycle import kanayama_into
 from ..params import Params
 from .situation import Situation
 
@@ -84,14 +84,15 @@ def zone1_velocity(
     """Zone 1: Kanayama tracking (Eq. 8) plus the base's repulsion (Eq. 9 or 7, unless
     ``repulsion`` is False); arm frozen."""
     ref = sit.base_ref
-    v, omega = kanayama(
-        q[:3], ref.pose, ref.v, ref.omega, params.k_x, params.k_y, params.k_theta, params.kanayama
-    )
+    u = np.zeros(2 + n_arm)
+    kanayama_into(
+        q, ref.pose, ref.v, ref.omega, params.k_x, params.k_y, params.k_theta,
+        params.kanayama == "paper", u,
+    )  # fmt: skip
     if repulsion and sit.critical.a_v > 0.0:
         dv, domega = base_repulsion(q, sit, params)
-        v, omega = v + dv, omega + domega
-    u = np.zeros(2 + n_arm)
-    u[0], u[1] = v, omega
+        u[0] += dv
+        u[1] += domega
     return u
 
 

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
+
+from .._jit import array_in, kernel
 
 
 def base_map(theta: float, n_arm: int) -> np.ndarray:
@@ -103,14 +106,42 @@ def kanayama(
     """
     if form not in ("paper", "original"):
         raise ValueError(f"form must be 'paper' or 'original', got {form!r}")
-    (x, y, theta), (x_r, y_r, theta_r) = np.asarray(pose).tolist(), np.asarray(pose_ref).tolist()
-    c, s = math.cos(theta), math.sin(theta)  # plain floats: a tick's handful of scalars
-    dx, dy = x_r - x, y_r - y
+    pose, pose_ref = np.asarray(pose, dtype=float), np.asarray(pose_ref, dtype=float)
+    if pose.shape != (3,) or pose_ref.shape != (3,):
+        raise ValueError(f"poses must be (3,), got {pose.shape} and {pose_ref.shape}")
+    out = np.empty(2)
+    kanayama_into(
+        pose, pose_ref, v_ref, omega_ref,
+        k_x, k_y, k_theta, form == "paper", out,
+    )  # fmt: skip
+    v, omega = out.tolist()
+    return v, omega
+
+
+@kernel(
+    numba.void(array_in(1), array_in(1), *(numba.float64,) * 5, numba.boolean, numba.float64[::1])
+)
+def kanayama_into(
+    pose: np.ndarray,
+    pose_ref: np.ndarray,
+    v_ref: float,
+    omega_ref: float,
+    k_x: float,
+    k_y: float,
+    k_theta: float,
+    paper: bool,
+    out: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """:func:`kanayama` (``paper``: its paper form) of the poses' first three entries,
+    ``(v_f, ω_f)`` written into ``out[0]``, ``out[1]`` (the tick's zone-1 command: one
+    compiled call; libm's sin, cos and atan2, which CPython's ``math`` calls too)."""
+    x, y, theta = pose[0], pose[1], pose[2]
+    c, s = math.cos(theta), math.sin(theta)
+    dx, dy = pose_ref[0] - x, pose_ref[1] - y
     e_x, e_y = c * dx + s * dy, -s * dx + c * dy
-    e_theta = math.atan2(math.sin(theta_r - theta), math.cos(theta_r - theta))
-    v = v_ref * math.cos(e_theta) + k_x * e_x
-    if form == "paper":
-        omega = omega_ref + v_ref * k_y * e_y + k_theta * math.sin(e_theta)
+    e_theta = math.atan2(math.sin(pose_ref[2] - theta), math.cos(pose_ref[2] - theta))
+    out[0] = v_ref * math.cos(e_theta) + k_x * e_x
+    if paper:
+        out[1] = omega_ref + v_ref * k_y * e_y + k_theta * math.sin(e_theta)
     else:
-        omega = omega_ref + v_ref * (k_y * e_y + k_theta * math.sin(e_theta))
-    return float(v), float(omega)
+        out[1] = omega_ref + v_ref * (k_y * e_y + k_theta * math.sin(e_theta))
