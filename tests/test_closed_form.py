@@ -763,8 +763,9 @@ def test_critical_pair_is_that_of_its_own_tick_whenever_it_is_read(robot, q_home
 @pytest.mark.parametrize("radius", [None, 0.1])
 def test_eager_critical_pair_is_the_lazy_one_bit_for_bit(robot, q_home, zones, radius):
     """The critical pair observe computes in the pairs' compiled call (``critical=True``, the
-    closed forms' ticks) is the one :func:`critical_pair` computes on first access, to the
-    bit, on random states and obstacles, in zone 1 (the footprint sees every obstacle) and
+    closed forms' ticks: :func:`~mmqp.control.proximity._proximity_critical`) is the one
+    :func:`critical_pair` computes on first access, and the pairs are those of the call
+    without it, to the bit, on random states and obstacles, in zone 1 (the footprint sees every obstacle) and
     the others."""
     rng = np.random.default_rng(7)
     params = Params(zones=zones)
@@ -783,6 +784,9 @@ def test_eager_critical_pair_is_the_lazy_one_bit_for_bit(robot, q_home, zones, r
         assert eager._critical is not None and lazy._critical is None
         for a, b in zip(eager.critical, lazy.critical, strict=True):
             assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+        for a, b in zip(eager.proximity, lazy.proximity, strict=True):  # one call or two
+            assert a.tobytes() == b.tobytes()
+        assert eager.ee_distance.tobytes() == lazy.ee_distance.tobytes()
         assert eager.zone == lazy.zone == (1 if zones else 3)
 
 

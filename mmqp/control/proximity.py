@@ -142,8 +142,9 @@ def tick_pairs(
     and the end effector's (n,) distances, (n, 3) normals and (n, 3) radii (empty without
     ``ee``). ``views``: the robot's :meth:`~mmqp.robot.Robot.kinematics_views` at q, if the
     caller has them already (else they are asked for). Given ``ee`` and the tick's zone
-    ``critical_zone``, the closed form's critical pair right after, from the arrays at hand
-    (:func:`_critical_distances`: the scalars and the (3, 3) P_r, d̂, d̂_ee), else None."""
+    ``critical_zone``, the closed form's critical pair right after, from the arrays at hand,
+    in the same compiled call (:func:`_proximity_critical`: the scalars and the (3, 3) P_r,
+    d̂, d̂_ee), else None."""
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
     sites, _, cdof, com = robot.kinematics_views(q) if views is None else views
     constants = _constants(robot, params)
@@ -163,7 +164,13 @@ def tick_pairs(
         v_sup, floor, fields, vectors, rows, rows_q, worst, p_ee, jac_ee,
         _NO_EE_FLOOR if ee_floor is None else ee_floor, ee_vectors,
     )  # fmt: skip
-    _proximity(*args)
+    critical = None
+    if critical_zone is not None and ee is not None:  # with the end effector's pairs written
+        found_vectors = np.empty((3, 3))  # P_r, d̂, d̂_ee
+        found = _proximity_critical(*args, critical_zone == 1, robot.part_body_ids, found_vectors)
+        critical = (found, found_vectors)
+    else:
+        _proximity(*args)
     # fields: distance, r_min, r_m, r, closing, deceleration; worst: worst_distance,
     # worst_r_min, the end effector's distances (indexed: cheaper than unpacking an array)
     pairs = Proximity(
@@ -172,15 +179,6 @@ def tick_pairs(
     )  # fmt: skip
     if ee is None:
         return (pairs, *_NO_EE_PAIRS, None)
-    critical = None
-    if critical_zone is not None:  # from the end effector's pairs just written
-        found_vectors = np.empty((3, 3))  # P_r, d̂, d̂_ee
-        found = _critical_distances(
-            obstacles, args[2], sites, segment_sites, outline, q, height, critical_zone == 1,
-            robot.part_body_ids, velocities, worst[2], ee_vectors[0], found_vectors, r_inf,
-            r_sup, v_inf, v_sup,
-        )  # fmt: skip
-        critical = (found, found_vectors)
     return pairs, worst[2], ee_vectors[0], ee_vectors[1], critical
 
 
@@ -720,3 +718,55 @@ def _proximity(
         if radius.size:
             for o in range(n):
                 worst[2, o] -= radius[o]
+
+
+@kernel(
+    _CRITICAL(*_PROXIMITY_INPUTS, numba.boolean, array_in(1, numba.int64), numba.float64[:, ::1])
+)
+def _proximity_critical(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    radius: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    outline: np.ndarray,
+    q: np.ndarray,
+    height: float,
+    cdof: np.ndarray,
+    com: np.ndarray,
+    roots: np.ndarray,
+    dofs: np.ndarray,
+    S: np.ndarray,
+    u_prev: np.ndarray,
+    u_dot_max: np.ndarray,
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+    floor: np.ndarray,
+    fields: np.ndarray,
+    vectors: np.ndarray,
+    rows: np.ndarray,
+    rows_q: np.ndarray,
+    worst: np.ndarray,
+    p_ee: np.ndarray,
+    jac_ee: np.ndarray,
+    ee_floor: np.ndarray,
+    ee_vectors: np.ndarray,
+    zone1: bool,
+    part_body_ids: np.ndarray,
+    found_vectors: np.ndarray,
+) -> CriticalScalars:  # pragma: no cover (compiled)
+    """:func:`_proximity` (an end effector given), then :func:`_critical_distances` of the end
+    effector's pairs it wrote (``zone1``: the tick is in zone 1), in one call (for the modes
+    that read the critical pair every tick): its scalars returned, its (3, 3) P_r, d̂, d̂_ee
+    written into ``found_vectors``."""
+    _proximity(
+        obstacles, velocities, radius, sites, segment_sites, outline, q, height, cdof, com,
+        roots, dofs, S, u_prev, u_dot_max, r_inf, r_sup, v_inf, v_sup, floor, fields, vectors,
+        rows, rows_q, worst, p_ee, jac_ee, ee_floor, ee_vectors,
+    )  # fmt: skip
+    return _critical_distances(
+        obstacles, radius, sites, segment_sites, outline, q, height, zone1, part_body_ids,
+        velocities, worst[2], ee_vectors[0], found_vectors, r_inf, r_sup, v_inf, v_sup,
+    )  # fmt: skip
