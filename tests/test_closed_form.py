@@ -242,19 +242,23 @@ def test_saturate_reports_a_nan_as_clipped():
 
 def test_clip_to_limits_is_np_clip_to_the_bit():
     """clip_to_limits (the solver's saturation, one compiled call) gives np.clip's floats,
-    whether they differ from u (NaN: yes) and whether u is finite, on random u with entries
-    on, inside and beyond the limits, ±0, ±inf and NaN."""
+    into a buffer or in place, whether they differ from u (NaN: yes) and whether u is
+    finite, on random u with entries on, inside and beyond the limits, ±0, ±inf and NaN."""
     rng = np.random.default_rng(7)
     limits = Params().u_max(6)
     for _ in range(500):
         u = rng.normal(scale=2.0, size=8)
         picks = rng.integers(0, 8, size=3)
         u[picks] = rng.choice([np.nan, np.inf, -np.inf, 0.0, -0.0, 0.5, -0.5], size=3)
-        clipped, changed, finite = clip_to_limits(u, limits)
+        clipped = np.empty(8)
+        changed, finite = clip_to_limits(u, limits, clipped)
         expected = np.clip(u, -limits, limits)
         np.testing.assert_array_equal(clipped.view(np.int64), expected.view(np.int64))
         assert changed == bool(np.any(expected != u))
         assert finite == bool(np.all(np.isfinite(u)))
+        in_place = u.copy()  # out = u, as the solver clips
+        assert clip_to_limits(in_place, limits, in_place) == (changed, finite)
+        np.testing.assert_array_equal(in_place.view(np.int64), expected.view(np.int64))
 
 
 # ----------------------------------------------------------------------------- CLIK, Eqs. (17)–(21)

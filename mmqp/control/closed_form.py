@@ -129,26 +129,25 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
 def saturate(u: np.ndarray, params: Params) -> tuple[np.ndarray, bool]:
     """The paper's saturation: per-component clipping of v, ω and every q̇_i; and whether it
     clipped (:func:`clip_to_limits`)."""
-    clipped, changed, _ = clip_to_limits(u, params.u_max(u.size - 2))
+    clipped = np.empty(u.size)
+    changed, _ = clip_to_limits(u, params.u_max(u.size - 2), clipped)
     return clipped, changed
 
 
-@kernel(
-    numba.types.Tuple((numba.float64[::1], numba.boolean, numba.boolean))(array_in(1), array_in(1))
-)
+@kernel(numba.types.UniTuple(numba.boolean, 2)(array_in(1), array_in(1), numba.float64[::1]))
 def clip_to_limits(
-    u: np.ndarray, limits: np.ndarray
-) -> tuple[np.ndarray, bool, bool]:  # pragma: no cover (compiled)
-    """u (n,) clipped to ±``limits`` (n,) as ``np.clip`` does (NaN kept), whether that changed
-    it (NaN counts as changed) and whether every entry of u is finite, in one compiled call."""
-    out = np.empty(u.shape[0])
+    u: np.ndarray, limits: np.ndarray, out: np.ndarray
+) -> tuple[bool, bool]:  # pragma: no cover (compiled)
+    """u (n,) clipped to ±``limits`` (n,) as ``np.clip`` does (NaN kept), written into ``out``
+    (n,) (u itself, or a buffer: a returned array costs more), whether that changed it (NaN
+    counts as changed) and whether every entry of u is finite, in one compiled call."""
     changed, finite = False, True
     for i in range(u.shape[0]):
         x, m = u[i], limits[i]
         out[i] = m if x > m else (-m if x < -m else x)
         changed = changed or not out[i] == x
         finite = finite and math.isfinite(x)
-    return out, changed, finite
+    return changed, finite
 
 
 def closed_form_velocity(q: np.ndarray, sit: Situation, params: Params, n_arm: int) -> np.ndarray:

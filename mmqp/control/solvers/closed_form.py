@@ -61,8 +61,8 @@ class ClosedFormSolver:
         critical = sit.critical
         if critical.distance < critical.radii.r_min:
             return Solution(np.zeros(self.robot.nu), Status.STOP, stop_reason(sit))
-        raw = closed_form_velocity(q, sit, self.params, self.robot.n_arm)
-        u, clipped, finite = clip_to_limits(raw, self._u_max)  # the paper's saturation
+        u = closed_form_velocity(q, sit, self.params, self.robot.n_arm)  # a new array
+        clipped, finite = clip_to_limits(u, self._u_max, u)  # the paper's saturation, in place
         if not finite:
             reason = "closed form produced a non-finite velocity"
             return Solution(np.zeros(self.robot.nu), Status.FALLBACK_STOP, reason)
