@@ -763,20 +763,24 @@ def test_the_weighted_inverse_is_exact_to_rounding_with_weights_of_1e5() -> None
 
 def test_the_qr_kernel_takes_w_inverse_root_to_numpys_bits() -> None:
     """_weighted_dls_pinv_qr forms W^{-1/2} itself (1/sqrt, IEEE: the same floats as numpy's
-    1/np.sqrt(w) scaling J's columns); a J not finite or weights of another size leave it
-    empty, so weighted_dls_pinv goes to the SVD form and raises as numpy's SVD does."""
+    1/np.sqrt(w) scaling J's columns); a J not finite or weights of another size make it
+    return False, so weighted_dls_pinv goes to the SVD form and raises as numpy's SVD does."""
     from mmqp.geometry.pinv import _weighted_dls_pinv_qr
+
+    def qr(J, weights, lam_sq):
+        out = np.empty((J.shape[1], J.shape[0]))
+        return out if _weighted_dls_pinv_qr(J, weights, lam_sq, 0.0, out) else None
 
     rng = np.random.default_rng(23)
     for _ in range(50):
         weights = 10.0 ** rng.uniform(-5, 5, 8)
         J = rng.normal(size=(6, 8))
         root = 1.0 / np.sqrt(weights)
-        scaled = _weighted_dls_pinv_qr(J * root[None, :], np.ones(8), 0.0, 0.0) * root[:, None]
-        np.testing.assert_array_equal(_weighted_dls_pinv_qr(J, weights, 0.0, 0.0), scaled)
+        scaled = qr(J * root[None, :], np.ones(8), 0.0) * root[:, None]
+        np.testing.assert_array_equal(qr(J, weights, 0.0), scaled)
     J[0, 1] = np.nan
-    assert _weighted_dls_pinv_qr(J, np.ones(8), 1e-6, 0.0).shape == (0, 6)
-    assert _weighted_dls_pinv_qr(J[:, :7], np.ones(8), 1e-6, 0.0).shape == (0, 6)
+    assert qr(J, np.ones(8), 1e-6) is None
+    assert qr(J[:, :7], np.ones(8), 1e-6) is None
     with pytest.raises(np.linalg.LinAlgError):
         weighted_dls_pinv(J, np.ones(8), 1e-3, 1e-3, 0.0)
 

@@ -100,17 +100,20 @@ def weighted_dls_pinv(
     # 3e5) it is 7e-16 off the exact inverse where the SVD form below was 7e-11 off. That
     # form, J_W* = W^{-1/2} V Σ(Σ² + λ²)⁻¹ Uᵀ of the SVD J·W^{-1/2} = U Σ Vᵀ, remains for a
     # rank-deficient J undamped (its 1/σ zeroed: the pseudo-inverse).
-    qr = jac.dtype == np.float64 and weights.dtype == np.float64 and jac.shape[0] <= jac.shape[1]
-    if qr and lam_sq is None:  # λ² = 0 decided in the same call where damping_sq's precheck can
-        pinv = _weighted_dls_pinv_qr(jac, weights, _UNKNOWN, epsilon * epsilon)
-        if pinv.size or not jac.size:
+    k, m = jac.shape
+    qr = jac.dtype == np.float64 and weights.dtype == np.float64 and k <= m
+    if qr:
+        pinv = np.empty((m, k))
+        # λ² = 0 decided in the same call where damping_sq's precheck can
+        if lam_sq is None and _weighted_dls_pinv_qr(
+            jac, weights, _UNKNOWN, epsilon * epsilon, pinv
+        ):
             return pinv
     if lam_sq is None:
         lam_sq = damping_sq(jac, epsilon, lambda_max)
-    if qr:
-        pinv = _weighted_dls_pinv_qr(jac, weights, lam_sq, 0.0)
-        if pinv.size or not jac.size:  # (empty: not finite, or rank-deficient and undamped)
-            return pinv
+    # (not formed: not finite, or rank-deficient and undamped)
+    if qr and _weighted_dls_pinv_qr(jac, weights, lam_sq, 0.0, pinv):
+        return pinv
     w_inv_sqrt = 1.0 / np.sqrt(weights)
     U, sigma, Vt = _svd(jac * w_inv_sqrt[None, :])
     if lam_sq > 0.0:
@@ -185,16 +188,18 @@ def _reflect(
 _UNKNOWN = -1.0
 
 
-@kernel(numba.float64[:, ::1](array_in(2), array_in(1), numba.float64, numba.float64))
+@kernel(
+    numba.boolean(array_in(2), array_in(1), numba.float64, numba.float64, numba.float64[:, ::1])
+)
 def _weighted_dls_pinv_qr(
-    jac: np.ndarray, weights: np.ndarray, lam_sq: float, bound: float
-) -> np.ndarray:  # pragma: no cover (compiled)
+    jac: np.ndarray, weights: np.ndarray, lam_sq: float, bound: float, out: np.ndarray
+) -> bool:  # pragma: no cover (compiled)
     r""":func:`weighted_dls_pinv` of a (k, m) ``jac`` (k ≤ m) and the (m,) diagonal of W from
-    one Householder QR, or an empty (0, k) array where it cannot be formed so (``weights`` of
-    another size, an entry of ``jac`` not finite, or undamped and rank-deficient: the SVD's
-    cases). ``lam_sq`` :data:`_UNKNOWN`: λ² = 0 where :func:`least_singular_sq_above` of
-    ``jac`` and ``bound`` (ε²) holds (:func:`damping_sq`'s precheck), else empty (then
-    compute λ²).
+    one Householder QR, written into ``out`` (m, k) (a returned array costs more); False
+    where it cannot be formed so (``weights`` of another size, an entry of ``jac`` not
+    finite, or undamped and rank-deficient: the SVD's cases), ``out`` then unspecified.
+    ``lam_sq`` :data:`_UNKNOWN`: λ² = 0 where :func:`least_singular_sq_above` of ``jac`` and
+    ``bound`` (ε²) holds (:func:`damping_sq`'s precheck), else False (then compute λ²).
 
     With :math:`A = J W^{-1/2}` and :math:`M = [A^T; \lambda I_k] = QR` ((m + k) × k; Aᵀ
     alone when λ = 0): :math:`M^T M = A A^T + \lambda^2 I = R^T R` and :math:`A^T R^{-1} =
@@ -203,14 +208,14 @@ def _weighted_dls_pinv_qr(
     instead of LAPACK's SVD (agrees with it to ~1e-15 relative)."""
     k, m = jac.shape
     if weights.shape[0] != m:
-        return np.zeros((0, k))
+        return False
     for i in range(k):
         for j in range(m):
             if not math.isfinite(jac[i, j]):
-                return np.zeros((0, k))
+                return False
     if lam_sq == _UNKNOWN:
         if not least_singular_sq_above(jac, bound):
-            return np.zeros((0, k))
+            return False
         lam_sq = 0.0
     w_inv_sqrt = np.empty(m)
     for j in range(m):
@@ -247,13 +252,13 @@ def _weighted_dls_pinv_qr(
         scale = max(scale, abs(alpha))
     for c in range(k):  # a rank-deficient A (λ = 0): the SVD zeroes its 1/σ instead
         if not abs(M[c, c]) > 1e-13 * scale:
-            return np.zeros((0, k))
+            return False
     Q = np.zeros((rows, k))  # Q₁ (and the rows below it): H_0 … H_{k−1} applied to [I; 0]
     for i in range(k):
         Q[i, i] = 1.0
     for c in range(k - 1, -1, -1):
         _reflect(V, beta[c], c, Q, 0)
-    out = np.empty((m, k))  # X Rᵀ = Q₁, row by row (back substitution), then W^{-1/2} X
+    # X Rᵀ = Q₁, row by row (back substitution), then W^{-1/2} X
     for r in range(m):
         for j in range(k - 1, -1, -1):
             acc = Q[r, j]
@@ -262,7 +267,7 @@ def _weighted_dls_pinv_qr(
             out[r, j] = acc / M[j, j]
         for j in range(k):
             out[r, j] *= w_inv_sqrt[r]
-    return out
+    return True
 
 
 def _safe_inverse(sigma: np.ndarray) -> np.ndarray:
