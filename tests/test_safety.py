@@ -857,6 +857,40 @@ def test_a_part_squeezed_between_two_obstacles_gets_a_lateral_exit() -> None:
     assert squeeze_pairs(apart, q, ROBOT, u_max, 0.5, 0.002) == []
 
 
+def test_the_lateral_exits_found_together_are_each_builders_own() -> None:
+    """:func:`~mmqp.control.dampers.lateral_exits` stacks the squeeze and path exits' points
+    for one Jacobian pass and one normals call: each pair has the bits it has when its builder
+    runs on its own (two obstacles closing on the tool from both sides, both kinds present)."""
+    from dataclasses import fields
+
+    from mmqp.control.dampers import lateral_exits, path_exits, squeeze_pairs
+
+    params = Params()
+    controller = Controller(ROBOT, params, solver="qp")
+    q = ROBOT.home.copy()
+    tool = ROBOT.site_positions(q)[ROBOT.ee_site_id].copy()
+    obstacles = tool + np.array([[0.02, -0.4, 0.0], [0.02, 0.4, 0.0]])
+    closing = np.array([[0.0, 0.5, 0.0], [0.0, -0.5, 0.0]])
+    _, sit, _, _ = controller._observe(q, 0.0, obstacles, closing)
+    u_max, u_dot_max = params.u_max(ROBOT.n_arm), params.u_dot_max(ROBOT.n_arm)
+    both = lateral_exits(sit, q, ROBOT, u_max, 0.5, 0.002)
+    for alone, together in (
+        (
+            squeeze_pairs(sit, q, ROBOT, u_max, 0.5, 0.002),
+            squeeze_pairs(sit, q, ROBOT, u_max, 0.5, 0.002, both),
+        ),
+        (
+            path_exits(sit, q, ROBOT, u_max, u_dot_max, 0.5, 0.5, 0.002),
+            path_exits(sit, q, ROBOT, u_max, u_dot_max, 0.5, 0.5, 0.002, both),
+        ),
+    ):
+        assert alone and len(alone) == len(together)
+        for a, b in zip(alone, together, strict=True):
+            for f in fields(a):
+                x, y = getattr(a, f.name), getattr(b, f.name)
+                assert np.array_equal(x, y) and np.asarray(x).tobytes() == np.asarray(y).tobytes()
+
+
 def test_the_shipped_pinch_is_escaped_across_the_squeeze_and_not_without_it(monkeypatch) -> None:
     """stress_pinch (two obstacles closing on the forearm from both sides at 0.75 m/s each):
     no entry into r_min with the lateral exits, the squeeze's or the paths' (each obstacle's

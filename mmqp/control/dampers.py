@@ -666,6 +666,7 @@ def squeeze_pairs(
     u_max: np.ndarray,
     xi: float,
     dt: float,
+    lateral: LateralExits | None = None,
 ) -> list[DamperPair]:
     """Lateral exits for parts squeezed between two obstacles closing in from opposite sides.
 
@@ -698,41 +699,17 @@ def squeeze_pairs(
         u_max: (nu,) velocity limits in [m/s, rad/s, …].
         xi: Damper speed ξ in [m/s] (τ is at least the plain damper's time constant).
         dt: Control period in [s].
+        lateral: This tick's :func:`lateral_exits` (with the squeezes), if already computed.
     """
-    prox = sit.proximity
-    if prox is None or prox.distance.shape[0] < 2:
-        return []
-    found = np.empty((prox.distance.shape[1], 17))
-    k = _squeeze_candidates(
-        sit.obstacles,
-        sit.velocities,
-        prox.distance,
-        prox.r_min,
-        prox.r,
-        prox.normal,
-        prox.point,
-        SQUEEZE_REACH,
-        SQUEEZE_COS,
-        SQUEEZE_HORIZON,
-        xi,
-        dt,
-        found,
-    )  # found[:k]: part, a, b, nearer, lateral, r_lat, r, exit time, ŵ, offset, velocity
-    if not k:
-        return []
-    found = found[:k]
-    exits = found.tolist()
-    bodies = [int(prox.body[int(e[0])]) for e in exits]
-    points = [prox.point[int(e[3]), int(e[0])] for e in exits]
-    jac_q, jac = robot.jacobians_qu(q, bodies, points)  # each computed once for them all
-    normals = _exit_normals(jac, found[:, 8:11], u_max, found[:, 11:14])
-    rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
-    pairs = []
-    for i, e in enumerate(exits):
-        part, nearer, lateral, r_lat, r, time = int(e[0]), int(e[3]), e[4], e[5], e[6], e[7]
+    if lateral is None:
+        lateral = lateral_exits(sit, q, robot, u_max, xi, dt, paths=False)
+    found, pairs = lateral.squeeze, []
+    bodies, points, normals, rows = lateral.bodies, lateral.points, lateral.normals, lateral.rows
+    for i, e in enumerate(found.tolist()):
+        part, nearer, distance, r_lat, r, time = int(e[0]), int(e[3]), e[4], e[5], e[6], e[7]
         pairs.append(
             DamperPair(
-                bodies[i], points[i], normals[i], lateral, found[i, 14:], r_lat,
+                bodies[i], points[i], normals[i], distance, found[i, 14:], r_lat,
                 max(r, r_lat + 1e-3), nearer, math.inf, part, time, rows[i],
             )
         )  # fmt: skip
@@ -753,6 +730,7 @@ def path_exits(
     share: float,
     xi: float,
     dt: float,
+    lateral: LateralExits | None = None,
 ) -> list[DamperPair]:
     """Path exits: each arm part gets out of the path of a moving obstacle before it arrives.
 
@@ -787,56 +765,134 @@ def path_exits(
         share: The braking share (``Params.braking_share``) of the best escape an exit may ask.
         xi: Damper speed ξ in [m/s].
         dt: Control period in [s].
+        lateral: This tick's :func:`lateral_exits` (with the paths), if already computed.
     """
-    prox = sit.proximity
-    if prox is None:
-        return []
-    n, m = prox.r_min.shape
-    found = np.empty((n * (m - 1), 12))
-    k = _path_candidates(
-        sit.obstacles,
-        sit.velocities,
-        prox.point,
-        prox.r_min,
-        prox.r,
-        xi,
-        dt,
-        CROSSING_SPEED,
-        PATH_HORIZON,
-        DAMPER_BUFFER,
-        found,
-    )  # found[:k]: o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
-    if not k:
-        return []
-    found = found[:k]
-    candidates = found.tolist()
-    bodies = [int(prox.body[int(c[1])]) for c in candidates]
-    points = [prox.point[int(c[0]), int(c[1])] for c in candidates]
-    jac_q, jac = robot.jacobians_qu(q, bodies, points)  # each computed once for them all
-    normals = _exit_normals(jac, found[:, 9:], u_max, found[:, 6:9])
-    rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
-    exits = []
-    for i, candidate in enumerate(candidates):
+    if lateral is None:
+        lateral = lateral_exits(sit, q, robot, u_max, xi, dt, squeezes=False)
+    first, exits = lateral.squeeze.shape[0], []  # the paths' points follow the squeezes'
+    bodies, points, normals, rows = lateral.bodies, lateral.points, lateral.normals, lateral.rows
+    jac = lateral.jac
+    for i, candidate in enumerate(lateral.paths.tolist(), first):
         o, part = int(candidate[0]), int(candidate[1])
-        lateral, tau, r_lat, r = candidate[2:6]
-        if lateral > r_lat:
+        distance, tau, r_lat, r = candidate[2:6]
+        if distance > r_lat:
             time = 1.0 / (1.0 / tau + 1.0 / (PATH_HORIZON - tau))
         else:
             rate = normals[i].dot(jac[i])  # P's rate along the normal per unit of u
             row = np.abs(rate)
             need = min(
-                (r_lat - lateral) * (1.0 / tau - 1.0 / PATH_HORIZON),  # > 0: τ < H
+                (r_lat - distance) * (1.0 / tau - 1.0 / PATH_HORIZON),  # > 0: τ < H
                 share * float(row.dot(u_max)),
                 float(rate.dot(sit.u_prev)) + 0.5 * dt * float(row.dot(u_dot_max)),
             )
-            time = (r_lat - lateral) / need if need > MOVABLE else HOLD_TIME
+            time = (r_lat - distance) / need if need > MOVABLE else HOLD_TIME
         exits.append(
             DamperPair(
-                bodies[i], points[i], normals[i], lateral, _AT_REST, r_lat, max(r, r_lat + 1e-3),
-                o, math.inf, part, time, rows[i],
+                bodies[i], points[i], normals[i], distance, _AT_REST, r_lat,
+                max(r, r_lat + 1e-3), o, math.inf, part, time, rows[i],
             )
         )  # fmt: skip
     return exits
+
+
+class LateralExits(NamedTuple):
+    """One tick's lateral exits (:func:`squeeze_pairs`, :func:`path_exits`) before their
+    pairs are built: the candidates, then the exits' points, Jacobians and normals, the
+    squeezes' first (:func:`lateral_exits`)."""
+
+    #: (k_s, 17) the squeezes (:func:`_squeeze_candidates`).
+    squeeze: np.ndarray
+    #: (k_p, 12) the paths (:func:`_path_candidates`).
+    paths: np.ndarray
+    #: The k = k_s + k_p exits' bodies.
+    bodies: list[int]
+    #: Their points P, (3,) each [m].
+    points: list[np.ndarray]
+    #: (k, 3) their normals (:func:`_exit_normals`).
+    normals: np.ndarray
+    #: (k, 3, nu) their points' Jacobians J_P·S in u.
+    jac: np.ndarray
+    #: (k, nv) their rows n̂ᵀJ_P in q̇ (the damper limit's own product).
+    rows: np.ndarray
+
+
+def lateral_exits(
+    sit: Situation,
+    q: np.ndarray,
+    robot: Robot,
+    u_max: np.ndarray,
+    xi: float,
+    dt: float,
+    squeezes: bool = True,
+    paths: bool = True,
+) -> LateralExits:
+    """The tick's squeeze exits (with ``squeezes``) and path exits (with ``paths``) before
+    their pairs are built (:class:`LateralExits`): their points' Jacobians in one pass and
+    their normals in one call for both kinds, stacked (each row's products are the same bits
+    as on its own: numpy runs one product per stacked point).
+
+    Args:
+        sit: The tick's situation (with :attr:`~Situation.proximity`).
+        q: Configuration.
+        robot: The robot (the points' Jacobians in u).
+        u_max: (nu,) velocity limits in [m/s, rad/s, …].
+        xi: Damper speed ξ in [m/s].
+        dt: Control period in [s].
+        squeezes: Whether to find the squeeze exits.
+        paths: Whether to find the path exits.
+    """
+    prox = sit.proximity
+    if prox is None:
+        return _NO_LATERAL
+    n, m = prox.r_min.shape
+    squeeze, path = _NO_LATERAL.squeeze, _NO_LATERAL.paths
+    if squeezes and n >= 2:
+        squeeze = np.empty((m, 17))
+        k = _squeeze_candidates(
+            sit.obstacles,
+            sit.velocities,
+            prox.distance,
+            prox.r_min,
+            prox.r,
+            prox.normal,
+            prox.point,
+            SQUEEZE_REACH,
+            SQUEEZE_COS,
+            SQUEEZE_HORIZON,
+            xi,
+            dt,
+            squeeze,
+        )  # part, a, b, nearer, lateral, r_lat, r, exit time, ŵ, offset, velocity
+        squeeze = squeeze[:k]
+    if paths:
+        path = np.empty((n * (m - 1), 12))
+        k = _path_candidates(
+            sit.obstacles,
+            sit.velocities,
+            prox.point,
+            prox.r_min,
+            prox.r,
+            xi,
+            dt,
+            CROSSING_SPEED,
+            PATH_HORIZON,
+            DAMPER_BUFFER,
+            path,
+        )  # o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
+        path = path[:k]
+    if not squeeze.shape[0] and not path.shape[0]:
+        return _NO_LATERAL
+    # A squeeze's point is its part's nearest to the nearer obstacle, a path's to its own.
+    parts = squeeze[:, 0].tolist() + path[:, 1].tolist()
+    obstacles = squeeze[:, 3].tolist() + path[:, 0].tolist()
+    bodies = [int(prox.body[int(j)]) for j in parts]
+    points = [prox.point[int(o), int(j)] for o, j in zip(obstacles, parts, strict=True)]
+    jac_q, jac = robot.jacobians_qu(q, bodies, points)
+    w = np.concatenate((squeeze[:, 8:11], path[:, 9:]))
+    offset = np.concatenate((squeeze[:, 11:14], path[:, 6:9]))
+    normals = _exit_normals(jac, w, u_max, offset)
+    rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
+    return LateralExits(squeeze, path, bodies, points, normals, jac, rows)
 
 
 def base_braking_pairs(
@@ -1051,6 +1107,8 @@ def _path_candidates(
 
 _AT_REST = np.zeros(3)
 _AT_REST.setflags(write=False)
+#: No lateral exits (no proximity, or no candidates).
+_NO_LATERAL = LateralExits(np.empty((0, 17)), np.empty((0, 12)), [], [], *(np.empty(0),) * 3)
 
 
 def _exit_normals(

@@ -38,6 +38,7 @@ from ..dampers import (
     crossing_exits,
     damper_bounds,
     exit_pairs,
+    lateral_exits,
     path_exits,
     reverse_allowance,
     squeeze_pairs,
@@ -522,9 +523,11 @@ class QPSolver:
         exits = exit_pairs(sit, q, robot, params, xi, dt)
         if CROSSING_EXITS:
             exits += crossing_exits(sit, q, robot, params, u_max, xi, dt, JERK_TIME)
-        lateral = squeeze_pairs(sit, q, robot, u_max, xi, dt)
+        # Both kinds' points in one Jacobian pass (each builder looked up by name: tests swap them).
+        found = lateral_exits(sit, q, robot, u_max, xi, dt, paths=PATH_EXITS)
+        lateral = squeeze_pairs(sit, q, robot, u_max, xi, dt, found)
         if PATH_EXITS:
-            lateral += path_exits(sit, q, robot, u_max, u_dot_max, share, xi, dt)
+            lateral += path_exits(sit, q, robot, u_max, u_dot_max, share, xi, dt, found)
         # The base reverses only as far as an obstacle or the tool's lag asks (continuously).
         x, y, theta = q[:3].tolist()
         self.allowance = reverse_allowance(sit, bounds, xi, u_max, exits, (x, y, theta))
