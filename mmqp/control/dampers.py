@@ -703,7 +703,10 @@ def squeeze_pairs(
     """
     if lateral is None:
         lateral = lateral_exits(sit, q, robot, u_max, xi, dt, paths=False)
-    found, pairs = lateral.squeeze, []
+    found = lateral.squeeze
+    if not found.shape[0]:
+        return []
+    pairs: list[DamperPair] = []
     bodies, points, normals, rows = lateral.bodies, lateral.points, lateral.normals, lateral.rows
     for i, e in enumerate(found.tolist()):
         part, nearer, distance, r_lat, r, time = int(e[0]), int(e[3]), e[4], e[5], e[6], e[7]
@@ -769,7 +772,10 @@ def path_exits(
     """
     if lateral is None:
         lateral = lateral_exits(sit, q, robot, u_max, xi, dt, squeezes=False)
-    first, exits = lateral.squeeze.shape[0], []  # the paths' points follow the squeezes'
+    if not lateral.paths.shape[0]:
+        return []
+    first = lateral.squeeze.shape[0]  # the paths' points follow the squeezes'
+    exits: list[DamperPair] = []
     bodies, points, normals, rows = lateral.bodies, lateral.points, lateral.normals, lateral.rows
     jac = lateral.jac
     for i, candidate in enumerate(lateral.paths.tolist(), first):
