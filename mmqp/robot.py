@@ -11,10 +11,12 @@ from pathlib import Path
 
 import mink
 import mujoco
+import numba
 import numpy as np
 import numpy.typing as npt
 
 from ._buffers import ReadOnlyViews, read_only
+from ._jit import array_in, kernel
 from .errors import FLOAT64, InvalidInputError, MmqpError, as_vector, unknown_name
 from .geometry.distances import polygon_edges
 from .geometry.footprint import BaseGeometry
@@ -415,10 +417,9 @@ class Robot(ReadOnlyViews):
                 controller's guarded command).
         """
         q, u = (self.check_q(q), self.check_u(u)) if check else (np.asarray(q), np.asarray(u))
-        # In plain floats (a tick's handful): the same IEEE sums and products as numpy's.
-        (x, y, theta, *arm), (v, omega, *rates), dt = q.tolist(), u.tolist(), float(dt)
-        base = base_step(x, y, theta, v, omega, dt)
-        return np.array([*base, *[a + rate * dt for a, rate in zip(arm, rates, strict=True)]])
+        out = np.empty(len(q))
+        _integrate_into(q, u, float(dt), out)
+        return out
 
     def inverse_kinematics(
         self,
@@ -473,3 +474,17 @@ class Robot(ReadOnlyViews):
             f"inverse kinematics did not converge to the target within {max_iter} iterations (pose "
             f"error {np.linalg.norm(error):.2e}): {where}"
         )
+
+
+@kernel(numba.void(array_in(1), array_in(1), numba.float64, numba.float64[::1]))
+def _integrate_into(
+    q: np.ndarray, u: np.ndarray, dt: float, out: np.ndarray
+) -> None:  # pragma: no cover (compiled)
+    """:meth:`Robot.integrate` of float arrays q (3 + n,) and u (2 + n,), written into
+    ``out`` (3 + n,): :func:`~mmqp.geometry.unicycle.base_step`, then q_i + q̇_i·dt for each
+    arm joint (a product and a sum, as Python's floats: one compiled call a tick)."""
+    if u.size != q.size - 1 or out.size != q.size:
+        raise ValueError("integrate: q (3 + n,), u (2 + n,) and out (3 + n,) do not match")
+    out[0], out[1], out[2] = base_step(q[0], q[1], q[2], u[0], u[1], dt)
+    for i in range(3, q.size):
+        out[i] = q[i] + u[i - 1] * dt

@@ -778,3 +778,26 @@ def test_inverse_kinematics_unreachable_raises(robot):
     far = vector_to_pose([5.0, 0.0, 1.0, 0.0, 0.0, 0.0])
     with pytest.raises(mmqp.MmqpError, match=r"did not converge .* within 20 iterations"):
         robot.inverse_kinematics(far, robot.home, max_iter=20)
+
+
+def test_integrate_is_python_floats_bit_for_bit(robot):
+    """The compiled step gives the floats of the same step in Python's floats (CPython's
+    math.sin/cos and ``** 2``, its products and sums), on the arc and on the series side of
+    the chord factor's switch."""
+
+    def python_step(q, u, dt):
+        (x, y, theta, *arm), (v, omega, *rates) = q.tolist(), u.tolist()
+        half = 0.5 * (omega * dt)
+        chord = 1.0 - half**2 / 6.0 if abs(half) < 1e-4 else math.sin(half) / half
+        heading, dist = theta + half, v * dt * chord
+        base = [x + dist * math.cos(heading), y + dist * math.sin(heading), theta + omega * dt]
+        return base + [a + rate * dt for a, rate in zip(arm, rates, strict=True)]
+
+    rng = np.random.default_rng(11)
+    for _ in range(20000):
+        q, u = rng.uniform(-6.0, 6.0, robot.nq), rng.uniform(-2.0, 2.0, robot.nu)
+        u[1] *= 10.0 ** -float(rng.integers(0, 8))  # both sides of |ω·dt/2| = 1e-4
+        dt = 0.002 if rng.random() < 0.5 else float(rng.uniform(-1.0, 1.0))
+        assert robot.integrate(q, u, dt).tolist() == python_step(q, u, dt)
+    with pytest.raises(ValueError):
+        robot.integrate(np.zeros(robot.nq), np.zeros(robot.nq), 0.1, check=False)

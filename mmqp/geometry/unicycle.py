@@ -8,6 +8,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+from .gains import libm_square
 
 
 def base_map(theta: float, n_arm: int) -> np.ndarray:
@@ -60,17 +61,18 @@ def integrate_base(pose: np.ndarray, v: float, omega: float, dt: float) -> np.nd
     return np.array(base_step(x, y, theta, v, omega, dt))
 
 
+@kernel(numba.types.UniTuple(numba.float64, 3)(*(numba.float64,) * 6))
 def base_step(
     x: float, y: float, theta: float, v: float, omega: float, dt: float
-) -> tuple[float, float, float]:
+) -> tuple[float, float, float]:  # pragma: no cover (compiled)
     """:func:`integrate_base` of plain floats: the pose ``(x, y, θ)`` [m, m, rad] after the
-    step. ``math``'s sin and cos (the C library's: a microsecond a step less than numpy's
-    scalar calls; on this project's x86-64 machines, without AVX-512, numpy's float64 sin and
-    cos give the same floats, so the logs did not change)."""
+    step. Compiled (also called from :meth:`~mmqp.robot.Robot.integrate`'s kernel): libm's
+    sin and cos, which CPython's ``math`` calls too, and the series' square as CPython's
+    ``** 2`` (:func:`~mmqp.geometry.gains.libm_square`), so the floats are Python's."""
     dtheta = omega * dt
     # sin(Δθ/2)/(Δθ/2) is the chord factor; its series keeps the ω → 0 limit exact.
     half = 0.5 * dtheta
-    chord = 1.0 - half**2 / 6.0 if abs(half) < 1e-4 else math.sin(half) / half
+    chord = 1.0 - libm_square(half) / 6.0 if abs(half) < 1e-4 else math.sin(half) / half
     heading = theta + half
     dist = v * dt * chord
     return x + dist * math.cos(heading), y + dist * math.sin(heading), theta + dtheta
