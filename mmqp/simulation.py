@@ -19,7 +19,7 @@ from .control.situation import Situation
 from .control.solution import Status
 from .controller import Controller, initial_configuration
 from .errors import InvalidInputError
-from .geometry.rotations import pose_to_vector
+from .geometry.rotations import pose_to_vector_into
 from .motion import motion_metrics
 from .robot import Robot
 from .scenario import Scenario, load_scenario
@@ -206,7 +206,7 @@ class RunLog:
 
 
 #: The keys of a run's log (:attr:`Result.log`, besides the reshaped ``margin`` and
-#: ``obstacle_r_min``), in the order :func:`simulate` writes them.
+#: ``obstacle_r_min``), in its order.
 LOG_KEYS = (
     "t",
     "q",
@@ -231,6 +231,29 @@ LOG_KEYS = (
     "margin",
     "obstacle_r_min",
     "damper_slack",
+)
+
+#: The log's per-tick scalars (floats of :data:`LOG_KEYS`): :func:`simulate`'s loop writes
+#: them as one row of a (ticks, 12) block (one write a tick, not twelve), split into their
+#: columns after the loop.
+SCALAR_LOG_KEYS = (
+    "t",
+    "min_distance",
+    "ee_distance",
+    "r_min",
+    "r",
+    "r_m",
+    "a_v",
+    "a_h",
+    "a_e",
+    "tick_us",
+    "lateral_residual",
+    "damper_slack",
+)
+#: The keys :func:`simulate`'s loop writes, in order ("scalars": :data:`SCALAR_LOG_KEYS`').
+_LOOP_KEYS = (
+    "scalars",
+    *(key for key in LOG_KEYS if key not in SCALAR_LOG_KEYS),
 )
 
 #: How many ticks' obstacle states :func:`simulate` computes at a time.
@@ -277,11 +300,12 @@ def simulate(
     robot = controller.robot
     q = initial_configuration(robot, scenario)
     n = scenario.ticks - 1  # t = 0 … T + settle
-    log = RunLog(n + 1, max_log_bytes, scenario.name, LOG_KEYS)
+    log = RunLog(n + 1, max_log_bytes, scenario.name, _LOOP_KEYS)
     radius, n_given = scenario.obstacle_radius, len(scenario.obstacles)
     surroundings, dt = scenario.has_surroundings, scenario.dt
     scene = controller.surroundings.scene
     step, integrate, write = controller.step, robot.integrate, log.write
+    ee_pose = np.empty(6)  # the tick's [x, y, z, α, β, γ], copied into the log by write
     states = obstacle_states(scenario, n + 1)
     if progress:  # the bar's iterator only when it shows
         states = tqdm(states, total=n + 1, desc=scenario.name, unit="tick", mininterval=0.5)
@@ -299,35 +323,41 @@ def simulate(
         radii = critical.radii
         margins, r_mins = surroundings_columns(sit, n_given, surroundings)
         u = cmd.u
+        pose_to_vector_into(sit.T_ee, ee_pose)
         write(
             k,
-            t,
+            (  # SCALAR_LOG_KEYS
+                t,
+                critical.distance,
+                critical.distance_ee,
+                radii.r_min,
+                radii.r,
+                radii.r_m,
+                critical.a_v,
+                critical.a_h,
+                critical.a_e,
+                tick_us,
+                cmd.residuals.lateral,
+                info.get("damper_slack", 0.0),
+            ),
             q,
             u,
-            pose_to_vector(sit.T_ee),
+            ee_pose,
             q[:3],
-            critical.distance,
-            critical.distance_ee,
-            radii.r_min,
-            radii.r,
-            radii.r_m,
-            critical.a_v,
-            critical.a_h,
-            critical.a_e,
             sit.zone,
             cmd.status.code,
             obstacles,
             critical.p_r,
             sit.jac_ee.dot(u),  # J·u: the BLAS gemv of @, with less dispatch
-            tick_us,
-            cmd.residuals.lateral,
             margins,
             r_mins,
-            info.get("damper_slack", 0.0),
         )
         if k < n:
             q = integrate(q, u, dt, check=False)  # both checked already
-    arrays = log.arrays
+    written = log.arrays
+    scalars = written.pop("scalars")
+    written.update({key: scalars[:, i].copy() for i, key in enumerate(SCALAR_LOG_KEYS)})
+    arrays = {key: written[key] for key in LOG_KEYS}
     n_obstacles = len(scenario.obstacles) + scenario.has_surroundings
     for key in ("margin", "obstacle_r_min"):  # (ticks, n_obstacles), also without obstacles
         arrays[key] = arrays[key].reshape(len(arrays["t"]), n_obstacles)

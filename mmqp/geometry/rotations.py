@@ -80,14 +80,15 @@ def zyz_rate_matrix(angles: npt.ArrayLike) -> np.ndarray:
 def pose_to_vector(T_world_frame: npt.ArrayLike) -> np.ndarray:
     """``[x, y, z, α, β, γ]`` (m, rad; ZYZ) of a 4×4 homogeneous transform."""
     vector = np.empty(6)
-    _pose_to_vector(np.asarray(T_world_frame, dtype=float), vector)
+    pose_to_vector_into(np.asarray(T_world_frame, dtype=float), vector)
     return vector
 
 
 @kernel(numba.void(array_in(2), numba.float64[::1]))
-def _pose_to_vector(T: np.ndarray, vector: np.ndarray) -> None:  # pragma: no cover (compiled)
+def pose_to_vector_into(T: np.ndarray, vector: np.ndarray) -> None:  # pragma: no cover (compiled)
     """:func:`pose_to_vector` of a float array written into ``vector`` (6,), in one compiled
-    call (an array a kernel returns costs more than one made before the call)."""
+    call (an array a kernel returns costs more than one made before the call; the simulator's
+    loop writes every tick's into the same)."""
     vector[0], vector[1], vector[2] = T[0, 3], T[1, 3], T[2, 3]
     vector[3], vector[4], vector[5] = zyz_angles(T[:3, :3])
 
