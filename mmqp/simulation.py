@@ -12,9 +12,11 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
+import numba
 import numpy as np
 from tqdm import tqdm
 
+from ._jit import array_in, kernel
 from .control.situation import Situation
 from .control.solution import Status
 from .controller import Controller, initial_configuration
@@ -145,14 +147,15 @@ INTEGER_LOG_KEYS = frozenset({"zone", "status"})
 
 
 class RunLog:
-    """Per-tick log arrays, allocated for every tick of the run at the first record.
+    """Per-tick log arrays, allocated for every tick of the run at the first record (or by
+    :meth:`allocate`).
 
     The memory a run takes is thus known, and refused when too large, before it runs; the
     loop then writes in place (no list growth, no copy at the end).
 
     Args:
         ticks: How many ticks the log holds.
-        max_bytes: Refuse, at the first record, a log larger than this in [bytes].
+        max_bytes: Refuse, at the allocation, a log larger than this in [bytes].
         name: The run's name (for the error message).
         keys: The keys :meth:`write` takes its values for, in order.
     """
@@ -172,7 +175,7 @@ class RunLog:
     def record(self, k: int, **values: Any) -> None:
         """Write tick ``k``'s values (scalars or arrays of fixed shape) into the log."""
         if not self.arrays:
-            self._allocate(values)
+            self.allocate(values)
         for key, value in values.items():
             self.arrays[key][k] = value
 
@@ -180,11 +183,17 @@ class RunLog:
         """:meth:`record` of tick ``k``'s values given in the order of ``keys`` (the
         simulator's loop: no keyword dictionary a tick)."""
         if not self.arrays:
-            self._allocate(dict(zip(self.keys, values, strict=True)))
+            self.allocate(dict(zip(self.keys, values, strict=True)))
         for column, value in zip(self._columns, values, strict=True):
             column[k] = value
 
-    def _allocate(self, first: dict[str, Any]) -> None:
+    def allocate(self, first: dict[str, Any]) -> None:
+        """Allocate the log for values of the shapes of ``first`` (one tick's, by key), done
+        by the first :meth:`record` or :meth:`write` otherwise.
+
+        Raises:
+            InvalidInputError: for a log larger than ``max_bytes``.
+        """
         samples = {key: np.asarray(value) for key, value in first.items()}
         size = self.ticks * sum(sample.nbytes for sample in samples.values())
         if size > self.max_bytes:
@@ -233,28 +242,8 @@ LOG_KEYS = (
     "damper_slack",
 )
 
-#: The log's per-tick scalars (floats of :data:`LOG_KEYS`): :func:`simulate`'s loop writes
-#: them as one row of a (ticks, 12) block (one write a tick, not twelve), split into their
-#: columns after the loop.
-SCALAR_LOG_KEYS = (
-    "t",
-    "min_distance",
-    "ee_distance",
-    "r_min",
-    "r",
-    "r_m",
-    "a_v",
-    "a_h",
-    "a_e",
-    "tick_us",
-    "lateral_residual",
-    "damper_slack",
-)
-#: The keys :func:`simulate`'s loop writes, in order ("scalars": :data:`SCALAR_LOG_KEYS`').
-_LOOP_KEYS = (
-    "scalars",
-    *(key for key in LOG_KEYS if key not in SCALAR_LOG_KEYS),
-)
+#: The log's float columns, in the order of a row of :func:`_log_row`.
+FLOAT_LOG_KEYS = tuple(key for key in LOG_KEYS if key not in INTEGER_LOG_KEYS)
 
 #: How many ticks' obstacle states :func:`simulate` computes at a time.
 STATE_BLOCK = 1024
@@ -288,7 +277,7 @@ def simulate(
         backend: QP backend name (QP solvers).
         robot: The robot; the paper's MiR100 + UR10 if omitted.
         progress: Show a progress bar.
-        max_log_bytes: Refuse, after the first tick, a run whose log (preallocated for every
+        max_log_bytes: Refuse, before the first tick, a run whose log (preallocated for every
             tick) would take more than this many bytes of memory.
 
     Raises:
@@ -300,12 +289,24 @@ def simulate(
     robot = controller.robot
     q = initial_configuration(robot, scenario)
     n = scenario.ticks - 1  # t = 0 … T + settle
-    log = RunLog(n + 1, max_log_bytes, scenario.name, _LOOP_KEYS)
     radius, n_given = scenario.obstacle_radius, len(scenario.obstacles)
     surroundings, dt = scenario.has_surroundings, scenario.dt
+    n_obstacles = n_given + surroundings
+    log = RunLog(n + 1, max_log_bytes, scenario.name)
+    log.allocate(tick_shapes(q, robot.nu, n_given, n_obstacles))
+    arrays = log.arrays
+    zones, codes = arrays["zone"], arrays["status"]
+    # Each tick's floats go into one row of a block of STATE_BLOCK ticks (one compiled call,
+    # one stretch of memory a tick), copied into the log's columns when the block is full.
+    widths = [arrays[key][0].size for key in FLOAT_LOG_KEYS]
+    block = np.empty((STATE_BLOCK, sum(widths)))
+    ends = np.cumsum(widths).tolist()
+    spans = [
+        (arrays[key], end - w, end)
+        for key, w, end in zip(FLOAT_LOG_KEYS, widths, ends, strict=True)
+    ]
     scene = controller.surroundings.scene
-    step, integrate, write = controller.step, robot.integrate, log.write
-    ee_pose = np.empty(6)  # the tick's [x, y, z, α, β, γ], copied into the log by write
+    step, integrate = controller.step, robot.integrate
     states = obstacle_states(scenario, n + 1)
     if progress:  # the bar's iterator only when it shows
         states = tqdm(states, total=n + 1, desc=scenario.name, unit="tick", mininterval=0.5)
@@ -323,48 +324,137 @@ def simulate(
         radii = critical.radii
         margins, r_mins = surroundings_columns(sit, n_given, surroundings)
         u = cmd.u
-        pose_to_vector_into(sit.T_ee, ee_pose)
-        write(
-            k,
-            (  # SCALAR_LOG_KEYS
-                t,
-                critical.distance,
-                critical.distance_ee,
-                radii.r_min,
-                radii.r,
-                radii.r_m,
-                critical.a_v,
-                critical.a_h,
-                critical.a_e,
-                tick_us,
-                cmd.residuals.lateral,
-                info.get("damper_slack", 0.0),
-            ),
+        row = k % STATE_BLOCK
+        _log_row(
+            block[row],
+            t,
             q,
             u,
-            ee_pose,
-            q[:3],
-            sit.zone,
-            cmd.status.code,
+            sit.T_ee,
+            critical.distance,
+            critical.distance_ee,
+            radii.r_min,
+            radii.r,
+            radii.r_m,
+            critical.a_v,
+            critical.a_h,
+            critical.a_e,
             obstacles,
             critical.p_r,
             sit.jac_ee.dot(u),  # J·u: the BLAS gemv of @, with less dispatch
+            tick_us,
+            cmd.residuals.lateral,
             margins,
             r_mins,
+            info.get("damper_slack", 0.0),
         )
+        zones[k], codes[k] = sit.zone, cmd.status.code
+        if row == STATE_BLOCK - 1 or k == n:  # the block's rows into the columns
+            first = k - row
+            for column, a, b in spans:
+                column[first : k + 1] = block[: row + 1, a:b].reshape(column[first : k + 1].shape)
         if k < n:
             q = integrate(q, u, dt, check=False)  # both checked already
-    written = log.arrays
-    scalars = written.pop("scalars")
-    written.update({key: scalars[:, i].copy() for i, key in enumerate(SCALAR_LOG_KEYS)})
-    arrays = {key: written[key] for key in LOG_KEYS}
-    n_obstacles = len(scenario.obstacles) + scenario.has_surroundings
-    for key in ("margin", "obstacle_r_min"):  # (ticks, n_obstacles), also without obstacles
-        arrays[key] = arrays[key].reshape(len(arrays["t"]), n_obstacles)
     metrics = compute_metrics(scenario, arrays)
     metrics["min_self_distance"] = min_self_distance(robot, arrays["q"])
     failures = verdict(scenario, arrays, metrics, robot)
     return Result(scenario.name, solver, backend, metrics, arrays, failures)
+
+
+def tick_shapes(q: np.ndarray, nu: int, n_given: int, n_obstacles: int) -> dict[str, np.ndarray]:
+    """Zeros of the shapes of one tick's log entries (:data:`LOG_KEYS`, ints for the codes)
+    for a configuration like ``q``, ``nu`` inputs, ``n_given`` obstacles and ``n_obstacles``
+    margins (the surroundings' column besides)."""
+    shapes = {
+        "q": q.shape,
+        "u": (nu,),
+        "ee_pose": (6,),
+        "base_pose": (3,),
+        "obstacles": (n_given, 3),
+        "p_r": (3,),
+        "ee_velocity": (6,),
+        "margin": (n_obstacles,),
+        "obstacle_r_min": (n_obstacles,),
+    }
+    return {
+        key: np.zeros(shapes.get(key, ()), dtype=np.int64 if key in INTEGER_LOG_KEYS else float)
+        for key in LOG_KEYS
+    }
+
+
+_F8, _IN1, _IN2 = numba.float64, array_in(1), array_in(2)
+
+
+@kernel(
+    numba.void(
+        numba.float64[::1], _F8, _IN1, _IN1, _IN2, *(_F8,) * 8, _IN2, _IN1, _IN1, _F8, _F8,
+        _IN1, _IN1, _F8,
+    )
+)  # fmt: skip
+def _log_row(
+    row: np.ndarray,
+    t: float,
+    q: np.ndarray,
+    u: np.ndarray,
+    T_ee: np.ndarray,
+    min_distance: float,
+    ee_distance: float,
+    r_min: float,
+    r: float,
+    r_m: float,
+    a_v: float,
+    a_h: float,
+    a_e: float,
+    obstacles: np.ndarray,
+    p_r: np.ndarray,
+    ee_velocity: np.ndarray,
+    tick_us: float,
+    lateral_residual: float,
+    margin: np.ndarray,
+    obstacle_r_min: np.ndarray,
+    damper_slack: float,
+) -> None:  # pragma: no cover (compiled)
+    """One tick's floats written into ``row`` in the order of :data:`FLOAT_LOG_KEYS`: the
+    values as they are, but ``ee_pose`` (:func:`~mmqp.geometry.rotations.pose_to_vector` of
+    ``T_ee``) and ``base_pose`` (q's first three)."""
+    # the arrays' entries, and 21 floats: t, ee_pose (6), base_pose (3), the eight scalars
+    # from min_distance to a_e, tick_us, lateral_residual and damper_slack
+    size = q.size + u.size + obstacles.size + p_r.size + ee_velocity.size + margin.size
+    if size + obstacle_r_min.size + 21 != row.size or margin.size != obstacle_r_min.size:
+        raise ValueError("a tick's values do not fit the log's row")
+    row[0] = t
+    i = 1
+    for x in q:
+        row[i] = x
+        i += 1
+    for x in u:
+        row[i] = x
+        i += 1
+    pose_to_vector_into(T_ee, row[i : i + 6])
+    i += 6
+    row[i], row[i + 1], row[i + 2] = q[0], q[1], q[2]
+    row[i + 3], row[i + 4], row[i + 5], row[i + 6] = min_distance, ee_distance, r_min, r
+    row[i + 7], row[i + 8], row[i + 9], row[i + 10] = r_m, a_v, a_h, a_e
+    i += 11
+    for j in range(obstacles.shape[0]):
+        for m in range(3):
+            row[i] = obstacles[j, m]
+            i += 1
+    for x in p_r:
+        row[i] = x
+        i += 1
+    for x in ee_velocity:
+        row[i] = x
+        i += 1
+    row[i], row[i + 1] = tick_us, lateral_residual
+    i += 2
+    for x in margin:
+        row[i] = x
+        i += 1
+    for x in obstacle_r_min:
+        row[i] = x
+        i += 1
+    row[i] = damper_slack
 
 
 def obstacle_states(
