@@ -322,7 +322,7 @@ def simulate(
         sit = info["situation"]
         critical = sit.critical  # the closed form's critical pair, logged for every solver
         radii = critical.radii
-        margins, r_mins = surroundings_columns(sit, n_given, surroundings)
+        distances, r_mins = surroundings_columns(sit, n_given, surroundings)
         u = cmd.u
         row = k % STATE_BLOCK
         _log_row(
@@ -344,7 +344,7 @@ def simulate(
             sit.jac_ee.dot(u),  # J·u: the BLAS gemv of @, with less dispatch
             tick_us,
             cmd.residuals.lateral,
-            margins,
+            distances,
             r_mins,
             info.get("damper_slack", 0.0),
         )
@@ -410,17 +410,18 @@ def _log_row(
     ee_velocity: np.ndarray,
     tick_us: float,
     lateral_residual: float,
-    margin: np.ndarray,
+    distance: np.ndarray,
     obstacle_r_min: np.ndarray,
     damper_slack: float,
 ) -> None:  # pragma: no cover (compiled)
     """One tick's floats written into ``row`` in the order of :data:`FLOAT_LOG_KEYS`: the
     values as they are, but ``ee_pose`` (:func:`~mmqp.geometry.rotations.pose_to_vector` of
-    ``T_ee``) and ``base_pose`` (q's first three)."""
+    ``T_ee``), ``base_pose`` (q's first three) and ``margin`` (``distance`` − r_min, each
+    obstacle's; :func:`surroundings_columns`)."""
     # the arrays' entries, and 21 floats: t, ee_pose (6), base_pose (3), the eight scalars
     # from min_distance to a_e, tick_us, lateral_residual and damper_slack
-    size = q.size + u.size + obstacles.size + p_r.size + ee_velocity.size + margin.size
-    if size + obstacle_r_min.size + 21 != row.size or margin.size != obstacle_r_min.size:
+    size = q.size + u.size + obstacles.size + p_r.size + ee_velocity.size + distance.size
+    if size + obstacle_r_min.size + 21 != row.size or distance.size != obstacle_r_min.size:
         raise ValueError("a tick's values do not fit the log's row")
     row[0] = t
     i = 1
@@ -448,8 +449,8 @@ def _log_row(
         i += 1
     row[i], row[i + 1] = tick_us, lateral_residual
     i += 2
-    for x in margin:
-        row[i] = x
+    for j in range(distance.size):
+        row[i] = distance[j] - obstacle_r_min[j]  # Situation.obstacle_margin's difference
         i += 1
     for x in obstacle_r_min:
         row[i] = x
@@ -478,16 +479,17 @@ def obstacle_states(
 def surroundings_columns(
     sit: Situation, n_given: int, surroundings: bool
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The tick's margins and r_min [m]: the given obstacles', then (with a scene or a cloud)
-    one column for all the surroundings' points, where their margin is least (inf and 0 when
-    none is near). The log's columns stay fixed while the surroundings' points come and go."""
-    margin, r_min = sit.obstacle_margin, sit.obstacle_r_min
+    """The tick's distances and r_min [m] whose differences the log's margins are: the given
+    obstacles', then (with a scene or a cloud) one column for all the surroundings' points,
+    where their margin is least (inf and 0 when none is near). The log's columns stay fixed
+    while the surroundings' points come and go."""
+    distance, r_min = sit.obstacle_distance, sit.obstacle_r_min
     if not surroundings:
-        return margin, r_min
-    rest = margin[n_given:]
-    k = int(np.argmin(rest)) if rest.size else -1
-    extra = (float(rest[k]), float(r_min[n_given + k])) if rest.size else (np.inf, 0.0)
-    return np.append(margin[:n_given], extra[0]), np.append(r_min[:n_given], extra[1])
+        return distance, r_min
+    rest = sit.obstacle_margin[n_given:]
+    k = n_given + int(np.argmin(rest)) if rest.size else -1
+    extra = (float(distance[k]), float(r_min[k])) if rest.size else (np.inf, 0.0)
+    return np.append(distance[:n_given], extra[0]), np.append(r_min[:n_given], extra[1])
 
 
 #: Ticks between the ticks :func:`min_self_distance` measures every pair at.

@@ -630,8 +630,8 @@ def test_readme_and_getting_started_list_the_same_exit_codes():
 
 def test_a_log_row_holds_the_tick_values_in_the_order_of_the_float_keys():
     """simulate's row kernel writes each float key's values as they are (ee_pose: the pose's
-    vector, base_pose: q's first three), in the order of FLOAT_LOG_KEYS; a row that does not
-    fit them is refused."""
+    vector, base_pose: q's first three, margin: distance − r_min as numpy subtracts), in the
+    order of FLOAT_LOG_KEYS; a row that does not fit them is refused."""
     from mmqp.geometry.rotations import pose_to_vector, vector_to_pose
     from mmqp.simulation import FLOAT_LOG_KEYS, _log_row
 
@@ -639,16 +639,16 @@ def test_a_log_row_holds_the_tick_values_in_the_order_of_the_float_keys():
     for n in (0, 1, 3):
         q, u, T = rng.normal(size=9), rng.normal(size=8), vector_to_pose(rng.normal(size=6))
         obstacles, p_r, ev = rng.normal(size=(n, 3)), rng.normal(size=3), rng.normal(size=6)
-        margin, r_min = rng.normal(size=n + 1), rng.normal(size=n + 1)
+        distance, r_min = rng.normal(size=n + 1), rng.normal(size=n + 1)
         s = rng.normal(size=11).tolist()
         values = {"t": s[0], "q": q, "u": u, "ee_pose": pose_to_vector(T), "base_pose": q[:3]}
         values.update(zip(FLOAT_LOG_KEYS[5:13], s[1:9], strict=True))
         values.update(obstacles=obstacles, p_r=p_r, ee_velocity=ev, tick_us=s[9])
-        values.update(lateral_residual=s[10], margin=margin, obstacle_r_min=r_min)
+        values.update(lateral_residual=s[10], margin=distance - r_min, obstacle_r_min=r_min)
         values["damper_slack"] = 0.25
         expected = np.concatenate([np.ravel(values[key]) for key in FLOAT_LOG_KEYS])
         row = np.empty(expected.size)
-        args = (s[0], q, u, T, *s[1:9], obstacles, p_r, ev, s[9], s[10], margin, r_min, 0.25)
+        args = (s[0], q, u, T, *s[1:9], obstacles, p_r, ev, s[9], s[10], distance, r_min, 0.25)
         _log_row(row, *args)
         assert row.tobytes() == expected.tobytes()
         with pytest.raises(ValueError):
