@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from mmqp.errors import InvalidInputError
 from mmqp.geometry import (
     Radii,
     base_map,
@@ -497,6 +498,14 @@ def test_base_map_structure():
 def test_wheel_matrix_eq_3():
     M = wheel_matrix(0.1, 0.5)
     np.testing.assert_allclose(M, [[0.05, 0.05], [-0.2, 0.2]], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("bad", ["v", "omega", "dt", "pose"])
+def test_integrate_base_refuses_a_value_that_is_not_finite(bad):
+    args = {"pose": np.zeros(3), "v": 1.0, "omega": 0.5, "dt": 0.01}
+    args[bad] = np.array([0.0, math.nan, 0.0]) if bad == "pose" else math.inf
+    with pytest.raises(InvalidInputError, match="integrate_base needs a finite pose"):
+        integrate_base(args["pose"], args["v"], args["omega"], args["dt"])
 
 
 def test_integrate_base_quarter_circle():

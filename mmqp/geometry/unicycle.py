@@ -8,6 +8,7 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
+from ..errors import InvalidInputError
 from .gains import libm_square
 
 
@@ -56,8 +57,17 @@ def integrate_base(pose: np.ndarray, v: float, omega: float, dt: float) -> np.nd
         v: Forward speed in [m/s].
         omega: Yaw rate in [rad/s].
         dt: Step in [s] (negative integrates backwards).
+
+    Raises:
+        InvalidInputError: a pose entry, v, ω or dt that is not finite.
     """
     x, y, theta = pose.tolist() if isinstance(pose, np.ndarray) else pose  # plain floats
+    values = (x, y, theta, v, omega, dt)
+    if not all(math.isfinite(value) for value in values):
+        raise InvalidInputError(
+            f"integrate_base needs a finite pose, v, omega and dt, got pose = {[x, y, theta]}, "
+            f"v = {v}, omega = {omega}, dt = {dt}"
+        )
     return np.array(base_step(x, y, theta, v, omega, dt))
 
 
