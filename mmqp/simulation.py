@@ -157,20 +157,11 @@ class RunLog:
         ticks: How many ticks the log holds.
         max_bytes: Refuse, at the allocation, a log larger than this in [bytes].
         name: The run's name (for the error message).
-        keys: The keys :meth:`write` takes its values for, in order.
     """
 
-    def __init__(
-        self,
-        ticks: int,
-        max_bytes: int = MAX_LOG_BYTES,
-        name: str = "run",
-        keys: Sequence[str] = (),
-    ) -> None:
+    def __init__(self, ticks: int, max_bytes: int = MAX_LOG_BYTES, name: str = "run") -> None:
         self.ticks, self.max_bytes, self.name = ticks, max_bytes, name
-        self.keys = tuple(keys)
         self.arrays: dict[str, np.ndarray] = {}
-        self._columns: list[np.ndarray] = []  # the arrays of ``keys``, in order
 
     def record(self, k: int, **values: Any) -> None:
         """Write tick ``k``'s values (scalars or arrays of fixed shape) into the log."""
@@ -179,17 +170,10 @@ class RunLog:
         for key, value in values.items():
             self.arrays[key][k] = value
 
-    def write(self, k: int, *values: Any) -> None:
-        """:meth:`record` of tick ``k``'s values given in the order of ``keys`` (the
-        simulator's loop: no keyword dictionary a tick)."""
-        if not self.arrays:
-            self.allocate(dict(zip(self.keys, values, strict=True)))
-        for column, value in zip(self._columns, values, strict=True):
-            column[k] = value
-
     def allocate(self, first: dict[str, Any]) -> None:
         """Allocate the log for values of the shapes of ``first`` (one tick's, by key), done
-        by the first :meth:`record` or :meth:`write` otherwise.
+        by the first :meth:`record` otherwise (:func:`simulate` allocates it before its loop
+        and writes each tick's floats as one row, :func:`_log_row`).
 
         Raises:
             InvalidInputError: for a log larger than ``max_bytes``.
@@ -211,7 +195,6 @@ class RunLog:
             )
             for key, sample in samples.items()
         }
-        self._columns = [self.arrays[key] for key in self.keys if key in self.arrays]
 
 
 #: The keys of a run's log (:attr:`Result.log`, besides the reshaped ``margin`` and

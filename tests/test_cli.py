@@ -537,12 +537,6 @@ def test_a_log_over_the_memory_limit_is_refused_after_one_tick():
         small.record(k, a_v=value, zone=k + 1)
     np.testing.assert_array_equal(small.arrays["a_v"], [0.0, 0.5, 1.25])
     assert small.arrays["zone"].dtype == np.int64
-    ordered = RunLog(2, keys=("zone", "q"))  # the loop's form: values in the order of keys
-    ordered.write(0, 1, np.zeros(2))
-    ordered.write(1, 2, np.ones(2))
-    assert ordered.arrays["zone"].tolist() == [1, 2] and ordered.arrays["q"].tolist()[1] == [1, 1]
-    with pytest.raises(ValueError):
-        ordered.write(1, 2)  # a value missing
 
 
 def test_an_unreachable_start_pose_exits_2(tmp_path, capsys):
