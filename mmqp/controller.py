@@ -380,16 +380,14 @@ class Controller:
         observed = time.perf_counter()
         solution = self._solver.solve(q, sit)
         solved = time.perf_counter()
-        command = self._guard(solution, sit)
+        command, acceleration = self._guard(solution, sit)
         self.stages = Stages(
             observed - start,
             solved - observed - solution.backend_s,
             solution.backend_s,
             time.perf_counter() - solved,
         )
-        self._a_prev = command.u - self._u_prev
-        self._a_prev /= self.dt  # (in place: the same quotients, one array fewer)
-        self._u_prev = command.u
+        self._u_prev, self._a_prev = command.u, acceleration
         if sit.proximity is not None:
             self._radii = (t, sit.proximity.r_min, sit.ee_radii[:, 0])
             self._keys = self._observed_keys
@@ -424,11 +422,14 @@ class Controller:
         )
         return self._solver.build(q, sit)
 
-    def _guard(self, solution: Solution, sit: Situation) -> Command:
-        """Never NaN, never above the limits: round-off is clipped and reported, anything else stops."""
+    def _guard(self, solution: Solution, sit: Situation) -> tuple[Command, np.ndarray]:
+        """Never NaN, never above the limits: round-off is clipped and reported, anything else
+        stops. The command, and the acceleration (nu,) from the previous command to it."""
         u, status, reason = np.asarray(solution.u, float), solution.status, solution.reason
-        # written by the kernel (cheaper than arrays it returns): u clipped, the wheel speeds
-        clipped, wheels = np.empty(u.shape[0]), np.empty(2)
+        # written by the kernel (cheaper than arrays it returns): u clipped, the wheel speeds,
+        # the acceleration
+        nu = u.shape[0]
+        clipped, wheels, acceleration = np.empty(nu), np.empty(2), np.empty(nu)
         ok, excess, over, v, omega = _check_limits(  # acceleration limits: the qp mode's only
             u,
             self._u_prev,
@@ -438,11 +439,14 @@ class Controller:
             self._qp,
             self._wheel_inv,
             self._wheel_limit_tol,
+            self.dt,
             clipped,
             wheels,
+            acceleration,
         )
         if not ok:
-            return self._stop(solution, sit)
+            command = self._stop(solution, sit)
+            return command, (command.u - self._u_prev) / self.dt
         if excess > 0.0:  # round-off above a limit
             note = f"guard: clipped round-off of {excess:.1e} above a velocity limit"
             reason = f"{reason}; {note}" if reason else note
@@ -457,7 +461,7 @@ class Controller:
             "damper_slack": solution.damper_slack,
         }
         # In the fields' order, not by keyword: 0.5 µs a tick cheaper.
-        return Command(
+        command = Command(
             u,  # u
             v,  # v
             omega,  # omega
@@ -468,6 +472,7 @@ class Controller:
             solution.residuals,  # residuals
             info,  # info
         )
+        return command, acceleration
 
     def _stop(self, solution: Solution, sit: Situation) -> Command:
         """A stop: braking from the previous command at the acceleration limits (qp mode), or
@@ -518,6 +523,8 @@ def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
         numba.boolean,
         array_in(2),
         numba.float64,
+        numba.float64,
+        numba.float64[::1],
         numba.float64[::1],
         numba.float64[::1],
     )
@@ -531,8 +538,10 @@ def _check_limits(
     accelerations: bool,
     wheel_inv: np.ndarray,
     wheel_tol: float,
+    dt: float,
     out: np.ndarray,
     wheels: np.ndarray,
+    acceleration: np.ndarray,
 ) -> tuple[bool, float, float, float, float]:  # pragma: no cover (compiled)
     """The guard's check of a command u (nu,): whether it may be sent (finite, within the
     velocity limits ``u_max`` to the tolerance ``u_max_tol``, with ``accelerations`` within one
@@ -541,7 +550,8 @@ def _check_limits(
     velocity limit and above an acceleration limit (≤ 0: none), and the command's v and ω
     (those of u with its round-off clipped where the guard clips it); u with the round-off
     clipped is written into ``out`` (nu,), the command's wheel speeds [ω_l, ω_r] into
-    ``wheels`` (2,)."""
+    ``wheels`` (2,) and its acceleration (command − ``u_prev``)/``dt`` into ``acceleration``
+    (nu,) (only where it may be sent)."""
     nu = u.shape[0]
     excess = 0.0
     for i in range(nu):
@@ -573,6 +583,8 @@ def _check_limits(
     left, right = abs(wheels[0]), abs(wheels[1])
     if not (left if left >= right else right) <= wheel_tol:  # (Python's max of the two)
         return False, excess, over, v, omega
+    for i in range(nu):
+        acceleration[i] = (sent[i] - u_prev[i]) / dt
     return True, excess, over, v, omega
 
 
