@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 import mmqp
 from mmqp.control.closed_form import (
     LEVER_MIN,
+    clik_inverses,
     clik_velocity,
     clip_to_limits,
     closed_form_velocity,
@@ -33,6 +34,11 @@ from mmqp.control.situation import (
     zone_weights,
 )
 from mmqp.controller import Controller
+from mmqp.geometry.pinv import (
+    least_singular_sq_above,
+    weighted_dls_null_projector,
+    weighted_dls_pinv,
+)
 from mmqp.geometry.rotations import pose_to_vector
 from mmqp.params import Params
 
@@ -372,6 +378,95 @@ def test_additive_term_moves_end_effector(link_situation):
     expected = sit.a_h * params.v_rep * sit.d_hat  # a_h·(J_0p)*·a_v·v_rep·d̂_0 with a_v = 1
     np.testing.assert_allclose(sit.jac_pr @ u, expected, rtol=0, atol=1e-6)
     assert np.linalg.norm(sit.jac_ee @ u) > 0.1
+
+
+def clik_by_separate_inverses(sit: Situation, params: Params) -> np.ndarray:
+    """clik_velocity as it was written before clik_inverses: each inverse its own
+    weighted_dls_pinv (the reference for the bits)."""
+    eps, lam = params.epsilon, params.lambda_max
+    w, J = sit.weights, sit.jac_ee
+    J_star = weighted_dls_pinv(J, w, eps, lam)
+    u = J_star @ (sit.xdot_d + params.gains * sit.error)
+    if sit.a_e > 0.0:
+        u += weighted_dls_pinv(J[:3], w, eps, lam) @ sit.ee_repulsion
+    if sit.a_h > 0.0:
+        x0, J_0p = sit.repulsion, sit.jac_pr
+        if params.avoidance == "null_space":
+            JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam, pinv=J_star)
+            u += a_h_term(sit, weighted_dls_pinv(JN, w, eps, lam)) @ (
+                x0 - J_0p @ J_star @ sit.xdot_d
+            )
+        else:
+            u += a_h_term(sit, weighted_dls_pinv(J_0p, w, eps, lam)) @ x0
+    return u
+
+
+def a_h_term(sit: Situation, pinv: np.ndarray) -> np.ndarray:
+    return sit.a_h * pinv
+
+
+def test_clik_inverses_are_weighted_dls_pinv_to_the_bit():
+    """Each inverse clik_inverses writes is weighted_dls_pinv's, bit for bit, and it writes
+    every one that is undamped beyond doubt (λ² = 0 by damping_sq's Cholesky precheck);
+    ẋ_d + K·e is numpy's; the others (σ_min near or below ε) and buffers of the wrong size
+    are left to the caller."""
+    rng = np.random.default_rng(11)
+    params = Params()
+    eps, lam = params.epsilon, params.lambda_max
+    written = damped = 0
+    for trial in range(400):
+        J = rng.normal(size=(6, 8))
+        if trial % 4 == 0:  # near a singularity: σ_min around ε
+            J[5] = J[4] + rng.choice([1e-5, 1e-4, 1e-3, 1e-2]) * rng.normal(size=8)
+        w = rng.choice([1.0, 1e-5, 1e5, 0.3], size=8)
+        J_0p = rng.normal(size=(3, 8))
+        xdot_d, error = rng.normal(size=6), rng.normal(size=6)
+        P, P_p, P_0p, target = np.empty((8, 6)), np.empty((8, 3)), np.empty((8, 3)), np.empty(6)
+        flags = clik_inverses(
+            J, w, eps * eps, xdot_d, params.gains, error, True, J_0p, True, P, P_p, P_0p, target
+        )
+        assert flags[3]
+        np.testing.assert_array_equal(
+            target.view(np.int64), (xdot_d + params.gains * error).view(np.int64)
+        )
+        for formed, jac, out in zip(flags[:3], (J, J[:3], J_0p), (P, P_p, P_0p), strict=True):
+            expected = weighted_dls_pinv(jac, w, eps, lam)
+            if formed:
+                np.testing.assert_array_equal(out.view(np.int64), expected.view(np.int64))
+                written += 1
+            else:
+                damped += 1
+                assert not least_singular_sq_above(jac, eps * eps)  # (damping_sq's precheck)
+    assert written > 800 and damped > 10
+    wrong = np.empty((8, 5))  # buffers of the wrong size are not written
+    flags = clik_inverses(J, w, eps * eps, xdot_d, params.gains, error, True, J_0p, True,
+                          wrong, wrong, wrong, np.empty(5))  # fmt: skip
+    assert flags == (False, False, False, False)
+
+
+@pytest.mark.parametrize("avoidance", ["additive", "null_space"])
+@pytest.mark.parametrize("seed", range(6))
+def test_clik_velocity_is_the_separate_inverses_to_the_bit(link_situation, avoidance, seed):
+    """clik_velocity (its inverses from one compiled call) gives the bits of the law with
+    each inverse computed on its own, with and without a_e and a_h, at random weights and
+    tasks, undamped and near a singularity (J damped)."""
+    rng = np.random.default_rng(seed)
+    params = Params(avoidance=avoidance)
+    for a_e, a_h in [(0.0, 0.0), (0.6, 0.0), (0.0, 0.8), (0.3, 0.5)]:
+        for scale in (1.0, 1e-4):  # 1e-4: J's last row nearly its fifth (damped)
+            J = link_situation.jac_ee.copy()
+            J[5] = J[4] + scale * rng.normal(size=J.shape[1])
+            sit = link_situation.replace(
+                weights=rng.choice([1.0, 1e-5, 1e5, 0.3], size=8),
+                xdot_d=rng.normal(size=6),
+                error=0.01 * rng.normal(size=6),
+                jac_ee=J,
+                a_v=1.0,
+                a_e=a_e,
+                a_h=a_h,
+            )
+            got, expected = clik_velocity(sit, params), clik_by_separate_inverses(sit, params)
+            np.testing.assert_array_equal(got.view(np.int64), expected.view(np.int64))
 
 
 # ----------------------------------------------------------------------------- zones

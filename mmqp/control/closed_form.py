@@ -10,6 +10,8 @@ import numpy as np
 
 from .._jit import array_in, kernel
 from ..geometry.pinv import (
+    _UNKNOWN,
+    _weighted_dls_pinv_qr,
     dls_pinv,
     weighted_dls_null_projector,
     weighted_dls_pinv,
@@ -104,26 +106,116 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
     (formed by :func:`~mmqp.geometry.pinv.weighted_dls_null_projector`, accurate in the
     weighted frame where its damped inverse amplifies errors);
     ``additive``: the last term is :math:`a_h (J_{0p})_W^* a_v v_{rep}\\hat d_0`.
+
+    The tick's undamped inverses (J's, J_p's, the additive J_0p's) and ẋ_d + Ke come from one
+    compiled call (:func:`clik_inverses`); one that is damped, or not formed there, from
+    :func:`~mmqp.geometry.pinv.weighted_dls_pinv`, which gives the same bits.
     """
     eps, lam = params.epsilon, params.lambda_max
     w = sit.weights
     J = sit.jac_ee
-    J_star = weighted_dls_pinv(J, w, eps, lam)
-    u = J_star @ (sit.xdot_d + params.gains * sit.error)
     critical = sit.critical
-    if critical.a_e > 0.0:
-        J_p_star = weighted_dls_pinv(J[:3], w, eps, lam)
+    a_e, a_h = critical.a_e, critical.a_h
+    point = a_h > 0.0 and params.avoidance != "null_space"  # (J_0p)_W* of the additive term
+    J_0p = sit.jac_pr if a_h > 0.0 else J  # (a_h > 0 implies d < r, hence a_v > 0)
+    m = J.shape[1]
+    J_star, target = np.empty((m, J.shape[0])), np.empty(J.shape[0])
+    # (J_star in place of the buffers not needed: not written)
+    J_p_star = np.empty((m, 3)) if a_e > 0.0 else J_star
+    J_0p_star = np.empty((m, J_0p.shape[0])) if point else J_star
+    undamped, undamped_p, undamped_0p, summed = clik_inverses(
+        J, w, eps * eps, sit.xdot_d, params.gains, sit.error, a_e > 0.0, J_0p, point,
+        J_star, J_p_star, J_0p_star, target,
+    )  # fmt: skip
+    if not undamped:
+        J_star = weighted_dls_pinv(J, w, eps, lam)
+    if not summed:
+        target = sit.xdot_d + params.gains * sit.error
+    u = J_star @ target
+    if a_e > 0.0:
+        if not undamped_p:
+            J_p_star = weighted_dls_pinv(J[:3], w, eps, lam)
         u += J_p_star @ sit.ee_repulsion
-    a_h = critical.a_h
-    if a_h > 0.0:  # a_h > 0 implies d < r, hence a_v > 0
+    if a_h > 0.0:
         x0 = sit.repulsion
-        J_0p = sit.jac_pr
-        if params.avoidance == "null_space":
-            JN = J_0p @ weighted_dls_null_projector(J, w, eps, lam, pinv=J_star)
-            u += a_h * weighted_dls_pinv(JN, w, eps, lam) @ (x0 - J_0p @ J_star @ sit.xdot_d)
+        if point:
+            if not undamped_0p:
+                J_0p_star = weighted_dls_pinv(J_0p, w, eps, lam)
+            u += a_h * J_0p_star @ x0
         else:
-            u += a_h * weighted_dls_pinv(J_0p, w, eps, lam) @ x0
+            lam_sq = 0.0 if undamped else None  # (J's λ², decided above)
+            N = weighted_dls_null_projector(J, w, eps, lam, lam_sq, pinv=J_star)
+            JN = J_0p @ N
+            u += a_h * weighted_dls_pinv(JN, w, eps, lam) @ (x0 - J_0p @ J_star @ sit.xdot_d)
     return u
+
+
+@kernel(
+    numba.types.UniTuple(numba.boolean, 4)(
+        array_in(2),
+        array_in(1),
+        numba.float64,
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        numba.boolean,
+        array_in(2),
+        numba.boolean,
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
+        numba.float64[::1],
+    )
+)
+def clik_inverses(
+    jac: np.ndarray,
+    weights: np.ndarray,
+    eps_sq: float,
+    xdot_d: np.ndarray,
+    gains: np.ndarray,
+    error: np.ndarray,
+    position: bool,
+    jac_point: np.ndarray,
+    point: bool,
+    pinv: np.ndarray,
+    pinv_p: np.ndarray,
+    pinv_point: np.ndarray,
+    target: np.ndarray,
+) -> tuple[bool, bool, bool, bool]:  # pragma: no cover (compiled)
+    """The CLIK law's undamped inverses and ẋ_d + K·e in one compiled call.
+
+    Each weighted inverse (W the (m,) diagonal ``weights``) is what
+    :func:`~mmqp.geometry.pinv.weighted_dls_pinv` returns where its λ² = 0 is beyond doubt
+    (σ_min ≥ ε, ``eps_sq`` = ε²): that of ``jac`` (k, m) into ``pinv`` (m, k), of its first
+    three rows into ``pinv_p`` (m, 3) if ``position``, of ``jac_point`` (p, m) into
+    ``pinv_point`` (m, p) if ``point``; ``xdot_d + gains * error`` (k,) into ``target``.
+    Returns whether each of the four was written (a damped or rank-deficient matrix, or
+    sizes that do not fit: not written, compute it as before)."""
+    k, m = jac.shape
+    p = jac_point.shape[0]
+    undamped = (
+        k <= m
+        and pinv.shape == (m, k)
+        and _weighted_dls_pinv_qr(jac, weights, _UNKNOWN, eps_sq, pinv)
+    )
+    undamped_p = (
+        position
+        and 3 <= k <= m
+        and pinv_p.shape == (m, 3)
+        and _weighted_dls_pinv_qr(jac[:3], weights, _UNKNOWN, eps_sq, pinv_p)
+    )
+    undamped_point = (
+        point
+        and p <= jac_point.shape[1] == m
+        and pinv_point.shape == (m, p)
+        and _weighted_dls_pinv_qr(jac_point, weights, _UNKNOWN, eps_sq, pinv_point)
+    )
+    n = target.shape[0]
+    summed = xdot_d.shape[0] == n and gains.shape[0] == n and error.shape[0] == n
+    if summed:
+        for i in range(n):
+            target[i] = xdot_d[i] + gains[i] * error[i]
+    return undamped, undamped_p, undamped_point, summed
 
 
 def saturate(u: np.ndarray, params: Params) -> tuple[np.ndarray, bool]:
