@@ -177,9 +177,13 @@ class Controller:
         self._solver = make_solver(
             solver, robot, self.params, self.backend, self.dt, tasks, constraints, limits
         )
-        self._u_max = self.params.u_max(robot.n_arm)
-        self._u_max_tol = self._u_max * (1.0 + LIMIT_RTOL)
-        self._u_step = self.params.u_dot_max(robot.n_arm) * self.dt  # the largest Δu a tick
+        u_max = self.params.u_max(robot.n_arm)
+        # The guard's limits in one array (one kernel argument): u_max, u_max with the
+        # round-off tolerance, and the largest Δu a tick.
+        self._limits = np.stack(
+            [u_max, u_max * (1.0 + LIMIT_RTOL), self.params.u_dot_max(robot.n_arm) * self.dt]
+        )
+        self._u_max, self._u_step = self._limits[0], self._limits[2]
         self._wheel_limit_tol = (  # the paper's law has no wheel limit
             self.params.wheel_speed_max * (1.0 + LIMIT_RTOL)
             if solver != "closed_form"
@@ -426,23 +430,19 @@ class Controller:
         """Never NaN, never above the limits: round-off is clipped and reported, anything else
         stops. The command, and the acceleration (nu,) from the previous command to it."""
         u, status, reason = np.asarray(solution.u, float), solution.status, solution.reason
-        # written by the kernel (cheaper than arrays it returns): u clipped, the wheel speeds,
-        # the acceleration
+        # written by the kernel (cheaper than arrays it returns): u clipped, the acceleration,
+        # the wheel speeds
         nu = u.shape[0]
-        clipped, wheels, acceleration = np.empty(nu), np.empty(2), np.empty(nu)
+        out = np.empty(2 * nu + 2)
         ok, excess, over, v, omega = _check_limits(  # acceleration limits: the qp mode's only
             u,
             self._u_prev,
-            self._u_max,
-            self._u_max_tol,
-            self._u_step,
+            self._limits,
             self._qp,
             self._wheel_inv,
             self._wheel_limit_tol,
             self.dt,
-            clipped,
-            wheels,
-            acceleration,
+            out,
         )
         if not ok:
             command = self._stop(solution, sit)
@@ -454,7 +454,8 @@ class Controller:
             note = f"guard: clipped round-off of {over:.1e} above an acceleration limit"
             reason = f"{reason}; {note}" if reason else note
         if excess > 0.0 or over > _ROUNDING:
-            u = clipped
+            u = out[:nu]
+        acceleration, wheels = out[nu : 2 * nu], out[2 * nu :]
         info = {
             "situation": sit,
             "n_dampers": solution.n_dampers,
@@ -517,48 +518,42 @@ def initial_configuration(robot: Robot, scenario: Scenario) -> np.ndarray:
     numba.types.Tuple((numba.boolean, *(numba.float64,) * 4))(
         array_in(1),
         array_in(1),
-        array_in(1),
-        array_in(1),
-        array_in(1),
+        array_in(2),
         numba.boolean,
         array_in(2),
         numba.float64,
         numba.float64,
-        numba.float64[::1],
-        numba.float64[::1],
         numba.float64[::1],
     )
 )
 def _check_limits(
     u: np.ndarray,
     u_prev: np.ndarray,
-    u_max: np.ndarray,
-    u_max_tol: np.ndarray,
-    u_step: np.ndarray,
+    limits: np.ndarray,
     accelerations: bool,
     wheel_inv: np.ndarray,
     wheel_tol: float,
     dt: float,
     out: np.ndarray,
-    wheels: np.ndarray,
-    acceleration: np.ndarray,
 ) -> tuple[bool, float, float, float, float]:  # pragma: no cover (compiled)
     """The guard's check of a command u (nu,): whether it may be sent (finite, within the
-    velocity limits ``u_max`` to the tolerance ``u_max_tol``, with ``accelerations`` within one
-    tick's change ``u_step`` of ``u_prev`` to :data:`LIMIT_RTOL` of that window, and its wheel
-    speeds ``wheel_inv`` (2, 2) · [v, ω] within ``wheel_tol`` [rad/s]), the round-off above a
-    velocity limit and above an acceleration limit (≤ 0: none), and the command's v and ω
-    (those of u with its round-off clipped where the guard clips it); u with the round-off
-    clipped is written into ``out`` (nu,), the command's wheel speeds [ω_l, ω_r] into
-    ``wheels`` (2,) and its acceleration (command − ``u_prev``)/``dt`` into ``acceleration``
-    (nu,) (only where it may be sent)."""
+    velocity limits u_max (``limits[0]``) to the tolerance ``limits[1]``, with
+    ``accelerations`` within one tick's change u_step (``limits[2]``) of ``u_prev`` to
+    :data:`LIMIT_RTOL` of that window, and its wheel speeds ``wheel_inv`` (2, 2) · [v, ω]
+    within ``wheel_tol`` [rad/s]), the round-off above a velocity limit and above an
+    acceleration limit (≤ 0: none), and the command's v and ω (those of u with its round-off
+    clipped where the guard clips it). Written into ``out`` (2·nu + 2,): u with the round-off
+    clipped, then (only where it may be sent) the command's acceleration
+    (command − ``u_prev``)/``dt``, then its wheel speeds [ω_l, ω_r]."""
     nu = u.shape[0]
+    u_max, u_max_tol, u_step = limits[0], limits[1], limits[2]
+    clipped, acceleration, wheels = out[:nu], out[nu : 2 * nu], out[2 * nu :]
     excess = 0.0
     for i in range(nu):
         if not abs(u[i]) <= u_max_tol[i]:  # also NaN
             return False, 0.0, 0.0, 0.0, 0.0
         excess = max(excess, abs(u[i]) - u_max[i])
-        out[i] = min(max(u[i], -u_max[i]), u_max[i])
+        clipped[i] = min(max(u[i], -u_max[i]), u_max[i])
     over = -np.inf
     if accelerations:
         slack = np.inf
@@ -566,17 +561,17 @@ def _check_limits(
             lower = max(-u_max[i], u_prev[i] - u_step[i])
             upper = min(u_max[i], u_prev[i] + u_step[i])
             slack = min(slack, (upper - lower) * LIMIT_RTOL + 1e-12)
-            over = max(over, out[i] - upper, lower - out[i])
+            over = max(over, clipped[i] - upper, lower - clipped[i])
         if over > slack:
             return False, excess, over, 0.0, 0.0
         if over > _ROUNDING:
             for i in range(nu):
                 lower = max(-u_max[i], u_prev[i] - u_step[i])
                 upper = min(u_max[i], u_prev[i] + u_step[i])
-                out[i] = min(max(out[i], lower), upper)
+                clipped[i] = min(max(clipped[i], lower), upper)
     else:
         over = 0.0
-    sent = out if excess > 0.0 or over > _ROUNDING else u  # the guard's command
+    sent = clipped if excess > 0.0 or over > _ROUNDING else u  # the guard's command
     v, omega = sent[0], sent[1]
     wheels[0] = wheel_inv[0, 0] * v + wheel_inv[0, 1] * omega
     wheels[1] = wheel_inv[1, 0] * v + wheel_inv[1, 1] * omega
