@@ -131,17 +131,18 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
         J_star = weighted_dls_pinv(J, w, eps, lam)
     if not summed:
         target = sit.xdot_d + params.gains * sit.error
-    u = J_star @ target
+    # ndarray.dot: the same BLAS gemv as @ (the same bits), ~1 µs cheaper to call on 8 × 6
+    u = J_star.dot(target)
     if a_e > 0.0:
         if not undamped_p:
             J_p_star = weighted_dls_pinv(J[:3], w, eps, lam)
-        u += J_p_star @ sit.ee_repulsion
+        u += J_p_star.dot(sit.ee_repulsion)
     if a_h > 0.0:
         x0 = sit.repulsion
         if point:
             if not undamped_0p:
                 J_0p_star = weighted_dls_pinv(J_0p, w, eps, lam)
-            u += a_h * J_0p_star @ x0
+            u += (a_h * J_0p_star).dot(x0)
         else:
             lam_sq = 0.0 if undamped else None  # (J's λ², decided above)
             N = weighted_dls_null_projector(J, w, eps, lam, lam_sq, pinv=J_star)
