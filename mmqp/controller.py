@@ -16,7 +16,7 @@ import numpy.typing as npt
 from ._jit import array_in, kernel
 from .control.assemble import TickProblem
 from .control.backends import check_backend
-from .control.proximity import release_fall
+from .control.proximity import pair_constants, release_fall
 from .control.situation import Reference, Situation, observe
 from .control.solution import NO_RESIDUALS, Residuals, Solution, Status
 from .control.solvers import SOLVERS, QPSolver, make_solver
@@ -172,6 +172,7 @@ class Controller:
         self._keys: np.ndarray | None = None  # the identity of each row of _radii
         self._observed_keys = np.zeros(0, dtype=np.int64)  # the last observed tick's
         self.surroundings = Surroundings(robot, self.params, scene, voxel)
+        self._pair_constants = pair_constants(robot, self.params)  # the pairs' kernel's
         #: Where the last tick's time went (:class:`Stages`, zero before the first tick).
         self.stages = Stages()
         self._solver = make_solver(
@@ -285,6 +286,7 @@ class Controller:
             self._a_prev,
             tick.radius,
             not self._qp,  # the closed forms read the critical pair every tick
+            self._pair_constants,
         )
         self._observed_keys = tick.keys
         return q, sit, t, obstacles

@@ -81,3 +81,32 @@ def test_tick_references_are_the_python_chain_bit_for_bit():
             expected.v,
             expected.omega,
         )
+
+
+def test_pair_constants_unpack_to_the_robots_and_params_arrays():
+    """The pairs' kernel reads the robot's and the parameters' constants packed in two arrays
+    (pair_constants): unpacked, they are the arrays and numbers it took one by one, for both
+    outlines."""
+    from mmqp.control.proximity import _unpacked, pair_constants
+
+    robot = Robot.mir100_ur10()
+    for params in (Params(), Params(pointed=False)):
+        ints, floats, m = pair_constants(robot, params)
+        assert not ints.flags.writeable and not floats.flags.writeable
+        segment_sites, roots, bodies, dofs, u_dot_max, outline = _unpacked(ints, floats)
+        assert m == len(robot.part_body_ids)
+        assert np.array_equal(segment_sites, robot.segment_sites)
+        assert np.array_equal(roots, robot.part_roots)
+        assert np.array_equal(bodies, robot.part_body_ids)
+        assert dofs.dtype == np.bool_ and np.array_equal(dofs, robot.part_dofs)
+        expected = params.u_dot_max(robot.n_arm)
+        assert u_dot_max.tobytes() == expected.tobytes()
+        edges = robot.outline_edges(params.pointed, params.alpha_mp)
+        assert outline.tobytes() == np.ascontiguousarray(edges).tobytes()
+        assert floats[:5].tolist() == [
+            robot.base.height,
+            params.r_inf,
+            params.r_sup,
+            params.v_inf,
+            params.v_sup,
+        ]

@@ -130,6 +130,7 @@ def tick_pairs(
     ee: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None,
     views: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
     critical_zone: int | None = None,
+    constants: PairConstants | None = None,
 ) -> tuple[
     Proximity,
     np.ndarray,
@@ -144,12 +145,12 @@ def tick_pairs(
     caller has them already (else they are asked for). Given ``ee`` and the tick's zone
     ``critical_zone``, the closed form's critical pair right after, from the arrays at hand,
     in the same compiled call (:func:`_proximity_critical`: the scalars and the (3, 3) P_r,
-    d̂, d̂_ee), else None."""
+    d̂, d̂_ee), else None. ``constants``: :func:`pair_constants` of ``robot`` and ``params``,
+    if the caller keeps them (else they are made)."""
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
     sites, _, cdof, com = robot.kinematics_views(q) if views is None else views
-    constants = _constants(robot, params)
-    segment_sites, outline, height, roots, dofs, u_dot_max, r_inf, r_sup, v_inf, v_sup = constants
-    n, m, (nv, nu) = len(obstacles), len(roots), S.shape
+    ints, floats, m = pair_constants(robot, params) if constants is None else constants
+    n, (nv, nu) = len(obstacles), S.shape
     fields, vectors, worst = np.empty((6, n, m)), np.empty((2, n, m, 3)), np.empty((3, n))
     rows, rows_q = np.empty((n, m, nu)), np.empty((n, m, nv))
     if ee is None:
@@ -159,15 +160,14 @@ def tick_pairs(
         p_ee, jac_ee, ee_floor = ee
         ee_vectors = np.empty((2, n, 3))  # the end effector's normals and radii
     args = (
-        obstacles, velocities, _NO_RADIUS if radius is None else radius, sites, segment_sites,
-        outline, q, height, cdof, com, roots, dofs, S, u_prev, u_dot_max, r_inf, r_sup, v_inf,
-        v_sup, floor, fields, vectors, rows, rows_q, worst, p_ee, jac_ee,
+        obstacles, velocities, _NO_RADIUS if radius is None else radius, sites, cdof, com, q, S,
+        u_prev, floor, ints, floats, fields, vectors, rows, rows_q, worst, p_ee, jac_ee,
         _NO_EE_FLOOR if ee_floor is None else ee_floor, ee_vectors,
     )  # fmt: skip
     critical = None
     if critical_zone is not None and ee is not None:  # with the end effector's pairs written
         found_vectors = np.empty((3, 3))  # P_r, d̂, d̂_ee
-        found = _proximity_critical(*args, critical_zone == 1, robot.part_body_ids, found_vectors)
+        found = _proximity_critical(*args, critical_zone == 1, found_vectors)
         critical = (found, found_vectors)
     else:
         _proximity(*args)
@@ -182,32 +182,64 @@ def tick_pairs(
     return pairs, worst[2], ee_vectors[0], ee_vectors[1], critical
 
 
-def _constants(robot: Robot, params: Params) -> tuple:
-    """What :func:`_proximity` takes of ``robot`` and ``params``, the same every tick: the
-    segments' site pairs, the outline's edges, the deck's height [m], the parts' root bodies
-    and dofs, the acceleration limits, r_inf, r_sup [m] and v_inf, v_sup [m/s]; read once and
-    kept for the last (robot, params) pair (both immutable where read: the same objects give
-    the same values)."""
-    global _last_constants
-    if _last_constants[0] is robot and _last_constants[1] is params:
-        return _last_constants[2]
-    constants = (
-        robot.segment_sites,
-        robot.outline_edges(params.pointed, params.alpha_mp),
-        robot.base.height,
-        robot.part_roots,
-        robot.part_dofs,
-        params.u_dot_max(robot.n_arm),
-        params.r_inf,
-        params.r_sup,
-        params.v_inf,
-        params.v_sup,
-    )
-    _last_constants = (robot, params, constants)
-    return constants
+class PairConstants(NamedTuple):
+    """What the pairs' kernel takes of a robot and its parameters, the same every tick, packed
+    into two read-only arrays (:func:`pair_constants`, made once per controller: a compiled
+    call costs ~0.1–0.2 µs an array argument). Read back by :func:`_unpacked`.
+
+    Attributes:
+        ints: int64: n_seg, the outline's edges n_edges, nv, nu; then the segments' site pairs
+            (n_seg, 2), the parts' root bodies (m,), their bodies (m,) (the robot's
+            ``part_roots`` and ``part_body_ids``) and ``part_dofs`` (m, nv) as 0/1.
+        floats: float64: the deck's height, r_inf, r_sup [m], v_inf, v_sup [m/s], the
+            acceleration limits (nu,), then the outline's edges (n_edges, 2, 2) [m].
+        n_parts: m, the segments and the base.
+    """
+
+    ints: np.ndarray
+    floats: np.ndarray
+    n_parts: int
 
 
-_last_constants: tuple = (None, None, ())
+def pair_constants(robot: Robot, params: Params) -> PairConstants:
+    """The :class:`PairConstants` of ``robot`` and ``params`` (read-only)."""
+    outline = robot.outline_edges(params.pointed, params.alpha_mp)
+    m, nv = robot.part_dofs.shape
+    header = [len(robot.segment_sites), len(outline), nv, robot.nu]
+    ints = np.concatenate(
+        [header, robot.segment_sites.ravel(), robot.part_roots, robot.part_body_ids,
+         robot.part_dofs.ravel()]
+    ).astype(np.int64)  # fmt: skip
+    scalars = [robot.base.height, params.r_inf, params.r_sup, params.v_inf, params.v_sup]
+    floats = np.concatenate([scalars, params.u_dot_max(robot.n_arm), outline.ravel()])
+    ints.setflags(write=False)
+    floats.setflags(write=False)
+    return PairConstants(ints, floats, m)
+
+
+#: numba's types of :class:`PairConstants`' arrays.
+_INTS = numba.types.Array(numba.int64, 1, "C", readonly=True)
+_FLOATS = numba.types.Array(numba.float64, 1, "C", readonly=True)
+
+
+@numba.njit(cache=True, nogil=True)
+def _unpacked(
+    ints: np.ndarray, floats: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:class:`PairConstants`' arrays: the segments' site pairs (n_seg, 2), the parts' roots
+    (m,), bodies (m,) and dofs (m, nv) (boolean), the acceleration limits (nu,) and the outline
+    (n_edges, 2, 2) (views, but for the dofs; the scalars are ``floats[0:5]``)."""
+    n_seg, n_edges, nv, nu = ints[0], ints[1], ints[2], ints[3]
+    m = n_seg + 1
+    a = 4 + 2 * n_seg
+    segment_sites = ints[4:a].reshape((n_seg, 2))
+    roots, bodies = ints[a : a + m], ints[a + m : a + 2 * m]
+    dofs = ints[a + 2 * m : a + 2 * m + m * nv].reshape((m, nv)) != 0
+    u_dot_max = floats[5 : 5 + nu]
+    outline = floats[5 + nu : 5 + nu + 4 * n_edges].reshape((n_edges, 2, 2))
+    return segment_sites, roots, bodies, dofs, u_dot_max, outline
+
+
 _NO_FLOOR = np.zeros((0, 0))
 _NO_FLOOR.setflags(write=False)
 _NO_EE_FLOOR = np.zeros(0)
@@ -584,22 +616,14 @@ _PROXIMITY_INPUTS = (
     array_in(2),
     array_in(1),
     array_in(2),
-    array_in(2, numba.int64),
-    array_in(3),
-    array_in(1),
-    numba.float64,
     array_in(2),
-    array_in(2),
-    array_in(1, numba.int64),
-    array_in(2, numba.boolean),
     array_in(2),
     array_in(1),
-    array_in(1),
-    numba.float64,
-    numba.float64,
-    numba.float64,
-    numba.float64,
     array_in(2),
+    array_in(1),
+    array_in(2),
+    _INTS,
+    _FLOATS,
     numba.float64[:, :, ::1],
     numba.float64[:, :, :, ::1],
     numba.float64[:, :, ::1],
@@ -618,22 +642,14 @@ def _proximity(
     velocities: np.ndarray,
     radius: np.ndarray,
     sites: np.ndarray,
-    segment_sites: np.ndarray,
-    outline: np.ndarray,
-    q: np.ndarray,
-    height: float,
     cdof: np.ndarray,
     com: np.ndarray,
-    roots: np.ndarray,
-    dofs: np.ndarray,
+    q: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
-    u_dot_max: np.ndarray,
-    r_inf: float,
-    r_sup: float,
-    v_inf: float,
-    v_sup: float,
     floor: np.ndarray,
+    ints: np.ndarray,
+    floats: np.ndarray,
     fields: np.ndarray,
     vectors: np.ndarray,
     rows: np.ndarray,
@@ -644,17 +660,20 @@ def _proximity(
     ee_floor: np.ndarray,
     ee_vectors: np.ndarray,
 ) -> None:  # pragma: no cover (compiled)
-    """The fields of :class:`Proximity` in one call: the segments' and the base's distances
-    at the base pose ``q[:3]``, each pair's rows (:func:`_pair_rows`) and its radii, r_min no
-    lower than ``floor`` where ``floor`` has the pairs' shape. Written, packed, into five
-    arrays made before the call (an array a compiled kernel returns costs more): (6, n, m)
-    ``fields`` distance, r_min, r_m, r, closing, deceleration; (2, n, m, 3) ``vectors`` point,
-    normal; ``rows``; ``rows_q``; (3, n) ``worst`` worst_distance, worst_r_min (and the end
-    effector's distances). With ``radius`` (n,) (empty: points) the distances are to the
+    """The fields of :class:`Proximity` in one call, the robot's and the parameters' share
+    read from :class:`PairConstants`' ``ints`` and ``floats``: the segments' and the base's
+    distances at the base pose ``q[:3]``, each pair's rows (:func:`_pair_rows`) and its radii,
+    r_min no lower than ``floor`` where ``floor`` has the pairs' shape. Written, packed, into
+    five arrays made before the call (an array a compiled kernel returns costs more): (6, n,
+    m) ``fields`` distance, r_min, r_m, r, closing, deceleration; (2, n, m, 3) ``vectors``
+    point, normal; ``rows``; ``rows_q``; (3, n) ``worst`` worst_distance, worst_r_min (and the
+    end effector's distances). With ``radius`` (n,) (empty: points) the distances are to the
     spheres' surfaces (the part of least margin is the centre's). Given an end effector
     (``p_ee`` (3,), not empty), :func:`_ee_pairs` of ``p_ee``, ``jac_ee`` and ``ee_floor``
     written into ``worst[2]`` (its distances, to the surfaces likewise) and the (2, n, 3)
     ``ee_vectors`` (its normals and radii) too."""
+    segment_sites, roots, _, dofs, u_dot_max, outline = _unpacked(ints, floats)
+    height, r_inf, r_sup, v_inf, v_sup = floats[0], floats[1], floats[2], floats[3], floats[4]
     n = obstacles.shape[0]
     x, y, theta = q[0], q[1], q[2]
     n_seg = segment_sites.shape[0]
@@ -720,30 +739,20 @@ def _proximity(
                 worst[2, o] -= radius[o]
 
 
-@kernel(
-    _CRITICAL(*_PROXIMITY_INPUTS, numba.boolean, array_in(1, numba.int64), numba.float64[:, ::1])
-)
+@kernel(_CRITICAL(*_PROXIMITY_INPUTS, numba.boolean, numba.float64[:, ::1]))
 def _proximity_critical(
     obstacles: np.ndarray,
     velocities: np.ndarray,
     radius: np.ndarray,
     sites: np.ndarray,
-    segment_sites: np.ndarray,
-    outline: np.ndarray,
-    q: np.ndarray,
-    height: float,
     cdof: np.ndarray,
     com: np.ndarray,
-    roots: np.ndarray,
-    dofs: np.ndarray,
+    q: np.ndarray,
     S: np.ndarray,
     u_prev: np.ndarray,
-    u_dot_max: np.ndarray,
-    r_inf: float,
-    r_sup: float,
-    v_inf: float,
-    v_sup: float,
     floor: np.ndarray,
+    ints: np.ndarray,
+    floats: np.ndarray,
     fields: np.ndarray,
     vectors: np.ndarray,
     rows: np.ndarray,
@@ -754,7 +763,6 @@ def _proximity_critical(
     ee_floor: np.ndarray,
     ee_vectors: np.ndarray,
     zone1: bool,
-    part_body_ids: np.ndarray,
     found_vectors: np.ndarray,
 ) -> CriticalScalars:  # pragma: no cover (compiled)
     """:func:`_proximity` (an end effector given), then :func:`_critical_distances` of the end
@@ -762,11 +770,12 @@ def _proximity_critical(
     that read the critical pair every tick): its scalars returned, its (3, 3) P_r, d̂, d̂_ee
     written into ``found_vectors``."""
     _proximity(
-        obstacles, velocities, radius, sites, segment_sites, outline, q, height, cdof, com,
-        roots, dofs, S, u_prev, u_dot_max, r_inf, r_sup, v_inf, v_sup, floor, fields, vectors,
-        rows, rows_q, worst, p_ee, jac_ee, ee_floor, ee_vectors,
+        obstacles, velocities, radius, sites, cdof, com, q, S, u_prev, floor, ints, floats,
+        fields, vectors, rows, rows_q, worst, p_ee, jac_ee, ee_floor, ee_vectors,
     )  # fmt: skip
+    segment_sites, _, bodies, _, _, outline = _unpacked(ints, floats)
+    height, r_inf, r_sup, v_inf, v_sup = floats[0], floats[1], floats[2], floats[3], floats[4]
     return _critical_distances(
-        obstacles, radius, sites, segment_sites, outline, q, height, zone1, part_body_ids,
-        velocities, worst[2], ee_vectors[0], found_vectors, r_inf, r_sup, v_inf, v_sup,
+        obstacles, radius, sites, segment_sites, outline, q, height, zone1, bodies, velocities,
+        worst[2], ee_vectors[0], found_vectors, r_inf, r_sup, v_inf, v_sup,
     )  # fmt: skip

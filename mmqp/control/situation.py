@@ -37,6 +37,7 @@ from ..params import Params
 from ..robot import Robot
 from .proximity import (
     CriticalScalars,
+    PairConstants,
     Proximity,
     _critical_distances,
     _footprint_sees,
@@ -471,6 +472,7 @@ def observe(
     a_prev: np.ndarray | None = None,
     radius: np.ndarray | None = None,
     critical: bool = False,
+    constants: PairConstants | None = None,
 ) -> Situation:
     """Build the tick's :class:`Situation` from the state, the time and the obstacles.
 
@@ -491,6 +493,8 @@ def observe(
             points if omitted.
         critical: Compute the closed form's critical pair now, in the pairs' compiled call
             (the same pair as on first access, for the modes that read it every tick).
+        constants: :func:`~mmqp.control.proximity.pair_constants` of ``robot`` and
+            ``params``, if the caller keeps them (made here if omitted).
     """
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
     views = robot.kinematics_views(q)
@@ -535,6 +539,7 @@ def observe(
             (p_ee, jac_ee, ee_floor),
             views,
             zone if critical else None,
+            constants,
         )
         per_obstacle, r_mins = pairs.worst_distance, pairs.worst_r_min
     else:
