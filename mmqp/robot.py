@@ -269,12 +269,11 @@ class Robot(ReadOnlyViews):
         Every query (pose, Jacobians, segments) does this itself; a q the model is already at
         is neither validated nor computed again, so a control tick pays for it once.
         """
-        if (
-            isinstance(q, np.ndarray)
-            and q.ndim == 1
-            and q.dtype is FLOAT64
-            and q.tobytes() == self._q_cached
-        ):
+        if isinstance(q, np.ndarray) and q.ndim == 1 and q.dtype is FLOAT64:
+            key = q.tobytes()  # (once: the same bytes are the new key)
+            if key == self._q_cached:
+                return q
+            self._compute(self.check_q(q), key)  # (q itself: a float64 vector is not copied)
             return q
         q = self.check_q(q)
         self._update(q)
@@ -282,9 +281,12 @@ class Robot(ReadOnlyViews):
 
     def _update(self, q: np.ndarray) -> None:
         key = q.tobytes()
-        if key == self._q_cached:
-            return
-        self.data.qpos[:] = q
+        if key != self._q_cached:
+            self._compute(q, key)
+
+    def _compute(self, q: np.ndarray, key: bytes) -> None:
+        """The kinematics at ``q`` (valid, of bytes ``key``) into the MjData."""
+        self.data.qpos[...] = q  # (``...``: numpy's cheaper path than ``[:]``)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
         self._q_cached = key
