@@ -271,11 +271,12 @@ class Controller:
         cloud, cloud_v = (None, None) if points is None else check_cloud(points, points_velocity)
         tick = self.surroundings.reduce(q, obstacles, velocity, radius, cloud, cloud_v)
         reference = self.reference or self._hold(q)
-        floor = None
+        floor, fall = None, 0.0
         if self._radii is not None:
             t_prev, pairs, ee = self._radii
-            fall = release_fall(t - t_prev, self.params)  # each floor as released() makes it
-            floor = (pairs - fall, ee - fall)
+            # each floor as released() makes it, the fall subtracted in the pairs' kernel
+            fall = release_fall(t - t_prev, self.params)
+            floor = (pairs, ee)
             if tick.keys is not self._keys:  # (the same keys' array: the same rows)
                 floor = rekey(floor, self._keys, tick.keys)
         sit = observe(
@@ -292,6 +293,7 @@ class Controller:
             tick.radius,
             self.critical_each_tick,
             self._pair_constants,
+            fall,
         )
         self._observed_keys = tick.keys
         return q, sit, t, obstacles

@@ -110,3 +110,28 @@ def test_pair_constants_unpack_to_the_robots_and_params_arrays():
             params.v_inf,
             params.v_sup,
         ]
+
+
+def test_floor_fall_in_the_kernel_is_released_bit_for_bit():
+    """observe's floors given as the last tick's r_min with ``r_min_fall`` (subtracted in the
+    pairs' kernel) bound r_min as the floors released() makes (subtracted before), to the bit,
+    on random states, floors and falls (no floor: -inf rows, as rekey leaves them)."""
+    robot = Robot.mir100_ur10()
+    params = Params()
+    rng = np.random.default_rng(3)
+    m = len(robot.part_body_ids)
+    for _ in range(40):
+        q = robot.home + rng.uniform(-0.3, 0.3, robot.nq)
+        n = int(rng.integers(1, 5))
+        points = q[:3] * [1.0, 1.0, 0.0] + rng.uniform([-1.5, -1.5, 0.0], [1.5, 1.5, 1.5], (n, 3))
+        speeds = rng.uniform(-0.5, 0.5, (n, 3))
+        pairs, ee = rng.uniform(0.1, 0.6, (n, m)), rng.uniform(0.1, 0.6, n)
+        pairs[rng.random((n, m)) < 0.2], ee[rng.random(n) < 0.2] = -np.inf, -np.inf
+        fall = float(rng.uniform(0.0, 0.01))
+        ref = Reference(robot.ee_pose(q)[:3, 3].tolist() + [0.0] * 3, [0.0] * 6, q[:3], q[:3], 5.0)
+        args = (robot, params, ref, q, 0.5, points, speeds, rng.uniform(-0.2, 0.2, robot.nu))
+        inside = observe(*args, (pairs, ee), r_min_fall=fall)
+        before = observe(*args, (pairs - fall, ee - fall))
+        for a, b in zip(inside.proximity, before.proximity, strict=True):
+            assert a.tobytes() == b.tobytes()
+        assert inside.ee_radii.tobytes() == before.ee_radii.tobytes()

@@ -131,6 +131,7 @@ def tick_pairs(
     views: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
     critical_zone: int | None = None,
     constants: PairConstants | None = None,
+    floor_fall: float = 0.0,
 ) -> tuple[
     Proximity,
     np.ndarray,
@@ -146,7 +147,8 @@ def tick_pairs(
     ``critical_zone``, the closed form's critical pair right after, from the arrays at hand,
     in the same compiled call (:func:`_proximity_critical`: the scalars and the (3, 3) P_r,
     d̂, d̂_ee), else None. ``constants``: :func:`pair_constants` of ``robot`` and ``params``,
-    if the caller keeps them (else they are made)."""
+    if the caller keeps them (else they are made). ``floor_fall``: how far [m] both floors
+    fall before they bound r_min (:func:`release_fall`; subtracted in the compiled call)."""
     floor = _NO_FLOOR if r_min_floor is None else r_min_floor
     sites, _, cdof, com = robot.kinematics_views(q) if views is None else views
     ints, floats, m = pair_constants(robot, params) if constants is None else constants
@@ -161,8 +163,8 @@ def tick_pairs(
         ee_vectors = np.empty((2, n, 3))  # the end effector's normals and radii
     args = (
         obstacles, velocities, _NO_RADIUS if radius is None else radius, sites, cdof, com, q, S,
-        u_prev, floor, ints, floats, fields, vectors, rows, rows_q, worst, p_ee, jac_ee,
-        _NO_EE_FLOOR if ee_floor is None else ee_floor, ee_vectors,
+        u_prev, floor, floor_fall, ints, floats, fields, vectors, rows, rows_q, worst, p_ee,
+        jac_ee, _NO_EE_FLOOR if ee_floor is None else ee_floor, ee_vectors,
     )  # fmt: skip
     critical = None
     if critical_zone is not None and ee is not None:  # with the end effector's pairs written
@@ -278,6 +280,7 @@ def ee_pairs(
         params.v_inf,
         params.v_sup,
         floor,
+        0.0,
         distance,
         normal,
         radii,
@@ -418,6 +421,7 @@ def _pair_rows(
         numba.float64,
         numba.float64,
         array_in(1),
+        numba.float64,
         numba.float64[::1],
         numba.float64[:, ::1],
         numba.float64[:, ::1],
@@ -434,12 +438,14 @@ def _ee_pairs(
     v_inf: float,
     v_sup: float,
     floor: np.ndarray,
+    fall: float,
     distance: np.ndarray,
     normal: np.ndarray,
     radii: np.ndarray,
 ) -> None:  # pragma: no cover (compiled)
-    """:func:`ee_pairs`, written into ``distance`` (n,), ``normal`` and ``radii`` (n, 3) (a
-    kernel's returned array costs more than one made before the call)."""
+    """:func:`ee_pairs`, r_min no lower than ``floor`` less ``fall`` [m], written into
+    ``distance`` (n,), ``normal`` and ``radii`` (n, 3) (a kernel's returned array costs more
+    than one made before the call)."""
     n, nu = obstacles.shape[0], u_prev.shape[0]
     velocity = np.zeros(3)  # the end effector's under u_prev
     for i in range(3):
@@ -459,7 +465,7 @@ def _ee_pairs(
         ratio = min(max((max(closing, 0.0) - v_inf) / (v_sup - v_inf), 0.0), 1.0)
         r_min = r_inf + ratio * (r_sup - r_inf)
         if floor.shape[0] == n:
-            r_min = max(r_min, floor[o])
+            r_min = max(r_min, floor[o] - fall)
         r = r_min * (4.0 / 3.0)
         radii[o, 0], radii[o, 1], radii[o, 2] = r_min, 0.5 * (r_min + r), r
 
@@ -622,6 +628,7 @@ _PROXIMITY_INPUTS = (
     array_in(2),
     array_in(1),
     array_in(2),
+    numba.float64,
     _INTS,
     _FLOATS,
     numba.float64[:, :, ::1],
@@ -648,6 +655,7 @@ def _proximity(
     S: np.ndarray,
     u_prev: np.ndarray,
     floor: np.ndarray,
+    fall: float,
     ints: np.ndarray,
     floats: np.ndarray,
     fields: np.ndarray,
@@ -663,11 +671,11 @@ def _proximity(
     """The fields of :class:`Proximity` in one call, the robot's and the parameters' share
     read from :class:`PairConstants`' ``ints`` and ``floats``: the segments' and the base's
     distances at the base pose ``q[:3]``, each pair's rows (:func:`_pair_rows`) and its radii,
-    r_min no lower than ``floor`` where ``floor`` has the pairs' shape. Written, packed, into
-    five arrays made before the call (an array a compiled kernel returns costs more): (6, n,
-    m) ``fields`` distance, r_min, r_m, r, closing, deceleration; (2, n, m, 3) ``vectors``
-    point, normal; ``rows``; ``rows_q``; (3, n) ``worst`` worst_distance, worst_r_min (and the
-    end effector's distances). With ``radius`` (n,) (empty: points) the distances are to the
+    r_min no lower than ``floor`` less ``fall`` [m] where ``floor`` has the pairs' shape (the
+    end effector's likewise). Written, packed, into five arrays made before the call (an
+    array a compiled kernel returns costs more): (6, n, m) ``fields`` distance, r_min, r_m,
+    r, closing, deceleration; (2, n, m, 3) ``vectors`` point, normal; ``rows``; ``rows_q``;
+    (3, n) ``worst`` worst_distance, worst_r_min (and the end effector's distances). With ``radius`` (n,) (empty: points) the distances are to the
     spheres' surfaces (the part of least margin is the centre's). Given an end effector
     (``p_ee`` (3,), not empty), :func:`_ee_pairs` of ``p_ee``, ``jac_ee`` and ``ee_floor``
     written into ``worst[2]`` (its distances, to the surfaces likewise) and the (2, n, 3)
@@ -714,7 +722,7 @@ def _proximity(
     if floor.shape[0] == n and floor.shape[1] == m:
         for o in range(n):
             for j in range(m):
-                r_min[o, j] = max(r_min[o, j], floor[o, j])
+                r_min[o, j] = max(r_min[o, j], floor[o, j] - fall)
     for o in range(n):
         k = 0
         for j in range(m):
@@ -732,7 +740,7 @@ def _proximity(
     if p_ee.shape[0] == 3:
         _ee_pairs(
             p_ee, jac_ee, u_prev, obstacles, velocities, r_inf, r_sup, v_inf, v_sup, ee_floor,
-            worst[2], ee_vectors[0], ee_vectors[1],
+            fall, worst[2], ee_vectors[0], ee_vectors[1],
         )  # fmt: skip
         if radius.size:
             for o in range(n):
@@ -751,6 +759,7 @@ def _proximity_critical(
     S: np.ndarray,
     u_prev: np.ndarray,
     floor: np.ndarray,
+    fall: float,
     ints: np.ndarray,
     floats: np.ndarray,
     fields: np.ndarray,
@@ -770,8 +779,8 @@ def _proximity_critical(
     that read the critical pair every tick): its scalars returned, its (3, 3) P_r, d̂, d̂_ee
     written into ``found_vectors``."""
     _proximity(
-        obstacles, velocities, radius, sites, cdof, com, q, S, u_prev, floor, ints, floats,
-        fields, vectors, rows, rows_q, worst, p_ee, jac_ee, ee_floor, ee_vectors,
+        obstacles, velocities, radius, sites, cdof, com, q, S, u_prev, floor, fall, ints,
+        floats, fields, vectors, rows, rows_q, worst, p_ee, jac_ee, ee_floor, ee_vectors,
     )  # fmt: skip
     segment_sites, _, bodies, _, _, outline = _unpacked(ints, floats)
     height, r_inf, r_sup, v_inf, v_sup = floats[0], floats[1], floats[2], floats[3], floats[4]

@@ -473,6 +473,7 @@ def observe(
     radius: np.ndarray | None = None,
     critical: bool = False,
     constants: PairConstants | None = None,
+    r_min_fall: float = 0.0,
 ) -> Situation:
     """Build the tick's :class:`Situation` from the state, the time and the obstacles.
 
@@ -495,6 +496,10 @@ def observe(
             (the same pair as on first access, for the modes that read it every tick).
         constants: :func:`~mmqp.control.proximity.pair_constants` of ``robot`` and
             ``params``, if the caller keeps them (made here if omitted).
+        r_min_fall: How far [m] both ``r_min_floor`` fall before they bound r_min (the last
+            tick's r_min given as they are, with
+            :func:`~mmqp.control.proximity.release_fall` of the time since: subtracted in the
+            pairs' compiled call, as :func:`~mmqp.control.proximity.released` would).
     """
     u_prev = np.zeros(robot.nu) if u_prev is None else u_prev
     views = robot.kinematics_views(q)
@@ -540,6 +545,7 @@ def observe(
             views,
             zone if critical else None,
             constants,
+            r_min_fall,
         )
         per_obstacle, r_mins = pairs.worst_distance, pairs.worst_r_min
     else:
