@@ -191,11 +191,6 @@ class Controller:
         lower, upper = robot.joint_range.T
         self._joint_lower, self._joint_upper = lower - JOINT_TOLERANCE, upper + JOINT_TOLERANCE
         self._qp = isinstance(self._solver, QPSolver)  # acceleration and joint limits
-        #: Whether each tick's pairs kernel also computes the closed form's critical pair
-        #: (``Situation.critical``, else on first access): the closed forms read it every
-        #: tick; a ``qp`` caller that does too (the simulator's log) sets it (~1–2 µs a tick
-        #: in the kernel against ~13–16 µs on first access).
-        self.critical_each_tick = not self._qp
 
     @classmethod
     def from_scenario(
@@ -291,7 +286,7 @@ class Controller:
             floor,
             self._a_prev,
             tick.radius,
-            self.critical_each_tick,
+            not self._qp,  # the closed forms read the critical pair every tick
             self._pair_constants,
             fall,
         )

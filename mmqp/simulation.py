@@ -269,7 +269,6 @@ def simulate(
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     controller = Controller.from_scenario(scenario, robot, solver=solver, backend=backend)
-    controller.critical_each_tick = True  # the log reads the critical pair of every tick
     robot = controller.robot
     q = initial_configuration(robot, scenario)
     n = scenario.ticks - 1  # t = 0 … T + settle

@@ -781,26 +781,3 @@ def test_example3_in_qp_mode_resolves_its_redundancy_calmly() -> None:
     assert metrics["min_margin_to_r_min"] > 0.0
     assert metrics["chatter_ticks"] == 0
     assert result.ok, result.failures
-
-
-def test_qp_critical_each_tick_is_the_lazy_pair_bit_for_bit():
-    """A ``qp`` controller asked for the critical pair in every tick's pairs kernel
-    (``critical_each_tick``, as the simulator asks) gives the commands of one that computes it
-    on first access, and the same pair, to the bit."""
-    scenario = mmqp.load_scenario("example3_zones")
-    eager = mmqp.Controller.from_scenario(scenario, solver="qp")
-    lazy = mmqp.Controller.from_scenario(scenario, solver="qp")
-    assert not lazy.critical_each_tick
-    eager.critical_each_tick = True
-    q = initial_configuration(eager.robot, scenario)
-    for k in range(0, 1200, 40):
-        t = k * scenario.dt
-        obstacles, velocities = scenario.obstacle_state(t)
-        a = eager.step(q, t, obstacles, velocities)
-        b = lazy.step(q, t, obstacles, velocities)
-        sit_a, sit_b = a.info["situation"], b.info["situation"]
-        assert sit_a._critical is not None and sit_b._critical is None
-        assert a.u.tobytes() == b.u.tobytes()
-        for x, y in zip(sit_a.critical, sit_b.critical, strict=True):
-            assert np.asarray(x).tobytes() == np.asarray(y).tobytes()
-        q = eager.robot.integrate(q, a.u, scenario.dt)
