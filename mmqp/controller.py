@@ -16,7 +16,7 @@ import numpy.typing as npt
 from ._jit import array_in, kernel
 from .control.assemble import TickProblem
 from .control.backends import check_backend
-from .control.proximity import release_fall
+from .control.proximity import pair_constants, release_fall
 from .control.situation import Reference, Situation, observe
 from .control.solution import NO_RESIDUALS, Residuals, Solution, Status
 from .control.solvers import SOLVERS, QPSolver, make_solver
@@ -172,6 +172,7 @@ class Controller:
         self._keys: np.ndarray | None = None  # the identity of each row of _radii
         self._observed_keys = np.zeros(0, dtype=np.int64)  # the last observed tick's
         self.surroundings = Surroundings(robot, self.params, scene, voxel)
+        self._pair_constants = pair_constants(robot, self.params)  # the pairs' kernel's
         #: Where the last tick's time went (:class:`Stages`, zero before the first tick).
         self.stages = Stages()
         self._solver = make_solver(
@@ -269,11 +270,12 @@ class Controller:
         cloud, cloud_v = (None, None) if points is None else check_cloud(points, points_velocity)
         tick = self.surroundings.reduce(q, obstacles, velocity, radius, cloud, cloud_v)
         reference = self.reference or self._hold(q)
-        floor = None
+        floor, fall = None, 0.0
         if self._radii is not None:
             t_prev, pairs, ee = self._radii
-            fall = release_fall(t - t_prev, self.params)  # each floor as released() makes it
-            floor = (pairs - fall, ee - fall)
+            # each floor as released() makes it, the fall subtracted in the pairs' kernel
+            fall = release_fall(t - t_prev, self.params)
+            floor = (pairs, ee)
             if tick.keys is not self._keys:  # (the same keys' array: the same rows)
                 floor = rekey(floor, self._keys, tick.keys)
         sit = observe(
@@ -289,6 +291,8 @@ class Controller:
             self._a_prev,
             tick.radius,
             not self._qp,  # the closed forms read the critical pair every tick
+            self._pair_constants,
+            fall,
         )
         self._observed_keys = tick.keys
         return q, sit, t, obstacles
