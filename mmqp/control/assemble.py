@@ -67,6 +67,17 @@ class Term(NamedTuple):
     rows: slice | None
 
 
+#: How a problem's rows came from its terms: the tasks, the cost array of each task with rows
+#: (its size is the task's number of rows), the tasks with a dense objective, and
+#: ``(kind, term, rows)`` of the equalities and limits in order.
+_Layout = tuple[
+    tuple[mink.Task, ...],
+    list[np.ndarray],
+    list[mink.Task],
+    list[tuple[str, mink.Task | mink.Limit, int]],
+]
+
+
 class TickProblem(qpsolvers.Problem):
     r"""The tick's QP in u, as a ``qpsolvers.Problem``: :math:`\min \tfrac12 u^T P u + q^T u`,
     :math:`G u \le h`, :math:`A u = b`.
@@ -88,19 +99,29 @@ class TickProblem(qpsolvers.Problem):
         self,
         stacks: tuple[np.ndarray, np.ndarray, int, int, float],
         dense: list[tuple[np.ndarray, np.ndarray]],
-        parts: list[tuple[str, mink.Task | mink.Limit, int]],
+        layout: _Layout,
         scale: np.ndarray | None,
         S: np.ndarray,
         dt: float,
     ) -> None:
         # qpsolvers.Problem's fields are properties here (mapped on first use): its __init__
         # would only check and copy float64 arrays again.
-        self._stacks, self._dense, self._parts = stacks, dense, parts
+        self._stacks, self._dense, self._layout = stacks, dense, layout
         self._u: tuple | None = None
         self.lb = self.ub = None
         self.scale = scale
         self.S = S
         self.dt = dt
+
+    @property
+    def _parts(self) -> list[tuple[str, mink.Task | mink.Limit, int]]:
+        """``(kind, term, rows)`` of every term in order (rows −1: a dense objective)."""
+        tasks, costs, dense_tasks, parts = self._layout
+        sizes = iter(costs)  # one cost array per task with rows, of its number of rows
+        return [
+            ("cost", task, -1 if any(task is d for d in dense_tasks) else next(sizes).size)
+            for task in tasks
+        ] + parts
 
     def _mapped(self) -> tuple:
         if self._u is None:
@@ -130,7 +151,7 @@ class TickProblem(qpsolvers.Problem):
         """
         R, v, n_cost, n_equal, mu = self._stacks
         start = n_cost + n_equal
-        for kind, term, n in self._parts:
+        for kind, term, n in self._layout[3]:  # the equalities', then the limits'
             if kind != "inequality":
                 continue
             if term is limit:
@@ -139,7 +160,7 @@ class TickProblem(qpsolvers.Problem):
                 values = v.copy()
                 values[start : start + n] = h
                 stacks = (R, values, n_cost, n_equal, mu)
-                return TickProblem(stacks, self._dense, self._parts, self.scale, self.S, self.dt)
+                return TickProblem(stacks, self._dense, self._layout, self.scale, self.S, self.dt)
             start += n
         raise KeyError(f"{type(limit).__name__} is not a limit of this problem")
 
@@ -243,12 +264,13 @@ def assemble(
             terms with no rows, their rows and errors not computed (the rows would be left out).
     """
     nv = S.shape[0]
-    parts: list[tuple[str, mink.Task | mink.Limit, int]] = []
     rows: list[np.ndarray] = []  # every term's rows in Δq: tasks, equalities, limits
     rhs: list[np.ndarray] = []  # their α·e and h, then the tasks' costs
-    costs: list[np.ndarray] = []
-    mu, n_cost = 0.0, 0
+    costs: list[np.ndarray] = []  # one per task with rows, of its size (the layout reads it)
+    parts: list[tuple[str, mink.Task | mink.Limit, int]] = []  # the equalities and limits
+    mu = 0.0
     dense: list[tuple[np.ndarray, np.ndarray]] = []
+    dense_tasks: list[mink.Task] = []
     dt_set = float(dt) if dt > 0.0 else None  # VelocityTask.set_dt's value (it refuses dt ≤ 0)
     kinds = _KINDS
     for task in tasks:
@@ -259,29 +281,25 @@ def assemble(
             task.set_dt(dt)  # type: ignore[attr-defined]
         if generic:  # mink's own residual (cost·J, cost·(−α e), LM term), weighted in the kernel
             error = task.compute_error(configuration)  # the kernel takes −α·e with α = 1
-            if task.gain != 1.0:
-                error = task.gain * error
+            if task.gain != 1.0 or task.lm_damping:
+                if task.gain != 1.0:
+                    error = task.gain * error
+                if task.lm_damping:
+                    weighted = task.cost * error
+                    mu += task.lm_damping * float(weighted @ weighted)
             rows.append(task.compute_jacobian(configuration))
             rhs.append(error)
             costs.append(task.cost)
-            if task.lm_damping:
-                weighted = task.cost * error
-                mu += task.lm_damping * float(weighted @ weighted)
-            n = error.size
-            parts.append(("cost", task, n))
-            n_cost += n
             continue
         residual = task.compute_qp_residual(configuration)
         if residual is None:  # a dense objective, mapped as it is
             dense.append(task.compute_qp_objective(configuration))
-            parts.append(("cost", task, -1))
+            dense_tasks.append(task)
             continue
         rows.append(residual[0])
         rhs.append(-residual[1])  # mink's weighted error is already −α·e
         costs.append(np.ones(residual[1].size))
         mu += residual[2]
-        parts.append(("cost", task, residual[1].size))
-        n_cost += residual[1].size
     n_equal = 0
     for task in constraints:
         if task in annihilated:
@@ -300,13 +318,13 @@ def assemble(
         n_equal += n
     for limit in limits:
         constraint = limit.compute_qp_inequalities(configuration, dt)
-        G, h = constraint.G, constraint.h
-        n = 0
-        if G is not None and h is not None:
-            rows.append(G)
+        h = constraint.h
+        if h is not None and constraint.G is not None:
+            rows.append(constraint.G)
             rhs.append(h)
-            n = h.size
-        parts.append(("inequality", limit, n))
+            parts.append(("inequality", limit, h.size))
+        else:
+            parts.append(("inequality", limit, 0))
     # Stacked in new arrays (terms may hand out buffers they rewrite next tick; the problem
     # keeps its own copy): every row; the right-hand sides, then the costs.
     R = np.concatenate(rows) if rows else np.zeros((0, nv))
@@ -314,5 +332,7 @@ def assemble(
     values = np.concatenate(rhs) if rhs else np.zeros(0)
     if values.dtype is not _FLOAT64:  # a user's integer costs
         values = values.astype(np.float64)
-    stacks = (R, values, n_cost, n_equal, mu)
-    return TickProblem(stacks, dense, parts, scale, S, dt)
+    # One cost per task row: the costs are what the values hold beyond one entry per row.
+    stacks = (R, values, values.size - R.shape[0], n_equal, mu)
+    layout = (tuple(tasks), costs, dense_tasks, parts)  # (a tuple as it is, a list copied)
+    return TickProblem(stacks, dense, layout, scale, S, dt)
