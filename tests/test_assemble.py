@@ -282,6 +282,35 @@ def test_daqp_form_from_the_rows_is_the_form_of_the_mapped_problem(logged_ticks)
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
 
 
+def test_the_form_buffer_is_tiled_by_its_views_and_reused_with_the_same_bits(logged_ticks):
+    """form_views' H, f, M and bounds tile its one buffer in order, without overlap; the
+    form written into buffers shared from tick to tick (grown as needed) has the bits of one
+    written into fresh ones."""
+    from mmqp.control.daqp_form import form_views
+
+    for n, k in ((1, 0), (3, 5), (8, 32)):
+        work, sense, H, f, M, bu, bl = form_views(n, k)
+        assert sense.shape == (n + k,) and sense.dtype == np.int32
+        assert [H.shape, f.shape, M.shape, bu.shape, bl.shape] == [
+            (n, n), (n,), (k, n), (n + k,), (n + k,)
+        ]  # fmt: skip
+        start = 0
+        for view in (H, f, M, bu, bl):
+            assert view.flags.c_contiguous and (view.size == 0 or np.shares_memory(view, work))
+            offset = view.__array_interface__["data"][0] - work.__array_interface__["data"][0]
+            assert view.size == 0 or offset == start * work.itemsize
+            start += view.size
+        assert start == work.size
+    shared: dict = {}
+    for _, problem in rebuilt(logged_ticks[::3]):
+        D = problem.scale if problem.scale is not None else np.ones(problem.S.shape[1])
+        fresh = problem._daqp_form_in(D, {})
+        reused = problem._daqp_form_in(D, shared)
+        assert fresh is not None and reused is not None
+        for got, want in zip(reused, fresh, strict=True):
+            assert got.shape == want.shape and got.tobytes() == want.tobytes()
+
+
 def test_daqp_and_quadprog_controllers_command_the_same_u(logged_ticks):
     if "quadprog" not in mmqp.available_backends():
         pytest.skip("quadprog is not installed")

@@ -19,7 +19,7 @@ import numpy as np
 import qpsolvers
 
 from ..tasks.velocity_task import VelocityTask
-from .daqp_form import fill_daqp_form_of_rows
+from .daqp_form import fill_daqp_form_of_rows, form_views
 from .map_to_u import map_to_u, row_residuals
 
 #: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
@@ -178,7 +178,7 @@ class TickProblem(qpsolvers.Problem):
         return self._daqp_form_in(D, {})
 
     def _daqp_form_in(
-        self, D: np.ndarray, buffers: dict[int, list[np.ndarray]]
+        self, D: np.ndarray, buffers: dict[int, tuple[np.ndarray, ...]]
     ) -> tuple[np.ndarray, ...] | None:
         """:meth:`daqp_form` written into ``buffers`` (per number of variables, grown as
         needed): views that the next call with the same buffers rewrites, for a solve that
@@ -189,17 +189,10 @@ class TickProblem(qpsolvers.Problem):
         n = D.shape[0]
         rows = R.shape[0] - r
         out = buffers.get(n)
-        if out is None or out[2].shape[0] < rows:
-            out = buffers[n] = [
-                np.empty((n, n)),
-                np.empty(n),
-                np.empty((rows, n)),
-                np.empty(n + rows),
-                np.empty(n + rows),
-                np.empty(n + rows, dtype=np.int32),
-            ]
-        H, f, M, bu, bl, sense = out
-        k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, *out)
+        if out is None or out[4].shape[0] < rows:
+            out = buffers[n] = form_views(n, rows)
+        work, sense, H, f, M, bu, bl = out
+        k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, work, sense)
         end = n + k
         return H, f, M[:k], bu[:end], bl[:end], sense[:end]
 

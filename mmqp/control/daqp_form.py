@@ -157,6 +157,13 @@ def daqp_form(
     )
 
 
+@kernel(numba.types.UniTuple(numba.int64, 4)(numba.int64, numba.int64))
+def form_offsets(n: int, k: int) -> tuple[int, int, int, int]:  # pragma: no cover (compiled)
+    """Where f, M, the upper and the lower bounds start in :func:`fill_daqp_form_of_rows`'s
+    buffer for n variables and k rows of M (H first; the lower bounds, n + k, last)."""
+    return n * n, n * n + n, n * n + n + k * n, n * n + 2 * n + k * n + k
+
+
 @kernel(
     numba.int64(
         array_in(2),
@@ -168,7 +175,8 @@ def daqp_form(
         numba.float64,
         numba.float64,
         array_in(1),
-        *_OUT,
+        numba.float64[::1],
+        numba.int32[::1],
     )
 )
 def fill_daqp_form_of_rows(
@@ -181,15 +189,37 @@ def fill_daqp_form_of_rows(
     dt: float,
     vanishing: float,
     D: np.ndarray,
-    H: np.ndarray,
-    f: np.ndarray,
-    M: np.ndarray,
-    bu: np.ndarray,
-    bl: np.ndarray,
+    work: np.ndarray,
     sense: np.ndarray,
 ) -> int:  # pragma: no cover (compiled)
     """:func:`daqp_form` of :func:`~mmqp.control.map_to_u.map_to_u`'s problem in one call,
-    written into buffers as :func:`fill_daqp_form` does (M needs ``len(R) − r`` rows, the
-    bounds and senses n more); returns M's number of rows."""
+    written as :func:`fill_daqp_form` does into ``sense`` (n + k,) and ``work``, one buffer
+    (one kernel argument) laid out by :func:`form_views` for k rows; M needs
+    k ≥ ``len(R) − r``. Returns M's number of rows."""
+    n = D.shape[0]
+    k = sense.size - n
+    at_f, at_M, at_bu, at_bl = form_offsets(n, k)
+    H = work[:at_f].reshape((n, n))
+    M = work[at_M:at_bu].reshape((k, n))
     P, c, A, b, _, G, h = map_to_u(R, v, r, m, mu, S, dt, vanishing)
-    return fill_daqp_form(P, c, G, h, A, b, D, H, f, M, bu, bl, sense)
+    return fill_daqp_form(
+        P, c, G, h, A, b, D, H, work[at_f:at_M], M, work[at_bu:at_bl], work[at_bl:], sense
+    )
+
+
+def form_views(n: int, k: int) -> tuple[np.ndarray, ...]:
+    """``(work, sense, H, f, M, bupper, blower)`` for :func:`fill_daqp_form_of_rows` with n
+    variables and up to k rows of M: the buffer ``work``, the senses, and the views of
+    ``work`` the kernel writes (:func:`form_offsets`)."""
+    at_f, at_M, at_bu, at_bl = form_offsets(n, k)
+    work = np.empty(at_bl + n + k)
+    H, M = work[:at_f].reshape(n, n), work[at_M:at_bu].reshape(k, n)
+    return (
+        work,
+        np.empty(n + k, dtype=np.int32),
+        H,
+        work[at_f:at_M],
+        M,
+        work[at_bu:at_bl],
+        work[at_bl:],
+    )
