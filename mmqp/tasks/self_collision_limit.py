@@ -125,7 +125,7 @@ class SelfCollisionLimit(mink.Limit):
         #: Each pair's bounding spheres' radii summed [m]: the pair is farther than r where
         #: the centres are farther than r plus that (no distance query then).
         bound = np.where(model.geom_rbound > 0.0, model.geom_rbound, np.inf)  # 0: unbounded
-        self._reach = bound[first] + bound[second]
+        reach = bound[first] + bound[second]
         self.r_min, self.r, self.xi, self.share = r_min, r, xi, share
         self.reachable_only = reachable_only
         # Per pair: the dofs that move each geom's body, and its tree's root (for MuJoCo's cdof).
@@ -160,8 +160,13 @@ class SelfCollisionLimit(mink.Limit):
         # (n_pairs, nu) bounds of |row·S| per unit of u at any heading (|cos θ|, |sin θ| ≤ 1).
         bound_map = np.abs(self._map)
         bound_map[:2, 0] = 1.0
-        self._levers_u = self.levers.T @ bound_map + ROW_ROUNDING
-        self._levers_q = self.levers.T.copy()  # (n_pairs, nv), each pair's levers in a row
+        levers_u = self.levers.T @ bound_map + ROW_ROUNDING
+        # What _near_pairs bounds a pair's distance with, one row per pair (one kernel
+        # argument): the reach, whether each dof moves one geom alone (1.0, else 0.0), the
+        # levers (nv: each pair's in a row), the bounds of |row·S| (nu).
+        self._pair_bounds = np.hstack(
+            [reach[:, None], self._moving.astype(float), self.levers.T, levers_u]
+        )
         self._points = np.zeros((len(ids), 6))  # each measured pair's witness points [m]
         self._distance = np.zeros(len(ids))  # and its distance [m]
         self._near = np.zeros(len(ids), dtype=np.int64)  # the pairs to measure, then unused
@@ -233,14 +238,11 @@ class SelfCollisionLimit(mink.Limit):
         n_near = _near_pairs(
             geom_xpos,
             self._geoms,
-            self._reach,
+            self._pair_bounds,
             qpos,
             self._seen_q,
             self._seen_d,
-            self._moving,
             self._lever,
-            self._levers_q,
-            self._levers_u,
             self.previous,
             self.u_dot_max,
             self.r_min,
@@ -316,14 +318,11 @@ def self_collision_limits(
     numba.int64(
         array_in(2),
         array_in(2, numba.int64),
-        array_in(1),
+        array_in(2),
         array_in(1),
         array_in(2),
         array_in(1),
-        array_in(2, numba.boolean),
         numba.float64,
-        array_in(2),
-        array_in(2),
         array_in(1),
         array_in(1),
         numba.float64,
@@ -338,14 +337,11 @@ def self_collision_limits(
 def _near_pairs(
     geom_xpos: np.ndarray,
     geoms: np.ndarray,
-    reach: np.ndarray,
+    bounds: np.ndarray,
     qpos: np.ndarray,
     seen_q: np.ndarray,
     seen_d: np.ndarray,
-    moving: np.ndarray,
     lever: float,
-    levers_q: np.ndarray,
-    levers_u: np.ndarray,
     previous: np.ndarray,
     u_dot_max: np.ndarray,
     r_min: float,
@@ -365,15 +361,16 @@ def _near_pairs(
       the dofs moving one of its geoms, ``moving`` (pairs, nv), cannot have brought it
       within), or
     - with ``reachable_only``, it gets no row: its distance is at least d_lo = ``seen_d`` −
-      ``levers_q`` (pairs, nv)·|q − ``seen_q``| − :data:`DISTANCE_TOLERANCE` > r_min, and
+      ``levers`` (pairs, nv)·|q − ``seen_q``| − :data:`DISTANCE_TOLERANCE` > r_min, and
       its closing speed within one tick's acceleration of ``previous``, at most
-      Σ_i L_i·(|``previous``_i| + ``u_dot_max``_i·dt) with L = ``levers_u`` (pairs, nu)
-      (the bounds of |row·S|), stays :data:`REACH_TOLERANCE` below the
+      Σ_i L_i·(|``previous``_i| + ``u_dot_max``_i·dt) with L (pairs, nu) the bounds of
+      |row·S|, stays :data:`REACH_TOLERANCE` below the
       least bound d_lo allows, min(ξ·gap/(r − r_min), √(2·:data:`LEAST_DECELERATION`·gap))
       with gap = d_lo − r_min (the bound grows with the distance and the deceleration).
 
-    The bounds on the distance hold only where the pair's bounding spheres are finite
-    (``reach`` [m])."""
+    ``bounds`` (pairs, 1 + 2·nv + nu) holds per pair its ``reach`` [m] (its bounding
+    spheres' radii summed: the bounds on the distance hold only where they are finite),
+    ``moving`` (1.0 or 0.0), the ``levers`` and L."""
     k_pairs, nv, nu = geoms.shape[0], qpos.size, previous.size
     n = 0
     for k in range(k_pairs):
@@ -381,25 +378,26 @@ def _near_pairs(
         dx = geom_xpos[a, 0] - geom_xpos[b, 0]
         dy = geom_xpos[a, 1] - geom_xpos[b, 1]
         dz = geom_xpos[a, 2] - geom_xpos[b, 2]
-        limit = reach[k] + CUTOFF
+        reach = bounds[k, 0]
+        limit = reach + CUTOFF
         if not dx * dx + dy * dy + dz * dz < limit * limit:
             continue
         if skip and seen_d[k] >= CUTOFF:
             moved = 0.0
             for d in range(nv):
-                if moving[k, d]:
+                if bounds[k, 1 + d] != 0.0:  # a dof moving one geom of the pair alone
                     moved += abs(qpos[d] - seen_q[k, d])
             if not seen_d[k] - lever * moved < CUTOFF:
                 continue
-        if skip and reachable_only and seen_d[k] > -math.inf and reach[k] < math.inf:
+        if skip and reachable_only and seen_d[k] > -math.inf and reach < math.inf:
             low = seen_d[k] - DISTANCE_TOLERANCE
             for d in range(nv):
-                low -= levers_q[k, d] * abs(qpos[d] - seen_q[k, d])
+                low -= bounds[k, 1 + nv + d] * abs(qpos[d] - seen_q[k, d])
             gap = low - r_min
             if gap > 0.0:
                 fastest = 0.0
                 for i in range(nu):
-                    fastest += levers_u[k, i] * (abs(previous[i]) + u_dot_max[i] * dt)
+                    fastest += bounds[k, 1 + 2 * nv + i] * (abs(previous[i]) + u_dot_max[i] * dt)
                 least = min(xi * gap / (r - r_min), math.sqrt(2.0 * LEAST_DECELERATION * gap))
                 if fastest < least - REACH_TOLERANCE:
                     continue
