@@ -47,7 +47,10 @@ class BrakingJointLimit(ReadOnlyViews, JointRoomLimit):
             )
         self.deceleration = decel[self.indices] if self.projection_matrix is not None else decel
         if self.projection_matrix is not None:  # the limited joints' bounds, as the rows take them
-            self._upper, self._lower = self.upper[self.indices], self.lower[self.indices]
+            # (4, k), one kernel argument: g·q_max, g·q_min, q_max, q_min.
+            self._bounds = np.stack(
+                [self._g_upper, self._g_lower, self.upper[self.indices], self.lower[self.indices]]
+            )
             self._h_buffer = np.empty(2 * self.indices.size)  # h, written in place
             self._h = read_only(self._h_buffer)
         #: The constraint of G and that view, made once (h is rewritten in place).
@@ -62,10 +65,7 @@ class BrakingJointLimit(ReadOnlyViews, JointRoomLimit):
             q = configuration.data.qpos[self._rows]
             _capped_room(
                 q,
-                self._g_upper,
-                self._g_lower,
-                self._upper,
-                self._lower,
+                self._bounds,
                 self.gain,
                 self.deceleration,
                 float(dt),
@@ -88,10 +88,7 @@ class BrakingJointLimit(ReadOnlyViews, JointRoomLimit):
 @kernel(
     numba.void(
         array_in(1),
-        array_in(1),
-        array_in(1),
-        array_in(1),
-        array_in(1),
+        array_in(2),
         numba.float64,
         array_in(1),
         numba.float64,
@@ -100,23 +97,20 @@ class BrakingJointLimit(ReadOnlyViews, JointRoomLimit):
 )
 def _capped_room(
     q: np.ndarray,
-    g_upper: np.ndarray,
-    g_lower: np.ndarray,
-    upper: np.ndarray,
-    lower: np.ndarray,
+    bounds: np.ndarray,
     gain: float,
     deceleration: np.ndarray,
     dt: float,
     h: np.ndarray,
 ) -> None:  # pragma: no cover (compiled)
     """h without an offset, written into ``h`` (2k,): [g·q_max − g·q; g·q − g·q_min]
-    (``g_upper`` = g·q_max …), each capped at dt·√(2·a·room) with room = q_max − q or
-    q − q_min."""
+    (``bounds`` (4, k): g·q_max, g·q_min, q_max, q_min), each capped at dt·√(2·a·room) with
+    room = q_max − q or q − q_min."""
     k = q.size
     for i in range(k):
-        up = g_upper[i] - gain * q[i]
-        down = gain * q[i] - g_lower[i]
-        room_up = max(upper[i] - q[i], 0.0)
-        room_down = max(q[i] - lower[i], 0.0)
+        up = bounds[0, i] - gain * q[i]
+        down = gain * q[i] - bounds[1, i]
+        room_up = max(bounds[2, i] - q[i], 0.0)
+        room_down = max(q[i] - bounds[3, i], 0.0)
         h[i] = min(up, dt * math.sqrt(2.0 * deceleration[i] * room_up))
         h[k + i] = min(down, dt * math.sqrt(2.0 * deceleration[i] * room_down))
