@@ -19,7 +19,7 @@ import numpy as np
 import qpsolvers
 
 from ..tasks.velocity_task import VelocityTask
-from .daqp_form import fill_daqp_form_of_rows
+from .daqp_form import fill_daqp_form_of_rows, form_views
 from .map_to_u import map_to_u, row_residuals
 
 #: mink's generic least-squares residual; a task that keeps it is weighted in the kernel.
@@ -67,6 +67,17 @@ class Term(NamedTuple):
     rows: slice | None
 
 
+#: How a problem's rows came from its terms: the tasks, the cost array of each task with rows
+#: (its size is the task's number of rows), the tasks with a dense objective, and
+#: ``(kind, term, rows)`` of the equalities and limits in order.
+_Layout = tuple[
+    tuple[mink.Task, ...],
+    list[np.ndarray],
+    list[mink.Task],
+    list[tuple[str, mink.Task | mink.Limit, int]],
+]
+
+
 class TickProblem(qpsolvers.Problem):
     r"""The tick's QP in u, as a ``qpsolvers.Problem``: :math:`\min \tfrac12 u^T P u + q^T u`,
     :math:`G u \le h`, :math:`A u = b`.
@@ -88,19 +99,29 @@ class TickProblem(qpsolvers.Problem):
         self,
         stacks: tuple[np.ndarray, np.ndarray, int, int, float],
         dense: list[tuple[np.ndarray, np.ndarray]],
-        parts: list[tuple[str, mink.Task | mink.Limit, int]],
+        layout: _Layout,
         scale: np.ndarray | None,
         S: np.ndarray,
         dt: float,
     ) -> None:
         # qpsolvers.Problem's fields are properties here (mapped on first use): its __init__
         # would only check and copy float64 arrays again.
-        self._stacks, self._dense, self._parts = stacks, dense, parts
+        self._stacks, self._dense, self._layout = stacks, dense, layout
         self._u: tuple | None = None
         self.lb = self.ub = None
         self.scale = scale
         self.S = S
         self.dt = dt
+
+    @property
+    def _parts(self) -> list[tuple[str, mink.Task | mink.Limit, int]]:
+        """``(kind, term, rows)`` of every term in order (rows −1: a dense objective)."""
+        tasks, costs, dense_tasks, parts = self._layout
+        sizes = iter(costs)  # one cost array per task with rows, of its number of rows
+        return [
+            ("cost", task, -1 if any(task is d for d in dense_tasks) else next(sizes).size)
+            for task in tasks
+        ] + parts
 
     def _mapped(self) -> tuple:
         if self._u is None:
@@ -130,7 +151,7 @@ class TickProblem(qpsolvers.Problem):
         """
         R, v, n_cost, n_equal, mu = self._stacks
         start = n_cost + n_equal
-        for kind, term, n in self._parts:
+        for kind, term, n in self._layout[3]:  # the equalities', then the limits'
             if kind != "inequality":
                 continue
             if term is limit:
@@ -139,7 +160,7 @@ class TickProblem(qpsolvers.Problem):
                 values = v.copy()
                 values[start : start + n] = h
                 stacks = (R, values, n_cost, n_equal, mu)
-                return TickProblem(stacks, self._dense, self._parts, self.scale, self.S, self.dt)
+                return TickProblem(stacks, self._dense, self._layout, self.scale, self.S, self.dt)
             start += n
         raise KeyError(f"{type(limit).__name__} is not a limit of this problem")
 
@@ -157,7 +178,7 @@ class TickProblem(qpsolvers.Problem):
         return self._daqp_form_in(D, {})
 
     def _daqp_form_in(
-        self, D: np.ndarray, buffers: dict[int, list[np.ndarray]]
+        self, D: np.ndarray, buffers: dict[int, tuple[np.ndarray, ...]]
     ) -> tuple[np.ndarray, ...] | None:
         """:meth:`daqp_form` written into ``buffers`` (per number of variables, grown as
         needed): views that the next call with the same buffers rewrites, for a solve that
@@ -168,17 +189,10 @@ class TickProblem(qpsolvers.Problem):
         n = D.shape[0]
         rows = R.shape[0] - r
         out = buffers.get(n)
-        if out is None or out[2].shape[0] < rows:
-            out = buffers[n] = [
-                np.empty((n, n)),
-                np.empty(n),
-                np.empty((rows, n)),
-                np.empty(n + rows),
-                np.empty(n + rows),
-                np.empty(n + rows, dtype=np.int32),
-            ]
-        H, f, M, bu, bl, sense = out
-        k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, *out)
+        if out is None or out[4].shape[0] < rows:
+            out = buffers[n] = form_views(n, rows)
+        work, sense, H, f, M, bu, bl = out
+        k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, work, sense)
         end = n + k
         return H, f, M[:k], bu[:end], bl[:end], sense[:end]
 
@@ -243,12 +257,13 @@ def assemble(
             terms with no rows, their rows and errors not computed (the rows would be left out).
     """
     nv = S.shape[0]
-    parts: list[tuple[str, mink.Task | mink.Limit, int]] = []
     rows: list[np.ndarray] = []  # every term's rows in Δq: tasks, equalities, limits
     rhs: list[np.ndarray] = []  # their α·e and h, then the tasks' costs
-    costs: list[np.ndarray] = []
-    mu, n_cost = 0.0, 0
+    costs: list[np.ndarray] = []  # one per task with rows, of its size (the layout reads it)
+    parts: list[tuple[str, mink.Task | mink.Limit, int]] = []  # the equalities and limits
+    mu = 0.0
     dense: list[tuple[np.ndarray, np.ndarray]] = []
+    dense_tasks: list[mink.Task] = []
     dt_set = float(dt) if dt > 0.0 else None  # VelocityTask.set_dt's value (it refuses dt ≤ 0)
     kinds = _KINDS
     for task in tasks:
@@ -259,29 +274,25 @@ def assemble(
             task.set_dt(dt)  # type: ignore[attr-defined]
         if generic:  # mink's own residual (cost·J, cost·(−α e), LM term), weighted in the kernel
             error = task.compute_error(configuration)  # the kernel takes −α·e with α = 1
-            if task.gain != 1.0:
-                error = task.gain * error
+            if task.gain != 1.0 or task.lm_damping:
+                if task.gain != 1.0:
+                    error = task.gain * error
+                if task.lm_damping:
+                    weighted = task.cost * error
+                    mu += task.lm_damping * float(weighted @ weighted)
             rows.append(task.compute_jacobian(configuration))
             rhs.append(error)
             costs.append(task.cost)
-            if task.lm_damping:
-                weighted = task.cost * error
-                mu += task.lm_damping * float(weighted @ weighted)
-            n = error.size
-            parts.append(("cost", task, n))
-            n_cost += n
             continue
         residual = task.compute_qp_residual(configuration)
         if residual is None:  # a dense objective, mapped as it is
             dense.append(task.compute_qp_objective(configuration))
-            parts.append(("cost", task, -1))
+            dense_tasks.append(task)
             continue
         rows.append(residual[0])
         rhs.append(-residual[1])  # mink's weighted error is already −α·e
         costs.append(np.ones(residual[1].size))
         mu += residual[2]
-        parts.append(("cost", task, residual[1].size))
-        n_cost += residual[1].size
     n_equal = 0
     for task in constraints:
         if task in annihilated:
@@ -300,13 +311,13 @@ def assemble(
         n_equal += n
     for limit in limits:
         constraint = limit.compute_qp_inequalities(configuration, dt)
-        G, h = constraint.G, constraint.h
-        n = 0
-        if G is not None and h is not None:
-            rows.append(G)
+        h = constraint.h
+        if h is not None and constraint.G is not None:
+            rows.append(constraint.G)
             rhs.append(h)
-            n = h.size
-        parts.append(("inequality", limit, n))
+            parts.append(("inequality", limit, h.size))
+        else:
+            parts.append(("inequality", limit, 0))
     # Stacked in new arrays (terms may hand out buffers they rewrite next tick; the problem
     # keeps its own copy): every row; the right-hand sides, then the costs.
     R = np.concatenate(rows) if rows else np.zeros((0, nv))
@@ -314,5 +325,7 @@ def assemble(
     values = np.concatenate(rhs) if rhs else np.zeros(0)
     if values.dtype is not _FLOAT64:  # a user's integer costs
         values = values.astype(np.float64)
-    stacks = (R, values, n_cost, n_equal, mu)
-    return TickProblem(stacks, dense, parts, scale, S, dt)
+    # One cost per task row: the costs are what the values hold beyond one entry per row.
+    stacks = (R, values, values.size - R.shape[0], n_equal, mu)
+    layout = (tuple(tasks), costs, dense_tasks, parts)  # (a tuple as it is, a list copied)
+    return TickProblem(stacks, dense, layout, scale, S, dt)
