@@ -413,3 +413,50 @@ def test_the_leaned_exit_normals_have_the_bits_of_the_lean_in_floats() -> None:
             d = [o + dampers.SQUEEZE_LEAN * b for o, b in zip(offset[j], best[j], strict=True)]
             norm = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
             assert got[j].tobytes() == np.array([x / norm for x in d]).tobytes()
+
+
+def test_the_lateral_candidates_are_the_squeezes_and_paths_each_kernel_finds() -> None:
+    """:func:`mmqp.control.dampers._lateral_candidates` (both searches in one call) writes
+    each kernel's own rows, and for each exit, squeezes first, the (obstacle, part) of its
+    point and its line's ŵ and offset, copied from those rows (bit for bit)."""
+    rng = np.random.default_rng(5)
+    found = np.zeros(2, int)
+    for _ in range(4_000):
+        n, m = int(rng.integers(1, 5)), int(rng.integers(2, 6))
+        obstacles = rng.uniform(-0.6, 0.6, (n, 3))
+        velocities = rng.normal(size=(n, 3)) * rng.choice([0.0, 0.01, 0.3, 1.0], (n, 1))
+        r_min = rng.uniform(0.05, 0.3, (n, m))
+        r = r_min * rng.uniform(1.05, 3.0, (n, m))
+        distance = r_min + rng.uniform(-0.05, 1.2, (n, m))
+        point = rng.uniform(-0.6, 0.6, (n, m, 3))
+        normal = rng.normal(size=(n, m, 3))
+        normal /= np.linalg.norm(normal, axis=2)[..., None]
+        xi, dt = float(rng.choice([0.2, 0.5, 2.0])), 0.002
+        squeezes, paths = bool(rng.random() < 0.8) and n >= 2, bool(rng.random() < 0.8)
+        most = m + n * (m - 1)
+        squeeze, path = np.empty((m, 17)), np.empty((n * (m - 1), 12))
+        which, lines = np.empty((most, 2), np.int64), np.empty((most, 6))
+        k_s, k_p = dampers._lateral_candidates(
+            obstacles, velocities, distance, r_min, r, normal, point, xi, dt,
+            squeezes, paths, squeeze, path, which, lines,
+        )  # fmt: skip
+        want_s, want_p = np.empty((m, 17)), np.empty((n * (m - 1), 12))
+        ks = 0 if not squeezes else dampers._squeeze_candidates(
+            obstacles, velocities, distance, r_min, r, normal, point, dampers.SQUEEZE_REACH,
+            dampers.SQUEEZE_COS, dampers.SQUEEZE_HORIZON, xi, dt, want_s,
+        )  # fmt: skip
+        kp = 0 if not paths else dampers._path_candidates(
+            obstacles, velocities, point, r_min, r, xi, dt, dampers.CROSSING_SPEED,
+            dampers.PATH_HORIZON, dampers.DAMPER_BUFFER, want_p,
+        )  # fmt: skip
+        assert (k_s, k_p) == (ks, kp)
+        assert _same_bits(squeeze[:ks], want_s[:ks]) and _same_bits(path[:kp], want_p[:kp])
+        picks = np.concatenate((want_s[:ks, [3, 0]], want_p[:kp, [0, 1]]))
+        assert np.array_equal(which[: ks + kp], picks.astype(np.int64))
+        line = np.concatenate((want_s[:ks, 8:14], want_p[:kp, 9:12], want_p[:kp, 6:9]), axis=None)
+        got = np.concatenate(
+            (lines[:ks].ravel(), lines[ks : ks + kp, :3], lines[ks : ks + kp, 3:]), axis=None
+        )
+        assert _same_bits(got, line)
+        found += (ks, kp)
+    assert found.min() > 300, found  # (both kinds, many)

@@ -812,8 +812,8 @@ class LateralExits(NamedTuple):
     paths: np.ndarray
     #: The k = k_s + k_p exits' bodies.
     bodies: list[int]
-    #: Their points P, (3,) each [m].
-    points: list[np.ndarray]
+    #: (k, 3) their points P [m].
+    points: np.ndarray
     #: (k, 3) their normals (:func:`_exit_normals`).
     normals: np.ndarray
     #: (k, 3, nu) their points' Jacobians J_P·S in u.
@@ -851,53 +851,24 @@ def lateral_exits(
     if prox is None:
         return _NO_LATERAL
     n, m = prox.r_min.shape
-    squeeze, path = _NO_LATERAL.squeeze, _NO_LATERAL.paths
-    if squeezes and n >= 2:
-        squeeze = np.empty((m, 17))
-        k = _squeeze_candidates(
-            sit.obstacles,
-            sit.velocities,
-            prox.distance,
-            prox.r_min,
-            prox.r,
-            prox.normal,
-            prox.point,
-            SQUEEZE_REACH,
-            SQUEEZE_COS,
-            SQUEEZE_HORIZON,
-            xi,
-            dt,
-            squeeze,
-        )  # part, a, b, nearer, lateral, r_lat, r, exit time, ŵ, offset, velocity
-        squeeze = squeeze[:k]
-    if paths:
-        path = np.empty((n * (m - 1), 12))
-        k = _path_candidates(
-            sit.obstacles,
-            sit.velocities,
-            prox.point,
-            prox.r_min,
-            prox.r,
-            xi,
-            dt,
-            CROSSING_SPEED,
-            PATH_HORIZON,
-            DAMPER_BUFFER,
-            path,
-        )  # o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
-        path = path[:k]
-    if not squeeze.shape[0] and not path.shape[0]:
+    most = m + n * (m - 1)  # the squeezes (one per part) and the paths (one per arm pair)
+    squeeze, path = np.empty((m, 17)), np.empty((n * (m - 1), 12))
+    which, lines = np.empty((most, 2), np.int64), np.empty((most, 6))
+    k_s, k_p = _lateral_candidates(
+        sit.obstacles, sit.velocities, prox.distance, prox.r_min, prox.r, prox.normal,
+        prox.point, xi, dt, squeezes and n >= 2, paths, squeeze, path, which, lines,
+    )  # fmt: skip
+    if not k_s and not k_p:
         return _NO_LATERAL
     # A squeeze's point is its part's nearest to the nearer obstacle, a path's to its own.
-    parts = squeeze[:, 0].tolist() + path[:, 1].tolist()
-    obstacles = squeeze[:, 3].tolist() + path[:, 0].tolist()
-    bodies = [int(prox.body[int(j)]) for j in parts]
-    points = [prox.point[int(o), int(j)] for o, j in zip(obstacles, parts, strict=True)]
-    jac_q, jac = robot.jacobians_qu(q, bodies, points)
-    w = np.concatenate((squeeze[:, 8:11], path[:, 9:]))
-    offset = np.concatenate((squeeze[:, 11:14], path[:, 6:9]))
+    obstacles, parts = which[: k_s + k_p, 0], which[: k_s + k_p, 1]
+    bodies = prox.body[parts].tolist()
+    points = prox.point[obstacles, parts]  # (k, 3): a new array, its rows the exits' points
+    jac_q, jac = robot.jacobians_qu(q, bodies, list(points))
+    w, offset = lines[: k_s + k_p, :3], lines[: k_s + k_p, 3:]
     normals = _exit_normals(jac, w, u_max, offset)
     rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
+    squeeze, path = squeeze[:k_s], path[:k_p]
     return LateralExits(squeeze, path, bodies, points, normals, jac, rows)
 
 
@@ -1114,7 +1085,7 @@ def _path_candidates(
 _AT_REST = np.zeros(3)
 _AT_REST.setflags(write=False)
 #: No lateral exits (no proximity, or no candidates).
-_NO_LATERAL = LateralExits(np.empty((0, 17)), np.empty((0, 12)), [], [], *(np.empty(0),) * 3)
+_NO_LATERAL = LateralExits(np.empty((0, 17)), np.empty((0, 12)), [], *(np.empty(0),) * 4)
 
 
 def _exit_normals(
@@ -1629,3 +1600,64 @@ def _squeeze_candidates(
             found[k, 14 + i] = 0.5 * (velocities[a, i] + velocities[b, i])
         k += 1
     return k
+
+
+@kernel(
+    numba.types.UniTuple(numba.int64, 2)(
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(3),
+        array_in(3),
+        numba.float64,
+        numba.float64,
+        numba.boolean,
+        numba.boolean,
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
+        numba.int64[:, ::1],
+        numba.float64[:, ::1],
+    )
+)
+def _lateral_candidates(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    distance: np.ndarray,
+    r_min: np.ndarray,
+    r: np.ndarray,
+    normal: np.ndarray,
+    point: np.ndarray,
+    xi: float,
+    dt: float,
+    squeezes: bool,
+    paths: bool,
+    squeeze: np.ndarray,
+    path: np.ndarray,
+    which: np.ndarray,
+    lines: np.ndarray,
+) -> tuple[int, int]:  # pragma: no cover (compiled)
+    """:func:`lateral_exits`' candidates in one call: with ``squeezes``, the k_s squeezes of
+    :func:`_squeeze_candidates` into ``squeeze`` ((m, 17)), with ``paths`` the k_p paths of
+    :func:`_path_candidates` into ``path`` ((n·(m − 1), 12)), and for all k_s + k_p of them,
+    squeezes first, the (obstacle, part) whose point each exit takes into ``which`` ((m +
+    n·(m − 1), 2)) and its line's ŵ and offset into ``lines`` ((m + n·(m − 1), 6)) (copies:
+    the same bits); returns (k_s, k_p)."""
+    k_s = k_p = 0
+    if squeezes:
+        k_s = _squeeze_candidates(obstacles, velocities, distance, r_min, r, normal, point,
+                                  SQUEEZE_REACH, SQUEEZE_COS, SQUEEZE_HORIZON, xi, dt,
+                                  squeeze)  # fmt: skip
+    if paths:
+        k_p = _path_candidates(obstacles, velocities, point, r_min, r, xi, dt, CROSSING_SPEED,
+                               PATH_HORIZON, DAMPER_BUFFER, path)  # fmt: skip
+    for i in range(k_s):  # part, a, b, nearer, lateral, r_lat, r, exit time, ŵ, offset, …
+        which[i, 0], which[i, 1] = int(squeeze[i, 3]), int(squeeze[i, 0])
+        for c in range(6):
+            lines[i, c] = squeeze[i, 8 + c]
+    for i in range(k_p):  # o, part, lateral, τ, r_lat, r, the offset, ŵ
+        which[k_s + i, 0], which[k_s + i, 1] = int(path[i, 0]), int(path[i, 1])
+        for c in range(3):
+            lines[k_s + i, c], lines[k_s + i, 3 + c] = path[i, 9 + c], path[i, 6 + c]
+    return k_s, k_p
