@@ -460,3 +460,27 @@ def test_the_lateral_candidates_are_the_squeezes_and_paths_each_kernel_finds() -
         assert _same_bits(got, line)
         found += (ks, kp)
     assert found.min() > 300, found  # (both kinds, many)
+
+
+def test_the_base_exits_are_the_deck_exits_then_the_crossing_exits(monkeypatch) -> None:
+    """:func:`mmqp.control.dampers.base_exits` (both kernels in one compiled call) gives
+    :func:`~mmqp.control.dampers.exit_pairs` then, with ``crossing``,
+    :func:`~mmqp.control.dampers.crossing_exits`: the same pairs, bit for bit, in order."""
+    robot = Robot.mir100_ur10()
+    rng = np.random.default_rng(13)
+    counts = np.zeros(2, int)
+    for i in range(3_000):
+        sit, q, params, u_max = _random_base_scene(rng, robot)
+        xi, dt = float(rng.choice([0.2, 0.5, 2.0])), 0.002
+        jerk_time = float(rng.choice([math.inf, 0.1]))
+        for flag in ("TURN_EXITS", "SLOW_EXITS", "CROSSING_PASSED_IN_LANE"):
+            monkeypatch.setattr(dampers, flag, bool(rng.random() < 0.8))
+        crossing = bool(rng.random() < 0.8)
+        deck = dampers.exit_pairs(sit, q, robot, params, xi, dt)
+        args = (sit, q, robot, params, u_max, xi, dt, jerk_time)
+        want = deck + (dampers.crossing_exits(*args) if crossing else [])
+        assert _same_pairs(dampers.base_exits(*args, crossing), want), i
+        counts += (len(deck), len(want) - len(deck))
+    assert counts.min() > 300, counts  # (both kinds, many)
+    empty = SimpleNamespace(**{**vars(sit), "proximity": None})
+    assert dampers.base_exits(empty, q, robot, params, u_max, 0.5, 0.002) == []

@@ -561,11 +561,11 @@ def test_an_obstacle_that_has_passed_the_bases_lane_gives_no_crossing_exit(
     monkeypatch.setattr(dampers, "CROSSING_PASSED_IN_LANE", in_lane)
     seen: list[list] = []
 
-    def spy(*args, **kwargs):
-        seen.append(dampers.crossing_exits(*args, **kwargs))
-        return seen[-1]
+    def spy(sit, q, robot, params, u_max, xi, dt, jerk_time, crossing):  # the tick's
+        seen.append(dampers.crossing_exits(sit, q, robot, params, u_max, xi, dt, jerk_time))
+        return dampers.base_exits(sit, q, robot, params, u_max, xi, dt, jerk_time, crossing)
 
-    monkeypatch.setattr(qp_solver, "crossing_exits", spy)
+    monkeypatch.setattr(qp_solver, "base_exits", spy)
     path = np.array([0.87, 0.49]) / np.hypot(0.87, 0.49) * (1.0 if away else -1.0)
     obstacle, velocity = np.array([[-0.04, 0.59, 0.317]]), np.array([[*(0.091 * path), -0.103]])
     command = Controller(ROBOT, Params(), solver="qp").step(ROBOT.home, 0.0, obstacle, velocity)

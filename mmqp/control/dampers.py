@@ -333,6 +333,33 @@ def crossing_exits(
     return _base_exits(robot, sit, found[:k]) if k else []
 
 
+def base_exits(
+    sit: Situation,
+    q: np.ndarray,
+    robot: Robot,
+    params: Params,
+    u_max: np.ndarray,
+    xi: float,
+    dt: float,
+    jerk_time: float = math.inf,
+    crossing: bool = True,
+) -> list[DamperPair]:
+    """The base's exits: :func:`exit_pairs`, then with ``crossing`` :func:`crossing_exits`
+    (the arguments theirs), found in one compiled call (the same pairs, in that order)."""
+    prox = sit.proximity
+    if prox is None:
+        return []
+    edges = robot.outline_edges(params.pointed, params.alpha_mp)
+    found = np.empty((sit.obstacles.shape[0] * (edges.shape[0] + 3), _EXIT_COLUMNS))
+    k = _base_exit_rows(
+        sit.obstacles, sit.velocities, _radii(sit), prox.r_min, prox.r, q, edges,
+        robot.base.height, u_max, sit.u_prev, sit.a_prev, params.braking_share,
+        params.v_dot_max, params.omega_dot_max, math.sin(CROSSING_ANGLE), xi, dt, jerk_time,
+        crossing, TURN_EXITS, SLOW_EXITS, CROSSING_PASSED_IN_LANE, found,
+    )  # fmt: skip
+    return _base_exits(robot, sit, found[:k]) if k else []
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _first_max(a: float, b: float) -> float:  # pragma: no cover (compiled)
     """Python's ``max(a, b)``: b only if b > a (the first of equals, 0.0 and −0.0 included)."""
@@ -641,6 +668,70 @@ def _crossing_exits(
             leeway = leeway_share * (abs(row_v) * v_max + abs(row_w) * omega_max)
             k = _exit_row(out, k, o, x + c * px - s * py, y + s * px + c * py, 0.5 * deck,
                           normal_x, normal_y, clearance, r_min, r, time, leeway, False)  # fmt: skip
+    return k
+
+
+@kernel(
+    numba.int64(
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(3),
+        numba.float64,
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.boolean,
+        numba.boolean,
+        numba.boolean,
+        numba.boolean,
+        numba.float64[:, ::1],
+    )
+)
+def _base_exit_rows(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    radii: np.ndarray,
+    pair_r_min: np.ndarray,
+    pair_r: np.ndarray,
+    q: np.ndarray,
+    edges: np.ndarray,
+    deck: float,
+    u_max: np.ndarray,
+    u_prev: np.ndarray,
+    a_prev: np.ndarray,
+    share: float,
+    v_dot: float,
+    omega_dot: float,
+    lateral: float,
+    xi: float,
+    dt: float,
+    jerk_time: float,
+    crossing: bool,
+    turn_exits: bool,
+    slow_exits: bool,
+    passed_in_lane: bool,
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of exit pairs of :func:`base_exits`, written into ``out[:k]`` ((n·(e +
+    3), :data:`_EXIT_COLUMNS`)): :func:`_deck_exits`' rows, then with ``crossing``
+    :func:`_crossing_exits`' (the arguments theirs)."""
+    k = _deck_exits(obstacles, velocities, radii, pair_r_min, pair_r, q, edges, deck, xi, dt, out)
+    if crossing:
+        k += _crossing_exits(obstacles, velocities, radii, pair_r_min, pair_r, q, edges, deck,
+                             u_max, u_prev, a_prev, share, v_dot, omega_dot, lateral, xi, dt,
+                             jerk_time, turn_exits, slow_exits, passed_in_lane,
+                             out[k:])  # fmt: skip
     return k
 
 

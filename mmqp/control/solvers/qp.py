@@ -34,10 +34,9 @@ from ..backends import solve
 from ..closed_form import zone1_velocity
 from ..dampers import (
     base_braking_pairs,
+    base_exits,
     braking_pairs,
-    crossing_exits,
     damper_bounds,
-    exit_pairs,
     lateral_exits,
     path_exits,
     reverse_allowance,
@@ -520,9 +519,7 @@ class QPSolver:
             )
         )
         pairs = [] if bounds is None else braking_pairs(sit, bounds)
-        exits = exit_pairs(sit, q, robot, params, xi, dt)
-        if CROSSING_EXITS:
-            exits += crossing_exits(sit, q, robot, params, u_max, xi, dt, JERK_TIME)
+        exits = base_exits(sit, q, robot, params, u_max, xi, dt, JERK_TIME, CROSSING_EXITS)
         # Both kinds' points in one Jacobian pass (each builder looked up by name: tests swap them).
         found = lateral_exits(sit, q, robot, u_max, xi, dt, paths=PATH_EXITS)
         lateral = squeeze_pairs(sit, q, robot, u_max, xi, dt, found)
