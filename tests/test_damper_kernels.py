@@ -484,3 +484,41 @@ def test_the_base_exits_are_the_deck_exits_then_the_crossing_exits(monkeypatch) 
     assert counts.min() > 300, counts  # (both kinds, many)
     empty = SimpleNamespace(**{**vars(sit), "proximity": None})
     assert dampers.base_exits(empty, q, robot, params, u_max, 0.5, 0.002) == []
+
+
+def test_the_shares_from_the_largest_pulls_are_the_pass_over_the_claims() -> None:
+    """:func:`mmqp.control.dampers._shares` reading each joint's largest reliance either way
+    (:func:`~mmqp.control.dampers._pulls`, once per tick) gives the bits of its pass over
+    every claim (rows with zeros, signed zeros, ties and tiny entries among them)."""
+    rng = np.random.default_rng(17)
+    shortcuts = 0
+    for i in range(3_000):
+        n, m, nu = int(rng.integers(1, 5)), int(rng.integers(1, 10)), 8
+        rows = rng.normal(size=(n, m, nu)) * rng.choice([1e-3, 0.1, 1.0], (n, m, 1))
+        rows[rng.random((n, m, nu)) < 0.15] = 0.0
+        rows[rng.random((n, m, nu)) < 0.05] = -0.0
+        if i % 3 == 0:  # ties: one pair's row repeated
+            rows[rng.integers(n), rng.integers(m)] = rows[0, 0]
+        if i % 50 == 0:
+            rows[0, 0, rng.integers(2, nu)] = 1e-170 * rng.choice([-1.0, 1.0])
+        deceleration = np.abs(rows) @ np.full(nu, 2.0) + rng.choice([0.0, 1e-3])
+        claims = rng.choice([0.0, 0.3, 1.0], (n, m)) * (deceleration > dampers.MOVABLE)
+        claiming = np.argwhere(claims > 0.0)
+        u_dot_max = rng.uniform(0.5, 3.0, nu)
+        share = float(rng.choice([0.5, 1.0]))
+        pull = np.empty((2, nu))
+        exact = dampers._pulls(rows, deceleration, u_dot_max, claims, claiming, pull)
+        shortcuts += exact
+        if not exact:
+            continue
+        for o in range(n):
+            for j in range(m):
+                fast, slow = np.empty(nu), np.empty(nu)
+                got = dampers._shares(
+                    o, j, rows, deceleration, u_dot_max, share, claims, claiming, pull, True, fast
+                )
+                want = dampers._shares(
+                    o, j, rows, deceleration, u_dot_max, share, claims, claiming, pull, False, slow
+                )
+                assert _same_bits(got, want) and _same_bits(fast, slow), (i, o, j)
+    assert 2_000 < shortcuts < 3_000, shortcuts  # (the tiny rows take the pass)

@@ -1441,6 +1441,44 @@ def _claims(
     return claims
 
 
+@numba.njit(cache=True, nogil=True)
+def _pulls(
+    rows: np.ndarray,
+    deceleration: np.ndarray,
+    u_dot_max: np.ndarray,
+    claims: np.ndarray,
+    claiming: np.ndarray,
+    pull: np.ndarray,
+) -> bool:  # pragma: no cover (compiled)
+    """For each arm joint k, the largest reliance on it (:func:`_shares`: a pair's claim
+    times abs(rows_k)·u̇_max,k over its capacity) of the pairs with a claim (``claiming``
+    (c, 2)) whose row pulls it positive, into ``pull[0, k]``, negative into ``pull[1, k]``
+    (−1 where none does); whether those stand for :func:`_shares`' pass over the claims: no
+    reliance is NaN and no arm entry of ``rows`` is nonzero below 1e-160 in magnitude (two
+    such entries' product could round to 0 and not count as opposed)."""
+    n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
+    for o in range(n):
+        for j in range(m):
+            for k in range(2, nu):
+                if rows[o, j, k] != 0.0 and abs(rows[o, j, k]) < 1e-160:
+                    return False
+    for k in range(nu):
+        pull[0, k], pull[1, k] = -1.0, -1.0
+    for i in range(claiming.shape[0]):
+        a, b = claiming[i, 0], claiming[i, 1]
+        c, total = claims[a, b], deceleration[a, b]
+        for k in range(2, nu):
+            row = rows[a, b, k]
+            x = c * abs(row) * u_dot_max[k] / total
+            if math.isnan(x):
+                return False
+            if row > 0.0:
+                pull[0, k] = max(pull[0, k], x)
+            elif row < 0.0:
+                pull[1, k] = max(pull[1, k], x)
+    return True
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _shares(
     o: int,
@@ -1451,6 +1489,8 @@ def _shares(
     share: float,
     claims: np.ndarray,
     claiming: np.ndarray,
+    pull: np.ndarray,
+    exact: bool,
     out: np.ndarray,
 ) -> tuple[float, bool]:  # pragma: no cover (compiled)
     """Pair (o, j)'s share of each command component in ``out`` (nu,), the deceleration
@@ -1461,11 +1501,20 @@ def _shares(
     the same way serves both; one they pull apart serves neither fully. The base's v and ω
     keep ``share``: every pair of every part leans on them, one way or the other, and shared
     they turned the bound of a pair far out (the base against a person 0.7 m away) into an
-    escape the base could not make; its motion against obstacles is planned by the exits."""
+    escape the base could not make; its motion against obstacles is planned by the exits.
+    With ``exact`` (:func:`_pulls`), the largest reliance is read from ``pull`` (2, nu): the
+    same bits as the pass over the claims (1 − x falls as x grows: the least 1 − x is that
+    of the largest x; a pair never opposes itself)."""
     nu = rows.shape[2]
     for k in range(nu):
         out[k] = 1.0
-    for i in range(claiming.shape[0]):
+    if exact:
+        for k in range(2, nu):  # the arm's joints
+            row = rows[o, j, k]
+            x = pull[1, k] if row > 0.0 else (pull[0, k] if row < 0.0 else -1.0)
+            if x >= 0.0:  # (−1: no pair pulls the other way)
+                out[k] = min(out[k], 1.0 - x)
+    for i in range(0 if exact else claiming.shape[0]):
         a, b = claiming[i, 0], claiming[i, 1]
         if a == o and b == j:
             continue
@@ -1539,6 +1588,8 @@ def _damper_bounds(
         claiming = np.argwhere(claims > 0.0)
     else:
         claims, claiming = np.zeros((n, m)), np.zeros((0, 2), np.int64)
+    pull = np.empty((2, nu))  # each joint's largest reliance either way: once, not per pair
+    exact = claiming.shape[0] > 0 and _pulls(rows, deceleration, u_dot_max, claims, claiming, pull)
     reverse = 0.0
     for o in range(n):
         for j in range(m):
@@ -1551,8 +1602,9 @@ def _damper_bounds(
                     capacity, given = share * deceleration[o, j], False
                 else:
                     capacity, given = _shares(
-                        o, j, rows, deceleration, u_dot_max, share, claims, claiming, shares
-                    )
+                        o, j, rows, deceleration, u_dot_max, share, claims, claiming, pull,
+                        exact, shares,
+                    )  # fmt: skip
                 if not given and brakes[o, j] >= 0.0:  # as planned alone (the same capacity)
                     brake = brakes[o, j]
                 else:
