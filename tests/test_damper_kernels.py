@@ -413,3 +413,112 @@ def test_the_leaned_exit_normals_have_the_bits_of_the_lean_in_floats() -> None:
             d = [o + dampers.SQUEEZE_LEAN * b for o, b in zip(offset[j], best[j], strict=True)]
             norm = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
             assert got[j].tobytes() == np.array([x / norm for x in d]).tobytes()
+
+
+def test_the_lateral_candidates_are_the_squeezes_and_paths_each_kernel_finds() -> None:
+    """:func:`mmqp.control.dampers._lateral_candidates` (both searches in one call) writes
+    each kernel's own rows, and for each exit, squeezes first, the (obstacle, part) of its
+    point and its line's ŵ and offset, copied from those rows (bit for bit)."""
+    rng = np.random.default_rng(5)
+    found = np.zeros(2, int)
+    for _ in range(4_000):
+        n, m = int(rng.integers(1, 5)), int(rng.integers(2, 6))
+        obstacles = rng.uniform(-0.6, 0.6, (n, 3))
+        velocities = rng.normal(size=(n, 3)) * rng.choice([0.0, 0.01, 0.3, 1.0], (n, 1))
+        r_min = rng.uniform(0.05, 0.3, (n, m))
+        r = r_min * rng.uniform(1.05, 3.0, (n, m))
+        distance = r_min + rng.uniform(-0.05, 1.2, (n, m))
+        point = rng.uniform(-0.6, 0.6, (n, m, 3))
+        normal = rng.normal(size=(n, m, 3))
+        normal /= np.linalg.norm(normal, axis=2)[..., None]
+        xi, dt = float(rng.choice([0.2, 0.5, 2.0])), 0.002
+        squeezes, paths = bool(rng.random() < 0.8) and n >= 2, bool(rng.random() < 0.8)
+        most = m + n * (m - 1)
+        squeeze, path = np.empty((m, 17)), np.empty((n * (m - 1), 12))
+        which, lines = np.empty((most, 2), np.int64), np.empty((most, 6))
+        k_s, k_p = dampers._lateral_candidates(
+            obstacles, velocities, distance, r_min, r, normal, point, xi, dt,
+            squeezes, paths, squeeze, path, which, lines,
+        )  # fmt: skip
+        want_s, want_p = np.empty((m, 17)), np.empty((n * (m - 1), 12))
+        ks = 0 if not squeezes else dampers._squeeze_candidates(
+            obstacles, velocities, distance, r_min, r, normal, point, dampers.SQUEEZE_REACH,
+            dampers.SQUEEZE_COS, dampers.SQUEEZE_HORIZON, xi, dt, want_s,
+        )  # fmt: skip
+        kp = 0 if not paths else dampers._path_candidates(
+            obstacles, velocities, point, r_min, r, xi, dt, dampers.CROSSING_SPEED,
+            dampers.PATH_HORIZON, dampers.DAMPER_BUFFER, want_p,
+        )  # fmt: skip
+        assert (k_s, k_p) == (ks, kp)
+        assert _same_bits(squeeze[:ks], want_s[:ks]) and _same_bits(path[:kp], want_p[:kp])
+        picks = np.concatenate((want_s[:ks, [3, 0]], want_p[:kp, [0, 1]]))
+        assert np.array_equal(which[: ks + kp], picks.astype(np.int64))
+        line = np.concatenate((want_s[:ks, 8:14], want_p[:kp, 9:12], want_p[:kp, 6:9]), axis=None)
+        got = np.concatenate(
+            (lines[:ks].ravel(), lines[ks : ks + kp, :3], lines[ks : ks + kp, 3:]), axis=None
+        )
+        assert _same_bits(got, line)
+        found += (ks, kp)
+    assert found.min() > 300, found  # (both kinds, many)
+
+
+def test_the_base_exits_are_the_deck_exits_then_the_crossing_exits(monkeypatch) -> None:
+    """:func:`mmqp.control.dampers.base_exits` (both kernels in one compiled call) gives
+    :func:`~mmqp.control.dampers.exit_pairs` then, with ``crossing``,
+    :func:`~mmqp.control.dampers.crossing_exits`: the same pairs, bit for bit, in order."""
+    robot = Robot.mir100_ur10()
+    rng = np.random.default_rng(13)
+    counts = np.zeros(2, int)
+    for i in range(3_000):
+        sit, q, params, u_max = _random_base_scene(rng, robot)
+        xi, dt = float(rng.choice([0.2, 0.5, 2.0])), 0.002
+        jerk_time = float(rng.choice([math.inf, 0.1]))
+        for flag in ("TURN_EXITS", "SLOW_EXITS", "CROSSING_PASSED_IN_LANE"):
+            monkeypatch.setattr(dampers, flag, bool(rng.random() < 0.8))
+        crossing = bool(rng.random() < 0.8)
+        deck = dampers.exit_pairs(sit, q, robot, params, xi, dt)
+        args = (sit, q, robot, params, u_max, xi, dt, jerk_time)
+        want = deck + (dampers.crossing_exits(*args) if crossing else [])
+        assert _same_pairs(dampers.base_exits(*args, crossing), want), i
+        counts += (len(deck), len(want) - len(deck))
+    assert counts.min() > 300, counts  # (both kinds, many)
+    empty = SimpleNamespace(**{**vars(sit), "proximity": None})
+    assert dampers.base_exits(empty, q, robot, params, u_max, 0.5, 0.002) == []
+
+
+def test_the_shares_from_the_largest_pulls_are_the_pass_over_the_claims() -> None:
+    """:func:`mmqp.control.dampers._shares` reading each joint's largest reliance either way
+    (:func:`~mmqp.control.dampers._pulls`, once per tick) gives the bits of its pass over
+    every claim (rows with zeros, signed zeros, ties and tiny entries among them)."""
+    rng = np.random.default_rng(17)
+    shortcuts = 0
+    for i in range(3_000):
+        n, m, nu = int(rng.integers(1, 5)), int(rng.integers(1, 10)), 8
+        rows = rng.normal(size=(n, m, nu)) * rng.choice([1e-3, 0.1, 1.0], (n, m, 1))
+        rows[rng.random((n, m, nu)) < 0.15] = 0.0
+        rows[rng.random((n, m, nu)) < 0.05] = -0.0
+        if i % 3 == 0:  # ties: one pair's row repeated
+            rows[rng.integers(n), rng.integers(m)] = rows[0, 0]
+        if i % 50 == 0:
+            rows[0, 0, rng.integers(2, nu)] = 1e-170 * rng.choice([-1.0, 1.0])
+        deceleration = np.abs(rows) @ np.full(nu, 2.0) + rng.choice([0.0, 1e-3])
+        claims = rng.choice([0.0, 0.3, 1.0], (n, m)) * (deceleration > dampers.MOVABLE)
+        claiming = np.argwhere(claims > 0.0)
+        u_dot_max = rng.uniform(0.5, 3.0, nu)
+        share = float(rng.choice([0.5, 1.0]))
+        pull = np.empty((2, nu))
+        exact = dampers._pulls(rows, deceleration, u_dot_max, claims, claiming, pull)
+        shortcuts += exact
+        if not exact:
+            continue
+        for o in range(n):
+            for j in range(m):
+                fast, slow = np.empty(nu), np.empty(nu)
+                got = dampers._shares(
+                    o, j, rows, deceleration, u_dot_max, share, claims, claiming, pull, True, fast
+                )
+                want = dampers._shares(
+                    o, j, rows, deceleration, u_dot_max, share, claims, claiming, pull, False, slow
+                )
+                assert _same_bits(got, want) and _same_bits(fast, slow), (i, o, j)
+    assert 2_000 < shortcuts < 3_000, shortcuts  # (the tiny rows take the pass)

@@ -333,6 +333,33 @@ def crossing_exits(
     return _base_exits(robot, sit, found[:k]) if k else []
 
 
+def base_exits(
+    sit: Situation,
+    q: np.ndarray,
+    robot: Robot,
+    params: Params,
+    u_max: np.ndarray,
+    xi: float,
+    dt: float,
+    jerk_time: float = math.inf,
+    crossing: bool = True,
+) -> list[DamperPair]:
+    """The base's exits: :func:`exit_pairs`, then with ``crossing`` :func:`crossing_exits`
+    (the arguments theirs), found in one compiled call (the same pairs, in that order)."""
+    prox = sit.proximity
+    if prox is None:
+        return []
+    edges = robot.outline_edges(params.pointed, params.alpha_mp)
+    found = np.empty((sit.obstacles.shape[0] * (edges.shape[0] + 3), _EXIT_COLUMNS))
+    k = _base_exit_rows(
+        sit.obstacles, sit.velocities, _radii(sit), prox.r_min, prox.r, q, edges,
+        robot.base.height, u_max, sit.u_prev, sit.a_prev, params.braking_share,
+        params.v_dot_max, params.omega_dot_max, math.sin(CROSSING_ANGLE), xi, dt, jerk_time,
+        crossing, TURN_EXITS, SLOW_EXITS, CROSSING_PASSED_IN_LANE, found,
+    )  # fmt: skip
+    return _base_exits(robot, sit, found[:k]) if k else []
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _first_max(a: float, b: float) -> float:  # pragma: no cover (compiled)
     """Python's ``max(a, b)``: b only if b > a (the first of equals, 0.0 and −0.0 included)."""
@@ -644,6 +671,70 @@ def _crossing_exits(
     return k
 
 
+@kernel(
+    numba.int64(
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(2),
+        array_in(2),
+        array_in(1),
+        array_in(3),
+        numba.float64,
+        array_in(1),
+        array_in(1),
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.boolean,
+        numba.boolean,
+        numba.boolean,
+        numba.boolean,
+        numba.float64[:, ::1],
+    )
+)
+def _base_exit_rows(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    radii: np.ndarray,
+    pair_r_min: np.ndarray,
+    pair_r: np.ndarray,
+    q: np.ndarray,
+    edges: np.ndarray,
+    deck: float,
+    u_max: np.ndarray,
+    u_prev: np.ndarray,
+    a_prev: np.ndarray,
+    share: float,
+    v_dot: float,
+    omega_dot: float,
+    lateral: float,
+    xi: float,
+    dt: float,
+    jerk_time: float,
+    crossing: bool,
+    turn_exits: bool,
+    slow_exits: bool,
+    passed_in_lane: bool,
+    out: np.ndarray,
+) -> int:  # pragma: no cover (compiled)
+    """The number k of exit pairs of :func:`base_exits`, written into ``out[:k]`` ((n·(e +
+    3), :data:`_EXIT_COLUMNS`)): :func:`_deck_exits`' rows, then with ``crossing``
+    :func:`_crossing_exits`' (the arguments theirs)."""
+    k = _deck_exits(obstacles, velocities, radii, pair_r_min, pair_r, q, edges, deck, xi, dt, out)
+    if crossing:
+        k += _crossing_exits(obstacles, velocities, radii, pair_r_min, pair_r, q, edges, deck,
+                             u_max, u_prev, a_prev, share, v_dot, omega_dot, lateral, xi, dt,
+                             jerk_time, turn_exits, slow_exits, passed_in_lane,
+                             out[k:])  # fmt: skip
+    return k
+
+
 #: Cosine between two pairs' normals below which their obstacles may squeeze the part between
 #: them (normals more than 120° apart): :func:`squeeze_pairs`. Along the bisector of normals
 #: φ apart the part still opens both distances, at cos(φ/2) of its speed (half at 120°, none
@@ -812,8 +903,8 @@ class LateralExits(NamedTuple):
     paths: np.ndarray
     #: The k = k_s + k_p exits' bodies.
     bodies: list[int]
-    #: Their points P, (3,) each [m].
-    points: list[np.ndarray]
+    #: (k, 3) their points P [m].
+    points: np.ndarray
     #: (k, 3) their normals (:func:`_exit_normals`).
     normals: np.ndarray
     #: (k, 3, nu) their points' Jacobians J_P·S in u.
@@ -851,53 +942,24 @@ def lateral_exits(
     if prox is None:
         return _NO_LATERAL
     n, m = prox.r_min.shape
-    squeeze, path = _NO_LATERAL.squeeze, _NO_LATERAL.paths
-    if squeezes and n >= 2:
-        squeeze = np.empty((m, 17))
-        k = _squeeze_candidates(
-            sit.obstacles,
-            sit.velocities,
-            prox.distance,
-            prox.r_min,
-            prox.r,
-            prox.normal,
-            prox.point,
-            SQUEEZE_REACH,
-            SQUEEZE_COS,
-            SQUEEZE_HORIZON,
-            xi,
-            dt,
-            squeeze,
-        )  # part, a, b, nearer, lateral, r_lat, r, exit time, ŵ, offset, velocity
-        squeeze = squeeze[:k]
-    if paths:
-        path = np.empty((n * (m - 1), 12))
-        k = _path_candidates(
-            sit.obstacles,
-            sit.velocities,
-            prox.point,
-            prox.r_min,
-            prox.r,
-            xi,
-            dt,
-            CROSSING_SPEED,
-            PATH_HORIZON,
-            DAMPER_BUFFER,
-            path,
-        )  # o, part, lateral, τ, r_lat, r, the offset from the path, its direction ŵ
-        path = path[:k]
-    if not squeeze.shape[0] and not path.shape[0]:
+    most = m + n * (m - 1)  # the squeezes (one per part) and the paths (one per arm pair)
+    squeeze, path = np.empty((m, 17)), np.empty((n * (m - 1), 12))
+    which, lines = np.empty((most, 2), np.int64), np.empty((most, 6))
+    k_s, k_p = _lateral_candidates(
+        sit.obstacles, sit.velocities, prox.distance, prox.r_min, prox.r, prox.normal,
+        prox.point, xi, dt, squeezes and n >= 2, paths, squeeze, path, which, lines,
+    )  # fmt: skip
+    if not k_s and not k_p:
         return _NO_LATERAL
     # A squeeze's point is its part's nearest to the nearer obstacle, a path's to its own.
-    parts = squeeze[:, 0].tolist() + path[:, 1].tolist()
-    obstacles = squeeze[:, 3].tolist() + path[:, 0].tolist()
-    bodies = [int(prox.body[int(j)]) for j in parts]
-    points = [prox.point[int(o), int(j)] for o, j in zip(obstacles, parts, strict=True)]
-    jac_q, jac = robot.jacobians_qu(q, bodies, points)
-    w = np.concatenate((squeeze[:, 8:11], path[:, 9:]))
-    offset = np.concatenate((squeeze[:, 11:14], path[:, 6:9]))
+    obstacles, parts = which[: k_s + k_p, 0], which[: k_s + k_p, 1]
+    bodies = prox.body[parts].tolist()
+    points = prox.point[obstacles, parts]  # (k, 3): a new array, its rows the exits' points
+    jac_q, jac = robot.jacobians_qu(q, bodies, list(points))
+    w, offset = lines[: k_s + k_p, :3], lines[: k_s + k_p, 3:]
     normals = _exit_normals(jac, w, u_max, offset)
     rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
+    squeeze, path = squeeze[:k_s], path[:k_p]
     return LateralExits(squeeze, path, bodies, points, normals, jac, rows)
 
 
@@ -1114,7 +1176,7 @@ def _path_candidates(
 _AT_REST = np.zeros(3)
 _AT_REST.setflags(write=False)
 #: No lateral exits (no proximity, or no candidates).
-_NO_LATERAL = LateralExits(np.empty((0, 17)), np.empty((0, 12)), [], [], *(np.empty(0),) * 3)
+_NO_LATERAL = LateralExits(np.empty((0, 17)), np.empty((0, 12)), [], *(np.empty(0),) * 4)
 
 
 def _exit_normals(
@@ -1379,6 +1441,44 @@ def _claims(
     return claims
 
 
+@numba.njit(cache=True, nogil=True)
+def _pulls(
+    rows: np.ndarray,
+    deceleration: np.ndarray,
+    u_dot_max: np.ndarray,
+    claims: np.ndarray,
+    claiming: np.ndarray,
+    pull: np.ndarray,
+) -> bool:  # pragma: no cover (compiled)
+    """For each arm joint k, the largest reliance on it (:func:`_shares`: a pair's claim
+    times abs(rows_k)·u̇_max,k over its capacity) of the pairs with a claim (``claiming``
+    (c, 2)) whose row pulls it positive, into ``pull[0, k]``, negative into ``pull[1, k]``
+    (−1 where none does); whether those stand for :func:`_shares`' pass over the claims: no
+    reliance is NaN and no arm entry of ``rows`` is nonzero below 1e-160 in magnitude (two
+    such entries' product could round to 0 and not count as opposed)."""
+    n, m, nu = rows.shape[0], rows.shape[1], rows.shape[2]
+    for o in range(n):
+        for j in range(m):
+            for k in range(2, nu):
+                if rows[o, j, k] != 0.0 and abs(rows[o, j, k]) < 1e-160:
+                    return False
+    for k in range(nu):
+        pull[0, k], pull[1, k] = -1.0, -1.0
+    for i in range(claiming.shape[0]):
+        a, b = claiming[i, 0], claiming[i, 1]
+        c, total = claims[a, b], deceleration[a, b]
+        for k in range(2, nu):
+            row = rows[a, b, k]
+            x = c * abs(row) * u_dot_max[k] / total
+            if math.isnan(x):
+                return False
+            if row > 0.0:
+                pull[0, k] = max(pull[0, k], x)
+            elif row < 0.0:
+                pull[1, k] = max(pull[1, k], x)
+    return True
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _shares(
     o: int,
@@ -1389,6 +1489,8 @@ def _shares(
     share: float,
     claims: np.ndarray,
     claiming: np.ndarray,
+    pull: np.ndarray,
+    exact: bool,
     out: np.ndarray,
 ) -> tuple[float, bool]:  # pragma: no cover (compiled)
     """Pair (o, j)'s share of each command component in ``out`` (nu,), the deceleration
@@ -1399,11 +1501,20 @@ def _shares(
     the same way serves both; one they pull apart serves neither fully. The base's v and ω
     keep ``share``: every pair of every part leans on them, one way or the other, and shared
     they turned the bound of a pair far out (the base against a person 0.7 m away) into an
-    escape the base could not make; its motion against obstacles is planned by the exits."""
+    escape the base could not make; its motion against obstacles is planned by the exits.
+    With ``exact`` (:func:`_pulls`), the largest reliance is read from ``pull`` (2, nu): the
+    same bits as the pass over the claims (1 − x falls as x grows: the least 1 − x is that
+    of the largest x; a pair never opposes itself)."""
     nu = rows.shape[2]
     for k in range(nu):
         out[k] = 1.0
-    for i in range(claiming.shape[0]):
+    if exact:
+        for k in range(2, nu):  # the arm's joints
+            row = rows[o, j, k]
+            x = pull[1, k] if row > 0.0 else (pull[0, k] if row < 0.0 else -1.0)
+            if x >= 0.0:  # (−1: no pair pulls the other way)
+                out[k] = min(out[k], 1.0 - x)
+    for i in range(0 if exact else claiming.shape[0]):
         a, b = claiming[i, 0], claiming[i, 1]
         if a == o and b == j:
             continue
@@ -1477,6 +1588,8 @@ def _damper_bounds(
         claiming = np.argwhere(claims > 0.0)
     else:
         claims, claiming = np.zeros((n, m)), np.zeros((0, 2), np.int64)
+    pull = np.empty((2, nu))  # each joint's largest reliance either way: once, not per pair
+    exact = claiming.shape[0] > 0 and _pulls(rows, deceleration, u_dot_max, claims, claiming, pull)
     reverse = 0.0
     for o in range(n):
         for j in range(m):
@@ -1489,8 +1602,9 @@ def _damper_bounds(
                     capacity, given = share * deceleration[o, j], False
                 else:
                     capacity, given = _shares(
-                        o, j, rows, deceleration, u_dot_max, share, claims, claiming, shares
-                    )
+                        o, j, rows, deceleration, u_dot_max, share, claims, claiming, pull,
+                        exact, shares,
+                    )  # fmt: skip
                 if not given and brakes[o, j] >= 0.0:  # as planned alone (the same capacity)
                     brake = brakes[o, j]
                 else:
@@ -1629,3 +1743,64 @@ def _squeeze_candidates(
             found[k, 14 + i] = 0.5 * (velocities[a, i] + velocities[b, i])
         k += 1
     return k
+
+
+@kernel(
+    numba.types.UniTuple(numba.int64, 2)(
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(2),
+        array_in(3),
+        array_in(3),
+        numba.float64,
+        numba.float64,
+        numba.boolean,
+        numba.boolean,
+        numba.float64[:, ::1],
+        numba.float64[:, ::1],
+        numba.int64[:, ::1],
+        numba.float64[:, ::1],
+    )
+)
+def _lateral_candidates(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    distance: np.ndarray,
+    r_min: np.ndarray,
+    r: np.ndarray,
+    normal: np.ndarray,
+    point: np.ndarray,
+    xi: float,
+    dt: float,
+    squeezes: bool,
+    paths: bool,
+    squeeze: np.ndarray,
+    path: np.ndarray,
+    which: np.ndarray,
+    lines: np.ndarray,
+) -> tuple[int, int]:  # pragma: no cover (compiled)
+    """:func:`lateral_exits`' candidates in one call: with ``squeezes``, the k_s squeezes of
+    :func:`_squeeze_candidates` into ``squeeze`` ((m, 17)), with ``paths`` the k_p paths of
+    :func:`_path_candidates` into ``path`` ((n·(m − 1), 12)), and for all k_s + k_p of them,
+    squeezes first, the (obstacle, part) whose point each exit takes into ``which`` ((m +
+    n·(m − 1), 2)) and its line's ŵ and offset into ``lines`` ((m + n·(m − 1), 6)) (copies:
+    the same bits); returns (k_s, k_p)."""
+    k_s = k_p = 0
+    if squeezes:
+        k_s = _squeeze_candidates(obstacles, velocities, distance, r_min, r, normal, point,
+                                  SQUEEZE_REACH, SQUEEZE_COS, SQUEEZE_HORIZON, xi, dt,
+                                  squeeze)  # fmt: skip
+    if paths:
+        k_p = _path_candidates(obstacles, velocities, point, r_min, r, xi, dt, CROSSING_SPEED,
+                               PATH_HORIZON, DAMPER_BUFFER, path)  # fmt: skip
+    for i in range(k_s):  # part, a, b, nearer, lateral, r_lat, r, exit time, ŵ, offset, …
+        which[i, 0], which[i, 1] = int(squeeze[i, 3]), int(squeeze[i, 0])
+        for c in range(6):
+            lines[i, c] = squeeze[i, 8 + c]
+    for i in range(k_p):  # o, part, lateral, τ, r_lat, r, the offset, ŵ
+        which[k_s + i, 0], which[k_s + i, 1] = int(path[i, 0]), int(path[i, 1])
+        for c in range(3):
+            lines[k_s + i, c], lines[k_s + i, 3 + c] = path[i, 9 + c], path[i, 6 + c]
+    return k_s, k_p
