@@ -61,7 +61,8 @@ def _short(value: object, limit: int = 80) -> str:
 
 
 #: numpy's float64 dtype: the input checks' fast path takes an array whose dtype is this one
-#: (``is``: cheaper than ``==``; any other float64 dtype takes the general path, as correct).
+#: (``is``: cheaper than ``==``; any other float64 dtype, e.g. an unpickled array's, takes the
+#: general path, as correct and ~1 µs slower).
 FLOAT64 = np.dtype(np.float64)
 
 
@@ -73,13 +74,15 @@ def _as_float_array(value: npt.ArrayLike, name: str, expected: str) -> np.ndarra
     """
     if isinstance(value, np.ndarray) and value.dtype is FLOAT64:
         return value
-    message = f"{name} must be {expected} of numbers, got {_short(value)}"
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nested lists
-        raise InvalidInputError(f"{message} (ragged or not numeric)") from exc
+        raise InvalidInputError(
+            f"{name} must be {expected} of numbers, got {_short(value)} (ragged or not numeric)"
+        ) from exc
     if array.dtype.kind not in "iuf":  # strings, objects (ragged, None), booleans, complex
-        raise InvalidInputError(message)
+        raise InvalidInputError(f"{name} must be {expected} of numbers, got {_short(value)}")
+    # (the messages are formed only on failure: repr of a large array costs ~0.3 ms)
     return array.astype(float, copy=False)
 
 

@@ -36,6 +36,25 @@ def test_as_points_accepts_empty_and_single_points(value, shape):
     assert as_points(value, "obstacles_xyz").shape == shape
 
 
+def test_an_accepted_array_forms_no_error_message(monkeypatch):
+    """A float64 array whose dtype is numpy's equal but not the same object (an unpickled
+    one's) is accepted without forming a message: repr of a large array costs ~0.3 ms, a tick's
+    budget is 2 ms."""
+    import pickle
+
+    import mmqp.errors
+
+    def refuse(*_):
+        raise AssertionError("an error message was formed for a valid input")
+
+    monkeypatch.setattr(mmqp.errors, "_short", refuse)
+    points = pickle.loads(pickle.dumps(np.arange(600.0).reshape(200, 3)))
+    assert points.dtype == np.float64 and points.dtype is not np.dtype(np.float64)
+    np.testing.assert_array_equal(as_points(points, "obstacles_xyz"), points)
+    np.testing.assert_array_equal(as_vector(points[:, 0], 200, "q"), points[:, 0])
+    np.testing.assert_array_equal(as_points([[1, 2, 3]], "obstacles_xyz"), [[1.0, 2.0, 3.0]])
+
+
 @pytest.mark.parametrize("value", ["0.1", [0.1, "x"], [[0.1], [0.2, 0.3]], [np.nan, 0.0]])
 def test_as_vector_refuses_and_names(value):
     with pytest.raises(InvalidInputError, match=r"^q must"):
