@@ -325,7 +325,7 @@ class Robot(ReadOnlyViews):
         """:meth:`ee_jacobian` at the q of the last query, given its S(θ) (:meth:`map_at`): no
         validation, for the hot loop (after :meth:`kinematics_views` at the tick's q)."""
         mujoco.mj_jacSite(self.model, self.data, self._jac_lin, self._jac_ang, self._ee_id)
-        return np.dot(self._jac6, S)
+        return self._jac6.dot(S)  # (np.dot's own code, without its dispatch: ~0.3 µs)
 
     def point_jacobian(self, q: npt.ArrayLike, body: str, p_world: npt.ArrayLike) -> np.ndarray:
         """(3, nu) Jacobian J₀ (Eqs. 6, 13) of a world point rigidly attached to ``body``."""
@@ -336,7 +336,7 @@ class Robot(ReadOnlyViews):
         """(3, nu) :meth:`point_jacobian` by body id; no validation, for the hot loop."""
         self._update(q)
         mujoco.mj_jac(self.model, self.data, self._jacp, None, p_world, body_id)
-        return np.dot(self._jacp, self.map_at(float(q[2])))
+        return self._jacp.dot(self.map_at(float(q[2])))  # (np.dot without its dispatch)
 
     def jacobians_qu(
         self, q: np.ndarray, body_ids: Sequence[int], points: Sequence[np.ndarray]

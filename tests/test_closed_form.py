@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 import mmqp
 from mmqp.control.closed_form import (
     LEVER_MIN,
-    clik_inverses,
+    clik_undamped,
     clik_velocity,
     clip_to_limits,
     closed_form_velocity,
@@ -405,49 +405,66 @@ def a_h_term(sit: Situation, pinv: np.ndarray) -> np.ndarray:
     return sit.a_h * pinv
 
 
-def test_clik_inverses_are_weighted_dls_pinv_to_the_bit():
-    """Each inverse clik_inverses writes is weighted_dls_pinv's, bit for bit, and it writes
-    every one that is undamped beyond doubt (λ² = 0 by damping_sq's Cholesky precheck);
-    ẋ_d + K·e is numpy's; the others (σ_min near or below ε) and buffers of the wrong size
-    are left to the caller."""
+def test_clik_undamped_is_the_separate_inverses_to_the_bit():
+    """clik_undamped writes the additive law's u with the bits of each inverse computed on its
+    own (weighted_dls_pinv) and numpy's products and sums, and writes it wherever every
+    inverse the tick needs is undamped beyond doubt (λ² = 0 by damping_sq's Cholesky
+    precheck); the others (σ_min near or below ε) and inputs of the wrong size are left to
+    the caller."""
     rng = np.random.default_rng(11)
     params = Params()
     eps, lam = params.epsilon, params.lambda_max
-    written = damped = 0
-    for trial in range(400):
+    written = left = 0
+    for trial in range(800):
         J = rng.normal(size=(6, 8))
         if trial % 4 == 0:  # near a singularity: σ_min around ε
             J[5] = J[4] + rng.choice([1e-5, 1e-4, 1e-3, 1e-2]) * rng.normal(size=8)
         w = rng.choice([1.0, 1e-5, 1e5, 0.3], size=8)
         J_0p = rng.normal(size=(3, 8))
+        if trial % 8 == 1:  # J_0p near a singularity
+            J_0p[2] = J_0p[1] + 1e-5 * rng.normal(size=8)
         xdot_d, error = rng.normal(size=6), rng.normal(size=6)
-        P, P_p, P_0p, target = np.empty((8, 6)), np.empty((8, 3)), np.empty((8, 3)), np.empty(6)
-        flags = clik_inverses(
-            J, w, eps * eps, xdot_d, params.gains, error, True, J_0p, True, P, P_p, P_0p, target
-        )
-        assert flags[3]
-        np.testing.assert_array_equal(
-            target.view(np.int64), (xdot_d + params.gains * error).view(np.int64)
-        )
-        for formed, jac, out in zip(flags[:3], (J, J[:3], J_0p), (P, P_p, P_0p), strict=True):
-            expected = weighted_dls_pinv(jac, w, eps, lam)
-            if formed:
-                np.testing.assert_array_equal(out.view(np.int64), expected.view(np.int64))
-                written += 1
-            else:
-                damped += 1
-                assert not least_singular_sq_above(jac, eps * eps)  # (damping_sq's precheck)
-    assert written > 800 and damped > 10
-    wrong = np.empty((8, 5))  # buffers of the wrong size are not written
-    flags = clik_inverses(J, w, eps * eps, xdot_d, params.gains, error, True, J_0p, True,
-                          wrong, wrong, wrong, np.empty(5))  # fmt: skip
-    assert flags == (False, False, False, False)
+        d_hat_ee, d_hat = rng.normal(size=3), rng.normal(size=3)
+        v_rep, a_v = rng.uniform(0.0, 2.0), rng.uniform(0.0, 1.0)
+        a_e, a_h = rng.choice([0.0, rng.uniform()]), rng.choice([0.0, rng.uniform()])
+        u = np.empty(8)
+        formed = clik_undamped(
+            J, w, eps * eps, xdot_d, params.gains, error, v_rep, a_e, d_hat_ee, a_h, a_v, d_hat,
+            J_0p if a_h > 0.0 else J, u,  # (not read if a_h = 0: clik_velocity passes J)
+        )  # fmt: skip
+        needed = [J] + [J[:3]] * bool(a_e > 0.0) + [J_0p] * bool(a_h > 0.0)
+        if not formed:
+            left += 1
+            assert not all(least_singular_sq_above(jac, eps * eps) for jac in needed)
+            continue
+        written += 1
+        assert all(least_singular_sq_above(jac, eps * eps) for jac in needed)
+        expected = weighted_dls_pinv(J, w, eps, lam) @ (xdot_d + params.gains * error)
+        if a_e > 0.0:
+            expected += weighted_dls_pinv(J[:3], w, eps, lam) @ ((a_e * v_rep) * d_hat_ee)
+        if a_h > 0.0:
+            expected += (a_h * weighted_dls_pinv(J_0p, w, eps, lam)) @ ((a_v * v_rep) * d_hat)
+        np.testing.assert_array_equal(u.view(np.int64), expected.view(np.int64))
+    assert written > 500 and left > 100
+    for wrong in (np.empty(7), np.empty(9)):  # inputs of the wrong size are not written
+        assert not clik_undamped(
+            J, w, eps * eps, xdot_d, params.gains, error, 1.0, 0.5, d_hat_ee, 0.5, 1.0, d_hat,
+            J_0p, wrong,
+        )  # fmt: skip
+    assert not clik_undamped(
+        J, w, eps * eps, xdot_d[:5], params.gains, error, 1.0, 0.5, d_hat_ee, 0.5, 1.0, d_hat,
+        J_0p, u,
+    )  # fmt: skip
+    assert not clik_undamped(
+        J, w, eps * eps, xdot_d, params.gains, error, 1.0, 0.5, d_hat_ee, 0.5, 1.0, d_hat,
+        J_0p[:, :7], u,
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize("avoidance", ["additive", "null_space"])
 @pytest.mark.parametrize("seed", range(6))
 def test_clik_velocity_is_the_separate_inverses_to_the_bit(link_situation, avoidance, seed):
-    """clik_velocity (its inverses from one compiled call) gives the bits of the law with
+    """clik_velocity (one compiled call where undamped) gives the bits of the law with
     each inverse computed on its own, with and without a_e and a_h, at random weights and
     tasks, undamped and near a singularity (J damped)."""
     rng = np.random.default_rng(seed)

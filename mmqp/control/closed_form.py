@@ -107,116 +107,128 @@ def clik_velocity(sit: Situation, params: Params) -> np.ndarray:
     weighted frame where its damped inverse amplifies errors);
     ``additive``: the last term is :math:`a_h (J_{0p})_W^* a_v v_{rep}\\hat d_0`.
 
-    The tick's undamped inverses (J's, J_p's, the additive J_0p's) and ẋ_d + Ke come from one
-    compiled call (:func:`clik_inverses`); one that is damped, or not formed there, from
-    :func:`~mmqp.geometry.pinv.weighted_dls_pinv`, which gives the same bits.
+    Where every inverse the tick needs is undamped (the additive law away from a
+    singularity: nearly every tick), u comes from one compiled call (:func:`clik_undamped`,
+    the same bits); otherwise each inverse from
+    :func:`~mmqp.geometry.pinv.weighted_dls_pinv`.
     """
-    eps, lam = params.epsilon, params.lambda_max
-    w = sit.weights
     J = sit.jac_ee
     critical = sit.critical
     a_e, a_h = critical.a_e, critical.a_h
-    point = a_h > 0.0 and params.avoidance != "null_space"  # (J_0p)_W* of the additive term
+    additive = params.avoidance != "null_space"
     J_0p = sit.jac_pr if a_h > 0.0 else J  # (a_h > 0 implies d < r, hence a_v > 0)
-    m = J.shape[1]
-    J_star, target = np.empty((m, J.shape[0])), np.empty(J.shape[0])
-    # (J_star in place of the buffers not needed: not written)
-    J_p_star = np.empty((m, 3)) if a_e > 0.0 else J_star
-    J_0p_star = np.empty((m, J_0p.shape[0])) if point else J_star
-    undamped, undamped_p, undamped_0p, summed = clik_inverses(
-        J, w, eps * eps, sit.xdot_d, params.gains, sit.error, a_e > 0.0, J_0p, point,
-        J_star, J_p_star, J_0p_star, target,
-    )  # fmt: skip
-    if not undamped:
-        J_star = weighted_dls_pinv(J, w, eps, lam)
-    if not summed:
-        target = sit.xdot_d + params.gains * sit.error
+    u = np.empty(J.shape[1])
+    if (additive or not a_h > 0.0) and clik_undamped(
+        J, sit.weights, params.epsilon * params.epsilon, sit.xdot_d, params.gains, sit.error,
+        sit.v_rep, a_e, critical.d_hat_ee, a_h, critical.a_v, critical.d_hat, J_0p, u,
+    ):  # fmt: skip
+        return u
+    eps, lam, w = params.epsilon, params.lambda_max, sit.weights
+    J_star = weighted_dls_pinv(J, w, eps, lam)
     # ndarray.dot: the same BLAS gemv as @ (the same bits), ~1 µs cheaper to call on 8 × 6
-    u = J_star.dot(target)
+    u = J_star.dot(sit.xdot_d + params.gains * sit.error)
     if a_e > 0.0:
-        if not undamped_p:
-            J_p_star = weighted_dls_pinv(J[:3], w, eps, lam)
-        u += J_p_star.dot(sit.ee_repulsion)
+        u += weighted_dls_pinv(J[:3], w, eps, lam).dot(sit.ee_repulsion)
     if a_h > 0.0:
         x0 = sit.repulsion
-        if point:
-            if not undamped_0p:
-                J_0p_star = weighted_dls_pinv(J_0p, w, eps, lam)
-            u += (a_h * J_0p_star).dot(x0)
+        if additive:
+            u += (a_h * weighted_dls_pinv(J_0p, w, eps, lam)).dot(x0)
         else:
-            lam_sq = 0.0 if undamped else None  # (J's λ², decided above)
-            N = weighted_dls_null_projector(J, w, eps, lam, lam_sq, pinv=J_star)
+            N = weighted_dls_null_projector(J, w, eps, lam, pinv=J_star)
             JN = J_0p @ N
             u += a_h * weighted_dls_pinv(JN, w, eps, lam) @ (x0 - J_0p @ J_star @ sit.xdot_d)
     return u
 
 
 @kernel(
-    numba.types.UniTuple(numba.boolean, 4)(
+    numba.boolean(
         array_in(2),
         array_in(1),
         numba.float64,
         array_in(1),
         array_in(1),
         array_in(1),
-        numba.boolean,
+        numba.float64,
+        numba.float64,
+        array_in(1),
+        numba.float64,
+        numba.float64,
+        array_in(1),
         array_in(2),
-        numba.boolean,
-        numba.float64[:, ::1],
-        numba.float64[:, ::1],
-        numba.float64[:, ::1],
         numba.float64[::1],
     )
 )
-def clik_inverses(
+def clik_undamped(
     jac: np.ndarray,
     weights: np.ndarray,
     eps_sq: float,
     xdot_d: np.ndarray,
     gains: np.ndarray,
     error: np.ndarray,
-    position: bool,
+    v_rep: float,
+    a_e: float,
+    d_hat_ee: np.ndarray,
+    a_h: float,
+    a_v: float,
+    d_hat: np.ndarray,
     jac_point: np.ndarray,
-    point: bool,
-    pinv: np.ndarray,
-    pinv_p: np.ndarray,
-    pinv_point: np.ndarray,
-    target: np.ndarray,
-) -> tuple[bool, bool, bool, bool]:  # pragma: no cover (compiled)
-    """The CLIK law's undamped inverses and ẋ_d + K·e in one compiled call.
+    u: np.ndarray,
+) -> bool:  # pragma: no cover (compiled)
+    """The additive CLIK law (:func:`clik_velocity`) written into ``u`` (m,) where each of its
+    inverses is undamped beyond doubt, in one compiled call; False (``u`` unspecified) where
+    one is not (then compute it term by term).
 
-    Each weighted inverse (W the (m,) diagonal ``weights``) is what
-    :func:`~mmqp.geometry.pinv.weighted_dls_pinv` returns where its λ² = 0 is beyond doubt
-    (σ_min ≥ ε, ``eps_sq`` = ε²): that of ``jac`` (k, m) into ``pinv`` (m, k), of its first
-    three rows into ``pinv_p`` (m, 3) if ``position``, of ``jac_point`` (p, m) into
-    ``pinv_point`` (m, p) if ``point``; ``xdot_d + gains * error`` (k,) into ``target``.
-    Returns whether each of the four was written (a damped or rank-deficient matrix, or
-    sizes that do not fit: not written, compute it as before)."""
+    The law of J ``jac`` (k, m), W's (m,) diagonal ``weights``, ``xdot_d``, ``gains`` and
+    ``error`` (k,), v_rep [m/s], a_e and d̂_ee (3,), a_h (0: no homogeneous term), a_v, d̂_0
+    (3,) and J_0p ``jac_point`` (3, m; not read if a_h = 0). Each inverse is
+    :func:`~mmqp.geometry.pinv.weighted_dls_pinv`'s where its λ² = 0 is beyond doubt
+    (σ_min ≥ ε, ``eps_sq`` = ε²): the same bits; each product the same BLAS gemv as
+    ``ndarray.dot`` (numba's np.dot), each sum and scaling in numpy's order: u to the bit."""
     k, m = jac.shape
-    p = jac_point.shape[0]
-    undamped = (
-        k <= m
-        and pinv.shape == (m, k)
-        and _weighted_dls_pinv_qr(jac, weights, _UNKNOWN, eps_sq, pinv)
-    )
-    undamped_p = (
-        position
-        and 3 <= k <= m
-        and pinv_p.shape == (m, 3)
-        and _weighted_dls_pinv_qr(jac[:3], weights, _UNKNOWN, eps_sq, pinv_p)
-    )
-    undamped_point = (
-        point
-        and p <= jac_point.shape[1] == m
-        and pinv_point.shape == (m, p)
-        and _weighted_dls_pinv_qr(jac_point, weights, _UNKNOWN, eps_sq, pinv_point)
-    )
-    n = target.shape[0]
-    summed = xdot_d.shape[0] == n and gains.shape[0] == n and error.shape[0] == n
-    if summed:
-        for i in range(n):
-            target[i] = xdot_d[i] + gains[i] * error[i]
-    return undamped, undamped_p, undamped_point, summed
+    if not (
+        3 <= k <= m
+        and u.shape[0] == m
+        and xdot_d.shape[0] == k
+        and gains.shape[0] == k
+        and error.shape[0] == k
+        and d_hat_ee.shape[0] == 3
+        and d_hat.shape[0] == 3
+        and (not a_h > 0.0 or jac_point.shape == (3, m))
+    ):
+        return False
+    pinv = np.empty((m, k))
+    if not _weighted_dls_pinv_qr(jac, weights, _UNKNOWN, eps_sq, pinv):
+        return False
+    pinv_p = np.empty((m, 3))
+    if a_e > 0.0 and not _weighted_dls_pinv_qr(jac[:3], weights, _UNKNOWN, eps_sq, pinv_p):
+        return False
+    pinv_point = np.empty((m, 3))
+    if a_h > 0.0 and not _weighted_dls_pinv_qr(jac_point, weights, _UNKNOWN, eps_sq, pinv_point):
+        return False
+    target = np.empty(k)
+    for i in range(k):
+        target[i] = xdot_d[i] + gains[i] * error[i]
+    np.dot(pinv, target, u)
+    if a_e > 0.0:
+        gain = a_e * v_rep
+        repulsion = np.empty(3)  # the end effector's, a_e·v_rep·d̂_ee
+        for i in range(3):
+            repulsion[i] = gain * d_hat_ee[i]
+        term = np.dot(pinv_p, repulsion)
+        for j in range(m):
+            u[j] += term[j]
+    if a_h > 0.0:
+        gain = a_v * v_rep
+        repulsion = np.empty(3)  # the critical point's, ẋ₀ = a_v·v_rep·d̂₀
+        for i in range(3):
+            repulsion[i] = gain * d_hat[i]
+        for j in range(m):
+            for i in range(3):
+                pinv_point[j, i] *= a_h
+        term = np.dot(pinv_point, repulsion)
+        for j in range(m):
+            u[j] += term[j]
+    return True
 
 
 def saturate(u: np.ndarray, params: Params) -> tuple[np.ndarray, bool]:
