@@ -381,8 +381,8 @@ def test_additive_term_moves_end_effector(link_situation):
 
 
 def clik_by_separate_inverses(sit: Situation, params: Params) -> np.ndarray:
-    """clik_velocity as it was written before clik_inverses: each inverse its own
-    weighted_dls_pinv (the reference for the bits)."""
+    """clik_velocity term by term, each inverse its own weighted_dls_pinv (the reference for
+    the bits)."""
     eps, lam = params.epsilon, params.lambda_max
     w, J = sit.weights, sit.jac_ee
     J_star = weighted_dls_pinv(J, w, eps, lam)
