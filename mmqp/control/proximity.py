@@ -348,8 +348,6 @@ def _pair_rows(
     """
     n, m = point.shape[0], point.shape[1]
     nv, nu = S.shape[0], S.shape[1]
-    nrm = np.empty(3)
-    cr = np.empty(3)
     per_dof = np.empty(nv)
     # S's non-zero entries per column: a product with a zero entry adds an exact zero, which
     # leaves every sum as it is (the same rows to the bit, a ninth of the products).
@@ -363,31 +361,29 @@ def _pair_rows(
     for o in range(n):
         for j in range(m):
             if j == m - 1:
-                for i in range(3):
-                    nrm[i] = base_normal[o, i]
+                nx, ny, nz = base_normal[o, 0], base_normal[o, 1], base_normal[o, 2]
             else:
                 gx = point[o, j, 0] - obstacles[o, 0]
                 gy = point[o, j, 1] - obstacles[o, 1]
                 gz = point[o, j, 2] - obstacles[o, 2]
                 g = np.sqrt(gx * gx + gy * gy + gz * gz)
                 if g > 1e-12:
-                    nrm[0], nrm[1], nrm[2] = gx / g, gy / g, gz / g
+                    nx, ny, nz = gx / g, gy / g, gz / g
                 else:
-                    nrm[0], nrm[1], nrm[2] = 0.0, 0.0, 1.0
+                    nx, ny, nz = 0.0, 0.0, 1.0
             root = roots[j]
             lx = point[o, j, 0] - com[root, 0]
             ly = point[o, j, 1] - com[root, 1]
             lz = point[o, j, 2] - com[root, 2]
-            for i in range(3):
-                normal[o, j, i] = nrm[i]
-            cr[0] = ly * nrm[2] - lz * nrm[1]  # (P − c_j) × n̂
-            cr[1] = lz * nrm[0] - lx * nrm[2]
-            cr[2] = lx * nrm[1] - ly * nrm[0]
+            normal[o, j, 0], normal[o, j, 1], normal[o, j, 2] = nx, ny, nz
+            cx = ly * nz - lz * ny  # (P − c_j) × n̂
+            cy = lz * nx - lx * nz
+            cz = lx * ny - ly * nx
             for d in range(nv):  # n̂ᵀJ_P, per dof
                 if dofs[j, d]:
                     per_dof[d] = (
-                        nrm[0] * cdof[d, 3] + nrm[1] * cdof[d, 4] + nrm[2] * cdof[d, 5]
-                        + cr[0] * cdof[d, 0] + cr[1] * cdof[d, 1] + cr[2] * cdof[d, 2]
+                        nx * cdof[d, 3] + ny * cdof[d, 4] + nz * cdof[d, 5]
+                        + cx * cdof[d, 0] + cy * cdof[d, 1] + cz * cdof[d, 2]
                     )  # fmt: skip
                 else:
                     per_dof[d] = 0.0
@@ -401,7 +397,7 @@ def _pair_rows(
                 rows[o, j, k] = row
                 rate += row * u_prev[k]
                 dec += abs(row) * u_dot_max[k]
-            feed = nrm[0] * velocities[o, 0] + nrm[1] * velocities[o, 1] + nrm[2] * velocities[o, 2]
+            feed = nx * velocities[o, 0] + ny * velocities[o, 1] + nz * velocities[o, 2]
             speed = max(feed - rate, 0.0)  # closing speed: the part moving towards the obstacle
             ratio = min(max((speed - v_inf) / (v_sup - v_inf), 0.0), 1.0)
             r_min[o, j] = r_inf + ratio * (r_sup - r_inf)
