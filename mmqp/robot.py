@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from ._buffers import ReadOnlyViews, read_only
 from ._jit import array_in, kernel
-from .errors import FLOAT64, InvalidInputError, MmqpError, as_vector, unknown_name
+from .errors import FLOAT64, InvalidInputError, MmqpError, all_finite, as_vector, unknown_name
 from .geometry.distances import polygon_edges
 from .geometry.footprint import BaseGeometry
 from .geometry.rotations import orientation_error, vector_to_pose
@@ -273,7 +273,9 @@ class Robot(ReadOnlyViews):
             key = q.tobytes()  # (once: the same bytes are the new key)
             if key == self._q_cached:
                 return q
-            self._compute(self.check_q(q), key)  # (q itself: a float64 vector is not copied)
+            if q.shape[0] != self.nq or not all_finite(q):  # (check_q's test, without its calls)
+                self.check_q(q)  # raises, naming what is wrong
+            self._compute(q, key)  # (q itself: a float64 vector is not copied)
             return q
         q = self.check_q(q)
         self._update(q)
