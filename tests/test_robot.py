@@ -801,3 +801,29 @@ def test_integrate_is_python_floats_bit_for_bit(robot):
         assert robot.integrate(q, u, dt).tolist() == python_step(q, u, dt)
     with pytest.raises(ValueError):
         robot.integrate(np.zeros(robot.nq), np.zeros(robot.nq), 0.1, check=False)
+
+
+def _with(q: np.ndarray, value: float) -> np.ndarray:
+    bad = q.copy()
+    bad[3] = value
+    return bad
+
+
+@pytest.mark.parametrize(
+    "change",
+    [lambda q: np.append(q, 0.0), lambda q: q[:-1], lambda q: _with(q, np.nan),
+     lambda q: _with(q, -np.inf)],
+)  # fmt: skip
+def test_update_refuses_a_float64_q_as_check_q(change):
+    """Robot.update's fast path (a float64 vector) refuses what check_q refuses, with its
+    message, and leaves the kinematics where they were."""
+    robot = mmqp.Robot.mir100_ur10()
+    q = np.linspace(0.1, 0.5, robot.nq)
+    robot.update(q)
+    before = robot.data.site_xpos.copy()
+    bad = change(q)
+    with pytest.raises(mmqp.errors.InvalidInputError) as expected:
+        robot.check_q(bad)
+    with pytest.raises(mmqp.errors.InvalidInputError, match=re.escape(str(expected.value))):
+        robot.update(bad)
+    np.testing.assert_array_equal(robot.data.site_xpos, before)
