@@ -186,10 +186,10 @@ class TickProblem(qpsolvers.Problem):
         if self._u is not None or self._dense:
             return None
         R, v, r, m, mu = self._stacks
-        n = D.shape[0]
-        rows = R.shape[0] - r
+        n = D.size  # (len and size: no shape tuple built)
+        rows = len(R) - r
         out = buffers.get(n)
-        if out is None or out[4].shape[0] < rows:
+        if out is None or len(out[4]) < rows:
             out = buffers[n] = form_views(n, rows)
         work, sense, H, f, M, bu, bl = out
         k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, work, sense)
@@ -256,7 +256,6 @@ def assemble(
             with a zero error at every q (the Pfaffian of the base S maps): listed among the
             terms with no rows, their rows and errors not computed (the rows would be left out).
     """
-    nv = S.shape[0]
     rows: list[np.ndarray] = []  # every term's rows in Δq: tasks, equalities, limits
     rhs: list[np.ndarray] = []  # their α·e and h, then the tasks' costs
     costs: list[np.ndarray] = []  # one per task with rows, of its size (the layout reads it)
@@ -310,22 +309,21 @@ def assemble(
         parts.append(("equality", task, n))
         n_equal += n
     for limit in limits:
-        constraint = limit.compute_qp_inequalities(configuration, dt)
-        h = constraint.h
-        if h is not None and constraint.G is not None:
-            rows.append(constraint.G)
+        G, h = limit.compute_qp_inequalities(configuration, dt)
+        if h is not None and G is not None:
+            rows.append(G)
             rhs.append(h)
             parts.append(("inequality", limit, h.size))
         else:
             parts.append(("inequality", limit, 0))
     # Stacked in new arrays (terms may hand out buffers they rewrite next tick; the problem
     # keeps its own copy): every row; the right-hand sides, then the costs.
-    R = np.concatenate(rows) if rows else np.zeros((0, nv))
+    R = np.concatenate(rows) if rows else np.zeros((0, S.shape[0]))
     rhs += costs
     values = np.concatenate(rhs) if rhs else np.zeros(0)
     if values.dtype is not _FLOAT64:  # a user's integer costs
         values = values.astype(np.float64)
     # One cost per task row: the costs are what the values hold beyond one entry per row.
-    stacks = (R, values, values.size - R.shape[0], n_equal, mu)
+    stacks = (R, values, values.size - len(R), n_equal, mu)
     layout = (tuple(tasks), costs, dense_tasks, parts)  # (a tuple as it is, a list copied)
     return TickProblem(stacks, dense, layout, scale, S, dt)
