@@ -608,3 +608,21 @@ def test_an_annihilated_equality_is_listed_but_not_computed(robot, monkeypatch):
         u = rng.normal(0.0, 0.5, robot.nu)  # any command: residuals of its own size
         rows = solver.nonholonomic.compute_jacobian(solver.configuration)
         assert skipped.residuals(u, rows) == stacked.residuals(u, rows)
+
+
+def test_the_stacks_concatenate_as_numpy_does():
+    """assemble's concatenate without the dispatch is numpy's own: the same array, dtype and
+    type for float, integer and mixed lists of rows."""
+    from mmqp.control.assemble import _CONCATENATE
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        parts = [
+            rng.normal(size=(int(rng.integers(0, 5)), 9))
+            if rng.random() < 0.8
+            else rng.integers(-3, 3, size=(int(rng.integers(1, 4)), 9))
+            for _ in range(int(rng.integers(1, 8)))
+        ]
+        ours, numpy = _CONCATENATE(parts), np.concatenate(parts)
+        assert type(ours) is type(numpy) and ours.dtype == numpy.dtype
+        assert np.array_equal(ours, numpy)

@@ -11,7 +11,7 @@ computed, and its residual is measured from its rows the caller already has
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Literal, NamedTuple
 
 import mink
@@ -44,6 +44,10 @@ def _kind(task: mink.Task) -> tuple[bool, bool, bool]:
 
 #: numpy's float64 (a dtype is compared faster by identity than with a type).
 _FLOAT64 = np.dtype(np.float64)
+#: np.concatenate without its ``__array_function__`` dispatch (NEP 18's implementation, the
+#: same C function), which runs a Python frame a call: the terms hand out ndarrays (a duck
+#: array that overrides the protocol would be converted as by np.asarray).
+_CONCATENATE: Callable[..., np.ndarray] = np.concatenate.__wrapped__  # type: ignore[attr-defined]
 #: Relative size below which an equality row is taken as annihilated by S (then dropped when
 #: its right-hand side vanishes too).
 _VANISHING = 1e-12
@@ -318,9 +322,9 @@ def assemble(
             parts.append(("inequality", limit, 0))
     # Stacked in new arrays (terms may hand out buffers they rewrite next tick; the problem
     # keeps its own copy): every row; the right-hand sides, then the costs.
-    R = np.concatenate(rows) if rows else np.zeros((0, S.shape[0]))
+    R = _CONCATENATE(rows) if rows else np.zeros((0, S.shape[0]))
     rhs += costs
-    values = np.concatenate(rhs) if rhs else np.zeros(0)
+    values = _CONCATENATE(rhs) if rhs else np.zeros(0)
     if values.dtype is not _FLOAT64:  # a user's integer costs
         values = values.astype(np.float64)
     # One cost per task row: the costs are what the values hold beyond one entry per row.
