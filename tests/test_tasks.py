@@ -213,6 +213,29 @@ def test_point_velocity_with_projector_is_jacobian_times_projector(robot, config
     np.testing.assert_allclose(task.compute_jacobian(configuration), plain, rtol=0, atol=0)
 
 
+@pytest.mark.parametrize("seed", SEEDS)
+def test_point_velocity_jacobian_has_the_bits_of_matmul(robot, configuration, seed):
+    """ndarray.dot in compute_jacobian gives the very bits of ``@`` (the same BLAS product),
+    with and without a direction and a projector."""
+    configuration.update(random_q(robot, seed))
+    rng = np.random.default_rng(seed)
+    bid = body_id(robot, "wrist_2_link")
+    p_world = configuration.data.xpos[bid] + rng.uniform(-0.2, 0.2, 3)
+    direction = rng.normal(size=3)
+    for projector in (None, rng.normal(size=(NV, NV))):
+        one = PointVelocityTask(robot.model, along_direction=True)
+        one.set_point(bid, p_world, direction)
+        full = PointVelocityTask(robot.model, along_direction=False)
+        full.set_point(bid, p_world)
+        one.set_projector(projector)
+        full.set_projector(projector)
+        jacp = np.zeros((3, NV))
+        mujoco.mj_jac(robot.model, configuration.data, jacp, None, p_world, bid)
+        jac = jacp if projector is None else jacp @ projector
+        assert np.array_equal(full.compute_jacobian(configuration), jac)
+        assert np.array_equal(one.compute_jacobian(configuration), (direction @ jac)[None, :])
+
+
 def test_point_velocity_rows_are_fixed_per_instance(robot):
     full = PointVelocityTask(robot.model, along_direction=False, cost=3.0)
     assert full.cost.shape == (3,)

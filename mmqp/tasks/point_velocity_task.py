@@ -63,7 +63,9 @@ class PointVelocityTask(VelocityTask):
         mujoco.mj_jac(
             configuration.model, configuration.data, self._jacp, None, self.point, self.body_id
         )
-        jac = self._jacp if self.projector is None else self._jacp @ self.projector
+        # ndarray.dot: the same BLAS product as ``@`` on these shapes, bit for bit, without
+        # matmul's ufunc machinery (~0.6 µs a call)
+        jac = self._jacp if self.projector is None else self._jacp.dot(self.projector)
         if self.along_direction:
-            return (self.direction @ jac)[None, :]
+            return self.direction.dot(jac)[None, :]
         return jac.copy()
