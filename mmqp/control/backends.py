@@ -200,9 +200,7 @@ def _daqp(
         if buffers is None:
             buffers = _FORMS.buffers = {}
         form = form_in(D, buffers)
-    if form is not None:
-        H, f, M, bupper, blower, sense = form
-    else:
+    if form is None:
         P, c, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
         n = c.size
         empty = _EMPTY.get(n)
@@ -210,9 +208,9 @@ def _daqp(
             empty = _EMPTY[n] = (np.zeros((0, n)), np.zeros(0))
         G, h = (G, h) if G is not None and h is not None else empty
         A, b = (A, b) if A is not None and b is not None else empty
-        H, f, M, bupper, blower, sense = daqp_form(P, c, G, h, A, b, D)
-    try:
-        z, _, exitflag, _ = daqp.solve(H, f, M, bupper, blower, sense, **_DAQP_SETTINGS)
+        form = daqp_form(P, c, G, h, A, b, D)
+    try:  # form: (H, f, M, bupper, blower, sense)
+        z, _, exitflag, _ = daqp.solve(*form, **_DAQP_SETTINGS)
     except Exception as exc:
         return None, f"daqp raised {type(exc).__name__}: {exc}"
     if exitflag != _DAQP_OPTIMAL:
