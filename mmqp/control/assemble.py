@@ -11,7 +11,7 @@ computed, and its residual is measured from its rows the caller already has
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Literal, NamedTuple
 
 import mink
@@ -44,6 +44,10 @@ def _kind(task: mink.Task) -> tuple[bool, bool, bool]:
 
 #: numpy's float64 (a dtype is compared faster by identity than with a type).
 _FLOAT64 = np.dtype(np.float64)
+#: np.concatenate without its ``__array_function__`` dispatch (NEP 18's implementation, the
+#: same C function), which runs a Python frame a call: the terms hand out ndarrays (a duck
+#: array that overrides the protocol would be converted as by np.asarray).
+_CONCATENATE: Callable[..., np.ndarray] = np.concatenate.__wrapped__  # type: ignore[attr-defined]
 #: Relative size below which an equality row is taken as annihilated by S (then dropped when
 #: its right-hand side vanishes too).
 _VANISHING = 1e-12
@@ -186,10 +190,10 @@ class TickProblem(qpsolvers.Problem):
         if self._u is not None or self._dense:
             return None
         R, v, r, m, mu = self._stacks
-        n = D.shape[0]
-        rows = R.shape[0] - r
+        n = D.size  # (len and size: no shape tuple built)
+        rows = len(R) - r
         out = buffers.get(n)
-        if out is None or out[4].shape[0] < rows:
+        if out is None or len(out[4]) < rows:
             out = buffers[n] = form_views(n, rows)
         work, sense, H, f, M, bu, bl = out
         k = fill_daqp_form_of_rows(R, v, r, m, mu, self.S, self.dt, _VANISHING, D, work, sense)
@@ -256,7 +260,6 @@ def assemble(
             with a zero error at every q (the Pfaffian of the base S maps): listed among the
             terms with no rows, their rows and errors not computed (the rows would be left out).
     """
-    nv = S.shape[0]
     rows: list[np.ndarray] = []  # every term's rows in Δq: tasks, equalities, limits
     rhs: list[np.ndarray] = []  # their α·e and h, then the tasks' costs
     costs: list[np.ndarray] = []  # one per task with rows, of its size (the layout reads it)
@@ -310,22 +313,21 @@ def assemble(
         parts.append(("equality", task, n))
         n_equal += n
     for limit in limits:
-        constraint = limit.compute_qp_inequalities(configuration, dt)
-        h = constraint.h
-        if h is not None and constraint.G is not None:
-            rows.append(constraint.G)
+        G, h = limit.compute_qp_inequalities(configuration, dt)
+        if h is not None and G is not None:
+            rows.append(G)
             rhs.append(h)
             parts.append(("inequality", limit, h.size))
         else:
             parts.append(("inequality", limit, 0))
     # Stacked in new arrays (terms may hand out buffers they rewrite next tick; the problem
     # keeps its own copy): every row; the right-hand sides, then the costs.
-    R = np.concatenate(rows) if rows else np.zeros((0, nv))
+    R = _CONCATENATE(rows) if rows else np.zeros((0, S.shape[0]))
     rhs += costs
-    values = np.concatenate(rhs) if rhs else np.zeros(0)
+    values = _CONCATENATE(rhs) if rhs else np.zeros(0)
     if values.dtype is not _FLOAT64:  # a user's integer costs
         values = values.astype(np.float64)
     # One cost per task row: the costs are what the values hold beyond one entry per row.
-    stacks = (R, values, values.size - R.shape[0], n_equal, mu)
+    stacks = (R, values, values.size - len(R), n_equal, mu)
     layout = (tuple(tasks), costs, dense_tasks, parts)  # (a tuple as it is, a list copied)
     return TickProblem(stacks, dense, layout, scale, S, dt)
