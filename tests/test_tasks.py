@@ -626,3 +626,38 @@ def test_clik_target_has_numpys_bits():
         assert (
             clik_target(xdot_d, gains, error, tuple(rep.tolist())).tobytes() == expected.tobytes()
         )
+
+
+def test_damper_rows_and_bounds_at_rest_are_the_general_ones(robot, configuration):
+    """bounds() skips n̂ᵀv_o for a pair at AT_REST and rows() copies known rows at once: the
+    same bits as the product with a zero velocity of its own and the per-pair copy."""
+    from mmqp.tasks.damper_limit import AT_REST
+
+    rng = np.random.default_rng(7)
+    configuration.update(random_q(robot, 3))
+    for trial in range(200):
+        k = int(rng.integers(1, 7))
+        pairs, copies = [], []
+        for i in range(k):
+            pair = damper_pair(configuration, robot, 1000 * trial + i, rng.uniform(0.05, 0.3))[0]
+            pair.normal = pair.normal * rng.choice([1.0, -1.0, 0.0])  # −0.0 entries too
+            pair.r_min, pair.r = R_MIN, R
+            pair.row = rng.normal(size=NV) if rng.random() < 0.9 else None
+            if rng.random() < 0.5:
+                pair.exit_time, pair.leeway = rng.uniform(0.01, 2.0), rng.normal()
+            at_rest = rng.random() < 0.6
+            pair.obstacle_velocity = AT_REST if at_rest else rng.normal(size=3)
+            pairs.append(pair)
+            copies.append(DamperPair(**{f: getattr(pair, f) for f in DamperPair.__slots__}))
+            copies[-1].obstacle_velocity = np.array(pair.obstacle_velocity)  # not AT_REST
+        fast, slow = ObstacleDamperLimit(robot.model, XI), ObstacleDamperLimit(robot.model, XI)
+        fast.set_pairs(pairs)
+        slow.set_pairs(copies)
+        assert fast.bounds().tobytes() == slow.bounds().tobytes(), trial
+        expected = np.empty((k, NV))
+        for i, pair in enumerate(pairs):
+            if pair.row is None:
+                expected[i] = slow.rows(configuration)[i]
+            else:
+                expected[i] = pair.row
+        assert fast.rows(configuration).tobytes() == expected.tobytes(), trial

@@ -14,6 +14,7 @@ from ..geometry.gains import cpython_hypot
 from ..params import Params
 from ..robot import Robot
 from ..tasks.acceleration_limit import AccelerationLimit, acceleration_box
+from ..tasks.damper_limit import AT_REST as _AT_REST
 from ..tasks.damper_limit import DamperPair
 from .proximity import Proximity
 from .situation import Situation, _smooth_step, smooth_step
@@ -1173,8 +1174,6 @@ def _path_candidates(
     return k
 
 
-_AT_REST = np.zeros(3)
-_AT_REST.setflags(write=False)
 #: No lateral exits (no proximity, or no candidates).
 _NO_LATERAL = LateralExits(np.empty((0, 17)), np.empty((0, 12)), [], *(np.empty(0),) * 4)
 

@@ -9,6 +9,12 @@ import mink
 import mujoco
 import numpy as np
 
+#: The velocity of an obstacle at rest in [m/s] (read-only), shared by the pairs that feed
+#: forward none: their n̂ᵀv_o is +0.0 for every finite normal, as numpy's dot gives it, and
+#: :meth:`ObstacleDamperLimit.bounds` skips the product.
+AT_REST = np.zeros(3)
+AT_REST.setflags(write=False)
+
 
 @dataclass(slots=True)
 class DamperPair:
@@ -107,6 +113,9 @@ class ObstacleDamperLimit(mink.Limit):
 
     def rows(self, configuration: mink.Configuration) -> np.ndarray:
         """(n_pairs, nv) rows n̂ᵀJ_P: the rate of each distance per unit Δq."""
+        known = [pair.row for pair in self.pairs if pair.row is not None]
+        if known and len(known) == len(self.pairs):  # every row known: one copy of them all
+            return np.array(known, dtype=np.float64)
         out = np.empty((len(self.pairs), configuration.model.nv))
         model, data, jacp = configuration.model, configuration.data, self._jacp
         for i, pair in enumerate(self.pairs):
@@ -118,10 +127,14 @@ class ObstacleDamperLimit(mink.Limit):
         return out
 
     def bounds(self) -> np.ndarray:
-        """(n_pairs,) the bound on −ḋ of each pair in [m/s]: its allowed approach − n̂ᵀv_o."""
+        """(n_pairs,) the bound on −ḋ of each pair in [m/s]: its allowed approach − n̂ᵀv_o
+        (x − 0.0 is x: a pair at :data:`AT_REST` is its allowed approach, bit for bit)."""
+        xi = self.xi
         return np.array(
             [
-                p.allowed_approach(self.xi) - float(p.normal.dot(p.obstacle_velocity))
+                p.allowed_approach(xi)
+                if p.obstacle_velocity is AT_REST
+                else p.allowed_approach(xi) - float(p.normal.dot(p.obstacle_velocity))
                 for p in self.pairs
             ]
         )
