@@ -435,9 +435,10 @@ def test_the_lateral_candidates_are_the_squeezes_and_paths_each_kernel_finds() -
         squeezes, paths = bool(rng.random() < 0.8) and n >= 2, bool(rng.random() < 0.8)
         most = m + n * (m - 1)
         squeeze, path = np.empty((m, 17)), np.empty((n * (m - 1), 12))
-        which, lines = np.empty((most, 2), np.int64), np.empty((most, 6))
+        body = rng.integers(0, 20, m)
+        which, lines = np.empty((most, 3), np.int64), np.empty((most, 9))
         k_s, k_p = dampers._lateral_candidates(
-            obstacles, velocities, distance, r_min, r, normal, point, xi, dt,
+            obstacles, velocities, distance, r_min, r, normal, point, body, xi, dt,
             squeezes, paths, squeeze, path, which, lines,
         )  # fmt: skip
         want_s, want_p = np.empty((m, 17)), np.empty((n * (m - 1), 12))
@@ -452,12 +453,15 @@ def test_the_lateral_candidates_are_the_squeezes_and_paths_each_kernel_finds() -
         assert (k_s, k_p) == (ks, kp)
         assert _same_bits(squeeze[:ks], want_s[:ks]) and _same_bits(path[:kp], want_p[:kp])
         picks = np.concatenate((want_s[:ks, [3, 0]], want_p[:kp, [0, 1]]))
-        assert np.array_equal(which[: ks + kp], picks.astype(np.int64))
+        assert np.array_equal(which[: ks + kp, :2], picks.astype(np.int64))
+        assert np.array_equal(which[: ks + kp, 2], body[picks[:, 1].astype(int)])
         line = np.concatenate((want_s[:ks, 8:14], want_p[:kp, 9:12], want_p[:kp, 6:9]), axis=None)
         got = np.concatenate(
-            (lines[:ks].ravel(), lines[ks : ks + kp, :3], lines[ks : ks + kp, 3:]), axis=None
+            (lines[:ks, :6].ravel(), lines[ks : ks + kp, :3], lines[ks : ks + kp, 3:6]), axis=None
         )
         assert _same_bits(got, line)
+        picked = point[picks[:, 0].astype(int), picks[:, 1].astype(int)]
+        assert _same_bits(lines[: ks + kp, 6:], picked)
         found += (ks, kp)
     assert found.min() > 300, found  # (both kinds, many)
 

@@ -945,19 +945,19 @@ def lateral_exits(
     n, m = prox.r_min.shape
     most = m + n * (m - 1)  # the squeezes (one per part) and the paths (one per arm pair)
     squeeze, path = np.empty((m, 17)), np.empty((n * (m - 1), 12))
-    which, lines = np.empty((most, 2), np.int64), np.empty((most, 6))
+    which, lines = np.empty((most, 3), np.int64), np.empty((most, 9))
     k_s, k_p = _lateral_candidates(
         sit.obstacles, sit.velocities, prox.distance, prox.r_min, prox.r, prox.normal,
-        prox.point, xi, dt, squeezes and n >= 2, paths, squeeze, path, which, lines,
+        prox.point, prox.body, xi, dt, squeezes and n >= 2, paths, squeeze, path, which, lines,
     )  # fmt: skip
     if not k_s and not k_p:
         return _NO_LATERAL
     # A squeeze's point is its part's nearest to the nearer obstacle, a path's to its own.
-    obstacles, parts = which[: k_s + k_p, 0], which[: k_s + k_p, 1]
-    bodies = prox.body[parts].tolist()
-    points = prox.point[obstacles, parts]  # (k, 3): a new array, its rows the exits' points
+    k = k_s + k_p
+    bodies = which[:k, 2].tolist()
+    points = lines[:k, 6:]  # (k, 3): this tick's own array, its rows the exits' points
     jac_q, jac = robot.jacobians_qu(q, bodies, list(points))
-    w, offset = lines[: k_s + k_p, :3], lines[: k_s + k_p, 3:]
+    w, offset = lines[:k, :3], lines[:k, 3:6]
     normals = _exit_normals(jac, w, u_max, offset)
     rows = np.matmul(normals[:, None], jac_q)[:, 0]  # (the damper limit's own product)
     squeeze, path = squeeze[:k_s], path[:k_p]
@@ -1753,6 +1753,7 @@ def _squeeze_candidates(
         array_in(2),
         array_in(3),
         array_in(3),
+        array_in(1, numba.int64),
         numba.float64,
         numba.float64,
         numba.boolean,
@@ -1771,6 +1772,7 @@ def _lateral_candidates(
     r: np.ndarray,
     normal: np.ndarray,
     point: np.ndarray,
+    body: np.ndarray,
     xi: float,
     dt: float,
     squeezes: bool,
@@ -1783,9 +1785,9 @@ def _lateral_candidates(
     """:func:`lateral_exits`' candidates in one call: with ``squeezes``, the k_s squeezes of
     :func:`_squeeze_candidates` into ``squeeze`` ((m, 17)), with ``paths`` the k_p paths of
     :func:`_path_candidates` into ``path`` ((n·(m − 1), 12)), and for all k_s + k_p of them,
-    squeezes first, the (obstacle, part) whose point each exit takes into ``which`` ((m +
-    n·(m − 1), 2)) and its line's ŵ and offset into ``lines`` ((m + n·(m − 1), 6)) (copies:
-    the same bits); returns (k_s, k_p)."""
+    squeezes first, the (obstacle, part) whose point each exit takes and that part's ``body``
+    (m,) into ``which`` ((m + n·(m − 1), 3)), and its line's ŵ and offset and that point into
+    ``lines`` ((m + n·(m − 1), 9)) (copies: the same bits); returns (k_s, k_p)."""
     k_s = k_p = 0
     if squeezes:
         k_s = _squeeze_candidates(obstacles, velocities, distance, r_min, r, normal, point,
@@ -1802,4 +1804,9 @@ def _lateral_candidates(
         which[k_s + i, 0], which[k_s + i, 1] = int(path[i, 0]), int(path[i, 1])
         for c in range(3):
             lines[k_s + i, c], lines[k_s + i, 3 + c] = path[i, 9 + c], path[i, 6 + c]
+    for i in range(k_s + k_p):  # the exit's part's body and its point (the pair's nearest)
+        o, part = which[i, 0], which[i, 1]
+        which[i, 2] = body[part]
+        for c in range(3):
+            lines[i, 6 + c] = point[o, part, c]
     return k_s, k_p
