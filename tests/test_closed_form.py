@@ -405,16 +405,17 @@ def a_h_term(sit: Situation, pinv: np.ndarray) -> np.ndarray:
     return sit.a_h * pinv
 
 
-def test_clik_undamped_is_the_separate_inverses_to_the_bit():
-    """clik_undamped writes the additive law's u with the bits of each inverse computed on its
-    own (weighted_dls_pinv) and numpy's products and sums, and writes it wherever every
+def test_clik_undamped_is_the_separate_inverses_to_rounding():
+    """clik_undamped writes the additive law's u of each inverse computed on its own
+    (weighted_dls_pinv) and numpy's products and sums, to a dot product's rounding (the same
+    bits on this install), and writes it wherever every
     inverse the tick needs is undamped beyond doubt (λ² = 0 by damping_sq's Cholesky
     precheck); the others (σ_min near or below ε) and inputs of the wrong size are left to
     the caller."""
     rng = np.random.default_rng(11)
     params = Params()
     eps, lam = params.epsilon, params.lambda_max
-    written = left = 0
+    written = left = same_bits = 0
     for trial in range(800):
         J = rng.normal(size=(6, 8))
         if trial % 4 == 0:  # near a singularity: σ_min around ε
@@ -439,13 +440,19 @@ def test_clik_undamped_is_the_separate_inverses_to_the_bit():
             continue
         written += 1
         assert all(least_singular_sq_above(jac, eps * eps) for jac in needed)
-        expected = weighted_dls_pinv(J, w, eps, lam) @ (xdot_d + params.gains * error)
+        terms = [(weighted_dls_pinv(J, w, eps, lam), xdot_d + params.gains * error)]
         if a_e > 0.0:
-            expected += weighted_dls_pinv(J[:3], w, eps, lam) @ ((a_e * v_rep) * d_hat_ee)
+            terms.append((weighted_dls_pinv(J[:3], w, eps, lam), (a_e * v_rep) * d_hat_ee))
         if a_h > 0.0:
-            expected += (a_h * weighted_dls_pinv(J_0p, w, eps, lam)) @ ((a_v * v_rep) * d_hat)
-        np.testing.assert_array_equal(u.view(np.int64), expected.view(np.int64))
+            terms.append((a_h * weighted_dls_pinv(J_0p, w, eps, lam), (a_v * v_rep) * d_hat))
+        expected = sum(P @ x for P, x in terms)
+        # The bits here; a dot product's rounding bound γ·|P||x| (to 1e-13) elsewhere, where
+        # numba's np.dot (scipy's BLAS) and numpy's may round differently.
+        bound = 1e-13 * sum(np.abs(P) @ np.abs(x) for P, x in terms)
+        assert np.all(np.abs(u - expected) <= bound), (u - expected, bound)
+        same_bits += u.tobytes() == expected.tobytes()
     assert written > 500 and left > 100
+    print(f"clik_undamped: {same_bits} of {written} the same bits")  # (all of them here)
     for wrong in (np.empty(7), np.empty(9)):  # inputs of the wrong size are not written
         assert not clik_undamped(
             J, w, eps * eps, xdot_d, params.gains, error, 1.0, 0.5, d_hat_ee, 0.5, 1.0, d_hat,
@@ -463,7 +470,7 @@ def test_clik_undamped_is_the_separate_inverses_to_the_bit():
 
 @pytest.mark.parametrize("avoidance", ["additive", "null_space"])
 @pytest.mark.parametrize("seed", range(6))
-def test_clik_velocity_is_the_separate_inverses_to_the_bit(link_situation, avoidance, seed):
+def test_clik_velocity_is_the_separate_inverses_to_rounding(link_situation, avoidance, seed):
     """clik_velocity (one compiled call where undamped) gives the bits of the law with
     each inverse computed on its own, with and without a_e and a_h, at random weights and
     tasks, undamped and near a singularity (J damped)."""
@@ -483,7 +490,10 @@ def test_clik_velocity_is_the_separate_inverses_to_the_bit(link_situation, avoid
                 a_h=a_h,
             )
             got, expected = clik_velocity(sit, params), clik_by_separate_inverses(sit, params)
-            np.testing.assert_array_equal(got.view(np.int64), expected.view(np.int64))
+            # the bits on this install (numba's np.dot is scipy's BLAS, numpy's its own: they
+            # may round differently elsewhere), the law to 1e-12 everywhere
+            scale = float(np.abs(expected).max())
+            np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * scale)
 
 
 # ----------------------------------------------------------------------------- zones

@@ -441,8 +441,9 @@ def test_guard_stops_a_non_finite_command_without_raising(robot):
     controller = mmqp.Controller(robot, solver="qp")
     q = robot.home.copy()
     sit = controller._observe(q, 0.0, np.zeros((0, 3)), None)[1]
-    cmd = controller._guard(Solution(np.full(robot.nu, np.nan), Status.OK), sit)
+    cmd, acceleration = controller._guard(Solution(np.full(robot.nu, np.nan), Status.OK), sit)
     assert cmd.status is Status.FALLBACK_STOP
+    np.testing.assert_array_equal(acceleration, np.zeros(robot.nu))  # (from rest to rest)
     assert np.array_equal(cmd.u, np.zeros(robot.nu))
     assert np.array_equal(cmd.wheel_speeds, np.zeros(2))
     assert "not finite" in cmd.reason
@@ -457,13 +458,14 @@ def test_guard_reports_the_round_off_it_clips(robot):
     sit = controller._observe(robot.home.copy(), 0.0, np.zeros((0, 3)), None)[1]
     u = u.copy()
     u[3] = controller.params.qdot_max * (1.0 + 1e-8)
-    cmd = controller._guard(Solution(u, Status.OK), sit)
+    cmd, acceleration = controller._guard(Solution(u, Status.OK), sit)
     assert cmd.status is Status.OK
     assert cmd.u[3] == controller.params.qdot_max
     assert "guard: clipped round-off" in cmd.reason
     # A jump the acceleration limits forbid is not round-off: the guard brakes instead.
+    assert np.array_equal(acceleration, np.zeros(robot.nu))  # the clipped command's: none
     controller.reset()
-    cmd = controller._guard(Solution(u, Status.OK), sit)
+    cmd, acceleration = controller._guard(Solution(u, Status.OK), sit)
     assert cmd.status is Status.FALLBACK_STOP
     np.testing.assert_array_equal(cmd.u, np.zeros(robot.nu))
 
@@ -471,7 +473,7 @@ def test_guard_reports_the_round_off_it_clips(robot):
 @pytest.mark.parametrize("solver", ["qp", "closed_form"])
 def test_guard_sends_the_wheel_speeds_of_its_command_and_stops_above_their_limit(robot, solver):
     """The guard's wheel speeds are Robot.wheel_speeds' of the command it sends (the same bits),
-    its v and ω the command's; a command whose wheels exceed wheel_speed_max (to LIMIT_RTOL)
+    its v and ω the command's, its acceleration (u − u_prev)/dt's; a command whose wheels exceed wheel_speed_max (to LIMIT_RTOL)
     stops the qp mode's tick (the closed form, the paper's law, has no wheel limit)."""
     params = mmqp.Params(wheel_speed_max=10.0)  # below the wheels' speed at v_max and ω_max
     controller = mmqp.Controller(robot, params, solver=solver)
@@ -482,7 +484,7 @@ def test_guard_sends_the_wheel_speeds_of_its_command_and_stops_above_their_limit
         controller.reset(u_prev)
         u = u_prev + rng.uniform(-1.0, 1.0, robot.nu) * controller._u_step
         u = np.clip(u, -u_max, u_max)
-        cmd = controller._guard(Solution(u, Status.OK), sit)
+        cmd, acceleration = controller._guard(Solution(u, Status.OK), sit)
         wheels = robot.wheel_speeds(float(u[0]), float(u[1]))
         if solver == "qp" and np.abs(wheels).max() > params.wheel_speed_max * (1.0 + 1e-6):
             assert cmd.status is Status.FALLBACK_STOP
@@ -492,6 +494,8 @@ def test_guard_sends_the_wheel_speeds_of_its_command_and_stops_above_their_limit
         assert (cmd.v, cmd.omega) == (float(u[0]), float(u[1]))
         assert cmd.wheel_speeds.tobytes() == wheels.tobytes()
         assert cmd.qdot.tobytes() == u[2:].tobytes()
+        # the acceleration the next tick is limited from: (command − previous) / dt, as numpy
+        assert acceleration.tobytes() == ((u - u_prev) / controller.dt).tobytes()
     assert (stops > 0) == (solver == "qp")
 
 

@@ -342,13 +342,15 @@ def test_cli_sweep_then_summary(tmp_path: Path, capsys) -> None:
 
 
 def test_cli_sweep_run_over_its_time_limit_exits_1(tmp_path: Path, capsys) -> None:
-    spec = write_spec(tmp_path, 'scenes = ["example1_equal"]\ntime_limit_s = 0.5')
+    # Example 1 in qp mode: 2 500 ticks of ~0.25 ms here, so the run needs ≥ 6× its limit (a
+    # worker forked from a warm process runs a closed-form Example 1 in under 0.5 s)
+    spec = write_spec(tmp_path, 'scenes = ["example1_equal"]\nsolvers = ["qp"]\ntime_limit_s = 0.1')
     out = tmp_path / "out"
     assert main(["sweep", str(spec), "--out", str(out), "--quiet"]) == EXIT_FAILED
     printed = capsys.readouterr().out
-    assert "1 with an error" in printed and "time limit 0.5 s exceeded" in printed
+    assert "1 with an error" in printed and "time limit 0.1 s exceeded" in printed
     row = pq.read_table(out / "results.parquet").to_pylist()[0]
-    assert row["ok"] is False and row["min_distance"] is None and 0.5 <= row["wall_s"] < 2.0
+    assert row["ok"] is False and row["min_distance"] is None and 0.1 <= row["wall_s"] < 2.0
 
 
 @pytest.mark.parametrize(

@@ -182,8 +182,10 @@ def clik_undamped(
     ``error`` (k,), v_rep [m/s], a_e and d̂_ee (3,), a_h (0: no homogeneous term), a_v, d̂_0
     (3,) and J_0p ``jac_point`` (3, m; not read if a_h = 0). Each inverse is
     :func:`~mmqp.geometry.pinv.weighted_dls_pinv`'s where its λ² = 0 is beyond doubt
-    (σ_min ≥ ε, ``eps_sq`` = ε²): the same bits; each product the same BLAS gemv as
-    ``ndarray.dot`` (numba's np.dot), each sum and scaling in numpy's order: u to the bit."""
+    (σ_min ≥ ε, ``eps_sq`` = ε²): the same bits; each product a BLAS gemv (numba's np.dot,
+    which calls scipy's BLAS where ``ndarray.dot`` calls numpy's: the same bits with the
+    numpy 2.4 / scipy 1.17 wheels, a dot product's rounding apart with others), each sum and
+    scaling in numpy's order."""
     k, m = jac.shape
     if not (
         3 <= k <= m
