@@ -931,3 +931,33 @@ def test_situation_replace_sets_fields_and_critical_names(robot, q_home):
     assert sit.a_e != 0.7 and sit.zone != 1
     with pytest.raises(TypeError, match="a_q"):
         sit.replace(a_q=1.0)
+
+
+@pytest.mark.parametrize("zones", [False, True])
+@pytest.mark.parametrize("radius", [None, 0.1])
+def test_eager_critical_pair_reuses_the_segments_on_ties(robot, q_home, zones, radius):
+    """:func:`~mmqp.control.proximity._proximity_critical` takes the segments' distances of
+    the pairs it has just written; on ties (an obstacle repeated, obstacles inside the
+    footprint, on an arm site) it picks the pair :func:`critical_pair` recomputes, to the bit."""
+    rng = np.random.default_rng(11)
+    params = Params(zones=zones)
+    for _ in range(40):
+        q = q_home.copy()
+        q[:3] += rng.uniform(-0.5, 0.5, 3)
+        q[3:] += rng.uniform(-0.3, 0.3, robot.n_arm)
+        robot.update(q)
+        n = int(rng.integers(1, 4))
+        points = q[:3] * [1.0, 1.0, 0.0] + rng.uniform([-1.0, -1.0, 0.0], [1.0, 1.0, 1.5], (n, 3))
+        under = q[:3] * [1.0, 1.0, 0.0] + rng.uniform([-0.1, -0.1, 0.0], [0.1, 0.1, 0.05], (2, 3))
+        site = robot.data.site_xpos[rng.integers(len(robot.data.site_xpos))]
+        extra = np.vstack([points[:1], under, site])
+        points = np.vstack([points, extra[rng.random(4) < 0.5]])  # some ties, or none
+        points = points[rng.permutation(len(points))]
+        speeds = rng.uniform(-0.5, 0.5, (len(points), 3))
+        radii = None if radius is None else rng.choice([0.0, radius], len(points))
+        ref = far_reference(robot, q) if zones else hold_reference(robot, q)
+        args = (robot, params, ref, q, 0.5, points, speeds, rng.uniform(-0.2, 0.2, robot.nu))
+        eager = observe(*args, radius=radii, critical=True)
+        lazy = observe(*args, radius=radii)
+        for a, b in zip(eager.critical, lazy.critical, strict=True):
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes()

@@ -18,7 +18,12 @@ import numba
 import numpy as np
 
 from .._jit import array_in, kernel
-from ..geometry.distances import part_distances_into, prism_distances_into
+from ..geometry.distances import (
+    edge_distances_into,
+    part_distances_into,
+    prism_distances_into,
+    segment_distances_into,
+)
 from ..geometry.gains import cosine_step, homogeneous_gain, radii_of, repulsion_gain
 from ..params import Params
 from ..robot import Robot
@@ -549,6 +554,49 @@ CriticalScalars = tuple[float, bool, int, float, float, float, float, float, flo
 _CRITICAL = numba.types.Tuple((numba.float64, numba.boolean, numba.int64, *(numba.float64,) * 8))
 
 
+@numba.njit(cache=True, nogil=True)
+def _critical_scalars(
+    obstacles: np.ndarray,
+    velocities: np.ndarray,
+    closest: np.ndarray,
+    o: int,
+    best: float,
+    on_base: bool,
+    body: int,
+    ee_distance: np.ndarray,
+    ee_normal: np.ndarray,
+    vectors: np.ndarray,
+    r_inf: float,
+    r_sup: float,
+    v_inf: float,
+    v_sup: float,
+) -> CriticalScalars:  # pragma: no cover (compiled)
+    """:func:`_critical_distances` of its nearest pair found: P_r ``closest`` (3,) of
+    obstacle ``o`` at ``best`` [m], on the footprint or not, on ``body``."""
+    p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]
+    p_r[0], p_r[1], p_r[2] = closest[0], closest[1], closest[2]
+    gx, gy, gz = p_r[0] - obstacles[o, 0], p_r[1] - obstacles[o, 1], p_r[2] - obstacles[o, 2]
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if norm > 1e-12:
+        d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
+    else:
+        d_hat[0], d_hat[1], d_hat[2] = 0.0, 0.0, 1.0
+    k = 0
+    for i in range(1, ee_distance.shape[0]):
+        if ee_distance[i] < ee_distance[k]:
+            k = i
+    d_hat_ee[0], d_hat_ee[1], d_hat_ee[2] = ee_normal[k, 0], ee_normal[k, 1], ee_normal[k, 2]
+    vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    d_ee = ee_distance[k]
+    r_min, r_m, r = radii_of(speed, r_inf, r_sup, v_inf, v_sup)
+    a_v, a_e, a_h = (
+        repulsion_gain(best, r_min, r), cosine_step(d_ee, r_m, r),
+        homogeneous_gain(best, d_ee, r_m, r),
+    )  # fmt: skip
+    return best, on_base, body, speed, d_ee, r_min, r_m, r, a_v, a_e, a_h
+
+
 @kernel(
     _CRITICAL(*_TICK_INPUTS, array_in(1, numba.int64), array_in(2), array_in(1), array_in(2),
       numba.float64[:, ::1], numba.float64, numba.float64, numba.float64, numba.float64),
@@ -587,29 +635,11 @@ def _critical_distances(
     n_seg, m = segment_sites.shape[0], closest.shape[1]
     o, j = nearest // m, nearest % m
     on_base = j >= n_seg
-    p_r, d_hat, d_hat_ee = vectors[0], vectors[1], vectors[2]
-    p_r[0], p_r[1], p_r[2] = closest[o, j, 0], closest[o, j, 1], closest[o, j, 2]
-    gx, gy, gz = p_r[0] - obstacles[o, 0], p_r[1] - obstacles[o, 1], p_r[2] - obstacles[o, 2]
-    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if norm > 1e-12:
-        d_hat[0], d_hat[1], d_hat[2] = gx / norm, gy / norm, gz / norm
-    else:
-        d_hat[0], d_hat[1], d_hat[2] = 0.0, 0.0, 1.0
-    k = 0
-    for i in range(1, ee_distance.shape[0]):
-        if ee_distance[i] < ee_distance[k]:
-            k = i
-    d_hat_ee[0], d_hat_ee[1], d_hat_ee[2] = ee_normal[k, 0], ee_normal[k, 1], ee_normal[k, 2]
-    vx, vy, vz = velocities[o, 0], velocities[o, 1], velocities[o, 2]
-    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-    body = part_body_ids[n_seg if on_base else j]
-    d_ee = ee_distance[k]
-    r_min, r_m, r = radii_of(speed, r_inf, r_sup, v_inf, v_sup)
-    a_v, a_e, a_h = (
-        repulsion_gain(best, r_min, r), cosine_step(d_ee, r_m, r),
-        homogeneous_gain(best, d_ee, r_m, r),
+    return _critical_scalars(
+        obstacles, velocities, closest[o, j], o, best, on_base,
+        part_body_ids[n_seg if on_base else j], ee_distance, ee_normal, vectors, r_inf,
+        r_sup, v_inf, v_sup,
     )  # fmt: skip
-    return best, on_base, body, speed, d_ee, r_min, r_m, r, a_v, a_e, a_h
 
 
 #: numba's types of :func:`_proximity`'s inputs.
@@ -683,10 +713,9 @@ def _proximity(
     n_seg = segment_sites.shape[0]
     m = n_seg + 1
     distance, point = fields[0], vectors[0]  # written in place: the segments', then the base's
-    part_distances_into(
-        obstacles, sites, segment_sites, outline[:0], x, y, theta, np.zeros(n, np.bool_),
-        radius[:0], distance[:, :n_seg], point[:, :n_seg], np.empty(n, np.bool_),
-    )  # fmt: skip
+    segment_distances_into(
+        obstacles, sites, segment_sites, radius[:0], distance[:, :n_seg], point[:, :n_seg]
+    )
     base_normal = np.empty((n, 3))
     prism_distances_into(
         obstacles, outline, x, y, theta, height, distance[:, n_seg], point[:, n_seg], base_normal
@@ -773,14 +802,28 @@ def _proximity_critical(
     """:func:`_proximity` (an end effector given), then :func:`_critical_distances` of the end
     effector's pairs it wrote (``zone1``: the tick is in zone 1), in one call (for the modes
     that read the critical pair every tick): its scalars returned, its (3, 3) P_r, d̂, d̂_ee
-    written into ``found_vectors``."""
+    written into ``found_vectors``. Only the footprint's columns are computed again: the
+    segments' distances and points are those :func:`_proximity` wrote (the same bits)."""
     _proximity(
         obstacles, velocities, radius, sites, cdof, com, q, S, u_prev, floor, fall, ints,
         floats, fields, vectors, rows, rows_q, worst, p_ee, jac_ee, ee_floor, ee_vectors,
     )  # fmt: skip
     segment_sites, _, bodies, _, _, outline = _unpacked(ints, floats)
     height, r_inf, r_sup, v_inf, v_sup = floats[0], floats[1], floats[2], floats[3], floats[4]
-    return _critical_distances(
-        obstacles, radius, sites, segment_sites, outline, q, height, zone1, bodies, velocities,
-        worst[2], ee_vectors[0], found_vectors, r_inf, r_sup, v_inf, v_sup,
+    # _obstacle_distances' to the surfaces, its segments' columns those _proximity wrote
+    n, n_seg = obstacles.shape[0], segment_sites.shape[0]
+    sees = _footprint_sees(obstacles, radius, height, zone1)
+    edges = outline if sees.any() else outline[:0]  # no footprint columns at all
+    n_edge = edges.shape[0]
+    closest = np.empty((n, n_edge, 3))
+    nearest, best = edge_distances_into(
+        obstacles, edges, q[0], q[1], q[2], sees, radius, fields[0, :, :n_seg],
+        np.empty((n, n_edge)), closest, np.empty(n, np.bool_),
+    )  # fmt: skip
+    o, j = nearest // (n_seg + n_edge), nearest % (n_seg + n_edge)
+    on_base = j >= n_seg
+    return _critical_scalars(
+        obstacles, velocities, closest[o, j - n_seg] if on_base else vectors[0, o, j], o,
+        best, on_base, bodies[n_seg if on_base else j], worst[2], ee_vectors[0],
+        found_vectors, r_inf, r_sup, v_inf, v_sup,
     )  # fmt: skip

@@ -200,46 +200,99 @@ def part_distances_into(
     ``inside`` (n,), m the segments and the edges: returns ``nearest`` and
     ``nearest_distance``. With ``radius`` (n,) (empty: points) the distances are to the
     spheres' surfaces, as :func:`~mmqp.geometry.spheres.with_radius` takes them (compiled:
-    called from the tick's kernels)."""
-    n, n_seg, n_edge = points.shape[0], segment_sites.shape[0], outline.shape[0]
-    m = n_seg + n_edge
-    parts = np.empty((m, 2, 3))  # the segments, then the edges placed at the pose, z = 0
-    for j in range(n_seg):
-        for k in range(2):
-            parts[j, k] = sites[segment_sites[j, k]]
-    c, s = np.cos(theta), np.sin(theta)
-    for j in range(n_edge):
-        for k in range(2):
-            bx, by = outline[j, k, 0], outline[j, k, 1]
-            parts[n_seg + j, k, 0] = c * bx - s * by + x
-            parts[n_seg + j, k, 1] = s * bx + c * by + y
-            parts[n_seg + j, k, 2] = 0.0
-    best, nearest = np.inf, -1
-    for i in range(n):
+    called from the tick's kernels): :func:`segment_distances_into`, then
+    :func:`edge_distances_into`."""
+    n_seg = segment_sites.shape[0]
+    segment_distances_into(
+        points, sites, segment_sites, radius, distance[:, :n_seg], closest[:, :n_seg]
+    )
+    return edge_distances_into(
+        points, outline, x, y, theta, sees, radius, distance[:, :n_seg], distance[:, n_seg:],
+        closest[:, n_seg:], inside,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_distances_into(
+    points: np.ndarray,
+    sites: np.ndarray,
+    segment_sites: np.ndarray,
+    radius: np.ndarray,
+    distance: np.ndarray,
+    closest: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """The arm segments' columns of :func:`part_distances_into`: ``distance`` (n, n_seg) in
+    [m] (to the spheres' surfaces with ``radius`` (n,); empty: points) and ``closest``
+    (n, n_seg, 3)."""
+    for i in range(points.shape[0]):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        is_inside = sees[i] and n_edge > 0
-        for j in range(m):
-            ax, ay, az = parts[j, 0, 0], parts[j, 0, 1], parts[j, 0, 2]
-            lx, ly, lz = parts[j, 1, 0] - ax, parts[j, 1, 1] - ay, parts[j, 1, 2] - az
+        for j in range(segment_sites.shape[0]):
+            a, b = sites[segment_sites[j, 0]], sites[segment_sites[j, 1]]
+            ax, ay, az = a[0], a[1], a[2]
+            lx, ly, lz = b[0] - ax, b[1] - ay, b[2] - az
             t, gx, gy, gz = segment_offset(px, py, pz, ax, ay, az, lx, ly, lz)  # P − P_r
             closest[i, j, 0] = ax + t * lx
             closest[i, j, 1] = ay + t * ly
             closest[i, j, 2] = az + t * lz
-            if j >= n_seg:  # a footprint edge: planar, P_r at the point's height
-                gz = 0.0
-                closest[i, j, 2] = pz
-                if lx * (py - ay) - ly * (px - ax) < 0.0:  # right of a CCW edge: outside
-                    is_inside = False
-            d = np.sqrt(gx * gx + gy * gy + gz * gz)
-            distance[i, j] = np.inf if j >= n_seg and not sees[i] else d
+            distance[i, j] = np.sqrt(gx * gx + gy * gy + gz * gz)
+            if radius.size:  # a sphere: its surface's
+                distance[i, j] -= radius[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def edge_distances_into(
+    points: np.ndarray,
+    outline: np.ndarray,
+    x: float,
+    y: float,
+    theta: float,
+    sees: np.ndarray,
+    radius: np.ndarray,
+    segment_distance: np.ndarray,
+    distance: np.ndarray,
+    closest: np.ndarray,
+    inside: np.ndarray,
+) -> tuple[int, float]:  # pragma: no cover (compiled)
+    """The footprint edges' columns of :func:`part_distances_into` written into ``distance``
+    (n, n_edge), ``closest`` (n, n_edge, 3) and ``inside`` (n,), and its ``nearest`` and
+    ``nearest_distance`` over those and the segments' ``segment_distance`` (n, n_seg) given
+    (:func:`segment_distances_into`'s, to the surfaces with ``radius`` likewise)."""
+    n, n_seg, n_edge = points.shape[0], segment_distance.shape[1], outline.shape[0]
+    m = n_seg + n_edge
+    parts = np.empty((n_edge, 2, 3))  # the edges placed at the pose, z = 0
+    c, s = np.cos(theta), np.sin(theta)
+    for j in range(n_edge):
+        for k in range(2):
+            bx, by = outline[j, k, 0], outline[j, k, 1]
+            parts[j, k, 0] = c * bx - s * by + x
+            parts[j, k, 1] = s * bx + c * by + y
+            parts[j, k, 2] = 0.0
+    best, nearest = np.inf, -1
+    for i in range(n):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        is_inside = sees[i] and n_edge > 0
+        for j in range(n_edge):
+            ax, ay, az = parts[j, 0, 0], parts[j, 0, 1], parts[j, 0, 2]
+            lx, ly, lz = parts[j, 1, 0] - ax, parts[j, 1, 1] - ay, parts[j, 1, 2] - az
+            t, gx, gy, _ = segment_offset(px, py, pz, ax, ay, az, lx, ly, lz)  # P − P_r
+            # planar: P_r at the point's height
+            closest[i, j, 0] = ax + t * lx
+            closest[i, j, 1] = ay + t * ly
+            closest[i, j, 2] = pz
+            if lx * (py - ay) - ly * (px - ax) < 0.0:  # right of a CCW edge: outside
+                is_inside = False
+            distance[i, j] = np.sqrt(gx * gx + gy * gy) if sees[i] else np.inf
         inside[i] = is_inside
-        for j in range(m):
-            effective = 0.0 if j >= n_seg and is_inside else distance[i, j]
+        for j in range(n_seg):  # the arm before the footprint on a tie
+            if segment_distance[i, j] < best:
+                best, nearest = segment_distance[i, j], i * m + j
+        for j in range(n_edge):
+            effective = 0.0 if is_inside else distance[i, j]
             if radius.size:  # a sphere: its surface's (0 − radius inside the footprint)
                 distance[i, j] -= radius[i]
                 effective -= radius[i]
             if effective < best:
-                best, nearest = effective, i * m + j
+                best, nearest = effective, i * m + n_seg + j
     return nearest, best
 
 
