@@ -465,17 +465,20 @@ class Controller:
             "n_dampers": solution.n_dampers,
             "damper_slack": solution.damper_slack,
         }
-        # In the fields' order, not by keyword: 0.5 µs a tick cheaper.
-        command = Command(
-            u,  # u
-            v,  # v
-            omega,  # omega
-            u[2:].copy(),  # qdot
-            wheels,  # wheel_speeds
-            status,  # status
-            reason,  # reason
-            solution.residuals,  # residuals
-            info,  # info
+        # Every field filled by one __dict__ update, not by the frozen __init__'s nine
+        # object.__setattr__ calls: 0.8 µs a tick cheaper, the same Command (equal, repr,
+        # pickle, still frozen: tests/test_tick_glue.py).
+        command = object.__new__(Command)
+        command.__dict__.update(
+            u=u,
+            v=v,
+            omega=omega,
+            qdot=u[2:].copy(),
+            wheel_speeds=wheels,
+            status=status,
+            reason=reason,
+            residuals=solution.residuals,
+            info=info,
         )
         return command, acceleration
 

@@ -1,10 +1,15 @@
 """The tick's glue takes shortcuts that must give the same bits as the general calls."""
 
+import dataclasses
 import math
+import pickle
 
 import numpy as np
+import pytest
 
 from mmqp.control.situation import Reference, observe, smooth_step
+from mmqp.control.solution import Status
+from mmqp.controller import Command, Controller
 from mmqp.geometry.rotations import orientation_error
 from mmqp.geometry.trajectories import BaseReference
 from mmqp.params import Params
@@ -135,3 +140,23 @@ def test_floor_fall_in_the_kernel_is_released_bit_for_bit():
         for a, b in zip(inside.proximity, before.proximity, strict=True):
             assert a.tobytes() == b.tobytes()
         assert inside.ee_radii.tobytes() == before.ee_radii.tobytes()
+
+
+def test_the_guards_command_is_the_one_its_constructor_builds() -> None:
+    """The guard fills the frozen Command without its __init__: the result must be the same
+    object a constructor call builds (fields, order, equality, repr, pickle, frozen)."""
+    robot = Robot.mir100_ur10()
+    controller = Controller(robot, Params(), solver="qp")
+    fast = controller.step(robot.home, 0.0, np.array([[1.0, 0.3, 0.5]]))
+    assert fast.status is not Status.FALLBACK_STOP  # built by the guard, not by _stop
+    values = {f.name: getattr(fast, f.name) for f in dataclasses.fields(Command)}
+    built = Command(**values)
+    assert list(vars(fast)) == list(vars(built)) == list(values)
+    assert all(vars(fast)[k] is vars(built)[k] for k in values)
+    assert fast == built and repr(fast) == repr(built)
+    assert repr(pickle.loads(pickle.dumps(fast))) == repr(pickle.loads(pickle.dumps(built)))
+    assert dataclasses.asdict(fast).keys() == dataclasses.asdict(built).keys()
+    assert dataclasses.replace(fast, reason="x") == dataclasses.replace(built, reason="x")
+    for command in (fast, built):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            command.reason = "changed"  # type: ignore[misc]
