@@ -199,16 +199,8 @@ def exit_pairs(
     or farther than r beyond an end gets none. τ is at least (r − r_min)/ξ, the time
     constant of the plain damper (ξ [m/s] the damper speed), and dt [s].
     """
-    prox = sit.proximity
-    if prox is None:
-        return []
-    n = sit.obstacles.shape[0]
-    found = np.empty((n, _EXIT_COLUMNS))
-    k = _deck_exits(
-        sit.obstacles, sit.velocities, _radii(sit), prox.r_min, prox.r, q,
-        robot.outline_edges(params.pointed, params.alpha_mp), robot.base.height, xi, dt, found,
-    )  # fmt: skip
-    return _base_exits(robot, sit, found[:k]) if k else []
+    # (an empty u_max: only the crossing exits read it)
+    return base_exits(sit, q, robot, params, _NO_RADII, xi, dt, crossing=False)
 
 
 #: The columns of a base exit written by :func:`_deck_exits` and :func:`_crossing_exits`:
@@ -320,18 +312,7 @@ def crossing_exits(
     allows (``jerk_time`` [s], the qp mode's) and never beyond v's acceleration limit (a
     braking within the limits, never a jump).
     """
-    prox = sit.proximity
-    if prox is None:
-        return []
-    edges = robot.outline_edges(params.pointed, params.alpha_mp)
-    found = np.empty((sit.obstacles.shape[0] * (edges.shape[0] + 2), _EXIT_COLUMNS))
-    k = _crossing_exits(
-        sit.obstacles, sit.velocities, _radii(sit), prox.r_min, prox.r, q, edges,
-        robot.base.height, u_max, sit.u_prev, sit.a_prev, params.braking_share,
-        params.v_dot_max, params.omega_dot_max, math.sin(CROSSING_ANGLE), xi, dt, jerk_time,
-        TURN_EXITS, SLOW_EXITS, CROSSING_PASSED_IN_LANE, found,
-    )  # fmt: skip
-    return _base_exits(robot, sit, found[:k]) if k else []
+    return base_exits(sit, q, robot, params, u_max, xi, dt, jerk_time, deck=False)
 
 
 def base_exits(
@@ -344,9 +325,11 @@ def base_exits(
     dt: float,
     jerk_time: float = math.inf,
     crossing: bool = True,
+    deck: bool = True,
 ) -> list[DamperPair]:
-    """The base's exits: :func:`exit_pairs`, then with ``crossing`` :func:`crossing_exits`
-    (the arguments theirs), found in one compiled call (the same pairs, in that order)."""
+    """The base's exits: with ``deck`` :func:`exit_pairs`, then with ``crossing``
+    :func:`crossing_exits` (the arguments theirs), found in one compiled call (the same
+    pairs, in that order). Both of those are this call with the other kind off."""
     prox = sit.proximity
     if prox is None:
         return []
@@ -356,7 +339,7 @@ def base_exits(
         sit.obstacles, sit.velocities, _radii(sit), prox.r_min, prox.r, q, edges,
         robot.base.height, u_max, sit.u_prev, sit.a_prev, params.braking_share,
         params.v_dot_max, params.omega_dot_max, math.sin(CROSSING_ANGLE), xi, dt, jerk_time,
-        crossing, TURN_EXITS, SLOW_EXITS, CROSSING_PASSED_IN_LANE, found,
+        deck, crossing, TURN_EXITS, SLOW_EXITS, CROSSING_PASSED_IN_LANE, found,
     )  # fmt: skip
     return _base_exits(robot, sit, found[:k]) if k else []
 
@@ -696,6 +679,7 @@ def _crossing_exits(
         numba.boolean,
         numba.boolean,
         numba.boolean,
+        numba.boolean,
         numba.float64[:, ::1],
     )
 )
@@ -718,6 +702,7 @@ def _base_exit_rows(
     xi: float,
     dt: float,
     jerk_time: float,
+    deck_exits: bool,
     crossing: bool,
     turn_exits: bool,
     slow_exits: bool,
@@ -725,9 +710,12 @@ def _base_exit_rows(
     out: np.ndarray,
 ) -> int:  # pragma: no cover (compiled)
     """The number k of exit pairs of :func:`base_exits`, written into ``out[:k]`` ((n·(e +
-    3), :data:`_EXIT_COLUMNS`)): :func:`_deck_exits`' rows, then with ``crossing``
-    :func:`_crossing_exits`' (the arguments theirs)."""
-    k = _deck_exits(obstacles, velocities, radii, pair_r_min, pair_r, q, edges, deck, xi, dt, out)
+    3), :data:`_EXIT_COLUMNS`)): with ``deck_exits`` :func:`_deck_exits`' rows, then with
+    ``crossing`` :func:`_crossing_exits`' (the arguments theirs)."""
+    k = 0
+    if deck_exits:
+        k = _deck_exits(obstacles, velocities, radii, pair_r_min, pair_r, q, edges, deck, xi, dt,
+                        out)  # fmt: skip
     if crossing:
         k += _crossing_exits(obstacles, velocities, radii, pair_r_min, pair_r, q, edges, deck,
                              u_max, u_prev, a_prev, share, v_dot, omega_dot, lateral, xi, dt,
